@@ -1,0 +1,27 @@
+"""crusher-pin: the 6-DOF robotic crusher as a closed-chain Pinocchio model.
+
+Public surface::
+
+    c = crusher_pin.load()                 # Crusher: URDF tree + loops + parameters
+    crusher_pin.LagrangeModel(c.params)    # the paper's hand-derived dynamics
+    crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
+    crusher_pin.simulate(...)              # closed-loop simulation
+
+Units are SI throughout (m, kg, kg·m², N, s, rad).
+"""
+
+from .errors import CrusherError
+from .model import Crusher, load, load_closed_chain
+from .parameters import CrusherParameters, default_parameters
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Crusher",
+    "CrusherError",
+    "CrusherParameters",
+    "__version__",
+    "default_parameters",
+    "load",
+    "load_closed_chain",
+]

@@ -1,0 +1,1 @@
+"""Task-space controllers (filled in by the control work)."""

@@ -1,0 +1,248 @@
+"""The `Crusher`: the closed-chain Pinocchio model with the crusher's kinematics and dynamics.
+
+``crusher_pin.load()`` reads ``urdf/robotic_crusher.urdf`` (spanning tree +
+``<loop_joint>`` closures), checks it against the parameter file and returns
+a :class:`Crusher`. Task coordinates X = (x, y, z, α, β, γ) [m, rad] (SPEC §1).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from . import dynamics, kinematics
+from .errors import URDFError
+from .kinematics import LegGeometry, as_vector
+from .loops import ClosedChainModel
+from .parameters import CrusherParameters, default_parameters
+from .rotations import euler_rate_matrix, matrix_rpy, rpy_matrix
+from .urdf import REPO_URDF_DIR, URDF_NAME, write
+
+DEFAULT_URDF = REPO_URDF_DIR / URDF_NAME
+
+
+class Crusher:
+    """The 6-DOF robotic crusher as a Pinocchio tree with six spherical loop closures.
+
+    Attributes: ``params`` (:class:`CrusherParameters`), ``chain``
+    (:class:`ClosedChainModel`), ``model``/``data``/``visual_model`` (Pinocchio),
+    ``geometry`` (:class:`LegGeometry`), index arrays ``mantle_q``/``mantle_v``
+    (slices of the free-flyer), ``leg_q``/``leg_v`` (6, 3) and ``actuator_v`` (6,).
+    """
+
+    def __init__(self, chain: ClosedChainModel, params: CrusherParameters) -> None:
+        self.chain, self.params = chain, params
+        self.model, self.data, self.visual_model = chain.model, chain.data, chain.visual_model
+        model = self.model
+        names = [f"leg{i}_{j}" for i in range(1, 7) for j in ("hinge_x", "hinge_y", "actuator")]
+        missing = [n for n in names + ["mantle_joint"] if not model.existJointName(n)]
+        if missing:
+            raise URDFError(f"{chain.path}: missing joints {', '.join(missing)}")
+        jm = model.getJointId("mantle_joint")
+        if model.joints[jm].shortname() != "JointModelFreeFlyer":
+            raise URDFError(f"{chain.path}: mantle_joint must be a floating joint")
+        self.mantle_joint = jm
+        self.mantle_q = slice(model.idx_qs[jm], model.idx_qs[jm] + 7)
+        self.mantle_v = slice(model.idx_vs[jm], model.idx_vs[jm] + 6)
+        ids = np.array([model.getJointId(n) for n in names]).reshape(6, 3)
+        self.leg_q = np.array([[model.idx_qs[int(j)] for j in row] for row in ids])
+        self.leg_v = np.array([[model.idx_vs[int(j)] for j in row] for row in ids])
+        self.actuator_v = self.leg_v[:, 2].copy()
+        self.legs_v = self.leg_v.ravel()
+        if len(chain.loops) != 6:
+            raise URDFError(f"{chain.path}: expected 6 loop joints, found {len(chain.loops)}")
+        hinge = [model.jointPlacements[int(j)] for j in ids[:, 0]]
+        mantle_pts = np.array([lj.placement2.translation for lj in chain.loops])
+        self.geometry = LegGeometry(
+            base_points=np.array([m.translation for m in hinge]),
+            hinge_rotations=np.array([m.rotation for m in hinge]),
+            mantle_points=mantle_pts,
+            home_directions=params.home_leg_directions,
+            stroke_min=params.stroke_min, stroke_max=params.stroke_max,
+            cone_limit=params.cone_limit, condition_limit=params.condition_limit,
+            length_scale=params.mantle_radius,
+        )
+        self._check_against(params)
+        self._q0 = pin.neutral(model)
+        self.dynamics = dynamics.TreeDynamics(self)
+
+    def _check_against(self, p: CrusherParameters) -> None:
+        """Raise :class:`URDFError` when the URDF disagrees with the parameters."""
+        g = self.geometry
+        inertia = self.model.inertias[self.mantle_joint]
+        checks = {
+            "base hinge points": np.abs(g.base_points - p.base_points).max(),
+            "mantle hinge points": np.abs(g.mantle_points - p.mantle_points).max(),
+            "mantle mass": abs(inertia.mass - p.mantle_mass),
+            "mantle CoM height": abs(inertia.lever[2] - p.mantle_com_height),
+        }
+        for what, err in checks.items():
+            if err > 1e-9:
+                raise URDFError(
+                    f"{self.chain.path}: {what} differ from the parameters by {err:.3g}; "
+                    f"regenerate it with `python -m crusher_pin.urdf`"
+                )
+
+    # -- kinematics ----------------------------------------------------------
+    def leg_lengths(self, X: np.ndarray) -> np.ndarray:
+        """(6,) actuator lengths l_i = ‖p + R·a_i − b_i‖ [m] at pose X."""
+        return kinematics.leg_lengths(self.geometry, as_vector(X, 6, "X"))
+
+    def jacobian(self, X: np.ndarray) -> np.ndarray:
+        """(6, 6) leg Jacobian with l̇ = J(X)·Ẋ (Ẋ the time derivative of X)."""
+        return kinematics.jacobian(self.geometry, as_vector(X, 6, "X"))
+
+    def check_workspace(self, X: np.ndarray) -> None:
+        """Raise a :class:`WorkspaceError` subclass unless pose X is reachable.
+
+        Limits: stroke [stroke_min, stroke_max] m, universal-joint tilt
+        <= ``cone_limit`` from the home leg direction, and condition number of
+        the dimensionless Jacobian (rotation columns / R_p) <= ``condition_limit``.
+        """
+        kinematics.check_workspace(self.geometry, as_vector(X, 6, "X"))
+
+    def in_workspace(self, X: np.ndarray) -> bool:
+        """True when pose X passes :meth:`check_workspace`."""
+        return kinematics.in_workspace(self.geometry, as_vector(X, 6, "X"))
+
+    def condition_number(self, X: np.ndarray) -> float:
+        """Condition number of the dimensionless Jacobian at X (the singularity measure)."""
+        return kinematics.condition_number(self.geometry, self.jacobian(X))
+
+    def forward_kinematics(self, l: np.ndarray, X_guess: np.ndarray | None = None,
+                           return_iterations: bool = False):
+        """Pose X [m, rad] whose leg lengths are ``l`` [m], by Newton from ``X_guess``.
+
+        Converges to <= 1e-13 m in leg length; raises ``StrokeLimitError`` for a
+        length outside the stroke, ``ConvergenceError`` when Newton fails and a
+        ``WorkspaceError`` when the solution lies outside the workspace.
+        """
+        l = as_vector(l, 6, "l")
+        X0 = self.params.home_pose if X_guess is None else as_vector(X_guess, 6, "X_guess")
+        X, it = kinematics.forward_kinematics(self.geometry, l, X0)
+        kinematics.check_workspace(self.geometry, X)
+        return (X, it) if return_iterations else X
+
+    def configuration(self, X: np.ndarray) -> np.ndarray:
+        """Tree configuration q (nq,) with every loop closed, for pose X in the workspace."""
+        X = as_vector(X, 6, "X")
+        kinematics.check_workspace(self.geometry, X)
+        return self._configuration(X)
+
+    def velocity(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """Tree velocity v (nv,) consistent with the loops, for pose X and rate Ẋ."""
+        X, Xd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd")
+        kinematics.check_workspace(self.geometry, X)
+        return self._velocity(X, Xd)
+
+    def _configuration(self, X: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
+        g = self.geometry
+        R = rpy_matrix(X[3:]) if R is None else R
+        d = X[:3] + g.mantle_points @ R.T - g.base_points
+        qx, qy, l, _, _ = kinematics.hinge_angles(g, d)
+        q = self._q0.copy()
+        q[self.mantle_q] = np.concatenate([X[:3], pin.Quaternion(R).coeffs()])
+        q[self.leg_q[:, 0]], q[self.leg_q[:, 1]], q[self.leg_q[:, 2]] = qx, qy, l
+        return q
+
+    def _velocity(self, X: np.ndarray, Xd: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
+        g = self.geometry
+        R = rpy_matrix(X[3:]) if R is None else R
+        omega = euler_rate_matrix(X[3:]) @ Xd[3:]
+        Ra = g.mantle_points @ R.T
+        d = X[:3] + Ra - g.base_points
+        dd = Xd[:3] + np.cross(omega, Ra)
+        qx, qy, l, _, ul = kinematics.hinge_angles(g, d)
+        ddl = np.einsum("kji,kj->ki", g.hinge_rotations, dd)
+        ldot = np.einsum("ij,ij->i", ul, ddl)
+        ud = (ddl - ldot[:, None] * ul) / l[:, None]
+        v = np.zeros(self.model.nv)
+        v[self.mantle_v] = np.concatenate([R.T @ Xd[:3], R.T @ omega])
+        v[self.leg_v[:, 0]] = (ul[:, 1] * ud[:, 2] - ul[:, 2] * ud[:, 1]) / (ul[:, 1] ** 2 + ul[:, 2] ** 2)
+        v[self.leg_v[:, 1]] = ud[:, 0] / np.cos(qy)
+        v[self.leg_v[:, 2]] = ldot
+        return v
+
+    def task_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X, Ẋ) of the mantle read off a tree state (q, v)."""
+        R = pin.Quaternion(q[self.mantle_q][3:]).normalized().matrix()
+        theta = matrix_rpy(R)
+        vm = v[self.mantle_v]
+        omega = R @ vm[3:]
+        thetad = np.linalg.solve(euler_rate_matrix(theta), omega)
+        return np.concatenate([q[self.mantle_q][:3], theta]), np.concatenate([R @ vm[:3], thetad])
+
+    def loop_residual(self, q: np.ndarray) -> float:
+        """Largest loop-closure position error at q [m]."""
+        return float(np.abs(self.chain.loop_residuals(q)).max())
+
+    def sample_poses(self, n: int, rng: np.random.Generator | int = 0,
+                     span: np.ndarray | None = None) -> np.ndarray:
+        """(n, 6) seeded random poses inside the workspace (see kinematics.sample_poses)."""
+        rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
+        return kinematics.sample_poses(self.geometry, self.params.home_pose, n, rng, span)
+
+    # -- dynamics (Pinocchio) -------------------------------------------------
+    def forward_dynamics(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray,
+                         disturbance: np.ndarray | None = None) -> np.ndarray:
+        """Ẍ [m/s², rad/s²] from Pinocchio's constrained dynamics of the closed chain.
+
+        ``tau`` are the six actuator forces [N]; ``disturbance`` an optional
+        generalized force on X [N, N·m] (SPEC §8).
+        """
+        X, Xd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd")
+        tau = as_vector(tau, 6, "tau")
+        dist = None if disturbance is None else as_vector(disturbance, 6, "disturbance")
+        kinematics.check_workspace(self.geometry, X)
+        return self.dynamics.forward(X, Xd, tau, dist)
+
+    def inverse_dynamics(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray) -> np.ndarray:
+        """(6,) actuator forces [N] that produce Ẍ at (X, Ẋ): closed-chain ID in Pinocchio."""
+        X, Xd, Xdd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd"), as_vector(Xdd, 6, "Xdd")
+        kinematics.check_workspace(self.geometry, X)
+        return self.dynamics.inverse(X, Xd, Xdd)
+
+    def task_dynamics(self, X: np.ndarray, Xd: np.ndarray):
+        """(M, C·Ẋ, G, J) in task space, projected from the Pinocchio tree.
+
+        M [kg, kg·m], C·Ẋ and G [N, N·m] satisfy M·Ẍ + C·Ẋ + G = Jᵀ·τ.
+        """
+        X, Xd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd")
+        kinematics.check_workspace(self.geometry, X)
+        return self.dynamics.task_space(X, Xd)
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """(kinetic, gravitational potential) energy of the tree state [J]."""
+        return (float(pin.computeKineticEnergy(self.model, self.data, q, v)),
+                float(pin.computePotentialEnergy(self.model, self.data, q)))
+
+    def __repr__(self) -> str:
+        return (f"Crusher(nq={self.model.nq}, nv={self.model.nv}, loops={len(self.chain.loops)}, "
+                f"dof=6, urdf={str(self.chain.path)!r})")
+
+
+def load(path: str | Path | None = None, params: CrusherParameters | None = None,
+         with_visuals: bool = True) -> Crusher:
+    """Load the crusher: URDF tree + loop constraints + parameters.
+
+    ``path`` defaults to the repository's ``urdf/robotic_crusher.urdf``; when the
+    package is installed without the repository, the URDF is generated from
+    the parameter file into a temporary folder. ``params`` default to the
+    parameter file and must agree with the URDF.
+    """
+    params = params or default_parameters()
+    if path is None:
+        path = DEFAULT_URDF
+        if not path.is_file():
+            tmp = Path(tempfile.mkdtemp(prefix="crusher_pin_urdf_"))
+            write(tmp, params)
+            path = tmp / URDF_NAME
+    return Crusher(ClosedChainModel(path, with_visuals=with_visuals), params)
+
+
+def load_closed_chain(path: str | Path, with_visuals: bool = False) -> ClosedChainModel:
+    """Load any URDF with optional ``<loop_joint>`` closures (generic loader)."""
+    return ClosedChainModel(path, with_visuals=with_visuals)

@@ -1,0 +1,207 @@
+"""Physical parameters of the robotic crusher, in SI units.
+
+`CrusherParameters` is the one place the model's numbers live. The default
+instance is read from ``crusher_pin/data/crusher.toml`` (paper units: mm,
+kg·mm², degrees), converted to SI exactly once in :meth:`from_file`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+DEFAULT_PARAMETER_FILE = Path(__file__).with_name("data") / "crusher.toml"
+
+MM = 1e-3  # m per mm
+KG_MM2 = 1e-6  # kg·m² per kg·mm²
+
+
+@dataclass(frozen=True)
+class CrusherParameters:
+    """Masses, inertias and geometry of the 6-DOF robotic crusher (SI).
+
+    Frames: base frame O-XYZ at the centre of the base hinge circle, Z up;
+    mantle frame O1-X1Y1Z1 at the centre of the mantle hinge circle, Z1 along
+    the mantle axis (SPEC §1).
+    """
+
+    mantle_mass: float  # [kg] M, mantle assembly
+    mantle_inertia: tuple[float, float, float]  # [kg·m²] diag about the CoM, mantle axes
+    mantle_com_height: float  # [m] h1, CoM above the mantle hinge plane along Z1
+    home_height: float  # [m] h, mantle hinge plane above the base hinge plane at home
+    cylinder_mass: float  # [kg] m1, point mass per leg
+    cylinder_com: float  # [m] s1, from the base hinge along the leg
+    rod_mass: float  # [kg] m2, point mass per leg
+    rod_com: float  # [m] s2, from the mantle hinge along the leg
+    base_radius: float  # [m] R_b, base hinge circle radius
+    mantle_radius: float  # [m] R_p, mantle hinge circle radius
+    base_angles: tuple[float, ...]  # [rad] phi_b of legs 1..6
+    mantle_angles: tuple[float, ...]  # [rad] phi_p of legs 1..6
+    stroke_min: float  # [m] shortest actuator length, hinge to hinge
+    stroke_max: float  # [m] longest actuator length, hinge to hinge
+    effort_limit: float  # [N] actuator force limit (URDF)
+    velocity_limit: float  # [m/s] actuator speed limit (URDF)
+    cone_limit: float  # [rad] universal-joint tilt limit from the home leg direction
+    condition_limit: float  # [-] max condition number of the dimensionless Jacobian
+    gravity: float  # [m/s²] magnitude, acting along -Z
+    mantle_cone_radius: float = 0.32  # [m] visual only
+    mantle_cone_height: float = 0.38  # [m] visual only
+    concave_inner_radius: float = 0.30  # [m] visual only
+    concave_height: float = 0.26  # [m] visual only
+    base_ring_radius: float = 0.40  # [m] visual only
+
+    def __post_init__(self) -> None:
+        for name in (
+            "mantle_mass", "mantle_com_height", "home_height", "cylinder_com", "rod_com",
+            "base_radius", "mantle_radius", "stroke_min", "stroke_max", "effort_limit",
+            "velocity_limit",
+            "cone_limit", "condition_limit", "mantle_cone_radius", "mantle_cone_height",
+            "concave_inner_radius", "concave_height", "base_ring_radius",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ParameterError(f"{name} = {value!r} must be finite and > 0")
+        for name in ("cylinder_mass", "rod_mass", "gravity"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(f"{name} = {value!r} must be finite and >= 0")
+        inertia = self.mantle_inertia
+        if len(inertia) != 3 or not all(math.isfinite(i) and i > 0 for i in inertia):
+            raise ParameterError(f"mantle_inertia = {inertia!r} must be three values > 0")
+        a, b, c = inertia
+        if a + b < c or b + c < a or a + c < b:
+            raise ParameterError(f"mantle_inertia = {inertia!r} violates the triangle inequality")
+        for name in ("base_angles", "mantle_angles"):
+            angles = getattr(self, name)
+            if len(angles) != 6 or not all(math.isfinite(x) for x in angles):
+                raise ParameterError(f"{name} must hold six finite angles, got {angles!r}")
+        for name, pts in (("base", self.base_points), ("mantle", self.mantle_points)):
+            dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
+            np.fill_diagonal(dist, np.inf)
+            if dist.min() < 1e-6:
+                i, j = np.unravel_index(np.argmin(dist), dist.shape)
+                raise ParameterError(f"{name} hinge points {i + 1} and {j + 1} coincide")
+        if self.stroke_min >= self.stroke_max:
+            raise ParameterError(
+                f"stroke [{self.stroke_min}, {self.stroke_max}] m is empty"
+            )
+        for i, length in enumerate(self.home_leg_lengths, start=1):
+            if not self.stroke_min <= length <= self.stroke_max:
+                raise ParameterError(
+                    f"home length of leg {i} = {length:.6g} m outside stroke "
+                    f"[{self.stroke_min:.6g}, {self.stroke_max:.6g}] m"
+                )
+
+    # -- derived geometry (cached: the dataclass is frozen) --------------------
+    @cached_property
+    def base_points(self) -> np.ndarray:
+        """(6, 3) base hinge points b_i in the base frame [m]."""
+        phi = np.asarray(self.base_angles)
+        return self.base_radius * np.stack([np.cos(phi), np.sin(phi), np.zeros(6)], axis=1)
+
+    @cached_property
+    def mantle_points(self) -> np.ndarray:
+        """(6, 3) mantle hinge points a_i in the mantle frame [m]."""
+        phi = np.asarray(self.mantle_angles)
+        return self.mantle_radius * np.stack([np.cos(phi), np.sin(phi), np.zeros(6)], axis=1)
+
+    @cached_property
+    def home_pose(self) -> np.ndarray:
+        """Home task coordinates X0 = (0, 0, h, 0, 0, 0) [m, rad]."""
+        return np.array([0.0, 0.0, self.home_height, 0.0, 0.0, 0.0])
+
+    @cached_property
+    def home_leg_vectors(self) -> np.ndarray:
+        """(6, 3) vectors from b_i to the mantle hinge a_i at home [m], base frame."""
+        return self.mantle_points + np.array([0.0, 0.0, self.home_height]) - self.base_points
+
+    @cached_property
+    def home_leg_lengths(self) -> np.ndarray:
+        """(6,) leg lengths at home [m]."""
+        return np.linalg.norm(self.home_leg_vectors, axis=1)
+
+    @cached_property
+    def home_leg_directions(self) -> np.ndarray:
+        """(6, 3) unit leg directions at home, base frame."""
+        return self.home_leg_vectors / self.home_leg_lengths[:, None]
+
+    # -- construction ------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path: str | Path | None = None) -> CrusherParameters:
+        """Read a parameter file in the paper's units and convert it to SI.
+
+        ``path`` defaults to the repository's ``crusher_pin/data/crusher.toml``.
+        """
+        path = Path(path) if path is not None else DEFAULT_PARAMETER_FILE
+        try:
+            raw = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ParameterError(f"cannot read parameter file {path}: {exc}") from exc
+        try:
+            m, a, h, ws, env = (raw[k] for k in ("mantle", "actuator", "hinges", "workspace",
+                                                 "environment"))
+            vis = raw.get("visual", {})
+            visual = {
+                f: vis[f"{f}_mm"] * MM
+                for f in ("mantle_cone_radius", "mantle_cone_height", "concave_inner_radius",
+                          "concave_height", "base_ring_radius")
+                if f"{f}_mm" in vis
+            }
+            return cls(
+                mantle_mass=float(m["mass_kg"]),
+                mantle_inertia=tuple(float(i) * KG_MM2 for i in m["inertia_kg_mm2"]),
+                mantle_com_height=m["com_height_mm"] * MM,
+                home_height=m["home_height_mm"] * MM,
+                cylinder_mass=float(a["cylinder_mass_kg"]),
+                cylinder_com=a["cylinder_com_mm"] * MM,
+                rod_mass=float(a["rod_mass_kg"]),
+                rod_com=a["rod_com_mm"] * MM,
+                stroke_min=a["stroke_mm"][0] * MM,
+                stroke_max=a["stroke_mm"][1] * MM,
+                effort_limit=float(a["effort_limit_n"]),
+                velocity_limit=a["velocity_limit_mm_s"] * MM,
+                base_radius=h["base_radius_mm"] * MM,
+                mantle_radius=h["mantle_radius_mm"] * MM,
+                base_angles=tuple(math.radians(x) for x in h["base_angles_deg"]),
+                mantle_angles=tuple(math.radians(x) for x in h["mantle_angles_deg"]),
+                cone_limit=math.radians(h["cone_limit_deg"]),
+                condition_limit=float(ws["condition_limit"]),
+                gravity=float(env["gravity_m_s2"]),
+                **visual,
+            )
+        except (KeyError, IndexError, TypeError) as exc:
+            raise ParameterError(f"parameter file {path}: missing or malformed entry {exc}") from exc
+
+    def replace(self, **changes: object) -> CrusherParameters:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def scaled(self, mantle: float = 1.0, legs: float = 1.0) -> CrusherParameters:
+        """A copy with the mantle's mass and inertia × ``mantle`` and the leg masses × ``legs``.
+
+        This is how the controllers' deliberately wrong models are made (SPEC §8).
+        """
+        return self.replace(
+            mantle_mass=self.mantle_mass * mantle,
+            mantle_inertia=tuple(i * mantle for i in self.mantle_inertia),
+            cylinder_mass=self.cylinder_mass * legs,
+            rod_mass=self.rod_mass * legs,
+        )
+
+
+def default_parameters() -> CrusherParameters:
+    """The parameters of the published design (the repository's parameter file)."""
+    return CrusherParameters.from_file()

@@ -1,0 +1,52 @@
+"""Orientation helpers for the task coordinates Θ = (α, β, γ): R = Rz(γ)·Ry(β)·Rx(α).
+
+All functions accept a single angle triple (3,) or a batch (..., 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rpy_matrix(theta: np.ndarray) -> np.ndarray:
+    """Rotation matrix Rz(γ)·Ry(β)·Rx(α), shape (..., 3, 3)."""
+    a, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
+    ca, sa, cb, sb, cg, sg = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(g), np.sin(g)
+    R = np.stack([
+        cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,
+        sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,
+        -sb, cb * sa, cb * ca,
+    ], axis=-1)
+    return R.reshape(R.shape[:-1] + (3, 3))
+
+
+def matrix_rpy(R: np.ndarray) -> np.ndarray:
+    """Angles (α, β, γ) of a rotation matrix, β in (-π/2, π/2); shape (..., 3)."""
+    R = np.asarray(R, dtype=float)
+    beta = np.arcsin(-np.clip(R[..., 2, 0], -1.0, 1.0))
+    alpha = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    gamma = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    return np.stack([alpha, beta, gamma], axis=-1)
+
+
+def euler_rate_matrix(theta: np.ndarray) -> np.ndarray:
+    """E(Θ) with ω = E·Θ̇, ω the angular velocity in base axes; shape (..., 3, 3)."""
+    _, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
+    cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)
+    z = np.zeros_like(b)
+    E = np.stack([cg * cb, -sg, z, sg * cb, cg, z, -sb, z, z + 1.0], axis=-1)
+    return E.reshape(E.shape[:-1] + (3, 3))
+
+
+def euler_rate_matrix_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
+    """Ė(Θ, Θ̇), the time derivative of :func:`euler_rate_matrix`; shape (..., 3, 3)."""
+    _, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
+    _, bd, gd = np.moveaxis(np.asarray(theta_dot, dtype=float), -1, 0)
+    cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)
+    z = np.zeros_like(b)
+    Ed = np.stack([
+        -sg * gd * cb - cg * sb * bd, -cg * gd, z,
+        cg * gd * cb - sg * sb * bd, -sg * gd, z,
+        -cb * bd, z, z,
+    ], axis=-1)
+    return Ed.reshape(Ed.shape[:-1] + (3, 3))

@@ -1,0 +1,93 @@
+"""The checked-in URDF is the generator's output, loads everywhere, and its inertias are valid."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yourdfpy
+
+from crusher_pin import urdf as gen
+from crusher_pin.model import DEFAULT_URDF
+
+
+def test_checked_in_urdf_matches_generator():
+    assert gen.stale_files(gen.REPO_URDF_DIR) == [], "run `python -m crusher_pin.urdf`"
+    assert gen.main(["--check"]) == 0
+
+
+def test_check_mode_detects_a_stale_file(tmp_path):
+    gen.write(tmp_path)
+    assert gen.main(["--check", "--dir", str(tmp_path)]) == 0
+    path = tmp_path / gen.URDF_NAME
+    path.write_text(path.read_text().replace('value="182.0"', 'value="181.0"'))
+    assert gen.stale_files(tmp_path) == [gen.URDF_NAME]
+    assert gen.main(["--check", "--dir", str(tmp_path)]) == 1
+
+
+def test_loads_in_pinocchio_with_visuals():
+    model = pin.buildModelFromUrdf(str(DEFAULT_URDF))
+    assert (model.nq, model.nv) == (25, 24)
+    assert model.joints[model.getJointId("mantle_joint")].shortname() == "JointModelFreeFlyer"
+    for i in range(1, 7):
+        j = model.getJointId(f"leg{i}_actuator")
+        assert model.joints[j].shortname() == "JointModelPZ"
+        assert model.lowerPositionLimit[model.idx_qs[j]] == pytest.approx(0.305)
+        assert model.upperPositionLimit[model.idx_qs[j]] == pytest.approx(0.405)
+        assert model.effortLimit[model.idx_vs[j]] == pytest.approx(10000.0)
+    visual = pin.buildGeomFromUrdf(model, str(DEFAULT_URDF), pin.GeometryType.VISUAL,
+                                   package_dirs=[str(DEFAULT_URDF.parent)])
+    meshes = [g.meshPath for g in visual.geometryObjects if g.meshPath.endswith(".obj")]
+    assert len(meshes) == 2  # the mantle cone and the concave bowl
+    assert visual.ngeoms == 2 + 1 + 12  # + base ring + cylinder and rod per leg
+
+
+def test_loads_in_yourdfpy():
+    robot = yourdfpy.URDF.load(str(DEFAULT_URDF), load_meshes=False)
+    assert {"base", "mantle"} <= set(robot.link_map)
+    assert robot.joint_map["mantle_joint"].type == "floating"
+    assert len([j for j in robot.joint_map.values() if j.type == "prismatic"]) == 6
+
+
+def test_loop_joints_declared(params):
+    text = DEFAULT_URDF.read_text()
+    assert text.count('<loop_joint name="leg') == 6
+    assert 'type="spherical"' in text
+
+
+def _inertia_problems(name, inertial) -> list[str]:
+    m, inertia = inertial.mass, inertial.inertia
+    problems = []
+    if not (np.isfinite(m) and m >= 0):
+        problems.append(f"{name}: mass {m}")
+    if not np.all(np.isfinite(inertia)):
+        problems.append(f"{name}: inertia not finite")
+        return problems
+    if not np.allclose(inertia, inertia.T, atol=1e-15):
+        problems.append(f"{name}: inertia not symmetric")
+    ev = np.linalg.eigvalsh(inertia)
+    if ev.min() < -1e-12:
+        problems.append(f"{name}: inertia not positive semidefinite {ev}")
+    a, b, c = ev
+    if a + b < c - 1e-12:
+        problems.append(f"{name}: principal moments {ev} violate the triangle inequality")
+    return problems
+
+
+def test_every_link_inertia_is_physical():
+    robot = yourdfpy.URDF.load(str(DEFAULT_URDF), load_meshes=False)
+    problems = []
+    for link in robot.robot.links:
+        if link.inertial is not None:
+            problems += _inertia_problems(link.name, link.inertial)
+    assert problems == []
+
+
+def test_inertia_check_reports_a_bad_link():
+    class Bad:
+        mass = 1.0
+        inertia = np.diag([1.0, 1.0, 3.0])
+
+    assert _inertia_problems("bad", Bad()) == [
+        "bad: principal moments [1. 1. 3.] violate the triangle inequality"
+    ]
