@@ -11,6 +11,7 @@ Units are SI throughout (m, kg, kg·m², N, s, rad).
 """
 
 from .errors import CrusherError
+from .lagrange import LagrangeModel
 from .model import Crusher, load, load_closed_chain
 from .parameters import CrusherParameters, default_parameters
 
@@ -20,6 +21,7 @@ __all__ = [
     "Crusher",
     "CrusherError",
     "CrusherParameters",
+    "LagrangeModel",
     "__version__",
     "default_parameters",
     "load",

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .rotations import euler_rate_matrix, euler_rate_matrix_dot, rpy_matrix
+from .rotations import euler_rate_matrix, euler_rate_matrix_dot, euler_rates, rpy_matrix
 
 if TYPE_CHECKING:
     from .model import Crusher
@@ -72,23 +72,25 @@ class TreeDynamics:
     def task_acceleration(self, X, Xd, R, v, a) -> np.ndarray:
         """Ẍ from the free-flyer's LOCAL velocity and acceleration."""
         vm, am = v[self.c.mantle_v], a[self.c.mantle_v]
-        pdd = R @ (am[:3] + np.cross(vm[3:], vm[:3]))
+        w, u = vm[3:], vm[:3]
+        cor = np.array([w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2],
+                        w[0] * u[1] - w[1] * u[0]])
+        pdd = R @ (am[:3] + cor)
         omega_dot = R @ am[3:]
-        E = euler_rate_matrix(X[3:])
-        thdd = np.linalg.solve(E, omega_dot - euler_rate_matrix_dot(X[3:], Xd[3:]) @ Xd[3:])
+        thdd = euler_rates(X[3:], omega_dot - euler_rate_matrix_dot(X[3:], Xd[3:]) @ Xd[3:])
         return np.concatenate([pdd, thdd])
 
     def forward(self, X, Xd, tau, disturbance=None) -> np.ndarray:
         """Ẍ for actuator forces τ (and an optional task disturbance) at (X, Ẋ)."""
         R = rpy_matrix(X[3:])
-        q, v = self.c._configuration(X, R), self.c._velocity(X, Xd, R)
-        E = euler_rate_matrix(X[3:]) if disturbance is not None else None
+        E = euler_rate_matrix(X[3:])
+        q, v = self.c._assemble(X[:3], R, Xd[:3], E @ Xd[3:])
         a = self.tree_forward(q, v, self.actuation(tau, R, E, disturbance))
         return self.task_acceleration(X, Xd, R, v, a)
 
     def _tree_state(self, X, Xd):
         R = rpy_matrix(X[3:])
-        return R, self.c._configuration(X, R), self.c._velocity(X, Xd, R)
+        return (R, *self.c._assemble(X[:3], R, Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:]))
 
     def tree_acceleration(self, X, Xd, Xdd, R, q, v) -> tuple[np.ndarray, np.ndarray]:
         """(a, Jc): tree acceleration consistent with the loops for Ẍ, and the constraint Jacobian."""

@@ -66,9 +66,15 @@ def leg_lengths(geom: LegGeometry, X: np.ndarray) -> np.ndarray:
     return leg_vectors(geom, X)[3]
 
 
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]
+
+
 def jacobian_from(Ra: np.ndarray, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """(6, 6) leg Jacobian from R·a_i and u_i: row i = [u_iᵀ, ((R·a_i) × u_i)ᵀ·E(Θ)]."""
-    return np.hstack([u, np.cross(Ra, u) @ euler_rate_matrix(theta)])
+    J = np.empty((6, 6))
+    J[:, :3] = u
+    J[:, 3:] = (Ra[:, _NEXT] * u[:, _PREV] - Ra[:, _PREV] * u[:, _NEXT]) @ euler_rate_matrix(theta)
+    return J
 
 
 def jacobian(geom: LegGeometry, X: np.ndarray) -> np.ndarray:
@@ -89,7 +95,7 @@ def check_workspace(geom: LegGeometry, X: np.ndarray) -> None:
     """Raise unless X is inside the workspace: stroke, hinge cone, singularity."""
     _, Ra, _, l, u = leg_vectors(geom, X)
     check_lengths(geom, l)
-    tilt = np.arccos(np.clip(np.einsum("ij,ij->i", u, geom.home_directions), -1.0, 1.0))
+    tilt = np.arccos(np.clip((u * geom.home_directions).sum(1), -1.0, 1.0))
     k = int(np.argmax(tilt))
     if tilt[k] > geom.cone_limit:
         raise JointLimitError(k + 1, float(tilt[k]), geom.cone_limit)

@@ -130,24 +130,35 @@ class ClosedChainModel:
             self.visual_model = pin.buildGeomFromUrdfString(
                 self.model, text, pin.GeometryType.VISUAL, package_dirs=[str(path.parent)]
             )
-        self.rigid_models = pin.StdVec_RigidConstraintModel()
-        self.anchor_models = []
+        self.rigid_models, self.rigid_datas = self.rigid_constraints()
+        self.anchor_models = [
+            pin.PointAnchorConstraintModel(self.model, lj.joint1, lj.placement1,
+                                           lj.joint2, lj.placement2)
+            for lj in self.loops
+        ]
+        self.anchor_datas = [cm.createData() for cm in self.anchor_models]
+        self.n_constraints = 3 * len(self.loops)
+
+    def rigid_constraints(self, baumgarte: tuple[float, float] | None = None):
+        """New (models, datas) containers of 3-D rigid loop constraints for constraintDynamics.
+
+        ``baumgarte`` = (Kp [1/s²], Kd [1/s]) sets the drift corrector
+        a_err + Kd·v_err + Kp·p_err = 0; None leaves it off.
+        """
+        models = pin.StdVec_RigidConstraintModel()
         for lj in self.loops:
             cm = pin.RigidConstraintModel(
                 pin.ContactType.CONTACT_3D, self.model, lj.joint1, lj.placement1,
                 lj.joint2, lj.placement2, pin.ReferenceFrame.LOCAL,
             )
             cm.name = lj.name
-            self.rigid_models.append(cm)
-            self.anchor_models.append(
-                pin.PointAnchorConstraintModel(self.model, lj.joint1, lj.placement1,
-                                               lj.joint2, lj.placement2)
-            )
-        self.rigid_datas = pin.StdVec_RigidConstraintData()
-        for cm in self.rigid_models:
-            self.rigid_datas.append(cm.createData())
-        self.anchor_datas = [cm.createData() for cm in self.anchor_models]
-        self.n_constraints = 3 * len(self.loops)
+            if baumgarte is not None:
+                cm.setBaumgarteCorrectorParameters(pin.BaumgarteCorrectorParameters(*baumgarte))
+            models.append(cm)
+        datas = pin.StdVec_RigidConstraintData()
+        for cm in models:
+            datas.append(cm.createData())
+        return models, datas
 
     def loop_residuals(self, q: np.ndarray) -> np.ndarray:
         """(n_loops, 3) position error of each closure at q, world axes [m]."""

@@ -18,7 +18,7 @@ from .errors import URDFError
 from .kinematics import LegGeometry, as_vector
 from .loops import ClosedChainModel
 from .parameters import CrusherParameters, default_parameters
-from .rotations import euler_rate_matrix, matrix_rpy, rpy_matrix
+from .rotations import euler_rate_matrix, euler_rates, matrix_rpy, rpy_matrix
 from .urdf import REPO_URDF_DIR, URDF_NAME, write
 
 DEFAULT_URDF = REPO_URDF_DIR / URDF_NAME
@@ -67,6 +67,14 @@ class Crusher:
         )
         self._check_against(params)
         self._q0 = pin.neutral(model)
+        self._hinge_T = np.ascontiguousarray(np.swapaxes(self.geometry.hinge_rotations, 1, 2))
+        self._legq_x, self._legq_y, self._legq_l = (self.leg_q[:, k].copy() for k in range(3))
+        self._legv_x, self._legv_y, self._legv_l = (self.leg_v[:, k].copy() for k in range(3))
+        # [ω]× = (ω @ _skew_basis).reshape(3, 3)
+        basis = np.zeros((3, 3, 3))
+        for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+            basis[k, i, j], basis[k, j, i] = -1.0, 1.0
+        self._skew_basis = basis.reshape(3, 9)
         self.dynamics = dynamics.TreeDynamics(self)
 
     def _check_against(self, p: CrusherParameters) -> None:
@@ -139,41 +147,52 @@ class Crusher:
         return self._velocity(X, Xd)
 
     def _configuration(self, X: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
-        g = self.geometry
         R = rpy_matrix(X[3:]) if R is None else R
-        d = X[:3] + g.mantle_points @ R.T - g.base_points
-        qx, qy, l, _, _ = kinematics.hinge_angles(g, d)
-        q = self._q0.copy()
-        q[self.mantle_q] = np.concatenate([X[:3], pin.Quaternion(R).coeffs()])
-        q[self.leg_q[:, 0]], q[self.leg_q[:, 1]], q[self.leg_q[:, 2]] = qx, qy, l
-        return q
+        return self._assemble(X[:3], R)[0]
 
     def _velocity(self, X: np.ndarray, Xd: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
-        g = self.geometry
         R = rpy_matrix(X[3:]) if R is None else R
-        omega = euler_rate_matrix(X[3:]) @ Xd[3:]
+        return self._assemble(X[:3], R, Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:])[1]
+
+    def _assemble(self, p: np.ndarray, R: np.ndarray, pd: np.ndarray | None = None,
+                  omega: np.ndarray | None = None):
+        """(q, v) of the tree for mantle position p, rotation R and, optionally, the
+        mantle's velocity ṗ and angular velocity ω (base axes); v is None without them.
+
+        Every leg is closed exactly: the hinge angles follow in closed form from
+        the leg vector in its hinge frame, d_l = R_hᵀ·(p + R·a_i − b_i), and the
+        hinge rates from its derivative.
+        """
+        g = self.geometry
         Ra = g.mantle_points @ R.T
-        d = X[:3] + Ra - g.base_points
-        dd = Xd[:3] + np.cross(omega, Ra)
-        qx, qy, l, _, ul = kinematics.hinge_angles(g, d)
-        ddl = np.einsum("kji,kj->ki", g.hinge_rotations, dd)
-        ldot = np.einsum("ij,ij->i", ul, ddl)
+        dl = (self._hinge_T @ (p + Ra - g.base_points)[:, :, None])[:, :, 0]
+        l = np.sqrt((dl * dl).sum(1))
+        ul = dl / l[:, None]
+        ux, uy, uz = ul[:, 0], ul[:, 1], ul[:, 2]
+        q = self._q0.copy()
+        q[self.mantle_q] = np.concatenate([p, pin.Quaternion(R).coeffs()])
+        q[self._legq_x], q[self._legq_y], q[self._legq_l] = np.arctan2(-uy, uz), np.arcsin(ux), l
+        if pd is None:
+            return q, None
+        wx = (omega @ self._skew_basis).reshape(3, 3)  # [ω]×
+        ddl = (self._hinge_T @ (pd + Ra @ wx.T)[:, :, None])[:, :, 0]
+        ldot = (ul * ddl).sum(1)
         ud = (ddl - ldot[:, None] * ul) / l[:, None]
         v = np.zeros(self.model.nv)
-        v[self.mantle_v] = np.concatenate([R.T @ Xd[:3], R.T @ omega])
-        v[self.leg_v[:, 0]] = (ul[:, 1] * ud[:, 2] - ul[:, 2] * ud[:, 1]) / (ul[:, 1] ** 2 + ul[:, 2] ** 2)
-        v[self.leg_v[:, 1]] = ud[:, 0] / np.cos(qy)
-        v[self.leg_v[:, 2]] = ldot
-        return v
+        v[self.mantle_v] = np.concatenate([pd @ R, omega @ R])
+        v[self._legv_x] = (uy * ud[:, 2] - uz * ud[:, 1]) / (uy * uy + uz * uz)
+        v[self._legv_y] = ud[:, 0] / np.sqrt(1.0 - ux * ux)
+        v[self._legv_l] = ldot
+        return q, v
 
     def task_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(X, Ẋ) of the mantle read off a tree state (q, v)."""
-        R = pin.Quaternion(q[self.mantle_q][3:]).normalized().matrix()
+        qm = q[self.mantle_q]
+        R = pin.Quaternion(qm[3:]).normalized().matrix()
         theta = matrix_rpy(R)
         vm = v[self.mantle_v]
-        omega = R @ vm[3:]
-        thetad = np.linalg.solve(euler_rate_matrix(theta), omega)
-        return np.concatenate([q[self.mantle_q][:3], theta]), np.concatenate([R @ vm[:3], thetad])
+        thetad = euler_rates(theta, R @ vm[3:])
+        return np.concatenate([qm[:3], theta]), np.concatenate([R @ vm[:3], thetad])
 
     def loop_residual(self, q: np.ndarray) -> float:
         """Largest loop-closure position error at q [m]."""

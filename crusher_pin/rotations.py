@@ -5,11 +5,16 @@ All functions accept a single angle triple (3,) or a batch (..., 3).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pinocchio as pin
 
 
 def rpy_matrix(theta: np.ndarray) -> np.ndarray:
     """Rotation matrix Rz(γ)·Ry(β)·Rx(α), shape (..., 3, 3)."""
+    if np.ndim(theta) == 1:
+        return pin.rpy.rpyToMatrix(np.asarray(theta, dtype=float))
     a, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
     ca, sa, cb, sb, cg, sg = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(g), np.sin(g)
     R = np.stack([
@@ -22,6 +27,8 @@ def rpy_matrix(theta: np.ndarray) -> np.ndarray:
 
 def matrix_rpy(R: np.ndarray) -> np.ndarray:
     """Angles (α, β, γ) of a rotation matrix, β in (-π/2, π/2); shape (..., 3)."""
+    if np.ndim(R) == 2:
+        return pin.rpy.matrixToRpy(np.asarray(R, dtype=float))
     R = np.asarray(R, dtype=float)
     beta = np.arcsin(-np.clip(R[..., 2, 0], -1.0, 1.0))
     alpha = np.arctan2(R[..., 2, 1], R[..., 2, 2])
@@ -31,6 +38,10 @@ def matrix_rpy(R: np.ndarray) -> np.ndarray:
 
 def euler_rate_matrix(theta: np.ndarray) -> np.ndarray:
     """E(Θ) with ω = E·Θ̇, ω the angular velocity in base axes; shape (..., 3, 3)."""
+    if np.ndim(theta) == 1:
+        cb, sb, cg, sg = (math.cos(theta[1]), math.sin(theta[1]), math.cos(theta[2]),
+                          math.sin(theta[2]))
+        return np.array([[cg * cb, -sg, 0.0], [sg * cb, cg, 0.0], [-sb, 0.0, 1.0]])
     _, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
     cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)
     z = np.zeros_like(b)
@@ -40,6 +51,13 @@ def euler_rate_matrix(theta: np.ndarray) -> np.ndarray:
 
 def euler_rate_matrix_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """Ė(Θ, Θ̇), the time derivative of :func:`euler_rate_matrix`; shape (..., 3, 3)."""
+    if np.ndim(theta) == 1:
+        cb, sb, cg, sg = (math.cos(theta[1]), math.sin(theta[1]), math.cos(theta[2]),
+                          math.sin(theta[2]))
+        bd, gd = theta_dot[1], theta_dot[2]
+        return np.array([[-sg * gd * cb - cg * sb * bd, -cg * gd, 0.0],
+                         [cg * gd * cb - sg * sb * bd, -sg * gd, 0.0],
+                         [-cb * bd, 0.0, 0.0]])
     _, b, g = np.moveaxis(np.asarray(theta, dtype=float), -1, 0)
     _, bd, gd = np.moveaxis(np.asarray(theta_dot, dtype=float), -1, 0)
     cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)
@@ -50,3 +68,15 @@ def euler_rate_matrix_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarra
         -cb * bd, z, z,
     ], axis=-1)
     return Ed.reshape(Ed.shape[:-1] + (3, 3))
+
+
+def euler_rates(theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Θ̇ = E(Θ)⁻¹·ω in closed form (det E = cos β); shapes (..., 3)."""
+    theta, omega = np.asarray(theta, dtype=float), np.asarray(omega, dtype=float)
+    b, g = theta[..., 1], theta[..., 2]
+    cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)
+    wx, wy, wz = omega[..., 0], omega[..., 1], omega[..., 2]
+    ad = (cg * wx + sg * wy) / cb
+    out = np.empty(np.broadcast_shapes(theta.shape, omega.shape))
+    out[..., 0], out[..., 1], out[..., 2] = ad, cg * wy - sg * wx, wz + sb * ad
+    return out

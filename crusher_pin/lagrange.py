@@ -1,0 +1,276 @@
+"""The paper's Lagrange model of the crusher, written by hand and independently of Pinocchio.
+
+Generalized coordinates X = (p, Θ) = (x, y, z, α, β, γ), R = Rz(γ)·Ry(β)·Rx(α).
+The model holds 13 point masses (the mantle CoM, and per leg the cylinder m1
+at s1 from the base hinge and the rod m2 at s2 from the mantle hinge) and the
+mantle's rotational inertia. For a point r(X) with Jacobian J_r = ∂r/∂X and
+for the body rate ω_b = W(Θ)·Θ̇ the Lagrange equations give
+
+    M(X)   = Σ m·J_rᵀJ_r + Wᵀ·I_c·W
+    c(X,Ẋ) = Σ m·J_rᵀ·(J̇_r·Ẋ) + Wᵀ·(I_c·Ẇ·Θ̇ + ω_b × I_c·ω_b)      (= C(X,Ẋ)·Ẋ)
+    G(X)   = g·Σ m·∂z_r/∂X
+
+so that M·Ẍ + C·Ẋ + G = Jᵀ·τ (+ d), with l̇ = J·Ẋ. The Christoffel matrix
+C(X,Ẋ)_ij = Σ_k Γ_ijk·Ẋ_k is obtained exactly by polarization of the
+quadratic form c: Γ is symmetric in its last two indices, so
+C(X,Ẋ)·w = ¼·[c(X, Ẋ+w) − c(X, Ẋ−w)] (an algebraic identity, not a finite
+difference). The derivation is written out in ``docs/lagrange.md``.
+
+Every function takes a single state (6,) or a batch (..., 6). No Pinocchio.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InvalidInputError
+from .parameters import CrusherParameters
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices [v]× of (..., 3) vectors: [v]×·w = v × w."""
+    S = np.zeros(v.shape + (3,))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return S
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of (..., 3) arrays, keeping a trailing axis of 1."""
+    return (a[..., None, :] @ b[..., :, None])[..., 0]
+
+
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A·x for stacks of matrices (..., 3, 3) and vectors (..., 3)."""
+    return (A @ x[..., None])[..., 0]
+
+
+_G_LAST = np.array([0.0, 1.0])  # gravity on the last of the stacked velocities only
+_G_LAST3 = np.array([0.0, 0.0, 1.0])
+
+
+class _Pose:
+    """What the model needs that depends on the pose X only (batch shape B)."""
+
+    __slots__ = ("trig", "R", "E", "Iw", "Ra", "S", "Rc", "Sc", "u", "l", "L", "J")
+
+
+class LagrangeModel:
+    """The crusher's Lagrange dynamics M(X)·Ẍ + C(X, Ẋ)·Ẋ + G(X) = J(X)ᵀ·τ + d.
+
+    ``params`` can be any :class:`CrusherParameters` (a controller may hold a
+    deliberately wrong copy). Units: rows of M in kg (translation) and kg·m²
+    (rotation), forces N and N·m, τ the six actuator forces [N].
+
+    Implementation: every body's velocity is written through the twist of the
+    mantle frame, (ṗ, ω) = T(Θ)·Ẋ with T = diag(I, E(Θ)); each leg's two point
+    masses move with the hinge point P_i = p + R·a_i and its direction u_i, so
+    a leg's kinetic energy is ½·Ṗ_iᵀ·A_i·Ṗ_i with
+    A_i = m2·I + κ_i·(I − u_i·u_iᵀ), κ_i = (m1·s1² + m2·s2²)/l_i² − 2·m2·s2/l_i.
+    Forces are gathered as a wrench at O1 and mapped by Tᵀ (docs/lagrange.md).
+    """
+
+    def __init__(self, params: CrusherParameters) -> None:
+        self.params = params
+        self.b = params.base_points  # (6, 3) base frame
+        self.a = params.mantle_points  # (6, 3) mantle frame
+        self.mass = params.mantle_mass
+        self.inertia = np.diag(params.mantle_inertia)
+        self.com = np.array([0.0, 0.0, params.mantle_com_height])
+        self.m1, self.s1 = params.cylinder_mass, params.cylinder_com
+        self.m2, self.s2 = params.rod_mass, params.rod_com
+        self.k1 = self.m1 * self.s1**2 + self.m2 * self.s2**2
+        self.g = params.gravity
+        self._eye = np.eye(3)
+
+    # -- pose-dependent terms --------------------------------------------------------
+    def _pose(self, X: np.ndarray) -> _Pose:
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1:] != (6,):
+            raise InvalidInputError(f"X must have shape (..., 6), got {X.shape}")
+        st = _Pose()
+        B = X.shape[:-1]
+        c, s = np.cos(X[..., 3:]), np.sin(X[..., 3:])
+        ca, cb, cg = c[..., 0], c[..., 1], c[..., 2]
+        sa, sb, sg = s[..., 0], s[..., 1], s[..., 2]
+        st.trig = (cb, sb, cg, sg)
+        R = np.empty(B + (3, 3))
+        cgsb, sgsb = cg * sb, sg * sb
+        R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cg * cb, cgsb * sa - sg * ca, cgsb * ca + sg * sa
+        R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = sg * cb, sgsb * sa + cg * ca, sgsb * ca - cg * sa
+        R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = -sb, cb * sa, cb * ca
+        E = np.zeros(B + (3, 3))  # ω = E·Θ̇ (base axes)
+        E[..., 0, 0], E[..., 0, 1], E[..., 1, 0], E[..., 1, 1] = cg * cb, -sg, sg * cb, cg
+        E[..., 2, 0], E[..., 2, 2] = -sb, 1.0
+        st.R, st.E = R, E
+        Rt = np.swapaxes(R, -1, -2)
+        st.Iw = R @ self.inertia @ Rt  # mantle inertia about its CoM, base axes
+        st.Ra = self.a @ Rt  # (B, 6, 3): R·a_i
+        st.Rc = self.com @ Rt  # (B, 3): R·(0, 0, h1)
+        st.S, st.Sc = _skew(st.Ra), _skew(st.Rc)
+        d = X[..., None, :3] + st.Ra - self.b
+        l2 = _dot(d, d)
+        st.l = np.sqrt(l2)  # (B, 6, 1)
+        st.u = d / st.l
+        # twist-space inertia Λ of mantle and legs at O1 (base axes), v = (ṗ, ω)
+        kappa = (self.k1 / l2 - 2.0 * self.m2 * self.s2 / st.l)[..., None]
+        A = (self.m2 + kappa) * self._eye - kappa * (st.u[..., :, None] * st.u[..., None, :])
+        AS = A @ st.S
+        L = np.empty(B + (6, 6))
+        L[..., :3, :3] = self.mass * self._eye + A.sum(-3)
+        L[..., :3, 3:] = -self.mass * st.Sc - AS.sum(-3)
+        L[..., 3:, :3] = np.swapaxes(L[..., :3, 3:], -1, -2)
+        L[..., 3:, 3:] = st.Iw - self.mass * st.Sc @ st.Sc - (st.S @ AS).sum(-3)
+        st.L = L
+        st.J = np.empty(B + (6, 6))  # leg Jacobian rows [u_iᵀ, (R·a_i × u_i)ᵀ·E]
+        st.J[..., :3] = st.u
+        st.J[..., 3:] = (st.S @ st.u[..., None])[..., 0] @ E
+        return st
+
+    def _mass(self, st: _Pose) -> np.ndarray:
+        T = np.zeros(st.E.shape[:-2] + (6, 6))
+        T[..., :3, :3] = self._eye
+        T[..., 3:, 3:] = st.E
+        return np.swapaxes(T, -1, -2) @ st.L @ T
+
+    @staticmethod
+    def _wrench_to_X(st: _Pose, f: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """Generalized force (f, Eᵀ·n) of a wrench at O1: force f, moment n, base axes.
+
+        f and n are (B, 3) or, for several velocities, (B, k, 3).
+        """
+        out = np.empty(f.shape[:-1] + (6,))
+        out[..., :3] = f
+        if n.ndim == st.E.ndim:  # (B, k, 3) rows times (B, 3, 3)
+            out[..., 3:] = n @ st.E
+        else:
+            out[..., 3:] = (n[..., None, :] @ st.E)[..., 0, :]
+        return out
+
+    def _quadratic(self, st: _Pose, U: np.ndarray, gscale: np.ndarray | None = None) -> np.ndarray:
+        """c(X, u) = C(X, u)·u for velocities U of shape (B, k, 6) sharing the pose.
+
+        With ``gscale`` (k,), velocity j also gets gscale[j]·G(X): gravity acts
+        like an upward acceleration g·e_z of every point mass.
+        """
+        pd, thd = U[..., :3], U[..., 3:]
+        omega = thd @ np.swapaxes(st.E, -1, -2)  # (B, k, 3)
+        cb, sb, cg, sg = (t[..., None] for t in st.trig)
+        ad, bd, gd = thd[..., 0], thd[..., 1], thd[..., 2]
+        wd = np.empty(omega.shape)  # Ė·Θ̇: the part of ω̇ that does not come from Θ̈
+        wd[..., 0] = -(sg * gd * cb + cg * sb * bd) * ad - cg * gd * bd
+        wd[..., 1] = (cg * gd * cb - sg * sb * bd) * ad - sg * gd * bd
+        wd[..., 2] = -cb * bd * ad
+        w2 = _dot(omega, omega)  # (B, k, 1)
+        # mantle: Newton-Euler bias wrench at O1, using ω × (ω × r) = ω·(ω·r) − r·|ω|²
+        Rc, Sc = st.Rc[..., None, :], st.Sc[..., None, :, :]
+        acc = -_mv(Sc, wd) + omega * _dot(omega, Rc) - Rc * w2
+        if gscale is not None:
+            gz = self.g * np.asarray(gscale, dtype=float)[:, None] * self._eye[2]  # (k, 3)
+            acc = acc + gz
+        f = self.mass * acc
+        Iw = st.Iw[..., None, :, :]
+        Iwo = _mv(Iw, omega)
+        n = _mv(Sc, f) + _mv(Iw, wd) + _mv(_skew(omega), Iwo)
+        # legs: hinge-point kinematics, then the two point masses on the leg axis
+        S, Ra = st.S[..., None, :, :, :], st.Ra[..., None, :, :]
+        u, l = st.u[..., None, :, :], st.l[..., None, :, :]
+        om = omega[..., None, :]
+        Pd = pd[..., None, :] - _mv(S, om)
+        Pdd = -_mv(S, wd[..., None, :]) + om * (Ra @ omega[..., :, None]) - Ra * w2[..., None, :]
+        ld = _dot(u, Pd)
+        ud = (Pd - ld * u) / l
+        ldd = _dot(ud, Pd) + _dot(u, Pdd)
+        udd = (Pdd - ldd * u - 2.0 * ld * ud) / l
+        y = Pdd - self.s2 * udd  # rod acceleration
+        ac = self.s1 * udd  # cylinder acceleration
+        if gscale is not None:
+            y, ac = y + gz[:, None, :], ac + gz[:, None, :]
+        Nac = (ac - _dot(u, ac) * u) / l
+        Ny = (y - _dot(u, y) * u) / l
+        fl = (self.m1 * self.s1) * Nac + self.m2 * (y - self.s2 * Ny)
+        f = f + fl.sum(-2)
+        n = n + _mv(S, fl).sum(-2)
+        return self._wrench_to_X(st, f, n)
+
+    def _gravity(self, st: _Pose) -> np.ndarray:
+        return self._quadratic(st, np.zeros(st.E.shape[:-2] + (1, 6)), np.ones(1))[..., 0, :]
+
+    def _state(self, X: np.ndarray) -> _Pose:
+        return self._pose(X)
+
+    # -- public ------------------------------------------------------------------------
+    def mass_matrix(self, X: np.ndarray) -> np.ndarray:
+        """M(X) (..., 6, 6), symmetric positive definite."""
+        return self._mass(self._state(X))
+
+    def coriolis(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """C(X, Ẋ)·Ẋ (..., 6): the Coriolis and centrifugal forces [N, N·m]."""
+        return self._quadratic(self._state(X), np.asarray(Xd, dtype=float)[..., None, :])[..., 0, :]
+
+    def coriolis_product(self, X: np.ndarray, Xd: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """C(X, Ẋ)·w (..., 6) with the Christoffel C, by polarization."""
+        Xd, w = np.asarray(Xd, dtype=float), np.asarray(w, dtype=float)
+        c = self._quadratic(self._state(X), np.stack([Xd + w, Xd - w], axis=-2))
+        return 0.25 * (c[..., 0, :] - c[..., 1, :])
+
+    def coriolis_matrix(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """C(X, Ẋ) (..., 6, 6), C_ij = Σ_k Γ_ijk(X)·Ẋ_k (Christoffel symbols of M)."""
+        Xd = np.asarray(Xd, dtype=float)
+        eye = np.eye(6)
+        U = np.concatenate([Xd[..., None, :] + eye, Xd[..., None, :] - eye], axis=-2)
+        c = self._quadratic(self._state(X), U)
+        return 0.25 * np.swapaxes(c[..., :6, :] - c[..., 6:, :], -1, -2)
+
+    def gravity(self, X: np.ndarray) -> np.ndarray:
+        """G(X) (..., 6): gravity's generalized force [N, N·m]."""
+        return self._gravity(self._state(X))
+
+    def jacobian(self, X: np.ndarray) -> np.ndarray:
+        """J(X) (..., 6, 6) with l̇ = J·Ẋ."""
+        return self._state(X).J
+
+    def terms(self, X: np.ndarray, Xd: np.ndarray, w: np.ndarray | None = None):
+        """(M, C(X,Ẋ)·w, G, J) in one pass; w defaults to Ẋ (then C·w = c(X, Ẋ))."""
+        st = self._pose(X)
+        Xd = np.asarray(Xd, dtype=float)
+        if w is None:
+            c = self._quadratic(st, np.stack([Xd, np.zeros_like(Xd)], axis=-2), _G_LAST)
+            cw = c[..., 0, :]
+        else:
+            w = np.asarray(w, dtype=float)
+            U = np.stack([Xd + w, Xd - w, np.zeros_like(Xd)], axis=-2)
+            c = self._quadratic(st, U, _G_LAST3)
+            cw = 0.25 * (c[..., 0, :] - c[..., 1, :])
+        return self._mass(st), cw, c[..., -1, :], st.J
+
+    def forward_dynamics(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray,
+                         disturbance: np.ndarray | None = None) -> np.ndarray:
+        """Ẍ = M⁻¹·(Jᵀ·τ + d − C·Ẋ − G) [m/s², rad/s²]."""
+        M, c, G, J = self.terms(X, Xd)
+        f = (np.asarray(tau, dtype=float)[..., None, :] @ J)[..., 0, :] - c - G
+        if disturbance is not None:
+            f = f + disturbance
+        return np.linalg.solve(M, f[..., None])[..., 0]
+
+    def inverse_dynamics(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray,
+                         disturbance: np.ndarray | None = None) -> np.ndarray:
+        """τ = J⁻ᵀ·(M·Ẍ + C·Ẋ + G − d) [N]."""
+        M, c, G, J = self.terms(X, Xd)
+        f = (M @ np.asarray(Xdd, dtype=float)[..., None])[..., 0] + c + G
+        if disturbance is not None:
+            f = f - disturbance
+        return np.linalg.solve(np.swapaxes(J, -1, -2), f[..., None])[..., 0]
+
+    def energy(self, X: np.ndarray, Xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(kinetic ½·ẊᵀMẊ, gravitational potential) [J], potential zero at the base plane."""
+        st = self._state(X)
+        Xd = np.asarray(Xd, dtype=float)
+        T = 0.5 * np.einsum("...i,...ij,...j->...", Xd, self._mass(st), Xd)
+        X = np.asarray(X, dtype=float)
+        z_m = X[..., 2] + st.Rc[..., 2]
+        z_top = X[..., 2, None] + st.Ra[..., 2]
+        z_cyl = self.s1 * st.u[..., 2]
+        z_rod = z_top - self.s2 * st.u[..., 2]
+        V = self.g * (self.mass * z_m + self.m1 * z_cyl.sum(-1) + self.m2 * z_rod.sum(-1))
+        return T, V

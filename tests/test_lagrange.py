@@ -1,0 +1,91 @@
+"""The Lagrange model: known answers, structure (symmetry, skew-symmetry), batches, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin import crossval
+from crusher_pin import known_answers as ka
+from crusher_pin.errors import InvalidInputError
+
+
+@pytest.fixture(scope="module")
+def lm(params):
+    return cp.LagrangeModel(params)
+
+
+def test_home_mass_matrix_and_static_forces(lm, params):
+    X0 = params.home_pose
+    err = np.abs(np.diag(lm.mass_matrix(X0)) - ka.HOME_MASS_DIAGONAL)
+    assert np.all(err <= ka.HOME_MASS_DIAGONAL_DIGITS), err
+    tau = lm.inverse_dynamics(X0, np.zeros(6), np.zeros(6))
+    np.testing.assert_allclose(tau, ka.HOME_STATIC_FORCE, atol=5e-3)
+    mantle_only = cp.LagrangeModel(params.scaled(legs=0.0))
+    np.testing.assert_allclose(mantle_only.inverse_dynamics(X0, np.zeros(6), np.zeros(6)),
+                               ka.HOME_STATIC_FORCE_MANTLE_ONLY, atol=5e-3)
+
+
+def test_mass_matrix_is_symmetric_positive_definite(lm, poses):
+    M = lm.mass_matrix(poses)
+    np.testing.assert_allclose(M, np.swapaxes(M, -1, -2), rtol=0, atol=1e-13)
+    assert np.linalg.eigvalsh(M).min() > 0
+
+
+def test_mdot_minus_2c_is_skew(lm, poses, rng):
+    # Ṁ from central differences (h = 1e-6): truncation ~1e-12, rounding ~1e-10 of ‖Ṁ‖
+    worst = max(crossval.skew_residual(lm, X, rng.normal(size=6)) for X in poses[:50])
+    assert worst <= 1e-8
+
+
+def test_coriolis_matrix_reproduces_the_coriolis_vector(lm, poses, rng):
+    Xd = rng.normal(size=(50, 6))
+    C = lm.coriolis_matrix(poses[:50], Xd)
+    np.testing.assert_allclose((C @ Xd[..., None])[..., 0], lm.coriolis(poses[:50], Xd),
+                               rtol=0, atol=1e-12)
+    w = rng.normal(size=(50, 6))
+    np.testing.assert_allclose(lm.coriolis_product(poses[:50], Xd, w),
+                               (C @ w[..., None])[..., 0], rtol=0, atol=1e-12)
+
+
+def test_christoffel_c_is_symmetric_in_its_velocity_arguments(lm, poses, rng):
+    u, w = rng.normal(size=6), rng.normal(size=6)
+    X = poses[0]
+    np.testing.assert_allclose(lm.coriolis_matrix(X, u) @ w, lm.coriolis_matrix(X, w) @ u,
+                               atol=1e-12)
+
+
+def test_gravity_is_the_gradient_of_the_potential(lm, poses):
+    h = 1e-6
+    for X in poses[:20]:
+        grad = [(lm.energy(X + h * e, np.zeros(6))[1] - lm.energy(X - h * e, np.zeros(6))[1])
+                / (2 * h) for e in np.eye(6)]
+        np.testing.assert_allclose(lm.gravity(X), grad, rtol=1e-7, atol=1e-7)
+
+
+def test_batch_equals_one_at_a_time(lm, poses, rng):
+    Xd, tau = rng.normal(size=(20, 6)), rng.uniform(100, 700, (20, 6))
+    batch = lm.forward_dynamics(poses[:20], Xd, tau)
+    single = np.array([lm.forward_dynamics(X, v, t) for X, v, t in zip(poses[:20], Xd, tau)])
+    np.testing.assert_allclose(batch, single, rtol=1e-13, atol=1e-12)
+
+
+def test_inverse_inverts_forward_with_disturbance(lm, poses, rng):
+    X, Xd, Xdd = poses[3], rng.normal(size=6), rng.normal(size=6)
+    d = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])
+    tau = lm.inverse_dynamics(X, Xd, Xdd, disturbance=d)
+    np.testing.assert_allclose(lm.forward_dynamics(X, Xd, tau, disturbance=d), Xdd, atol=1e-11)
+
+
+def test_lagrange_module_does_not_use_pinocchio():
+    import crusher_pin.lagrange as mod
+
+    source = open(mod.__file__).read()
+    assert "pinocchio" not in source.replace("No Pinocchio", "").replace(
+        "independently of Pinocchio", "").replace("without Pinocchio", "")
+
+
+def test_bad_state_shape(lm):
+    with pytest.raises(InvalidInputError, match="shape"):
+        lm.mass_matrix(np.zeros(5))
