@@ -14,16 +14,26 @@ from .errors import CrusherError
 from .lagrange import LagrangeModel
 from .model import Crusher, load, load_closed_chain
 from .parameters import CrusherParameters, default_parameters
+from .result import SimulationResult
+from .simulation import SimulationConfig, simulate
+from .trajectory import PrecessionTrajectory
+from .controllers import ComputedTorqueController, RobustController
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ComputedTorqueController",
     "Crusher",
     "CrusherError",
     "CrusherParameters",
     "LagrangeModel",
+    "PrecessionTrajectory",
+    "RobustController",
+    "SimulationConfig",
+    "SimulationResult",
     "__version__",
     "default_parameters",
     "load",
     "load_closed_chain",
+    "simulate",
 ]

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .rotations import euler_rate_matrix, euler_rate_matrix_dot, euler_rates, rpy_matrix
+from .rotations import (euler_moment, euler_rate_matrix, euler_rate_matrix_dot, euler_rates,
+                        rpy_matrix)
 
 if TYPE_CHECKING:
     from .model import Crusher
@@ -25,14 +26,13 @@ PROXIMAL_MU = 1e-10
 PROXIMAL_MAX_ITER = 10
 
 
-def disturbance_wrench(R: np.ndarray, E: np.ndarray, d: np.ndarray) -> np.ndarray:
+def disturbance_wrench(R: np.ndarray, theta: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Free-flyer generalized force (LOCAL frame at O1) of a generalized force d on X.
 
     d = (f, Eᵀ·m): f the force [N] and m the moment [N·m] in base axes, so the
     wrench is (f, E⁻ᵀ·d_rot), expressed in the mantle frame.
     """
-    m = np.linalg.solve(E.T, d[3:])
-    return np.concatenate([R.T @ d[:3], R.T @ m])
+    return np.concatenate([d[:3] @ R, euler_moment(theta, d[3:]) @ R])
 
 
 class TreeDynamics:
@@ -59,13 +59,15 @@ class TreeDynamics:
         """(6, 3) loop-closure forces of the last :meth:`tree_forward` call [N] (LOCAL)."""
         return self.data.lambda_c.reshape(6, 3).copy()
 
-    def actuation(self, tau: np.ndarray, R: np.ndarray | None = None, E: np.ndarray | None = None,
+    def actuation(self, tau: np.ndarray, R: np.ndarray | None = None,
+                  theta: np.ndarray | None = None,
                   disturbance: np.ndarray | None = None) -> np.ndarray:
-        """Tree generalized force (nv,) of actuator forces τ [N] and a task disturbance."""
+        """Tree generalized force (nv,) of actuator forces τ [N] and a task disturbance
+        (which needs the mantle rotation R and its angles Θ)."""
         out = np.zeros(self.model.nv)
         out[self.c.actuator_v] = tau
         if disturbance is not None:
-            out[self.c.mantle_v] = disturbance_wrench(R, E, disturbance)
+            out[self.c.mantle_v] = disturbance_wrench(R, theta, disturbance)
         return out
 
     # -- task level ------------------------------------------------------------
@@ -83,9 +85,8 @@ class TreeDynamics:
     def forward(self, X, Xd, tau, disturbance=None) -> np.ndarray:
         """Ẍ for actuator forces τ (and an optional task disturbance) at (X, Ẋ)."""
         R = rpy_matrix(X[3:])
-        E = euler_rate_matrix(X[3:])
-        q, v = self.c._assemble(X[:3], R, Xd[:3], E @ Xd[3:])
-        a = self.tree_forward(q, v, self.actuation(tau, R, E, disturbance))
+        q, v = self.c._assemble(X[:3], R, Xd[:3], euler_rate_matrix(X[3:]) @ Xd[3:])
+        a = self.tree_forward(q, v, self.actuation(tau, R, X[3:], disturbance))
         return self.task_acceleration(X, Xd, R, v, a)
 
     def _tree_state(self, X, Xd):

@@ -38,6 +38,19 @@ class LegGeometry:
     length_scale: float
 
 
+def geometry_from_params(params) -> LegGeometry:
+    """The :class:`LegGeometry` a :class:`CrusherParameters` describes (as the URDF does)."""
+    from .urdf import hinge_frames
+
+    return LegGeometry(
+        base_points=params.base_points, hinge_rotations=hinge_frames(params),
+        mantle_points=params.mantle_points, home_directions=params.home_leg_directions,
+        stroke_min=params.stroke_min, stroke_max=params.stroke_max,
+        cone_limit=params.cone_limit, condition_limit=params.condition_limit,
+        length_scale=params.mantle_radius,
+    )
+
+
 def as_vector(x: object, n: int, name: str) -> np.ndarray:
     """``x`` as a finite float array of shape (n,), else :class:`InvalidInputError`."""
     try:

@@ -45,14 +45,19 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (A @ x[..., None])[..., 0]
 
 
-_G_LAST = np.array([0.0, 1.0])  # gravity on the last of the stacked velocities only
-_G_LAST3 = np.array([0.0, 0.0, 1.0])
+_YX, _YX_SIGN = [1, 0, 2], np.array([1.0, -1.0, 0.0])  # r × e_z = (r_y, −r_x, 0)
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product a × b of (..., 3) arrays."""
+    return a[..., _NEXT] * b[..., _PREV] - a[..., _PREV] * b[..., _NEXT]
 
 
 class _Pose:
     """What the model needs that depends on the pose X only (batch shape B)."""
 
-    __slots__ = ("trig", "R", "E", "Iw", "Ra", "S", "Rc", "Sc", "u", "l", "L", "J")
+    __slots__ = ("trig", "R", "E", "Iw", "Ra", "S", "Rc", "Sc", "u", "l", "L", "J", "G")
 
 
 class LagrangeModel:
@@ -122,6 +127,13 @@ class LagrangeModel:
         L[..., 3:, :3] = np.swapaxes(L[..., :3, 3:], -1, -2)
         L[..., 3:, 3:] = st.Iw - self.mass * st.Sc @ st.Sc - (st.S @ AS).sum(-3)
         st.L = L
+        # gravity: the generalized force of g·e_z on every point mass (G = ∂V/∂X)
+        ez = self._eye[2]
+        fl = self.g * (self.m2 * ez + (self.m1 * self.s1 - self.m2 * self.s2)
+                       * (ez - st.u[..., 2:3] * st.u) / st.l)
+        fm = self.g * self.mass
+        n = fm * st.Rc[..., _YX] * _YX_SIGN + _mv(st.S, fl).sum(-2)  # R·c × fm·e_z + Σ Ra × f
+        st.G = self._wrench_to_X(st, fm * ez + fl.sum(-2), n)
         st.J = np.empty(B + (6, 6))  # leg Jacobian rows [u_iᵀ, (R·a_i × u_i)ᵀ·E]
         st.J[..., :3] = st.u
         st.J[..., 3:] = (st.S @ st.u[..., None])[..., 0] @ E
@@ -147,54 +159,41 @@ class LagrangeModel:
             out[..., 3:] = (n[..., None, :] @ st.E)[..., 0, :]
         return out
 
-    def _quadratic(self, st: _Pose, U: np.ndarray, gscale: np.ndarray | None = None) -> np.ndarray:
-        """c(X, u) = C(X, u)·u for velocities U of shape (B, k, 6) sharing the pose.
-
-        With ``gscale`` (k,), velocity j also gets gscale[j]·G(X): gravity acts
-        like an upward acceleration g·e_z of every point mass.
-        """
+    def _quadratic(self, st: _Pose, U: np.ndarray) -> np.ndarray:
+        """c(X, u) = C(X, u)·u for velocities U of shape (B, k, 6) sharing the pose."""
         pd, thd = U[..., :3], U[..., 3:]
-        omega = thd @ np.swapaxes(st.E, -1, -2)  # (B, k, 3)
+        omega = thd @ np.swapaxes(st.E, -1, -2)  # (B, k, 3): ω = E·Θ̇
         cb, sb, cg, sg = (t[..., None] for t in st.trig)
         ad, bd, gd = thd[..., 0], thd[..., 1], thd[..., 2]
         wd = np.empty(omega.shape)  # Ė·Θ̇: the part of ω̇ that does not come from Θ̈
-        wd[..., 0] = -(sg * gd * cb + cg * sb * bd) * ad - cg * gd * bd
-        wd[..., 1] = (cg * gd * cb - sg * sb * bd) * ad - sg * gd * bd
+        gdcb, bdsb = gd * cb, bd * sb
+        wd[..., 0] = -(sg * gdcb + cg * bdsb) * ad - cg * gd * bd
+        wd[..., 1] = (cg * gdcb - sg * bdsb) * ad - sg * gd * bd
         wd[..., 2] = -cb * bd * ad
         w2 = _dot(omega, omega)  # (B, k, 1)
-        # mantle: Newton-Euler bias wrench at O1, using ω × (ω × r) = ω·(ω·r) − r·|ω|²
+        # mantle: Newton-Euler bias wrench at O1, with ω × (ω × r) = ω·(ω·r) − r·|ω|²
         Rc, Sc = st.Rc[..., None, :], st.Sc[..., None, :, :]
-        acc = -_mv(Sc, wd) + omega * _dot(omega, Rc) - Rc * w2
-        if gscale is not None:
-            gz = self.g * np.asarray(gscale, dtype=float)[:, None] * self._eye[2]  # (k, 3)
-            acc = acc + gz
-        f = self.mass * acc
+        f = self.mass * (omega * _dot(omega, Rc) - Rc * w2 - _mv(Sc, wd))
         Iw = st.Iw[..., None, :, :]
-        Iwo = _mv(Iw, omega)
-        n = _mv(Sc, f) + _mv(Iw, wd) + _mv(_skew(omega), Iwo)
-        # legs: hinge-point kinematics, then the two point masses on the leg axis
+        n = _mv(Sc, f) + _mv(Iw, wd) + _cross(omega, _mv(Iw, omega))
+        # legs: hinge point P_i and direction u_i; ü_i from l̈_i and u̇_i (docs/lagrange.md)
         S, Ra = st.S[..., None, :, :, :], st.Ra[..., None, :, :]
         u, l = st.u[..., None, :, :], st.l[..., None, :, :]
-        om = omega[..., None, :]
-        Pd = pd[..., None, :] - _mv(S, om)
-        Pdd = -_mv(S, wd[..., None, :]) + om * (Ra @ omega[..., :, None]) - Ra * w2[..., None, :]
+        Pd = pd[..., None, :] - _mv(S, omega[..., None, :])
+        Pdd = (omega[..., None, :] * (Ra @ omega[..., :, None]) - Ra * w2[..., None, :]
+               - _mv(S, wd[..., None, :]))
         ld = _dot(u, Pd)
         ud = (Pd - ld * u) / l
-        ldd = _dot(ud, Pd) + _dot(u, Pdd)
-        udd = (Pdd - ldd * u - 2.0 * ld * ud) / l
-        y = Pdd - self.s2 * udd  # rod acceleration
-        ac = self.s1 * udd  # cylinder acceleration
-        if gscale is not None:
-            y, ac = y + gz[:, None, :], ac + gz[:, None, :]
-        Nac = (ac - _dot(u, ac) * u) / l
-        Ny = (y - _dot(u, y) * u) / l
-        fl = (self.m1 * self.s1) * Nac + self.m2 * (y - self.s2 * Ny)
+        udd = (Pdd - (_dot(ud, Pd) + _dot(u, Pdd)) * u - 2.0 * ld * ud) / l
+        # force of leg i at P_i: m2·(P̈ − s2·ü) + N·(m1·s1²·ü − m2·s2·(P̈ − s2·ü))
+        z = self.k1 * udd - (self.m2 * self.s2) * Pdd
+        fl = self.m2 * (Pdd - self.s2 * udd) + (z - _dot(u, z) * u) / l
         f = f + fl.sum(-2)
         n = n + _mv(S, fl).sum(-2)
         return self._wrench_to_X(st, f, n)
 
     def _gravity(self, st: _Pose) -> np.ndarray:
-        return self._quadratic(st, np.zeros(st.E.shape[:-2] + (1, 6)), np.ones(1))[..., 0, :]
+        return st.G
 
     def _state(self, X: np.ndarray) -> _Pose:
         return self._pose(X)
@@ -235,14 +234,12 @@ class LagrangeModel:
         st = self._pose(X)
         Xd = np.asarray(Xd, dtype=float)
         if w is None:
-            c = self._quadratic(st, np.stack([Xd, np.zeros_like(Xd)], axis=-2), _G_LAST)
-            cw = c[..., 0, :]
+            cw = self._quadratic(st, Xd[..., None, :])[..., 0, :]
         else:
             w = np.asarray(w, dtype=float)
-            U = np.stack([Xd + w, Xd - w, np.zeros_like(Xd)], axis=-2)
-            c = self._quadratic(st, U, _G_LAST3)
+            c = self._quadratic(st, np.stack([Xd + w, Xd - w], axis=-2))
             cw = 0.25 * (c[..., 0, :] - c[..., 1, :])
-        return self._mass(st), cw, c[..., -1, :], st.J
+        return self._mass(st), cw, st.G, st.J
 
     def forward_dynamics(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray,
                          disturbance: np.ndarray | None = None) -> np.ndarray:

@@ -185,14 +185,29 @@ class Crusher:
         v[self._legv_l] = ldot
         return q, v
 
-    def task_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(X, Ẋ) of the mantle read off a tree state (q, v)."""
+    def task_state(self, q: np.ndarray, v: np.ndarray, with_rotation: bool = False):
+        """(X, Ẋ) of the mantle read off a tree state (q, v); (X, Ẋ, R) when asked."""
         qm = q[self.mantle_q]
         R = pin.Quaternion(qm[3:]).normalized().matrix()
         theta = matrix_rpy(R)
         vm = v[self.mantle_v]
         thetad = euler_rates(theta, R @ vm[3:])
-        return np.concatenate([qm[:3], theta]), np.concatenate([R @ vm[:3], thetad])
+        X, Xd = np.concatenate([qm[:3], theta]), np.concatenate([R @ vm[:3], thetad])
+        return (X, Xd, R) if with_rotation else (X, Xd)
+
+    def loop_drift(self, q: np.ndarray) -> float:
+        """Largest loop-closure error at q [m], from the legs' closed-form forward kinematics
+        (rod tip b_i + R_h,i·Rx(qx)·Ry(qy)·(0, 0, l)) and the mantle anchors p + R·a_i.
+
+        Equal to :meth:`loop_residual` (which asks Pinocchio), at a fraction of the cost.
+        """
+        qx, qy, l = q[self._legq_x], q[self._legq_y], q[self._legq_l]
+        cy = np.cos(qy) * l
+        leg = np.stack([np.sin(qy) * l, -np.sin(qx) * cy, np.cos(qx) * cy], axis=1)
+        tips = self.geometry.base_points + (self.geometry.hinge_rotations @ leg[:, :, None])[:, :, 0]
+        qm = q[self.mantle_q]
+        R = pin.Quaternion(qm[3:]).normalized().matrix()
+        return float(np.abs(tips - qm[:3] - self.geometry.mantle_points @ R.T).max())
 
     def loop_residual(self, q: np.ndarray) -> float:
         """Largest loop-closure position error at q [m]."""

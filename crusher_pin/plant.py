@@ -86,7 +86,7 @@ class Plant:
         vn = v + (dt / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
         mq = self._mq
         qn[mq + 3:mq + 7] /= np.linalg.norm(qn[mq + 3:mq + 7])
-        drift = self.c.loop_residual(qn)
+        drift = self.c.loop_drift(qn)
         if self.project:
             qn, vn = self.projected(qn, vn)
         return qn, vn, drift

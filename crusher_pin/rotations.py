@@ -80,3 +80,11 @@ def euler_rates(theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
     out = np.empty(np.broadcast_shapes(theta.shape, omega.shape))
     out[..., 0], out[..., 1], out[..., 2] = ad, cg * wy - sg * wx, wz + sb * ad
     return out
+
+
+def euler_moment(theta: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """m = E(Θ)⁻ᵀ·d: the moment [N·m, base axes] whose generalized force on Θ is d."""
+    b, g = theta[1], theta[2]
+    cb, sb, cg, sg = math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    a = (d[0] + sb * d[2]) / cb
+    return np.array([cg * a - sg * d[1], sg * a + cg * d[1], d[2]])

@@ -1,0 +1,95 @@
+"""The cone-crusher mantle motion: precession about a fixed suspension point (SPEC §6).
+
+The mantle axis is tilted by the eccentric angle θ and the tilt direction turns
+at ω, with no spin: R(t) = Rz(ωt)·Rx(θ)·Rz(−ωt), p(t) = P − R(t)·(0, 0, d) with
+P = (0, 0, h + d). Everything is closed form: with n = R·e_z the mantle axis,
+
+    n = (sθ·sin ωt, −sθ·cos ωt, cθ),  p = P − d·n,
+    ω_mantle = ω·(e_z − n),           ω̇_mantle = −ω·ṅ,
+
+and the Euler-angle rates follow from Θ̇ = E⁻¹·ω, Θ̈ = E⁻¹·(ω̇ − Ė·Θ̇).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics
+from .errors import ConfigurationError, WorkspaceError
+from .parameters import CrusherParameters, default_parameters
+from .rotations import euler_rate_matrix_dot, euler_rates, matrix_rpy
+
+
+class PrecessionTrajectory:
+    """Desired mantle motion X_d(t), Ẋ_d(t), Ẍ_d(t) [m, rad, s].
+
+    ``d`` [m] suspension point above the mantle hinge plane, ``theta`` [rad]
+    eccentric angle, ``omega`` [rad/s] gyration rate. The whole period is
+    checked against the workspace of ``params`` on construction
+    (``check=False`` skips it).
+    """
+
+    def __init__(self, d: float = 0.40, theta: float = np.deg2rad(2.0),
+                 omega: float = 2.0 * np.pi, params: CrusherParameters | None = None,
+                 check: bool = True) -> None:
+        for name, value in (("d", d), ("theta", theta), ("omega", omega)):
+            if not np.isfinite(value):
+                raise ConfigurationError(f"trajectory {name} = {value!r} must be finite")
+        if d <= 0:
+            raise ConfigurationError(f"trajectory d = {d!r} m must be > 0")
+        if not 0 <= theta < np.pi / 2:
+            raise ConfigurationError(f"trajectory theta = {theta!r} rad must be in [0, pi/2)")
+        self.params = params or default_parameters()
+        self.d, self.theta, self.omega = float(d), float(theta), float(omega)
+        self.center = np.array([0.0, 0.0, self.params.home_height + self.d])
+        if check:
+            self.check_workspace()
+
+    @property
+    def period(self) -> float:
+        """One gyration [s] (inf when omega = 0)."""
+        return 2.0 * np.pi / abs(self.omega) if self.omega else float("inf")
+
+    def check_workspace(self, samples: int = 361) -> None:
+        """Raise :class:`WorkspaceError` (naming the time) if the motion leaves the workspace."""
+        geom = kinematics.geometry_from_params(self.params)
+        span = self.period if np.isfinite(self.period) else 1.0
+        for t in np.linspace(0.0, span, samples):
+            X = self(t)[0]
+            try:
+                kinematics.check_workspace(geom, X)
+            except WorkspaceError as exc:
+                raise WorkspaceError(
+                    f"trajectory (d = {self.d:g} m, theta = {np.degrees(self.theta):g} deg) "
+                    f"leaves the workspace at t = {t:.3f} s: {exc}") from exc
+
+    def __call__(self, t):
+        """(X_d, Ẋ_d, Ẍ_d) at time(s) t: shape (6,) for a scalar, (N, 6) for an array."""
+        t = np.asarray(t, dtype=float)
+        phi = self.omega * t
+        c, s = np.cos(phi), np.sin(phi)
+        ct, st = np.cos(self.theta), np.sin(self.theta)
+        w = self.omega
+        z = np.zeros_like(phi)
+        n = np.stack([st * s, -st * c, ct + z], axis=-1)
+        nd = w * np.stack([st * c, st * s, z], axis=-1)
+        ndd = w * w * np.stack([-st * s, st * c, z], axis=-1)
+        k = np.stack([c, s, z], axis=-1)  # rotation axis: R = rotation by θ about k
+        kx = np.zeros(t.shape + (3, 3))
+        kx[..., 0, 2], kx[..., 1, 2], kx[..., 2, 0], kx[..., 2, 1] = s, -c, -s, c
+        R = ct * np.eye(3) + (1 - ct) * k[..., :, None] * k[..., None, :] + st * kx
+        theta_ = matrix_rpy(R) if R.ndim > 2 else np.asarray(matrix_rpy(R))
+        ez = np.array([0.0, 0.0, 1.0])
+        om = w * (ez - n)
+        omd = -w * nd
+        thd = euler_rates(theta_, om)
+        thdd = euler_rates(theta_, omd - (euler_rate_matrix_dot(theta_, thd)
+                                          @ thd[..., None])[..., 0])
+        X = np.concatenate([self.center - self.d * n, theta_], axis=-1)
+        Xd = np.concatenate([-self.d * nd, thd], axis=-1)
+        Xdd = np.concatenate([-self.d * ndd, thdd], axis=-1)
+        return X, Xd, Xdd
+
+    def __repr__(self) -> str:
+        return (f"PrecessionTrajectory(d={self.d:g}, theta={self.theta:g}, "
+                f"omega={self.omega:g})")
