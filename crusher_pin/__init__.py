@@ -18,6 +18,7 @@ from .result import SimulationResult
 from .simulation import SimulationConfig, simulate
 from .trajectory import PrecessionTrajectory
 from .controllers import ComputedTorqueController, RobustController
+from . import simulation
 
 __version__ = "0.1.0"
 

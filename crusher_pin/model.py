@@ -19,9 +19,9 @@ from .kinematics import LegGeometry, as_vector
 from .loops import ClosedChainModel
 from .parameters import CrusherParameters, default_parameters
 from .rotations import euler_rate_matrix, euler_rates, matrix_rpy, rpy_matrix
-from .urdf import REPO_URDF_DIR, URDF_NAME, write
 
-DEFAULT_URDF = REPO_URDF_DIR / URDF_NAME
+#: The checked-in URDF (``urdf/`` of the repository); crusher_pin.urdf generates it.
+DEFAULT_URDF = Path(__file__).resolve().parent.parent / "urdf" / "robotic_crusher.urdf"
 
 
 class Crusher:
@@ -271,6 +271,8 @@ def load(path: str | Path | None = None, params: CrusherParameters | None = None
     if path is None:
         path = DEFAULT_URDF
         if not path.is_file():
+            from .urdf import URDF_NAME, write  # generate it where no repository is at hand
+
             tmp = Path(tempfile.mkdtemp(prefix="crusher_pin_urdf_"))
             write(tmp, params)
             path = tmp / URDF_NAME

@@ -25,8 +25,8 @@ else:  # pragma: no cover
 
 DEFAULT_PARAMETER_FILE = Path(__file__).with_name("data") / "crusher.toml"
 
-MM = 1e-3  # m per mm
-KG_MM2 = 1e-6  # kg·m² per kg·mm²
+MM = 1000.0  # mm per m: lengths are divided by it
+KG_MM2 = 1e6  # kg·mm² per kg·m²: inertias are divided by it
 
 
 @dataclass(frozen=True)
@@ -155,26 +155,26 @@ class CrusherParameters:
                                                  "environment"))
             vis = raw.get("visual", {})
             visual = {
-                f: vis[f"{f}_mm"] * MM
+                f: vis[f"{f}_mm"] / MM
                 for f in ("mantle_cone_radius", "mantle_cone_height", "concave_inner_radius",
                           "concave_height", "base_ring_radius")
                 if f"{f}_mm" in vis
             }
             return cls(
                 mantle_mass=float(m["mass_kg"]),
-                mantle_inertia=tuple(float(i) * KG_MM2 for i in m["inertia_kg_mm2"]),
-                mantle_com_height=m["com_height_mm"] * MM,
-                home_height=m["home_height_mm"] * MM,
+                mantle_inertia=tuple(float(i) / KG_MM2 for i in m["inertia_kg_mm2"]),
+                mantle_com_height=m["com_height_mm"] / MM,
+                home_height=m["home_height_mm"] / MM,
                 cylinder_mass=float(a["cylinder_mass_kg"]),
-                cylinder_com=a["cylinder_com_mm"] * MM,
+                cylinder_com=a["cylinder_com_mm"] / MM,
                 rod_mass=float(a["rod_mass_kg"]),
-                rod_com=a["rod_com_mm"] * MM,
-                stroke_min=a["stroke_mm"][0] * MM,
-                stroke_max=a["stroke_mm"][1] * MM,
+                rod_com=a["rod_com_mm"] / MM,
+                stroke_min=a["stroke_mm"][0] / MM,
+                stroke_max=a["stroke_mm"][1] / MM,
                 effort_limit=float(a["effort_limit_n"]),
-                velocity_limit=a["velocity_limit_mm_s"] * MM,
-                base_radius=h["base_radius_mm"] * MM,
-                mantle_radius=h["mantle_radius_mm"] * MM,
+                velocity_limit=a["velocity_limit_mm_s"] / MM,
+                base_radius=h["base_radius_mm"] / MM,
+                mantle_radius=h["mantle_radius_mm"] / MM,
                 base_angles=tuple(math.radians(x) for x in h["base_angles_deg"]),
                 mantle_angles=tuple(math.radians(x) for x in h["mantle_angles_deg"]),
                 cone_limit=math.radians(h["cone_limit_deg"]),

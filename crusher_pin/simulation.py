@@ -147,6 +147,8 @@ class _Progress:
         self.total, self.label, self.enabled = total, label, enabled
         self.t0 = time.perf_counter()
         self.next = 0
+        self.tty = sys.stderr.isatty()
+        self.every = max(1, total // (100 if self.tty else 10))
 
     def update(self, k: int) -> None:
         if self.enabled and k >= self.next:
@@ -154,9 +156,9 @@ class _Progress:
             bar = "#" * int(30 * frac)
             el = time.perf_counter() - self.t0
             eta = el / frac - el if frac > 0 else 0.0
-            print(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:5.1f}s", end="",
-                  file=sys.stderr, flush=True)
-            self.next = k + max(1, self.total // 100)
+            print(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:5.1f}s",
+                  end="" if self.tty else "\n", file=sys.stderr, flush=True)
+            self.next = k + self.every
 
     def close(self) -> None:
         if self.enabled:

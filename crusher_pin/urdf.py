@@ -17,7 +17,7 @@ import numpy as np
 from .parameters import CrusherParameters, default_parameters
 
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-URDF_NAME = "robotic_crusher.urdf"
+URDF_NAME = "robotic_crusher.urdf"  # model.DEFAULT_URDF is REPO_URDF_DIR / URDF_NAME
 N_SEGMENTS = 48  # facets around the axis of revolved meshes
 
 
@@ -127,12 +127,13 @@ def generate_urdf(params: CrusherParameters) -> str:
         '  <material name="manganese"><color rgba="0.75 0.45 0.2 1"/></material>',
         '  <material name="cylinder"><color rgba="0.15 0.3 0.6 1"/></material>',
         '  <material name="rod"><color rgba="0.85 0.85 0.85 1"/></material>',
+        '  <material name="concave"><color rgba="0.55 0.57 0.6 0.35"/></material>',
         "",
         '  <link name="base">',
         _inertial(1000.0, np.zeros(3), (100.0, 100.0, 100.0)).rstrip("\n"),
         _visual(f'<cylinder radius="{_f(p.base_ring_radius)}" length="0.04"/>',
                 np.array([0.0, 0.0, -0.02]), "steel").rstrip("\n"),
-        _visual('<mesh filename="meshes/concave.obj"/>', np.zeros(3), "steel").rstrip("\n"),
+        _visual('<mesh filename="meshes/concave.obj"/>', np.zeros(3), "concave").rstrip("\n"),
         "  </link>",
         "",
         '  <link name="mantle">',

@@ -7,6 +7,7 @@
   <material name="manganese"><color rgba="0.75 0.45 0.2 1"/></material>
   <material name="cylinder"><color rgba="0.15 0.3 0.6 1"/></material>
   <material name="rod"><color rgba="0.85 0.85 0.85 1"/></material>
+  <material name="concave"><color rgba="0.55 0.57 0.6 0.35"/></material>
 
   <link name="base">
     <inertial>
@@ -22,7 +23,7 @@
     <visual>
       <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/concave.obj"/></geometry>
-      <material name="steel"/>
+      <material name="concave"/>
     </visual>
   </link>
 
@@ -30,7 +31,7 @@
     <inertial>
       <origin xyz="0.0 0.0 0.1039" rpy="0 0 0"/>
       <mass value="182.0"/>
-      <inertia ixx="3.4499999999999997" ixy="0" ixz="0" iyy="3.4499999999999997" iyz="0" izz="5.09"/>
+      <inertia ixx="3.45" ixy="0" ixz="0" iyy="3.45" iyz="0" izz="5.09"/>
     </inertial>
     <visual>
       <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
@@ -49,7 +50,7 @@
   <joint name="leg1_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg1_cross"/>
-    <origin xyz="0.3446827135542728 -0.06077686218342562 0.0" rpy="0.6882713068630543 -0.0 -0.8198882120171276"/>
+    <origin xyz="0.34468271355427277 -0.06077686218342561 0.0" rpy="0.6882713068630543 -0.0 -0.8198882120171274"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>
@@ -97,7 +98,7 @@
   <joint name="leg2_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg2_cross"/>
-    <origin xyz="0.3446827135542728 0.06077686218342562 0.0" rpy="0.6882713068630543 -0.0 -2.3217044415726655"/>
+    <origin xyz="0.34468271355427277 0.06077686218342561 0.0" rpy="0.6882713068630543 -0.0 -2.321704441572666"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>
@@ -145,7 +146,7 @@
   <joint name="leg3_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg3_cross"/>
-    <origin xyz="-0.11970705016398406 0.32889241727506796 0.0" rpy="0.6882713068630545 0.0 1.274506890376068"/>
+    <origin xyz="-0.11970705016398404 0.3288924172750679 0.0" rpy="0.6882713068630544 0.0 1.2745068903760681"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>
@@ -193,7 +194,7 @@
   <joint name="leg4_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg4_cross"/>
-    <origin xyz="-0.2249756633902888 0.2681155550916423 0.0" rpy="0.6882713068630544 -0.0 -0.22730933917947"/>
+    <origin xyz="-0.22497566339028877 0.2681155550916423 0.0" rpy="0.6882713068630544 -0.0 -0.22730933917947013"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>
@@ -241,7 +242,7 @@
   <joint name="leg5_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg5_cross"/>
-    <origin xyz="-0.22497566339028885 -0.2681155550916423 0.0" rpy="0.6882713068630544 -0.0 -2.9142833144103233"/>
+    <origin xyz="-0.2249756633902888 -0.26811555509164225 0.0" rpy="0.6882713068630542 -0.0 -2.9142833144103233"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>
@@ -289,7 +290,7 @@
   <joint name="leg6_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg6_cross"/>
-    <origin xyz="-0.119707050163984 -0.32889241727506796 0.0" rpy="0.6882713068630544 -0.0 1.8670857632137254"/>
+    <origin xyz="-0.11970705016398399 -0.3288924172750679 0.0" rpy="0.6882713068630543 -0.0 1.8670857632137252"/>
     <axis xyz="1 0 0"/>
     <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
   </joint>

@@ -1,0 +1,199 @@
+"""The ``crusher-pin`` command line: info | validate | simulate | reproduce | view.
+
+Every error is one line ``crusher-pin: error: ...`` on stderr with exit status 2;
+results are written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CrusherError
+
+PROG = "crusher-pin"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump) and exit status 2."""
+
+    def error(self, message: str):  # noqa: D102
+        raise _UsageError(message)
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _info(args) -> int:
+    from . import known_answers
+    from .model import load
+
+    c = load(with_visuals=False)
+    p = c.params
+    X0 = p.home_pose
+    tau = c.inverse_dynamics(X0, np.zeros(6), np.zeros(6))
+    info = {
+        "urdf": str(c.chain.path),
+        "tree": {"nq": c.model.nq, "nv": c.model.nv, "loops": len(c.chain.loops),
+                 "constraints": c.chain.n_constraints},
+        "degrees_of_freedom": c.model.nv - c.chain.n_constraints,
+        "home_pose": X0.tolist(),
+        "home_leg_lengths_m": c.leg_lengths(X0).tolist(),
+        "home_static_forces_N": tau.tolist(),
+        "home_condition_number": c.condition_number(X0),
+        "parameters": {k: (list(v) if isinstance(v, tuple) else v)
+                       for k, v in p.__dict__.items() if not k.startswith("home_")
+                       and not isinstance(v, np.ndarray)},
+    }
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"crusher-pin: {c.chain.path}")
+    print(f"  tree: nq = {c.model.nq}, nv = {c.model.nv}; {len(c.chain.loops)} spherical loop "
+          f"closures ({c.chain.n_constraints} constraints) -> {info['degrees_of_freedom']} DOF")
+    print(f"  mantle: M = {p.mantle_mass:g} kg, I_c = {p.mantle_inertia} kg·m², "
+          f"h1 = {p.mantle_com_height:g} m, h = {p.home_height:g} m")
+    print(f"  legs: m1 = {p.cylinder_mass:g} kg at s1 = {p.cylinder_com:g} m, "
+          f"m2 = {p.rod_mass:g} kg at s2 = {p.rod_com:g} m, "
+          f"stroke [{p.stroke_min:g}, {p.stroke_max:g}] m")
+    print(f"  hinges: R_b = {p.base_radius:g} m, R_p = {p.mantle_radius:g} m (estimates)")
+    print(f"  home leg lengths: {np.round(c.leg_lengths(X0), 6).tolist()} m "
+          f"(known answer {known_answers.HOME_LEG_LENGTH} m)")
+    print(f"  home static forces: {np.round(tau, 2).tolist()} N "
+          f"(known answer {known_answers.HOME_STATIC_FORCE} N)")
+    return 0
+
+
+def _validate(args) -> int:
+    from . import reports
+
+    ok = reports.cross_validation(args.out, args.states, args.seed, passive=not args.no_passive)
+    return 0 if ok else 1
+
+
+def _simulate(args) -> int:
+    from . import io
+    from .simulation import simulate
+
+    settings = {}
+    if args.control_rate is not None:
+        settings["control_rate"] = args.control_rate
+    r = simulate(args.controller, args.scenario, args.duration, args.dt, config=args.config,
+                 progress=not args.quiet, **settings)
+    name = f"{r.meta['controller']}_{r.meta['scenario']}"
+    out = Path(args.out)
+    paths = r.save(out / name)
+    m = r.metrics()
+    paths.append(io.write_json(out / f"{name}_metrics.json", m))
+    paths.append(out / f"{name}_error.png")
+    r.plot(paths[-1])
+    print(f"{name}: {r.meta['duration']:g} s simulated in {r.meta['wall_time']:.1f} s")
+    print("  RMS error (t >= 1 s): " + ", ".join(
+        f"{d} {m[d]['rms']:.3g}" for d in ("x", "y", "z", "alpha", "beta", "gamma"))
+        + "  [m, rad]")
+    print(f"  loop residual {m['max_loop_residual']:.2e} m (per-step drift before projection "
+          f"{m['max_loop_drift']:.2e} m); peak actuator force {m['max_actuator_force']:.0f} N")
+    for p in paths:
+        print(f"  wrote {p}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from . import reports
+
+    ok = reports.reproduce(args.out, args.duration, args.dt, args.workers)
+    return 0 if ok else 1
+
+
+def _view(args) -> int:
+    from .result import SimulationResult
+
+    result = SimulationResult.load(args.result) if args.result else None
+    if args.html and result is None:
+        raise CrusherError("--html needs a --result FILE.npz to animate")
+    from .viewer import CrusherViewer
+
+    viewer = CrusherViewer(open=args.open)
+    if args.html:
+        path = viewer.export_html(result, args.html, speed=args.speed, fps=args.fps)
+        print(f"wrote {path} (open it in a browser; no server needed)")
+        return 0
+    print(f"Meshcat: {viewer.url}")
+    if result is not None:
+        print(f"animating {args.result} at {args.speed:g}x ...")
+        viewer.animate(result, speed=args.speed, fps=args.fps)
+    if args.hold != 0:
+        import time
+
+        print("serving; press Ctrl-C to stop" if args.hold < 0 else f"serving for {args.hold:g} s")
+        try:
+            time.sleep(args.hold if args.hold > 0 else 1e9)
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    ap = _Parser(prog=PROG, description="The 6-DOF robotic crusher in Pinocchio.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("info", help="degrees of freedom, parameters, home leg lengths and forces")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_info)
+    p = sub.add_parser("validate", help="cross-validate Pinocchio against the Lagrange model")
+    p.add_argument("--states", type=int, default=2000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-passive", action="store_true", help="skip the 5 s energy check")
+    p.add_argument("--out", type=Path, default=Path("results/validation"))
+    p.set_defaults(func=_validate)
+    p = sub.add_parser("simulate", help="one closed-loop run: results and figures into --out")
+    p.add_argument("--controller", choices=("ctc", "robust"), default=None)
+    p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed"), default=None)
+    p.add_argument("--duration", type=float, default=None, help="[s] (default 20)")
+    p.add_argument("--dt", type=float, default=None, help="RK4 step [s] (default 0.001)")
+    p.add_argument("--control-rate", type=float, default=None, help="[Hz] zero-order hold")
+    p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
+    p.add_argument("--out", type=Path, default=Path("results/simulate"))
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_simulate)
+    p = sub.add_parser("reproduce", help="the paper's figures and tables (about 3 min)")
+    p.add_argument("--duration", type=float, default=20.0)
+    p.add_argument("--dt", type=float, default=1e-3)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", type=Path, default=Path("results/reproduction"))
+    p.set_defaults(func=_reproduce)
+    p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
+    p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")
+    p.add_argument("--html", type=Path, default=None, help="export a self-contained HTML file")
+    p.add_argument("--open", action="store_true", help="open the page in a browser")
+    p.add_argument("--speed", type=float, default=1.0, help="× real time")
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--hold", type=float, default=-1.0,
+                   help="keep serving for this many seconds (-1: until Ctrl-C)")
+    p.set_defaults(func=_view)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except _UsageError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except (CrusherError, OSError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

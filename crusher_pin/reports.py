@@ -1,0 +1,298 @@
+"""Reports: the cross-validation and the reproduction of the paper's comparison.
+
+Both write JSON, Markdown and PNG files atomically into a results folder; the
+scripts in ``validation/`` and the ``crusher-pin`` command line call them.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import crossval, io
+from .lagrange import LagrangeModel
+from .model import load
+
+TOLERANCE = 1e-10  # max relative error, every quantity
+SKEW_TOLERANCE = 1e-8  # Ṁ − 2C skew part, limited by the O(h²) finite difference of Ṁ
+ENERGY_TOLERANCE = 1e-8  # [J] over 5 s at 1 ms (kinetic energy ~0.15 J)
+LOOP_TOLERANCE = 1e-9  # [m]
+
+
+def plot_cross_validation(results: dict, path: Path) -> None:
+    """Histogram of the log10 relative errors of every quantity."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    bins = np.linspace(-18, -8, 61)
+    for r in results.values():
+        ax.hist(np.log10(np.maximum(r.errors, 1e-18)), bins=bins, histtype="step", label=r.name)
+    ax.axvline(np.log10(TOLERANCE), color="k", ls="--", label="tolerance")
+    ax.set_xlabel("log10 relative error (Pinocchio vs Lagrange)")
+    ax.set_ylabel("states")
+    ax.set_title(f"Cross-validation over {len(next(iter(results.values())).errors)} random states")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    io.savefig(fig, path, dpi=120)
+    plt.close(fig)
+
+
+def cross_validation(out: Path, n: int = 2000, seed: int = 0, passive: bool = True,
+                     progress: bool = True) -> bool:
+    """Run the comparison; write JSON, Markdown and PNG into ``out``; 0 when all pass."""
+    c = load(with_visuals=False)
+    lm = LagrangeModel(c.params)
+    states = crossval.crusher_states(c, n, seed)
+    t0 = time.perf_counter()
+    quantities = crossval.crusher_quantities(c, lm)
+    results: dict = {}
+    chunk = max(1, n // 20)
+    for k in range(0, n, chunk):
+        part = crossval.compare(quantities, states[k:k + chunk])
+        for name, r in part.items():
+            prev = results.get(name)
+            errs = r.errors if prev is None else np.concatenate([prev.errors, r.errors])
+            results[name] = crossval.Comparison(name, errs)
+        if progress:
+            print(f"\r  compared {min(k + chunk, n)}/{n} states", end="", file=sys.stderr)
+    if progress:
+        print(file=sys.stderr)
+    skew = [crossval.skew_residual(lm, X, Xd) for X, Xd, _ in states[:200]]
+    report = {
+        "states": n, "seed": seed, "tolerance": TOLERANCE,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "quantities": {r.name: {"max": r.max, "median": r.median} for r in results.values()},
+        "skew_symmetry_max": max(skew),
+        "skew_tolerance": SKEW_TOLERANCE,
+    }
+    ok = all(r.passes(TOLERANCE) for r in results.values()) and max(skew) <= SKEW_TOLERANCE
+    lines = [
+        "# Cross-validation: Pinocchio closed-chain dynamics vs the Lagrange model", "",
+        f"{n} seeded random states (seed {seed}): poses across the workspace, "
+        "|ṗ| <= 0.3 m/s, |Θ̇| <= 1 rad/s, actuator forces 392 ± 300 N. "
+        "Relative error per state = max|Pinocchio − Lagrange| / max|Lagrange|.", "",
+        crossval.markdown_table(results, TOLERANCE), "",
+        f"Skew-symmetry of Ṁ − 2C (200 states, Ṁ by central differences, h = 1e-6): "
+        f"max ‖N + Nᵀ‖/‖N‖ = {max(skew):.2e} (tolerance {SKEW_TOLERANCE:g}).",
+    ]
+    if passive:
+        for project in (True, False):
+            pm = crossval.passive_motion(c, project=project)
+            key = "passive_projected" if project else "passive_baumgarte_only"
+            report[key] = pm.__dict__
+            ok = ok and pm.energy_drift <= ENERGY_TOLERANCE and pm.loop_drift <= LOOP_TOLERANCE
+            lines += ["", f"Passive motion ({'Baumgarte + projection' if project else 'Baumgarte only'},"
+                      f" constant forces, machine inverted, {pm.duration:g} s at dt = {pm.dt:g} s):"
+                      f" energy drift {pm.energy_drift:.2e} J (kinetic energy up to "
+                      f"{pm.kinetic_scale:.3f} J), loop drift {pm.loop_drift:.2e} m, final loop "
+                      f"residual {pm.loop_residual_end:.2e} m."]
+    report["passed"] = ok
+    text = "\n".join(lines) + "\n"
+    io.write_json(out / "cross_validation.json", report)
+    io.write_text(out / "cross_validation.md", text)
+    plot_cross_validation(results, out / "cross_validation.png")
+    print(text)
+    print(f"{'PASSED' if ok else 'FAILED'}; results in {out}")
+    return ok
+
+
+
+
+# -- the paper's comparison -----------------------------------------------------------------
+DOF_LABELS = ("x [mm]", "y [mm]", "z [mm]", "α [mrad]", "β [mrad]", "γ [mrad]")
+SWEEP = (0.5, 1.0, 2.0, 4.0)
+
+
+def _run_one(spec: dict) -> tuple[dict, object]:
+    from .simulation import simulate
+
+    settings = {k: v for k, v in spec.items() if k != "name"}
+    return spec, simulate(**settings)
+
+
+def paper_runs(duration: float = 20.0, dt: float = 1e-3, omega: float = 2 * np.pi) -> list[dict]:
+    """The runs of the reproduction: both controllers × three scenarios, and the robust
+    controller's disturbance sweep (amplitude and frequency × 0.5, 1, 2, 4)."""
+    runs = [{"name": f"{c}_{s}", "controller": c, "scenario": s, "duration": duration, "dt": dt}
+            for s in ("nominal", "uncertain", "disturbed") for c in ("ctc", "robust")]
+    for a in SWEEP:
+        if a != 1.0:
+            runs.append({"name": f"robust_amplitude_x{a:g}", "controller": "robust",
+                         "scenario": "disturbed", "duration": duration, "dt": dt,
+                         "disturbance_amplitude": a})
+    for f in SWEEP:
+        if f != 1.0:
+            runs.append({"name": f"robust_frequency_x{f:g}", "controller": "robust",
+                         "scenario": "disturbed", "duration": duration, "dt": dt,
+                         "disturbance_frequency": f * omega})
+    return runs
+
+
+
+def plot_reproduction(res: dict, out: Path) -> list[Path]:
+    """Figures matching the paper's Figs. 8-10 from the runs in ``res``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    colors = {"ctc": "tab:red", "robust": "tab:blue"}
+    # Fig. 8: tracking errors under model uncertainty
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, ax in enumerate(axes.T.ravel()):
+        for c in ("ctc", "robust"):
+            r = res[f"{c}_uncertain"]
+            ax.plot(r.t, 1e3 * r.error[:, i], lw=0.7, color=colors[c], label=c.upper())
+        ax.set_ylabel(f"e_{DOF_LABELS[i]}")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend()
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Fig. 8 — tracking errors, model uncertainty (0.8 × mantle, no legs in the model)")
+    fig.tight_layout()
+    paths.append(io.savefig(fig, out / "fig8_tracking_errors.png", dpi=110))
+    plt.close(fig)
+    # Fig. 9: X-Y and α-β paths
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 5))
+    rd = res["robust_uncertain"]
+    a1.plot(1e3 * rd.X_d[:, 0], 1e3 * rd.X_d[:, 1], "k--", lw=1.2, label="desired")
+    a2.plot(1e3 * rd.X_d[:, 3], 1e3 * rd.X_d[:, 4], "k--", lw=1.2, label="desired")
+    for c in ("ctc", "robust"):
+        r = res[f"{c}_uncertain"]
+        a1.plot(1e3 * r.X[:, 0], 1e3 * r.X[:, 1], lw=0.7, color=colors[c], label=c.upper())
+        a2.plot(1e3 * r.X[:, 3], 1e3 * r.X[:, 4], lw=0.7, color=colors[c], label=c.upper())
+    a1.set(xlabel="x [mm]", ylabel="y [mm]", title="(a) X-Y path", aspect="equal")
+    a2.set(xlabel="α [mrad]", ylabel="β [mrad]", title="(b) α-β path", aspect="equal")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle("Fig. 9 — trajectory tracking under model uncertainty")
+    fig.tight_layout()
+    paths.append(io.savefig(fig, out / "fig9_paths.png", dpi=110))
+    plt.close(fig)
+    # Fig. 10: the six coordinates with disturbance
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    rd = res["robust_disturbed"]
+    for i, ax in enumerate(axes.T.ravel()):
+        ax.plot(rd.t, 1e3 * rd.X_d[:, i], "k--", lw=1.0, label="desired")
+        for c in ("ctc", "robust"):
+            r = res[f"{c}_disturbed"]
+            ax.plot(r.t, 1e3 * r.X[:, i], lw=0.7, color=colors[c], label=c.upper())
+        ax.set_ylabel(DOF_LABELS[i].replace("[", "[").replace("x [", "x [").strip())
+        ax.set_xlim(0, min(5.0, rd.t[-1]))
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s] (first 5 s of 20)")
+    fig.suptitle("Fig. 10 — tracking with the external disturbance (model uncertainty too)")
+    fig.tight_layout()
+    paths.append(io.savefig(fig, out / "fig10_disturbed.png", dpi=110))
+    plt.close(fig)
+    return paths
+
+
+def _rms_norms(r) -> tuple[float, float]:
+    """RMS over t >= 1 s of the position error norm [m] and orientation error norm [rad]."""
+    sel = r.t >= 1.0
+    e = r.error[sel] if sel.any() else r.error  # short runs: the whole run
+    return (float(np.sqrt(np.mean(np.sum(e[:, :3] ** 2, 1)))),
+            float(np.sqrt(np.mean(np.sum(e[:, 3:] ** 2, 1)))))
+
+
+def reproduce(out: Path, duration: float = 20.0, dt: float = 1e-3, workers: int = 2,
+              progress: bool = True) -> bool:
+    """Run the paper's comparison; write figures, tables and runs into ``out``.
+
+    Returns True when the robust controller's RMS error is <= 0.2 × CTC's in every
+    coordinate of the ``disturbed`` scenario and every run keeps its loop residual
+    <= 1e-9 m.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    runs = paper_runs(duration, dt)
+    res: dict = {}
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+        for k, (spec, r) in enumerate(pool.map(_run_one, runs), start=1):
+            res[spec["name"]] = r
+            if progress:
+                print(f"[{k}/{len(runs)}] {spec['name']}: {r.meta['wall_time']:.1f} s wall",
+                      file=sys.stderr, flush=True)
+    for name, r in res.items():
+        r.save(out / "runs" / name)
+    metrics = {name: r.metrics() for name, r in res.items()}
+    dofs = ("x", "y", "z", "alpha", "beta", "gamma")
+    ratio = {d: metrics["robust_disturbed"][d]["rms"] / metrics["ctc_disturbed"][d]["rms"]
+             for d in dofs}
+    loops_ok = all(m["max_loop_residual"] <= 1e-9 for m in metrics.values())
+    ok = all(v <= 0.2 for v in ratio.values()) and loops_ok
+    lines = ["# Reproduction of the paper's comparison", "",
+             f"{duration:g} s per run at dt = {dt:g} s (RK4), Pinocchio plant, Lagrange-model "
+             "controllers. RMS and max of |X − X_d| for t >= 1 s; x, y, z in mm, "
+             "α, β, γ in mrad.", "",
+             "| run | " + " | ".join(f"{d} rms" for d in dofs) + " | loop residual [m] | "
+             "step drift [m] | wall [s] |",
+             "|---|" + "---|" * (len(dofs) + 3)]
+    for name in [r["name"] for r in runs[:6]]:
+        m = metrics[name]
+        lines.append(f"| {name} | " + " | ".join(f"{1e3 * m[d]['rms']:.4g}" for d in dofs)
+                     + f" | {m['max_loop_residual']:.1e} | {m['max_loop_drift']:.1e} | "
+                       f"{m['wall_time']:.1f} |")
+    lines += ["", "Robust / CTC RMS ratio, `disturbed` (target <= 0.2 in every coordinate): "
+              + ", ".join(f"{d} {v:.3f}" for d, v in ratio.items())
+              + (" — met." if all(v <= 0.2 for v in ratio.values()) else " — NOT met."), ""]
+    # the amplitude / frequency sweep
+    amp = {a: _rms_norms(res["robust_disturbed" if a == 1 else f"robust_amplitude_x{a:g}"])
+           for a in SWEEP}
+    frq = {f: _rms_norms(res["robust_disturbed" if f == 1 else f"robust_frequency_x{f:g}"])
+           for f in SWEEP}
+    lines += ["## Robust controller: disturbance amplitude and frequency", "",
+              "| factor | amplitude: pos. RMS [mm] | amplitude: rot. RMS [mrad] | "
+              "frequency: pos. RMS [mm] | frequency: rot. RMS [mrad] |", "|---|---|---|---|---|"]
+    for f in SWEEP:
+        lines.append(f"| × {f:g} | {1e3 * amp[f][0]:.4g} | {1e3 * amp[f][1]:.4g} | "
+                     f"{1e3 * frq[f][0]:.4g} | {1e3 * frq[f][1]:.4g} |")
+    spread = lambda d, i: max(v[i] for v in d.values()) / min(v[i] for v in d.values())  # noqa: E731
+    lines += ["", f"Spread (max/min over × 0.5 … × 4): amplitude {spread(amp, 0):.2f} (position), "
+              f"{spread(amp, 1):.2f} (orientation); frequency {spread(frq, 0):.2f} (position), "
+              f"{spread(frq, 1):.2f} (orientation)."]
+    text = "\n".join(lines) + "\n"
+    io.write_text(out / "reproduction.md", text)
+    io.write_json(out / "reproduction.json", {
+        "duration": duration, "dt": dt, "metrics": metrics, "robust_over_ctc_disturbed": ratio,
+        "amplitude_sweep": {str(k): v for k, v in amp.items()},
+        "frequency_sweep": {str(k): v for k, v in frq.items()},
+        "passed": ok, "seconds": time.perf_counter() - t0})
+    plot_reproduction(res, out)
+    _plot_sweep(amp, frq, out / "disturbance_sweep.png")
+    print(text)
+    print(f"{'PASSED' if ok else 'FAILED'}; results in {out}")
+    return ok
+
+
+def _plot_sweep(amp: dict, frq: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    f = np.array(SWEEP)
+    for ax, i, unit in ((a1, 0, "position RMS [mm]"), (a2, 1, "orientation RMS [mrad]")):
+        ax.plot(f, [1e3 * amp[k][i] for k in SWEEP], "o-", label="amplitude × factor")
+        ax.plot(f, [1e3 * frq[k][i] for k in SWEEP], "s-", label="frequency × factor")
+        ax.set(xscale="log", xlabel="factor", ylabel=unit)
+        ax.set_xticks(f, [f"{x:g}" for x in f])
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle("Robust controller, disturbed: error vs disturbance amplitude and frequency")
+    fig.tight_layout()
+    io.savefig(fig, path, dpi=110)
+    plt.close(fig)

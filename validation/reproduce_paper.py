@@ -1,0 +1,26 @@
+"""Reproduce the paper's comparison: CTC vs robust control, three scenarios, disturbance sweep."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from crusher_pin import reports
+
+RESULTS = Path(__file__).with_name("results")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run every simulation (two at a time), write figures and tables into results/."""
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds per run")
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    ok = reports.reproduce(args.out, args.duration, args.dt, args.workers)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
