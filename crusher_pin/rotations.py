@@ -72,6 +72,12 @@ def euler_rate_matrix_dot(theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarra
 
 def euler_rates(theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Θ̇ = E(Θ)⁻¹·ω in closed form (det E = cos β); shapes (..., 3)."""
+    if np.ndim(theta) == 1 and np.ndim(omega) == 1:
+        cb, sb, cg, sg = (math.cos(theta[1]), math.sin(theta[1]), math.cos(theta[2]),
+                          math.sin(theta[2]))
+        wx, wy, wz = omega
+        ad = (cg * wx + sg * wy) / cb
+        return np.array([ad, cg * wy - sg * wx, wz + sb * ad])
     theta, omega = np.asarray(theta, dtype=float), np.asarray(omega, dtype=float)
     b, g = theta[..., 1], theta[..., 2]
     cb, sb, cg, sg = np.cos(b), np.sin(b), np.cos(g), np.sin(g)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .controllers import ComputedTorqueController, Controller, RobustController
 from .dynamics import disturbance_wrench
-from .errors import ConfigurationError, CrusherError
+from .errors import ConfigurationError, CrusherError, WorkspaceError
 from .lagrange import LagrangeModel
 from .plant import BAUMGARTE, Plant
 from .result import SimulationResult
@@ -244,6 +244,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
         T, V = c.energy(q, v)
         energy_rec[j] = T + V
 
+    legs_q, stroke = c.leg_q[:, 2], (c.params.stroke_min, c.params.stroke_max)
     bar = _Progress(n, f"{cfg.controller}/{cfg.scenario}", progress)
     t0 = time.perf_counter()
     record(0, 0, q, v, 0.0)
@@ -253,6 +254,13 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
             bar.close()
             raise CrusherError(f"simulation diverged at t = {(k + 1) * dt:.3f} s "
                                f"(loop drift {drift:.3g} m); try a smaller dt")
+        lengths = q[legs_q]
+        if lengths.min() < stroke[0] or lengths.max() > stroke[1]:
+            bar.close()
+            i = int(np.argmax(np.maximum(stroke[0] - lengths, lengths - stroke[1])))
+            raise WorkspaceError(f"the mantle left the workspace at t = {(k + 1) * dt:.3f} s: "
+                                 f"leg {i + 1} length {lengths[i]:.6g} m outside stroke "
+                                 f"[{stroke[0]:.6g}, {stroke[1]:.6g}] m")
         if (k + 1) % cfg.record_every == 0:
             record((k + 1) // cfg.record_every, k + 1, q, v, drift)
         bar.update(k + 1)

@@ -115,3 +115,10 @@ def test_bad_settings(crusher, kwargs, match):
 def test_unreachable_trajectory(crusher):
     with pytest.raises(CrusherError, match="leaves the workspace"):
         cp.simulate("ctc", "nominal", duration=0.01, theta=0.3, crusher=crusher)
+
+
+def test_leaving_the_stroke_stops_the_run(crusher):
+    # a far too weak model (5 % of the mantle) lets the mantle sink out of the stroke
+    with pytest.raises(CrusherError, match=r"left the workspace at t = .* outside stroke"):
+        cp.simulate("ctc", "nominal", duration=2.0, crusher=crusher, mantle_factor=0.05,
+                    leg_factor=0.0)
