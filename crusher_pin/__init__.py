@@ -10,6 +10,7 @@ Public surface::
 Units are SI throughout (m, kg, kg·m², N, s, rad).
 """
 
+from .controllers import ComputedTorqueController, RobustController
 from .errors import CrusherError
 from .lagrange import LagrangeModel
 from .model import Crusher, load, load_closed_chain
@@ -17,8 +18,6 @@ from .parameters import CrusherParameters, default_parameters
 from .result import SimulationResult
 from .simulation import SimulationConfig, simulate
 from .trajectory import PrecessionTrajectory
-from .controllers import ComputedTorqueController, RobustController
-from . import simulation
 
 __version__ = "0.1.0"
 

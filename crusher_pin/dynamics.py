@@ -14,8 +14,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .rotations import (euler_moment, euler_rate_matrix, euler_rate_matrix_dot, euler_rates,
-                        rpy_matrix)
+from .rotations import (
+    euler_moment,
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    euler_rates,
+    rpy_matrix,
+)
 
 if TYPE_CHECKING:
     from .model import Crusher

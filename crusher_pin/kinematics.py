@@ -11,8 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import (ConvergenceError, InvalidInputError, JointLimitError, SingularityError,
-                     StrokeLimitError)
+from .errors import (
+    ConvergenceError,
+    InvalidInputError,
+    JointLimitError,
+    SingularityError,
+    StrokeLimitError,
+)
 from .rotations import euler_rate_matrix, rpy_matrix
 
 

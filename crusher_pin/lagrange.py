@@ -26,13 +26,22 @@ import numpy as np
 from .errors import InvalidInputError
 from .parameters import CrusherParameters
 
+# [v]× = (v @ _SKEW).reshape(..., 3, 3): one matrix product builds every cross matrix
+_SKEW = np.zeros((3, 3, 3))
+for _k, (_i, _j) in enumerate(((1, 2), (2, 0), (0, 1))):
+    _SKEW[_k, _i, _j], _SKEW[_k, _j, _i] = -1.0, 1.0
+_SKEW = _SKEW.reshape(3, 9)
+
 
 def _skew(v: np.ndarray) -> np.ndarray:
     """(..., 3, 3) cross-product matrices [v]× of (..., 3) vectors: [v]×·w = v × w."""
-    S = np.zeros(v.shape + (3,))
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return S
+    return (v @ _SKEW).reshape(v.shape + (3,))
+
+
+def _rows(entries: list, batch: tuple) -> np.ndarray:
+    """Stack scalars (or arrays of shape ``batch``) as the last axis (cheap for scalars)."""
+    out = np.array(entries)
+    return out if not batch else np.moveaxis(out, 0, -1)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,19 +54,14 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (A @ x[..., None])[..., 0]
 
 
-_YX, _YX_SIGN = [1, 0, 2], np.array([1.0, -1.0, 0.0])  # r × e_z = (r_y, −r_x, 0)
-_NEXT, _PREV = [1, 2, 0], [2, 0, 1]
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product a × b of (..., 3) arrays."""
-    return a[..., _NEXT] * b[..., _PREV] - a[..., _PREV] * b[..., _NEXT]
-
-
 class _Pose:
-    """What the model needs that depends on the pose X only (batch shape B)."""
+    """What the model needs that depends on the pose X only (batch shape B).
 
-    __slots__ = ("trig", "R", "E", "Iw", "Ra", "S", "Rc", "Sc", "u", "l", "L", "J", "G")
+    ``P`` (B, 7, 3) holds R·a_i for the six hinges and R·c for the mantle CoM
+    (the seventh point), ``S`` their cross matrices; ``u``, ``l`` the legs.
+    """
+
+    __slots__ = ("trig", "E", "Iw", "P", "S", "u", "l", "L", "J", "G")
 
 
 class LagrangeModel:
@@ -72,21 +76,27 @@ class LagrangeModel:
     masses move with the hinge point P_i = p + R·a_i and its direction u_i, so
     a leg's kinetic energy is ½·Ṗ_iᵀ·A_i·Ṗ_i with
     A_i = m2·I + κ_i·(I − u_i·u_iᵀ), κ_i = (m1·s1² + m2·s2²)/l_i² − 2·m2·s2/l_i.
-    Forces are gathered as a wrench at O1 and mapped by Tᵀ (docs/lagrange.md).
+    The mantle's CoM is a seventh point with A = M·I. Forces are gathered as a
+    wrench at O1 and mapped by Tᵀ (docs/lagrange.md).
     """
 
     def __init__(self, params: CrusherParameters) -> None:
         self.params = params
         self.b = params.base_points  # (6, 3) base frame
-        self.a = params.mantle_points  # (6, 3) mantle frame
         self.mass = params.mantle_mass
         self.inertia = np.diag(params.mantle_inertia)
-        self.com = np.array([0.0, 0.0, params.mantle_com_height])
+        com = np.array([0.0, 0.0, params.mantle_com_height])
+        self.points = np.vstack([params.mantle_points, com])  # (7, 3) mantle frame
         self.m1, self.s1 = params.cylinder_mass, params.cylinder_com
         self.m2, self.s2 = params.rod_mass, params.rod_com
         self.k1 = self.m1 * self.s1**2 + self.m2 * self.s2**2
         self.g = params.gravity
         self._eye = np.eye(3)
+        self._mantle_A = self.mass * np.eye(3)
+        # gravity of the mantle CoM, and the constant part of each leg's (force g·e_z per point)
+        self._gm = np.array([0.0, 0.0, self.g * self.mass])
+        self._gl = np.array([0.0, 0.0, self.g * self.m2])
+        self._gn = self.g * (self.m1 * self.s1 - self.m2 * self.s2)
 
     # -- pose-dependent terms --------------------------------------------------------
     def _pose(self, X: np.ndarray) -> _Pose:
@@ -99,51 +109,53 @@ class LagrangeModel:
         ca, cb, cg = c[..., 0], c[..., 1], c[..., 2]
         sa, sb, sg = s[..., 0], s[..., 1], s[..., 2]
         st.trig = (cb, sb, cg, sg)
-        R = np.empty(B + (3, 3))
-        cgsb, sgsb = cg * sb, sg * sb
-        R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cg * cb, cgsb * sa - sg * ca, cgsb * ca + sg * sa
-        R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = sg * cb, sgsb * sa + cg * ca, sgsb * ca - cg * sa
-        R[..., 2, 0], R[..., 2, 1], R[..., 2, 2] = -sb, cb * sa, cb * ca
-        E = np.zeros(B + (3, 3))  # ω = E·Θ̇ (base axes)
-        E[..., 0, 0], E[..., 0, 1], E[..., 1, 0], E[..., 1, 1] = cg * cb, -sg, sg * cb, cg
-        E[..., 2, 0], E[..., 2, 2] = -sb, 1.0
-        st.R, st.E = R, E
+        cgsb, sgsb, cgcb, sgcb = cg * sb, sg * sb, cg * cb, sg * cb
+        R = _rows([cgcb, cgsb * sa - sg * ca, cgsb * ca + sg * sa,
+                   sgcb, sgsb * sa + cg * ca, sgsb * ca - cg * sa,
+                   -sb, cb * sa, cb * ca], B).reshape(B + (3, 3))
+        o = 0.0 * cb
+        st.E = _rows([cgcb, -sg, o, sgcb, cg, o, -sb, o, o + 1.0],
+                     B).reshape(B + (3, 3))  # ω = E·Θ̇ (base axes)
         Rt = np.swapaxes(R, -1, -2)
         st.Iw = R @ self.inertia @ Rt  # mantle inertia about its CoM, base axes
-        st.Ra = self.a @ Rt  # (B, 6, 3): R·a_i
-        st.Rc = self.com @ Rt  # (B, 3): R·(0, 0, h1)
-        st.S, st.Sc = _skew(st.Ra), _skew(st.Rc)
-        d = X[..., None, :3] + st.Ra - self.b
+        st.P = self.points @ Rt  # (B, 7, 3)
+        st.S = _skew(st.P)  # (B, 7, 3, 3)
+        d = X[..., None, :3] + st.P[..., :6, :] - self.b
         l2 = _dot(d, d)
         st.l = np.sqrt(l2)  # (B, 6, 1)
         st.u = d / st.l
-        # twist-space inertia Λ of mantle and legs at O1 (base axes), v = (ṗ, ω)
+        # twist-space inertia Λ at O1 (base axes), v = (ṗ, ω): Σ over the 7 points of
+        # [[A, −A·S], [S·A... ]] with Ṗ = ṗ − S·ω, plus the mantle's rotational inertia
         kappa = (self.k1 / l2 - 2.0 * self.m2 * self.s2 / st.l)[..., None]
-        A = (self.m2 + kappa) * self._eye - kappa * (st.u[..., :, None] * st.u[..., None, :])
+        A = np.empty(B + (7, 3, 3))
+        A[..., :6, :, :] = (self.m2 + kappa) * self._eye - kappa * (st.u[..., :, None]
+                                                                    * st.u[..., None, :])
+        A[..., 6, :, :] = self._mantle_A
         AS = A @ st.S
         L = np.empty(B + (6, 6))
-        L[..., :3, :3] = self.mass * self._eye + A.sum(-3)
-        L[..., :3, 3:] = -self.mass * st.Sc - AS.sum(-3)
+        L[..., :3, :3] = A.sum(-3)
+        L[..., :3, 3:] = -AS.sum(-3)
         L[..., 3:, :3] = np.swapaxes(L[..., :3, 3:], -1, -2)
-        L[..., 3:, 3:] = st.Iw - self.mass * st.Sc @ st.Sc - (st.S @ AS).sum(-3)
+        L[..., 3:, 3:] = st.Iw - (st.S @ AS).sum(-3)
         st.L = L
         # gravity: the generalized force of g·e_z on every point mass (G = ∂V/∂X)
-        ez = self._eye[2]
-        fl = self.g * (self.m2 * ez + (self.m1 * self.s1 - self.m2 * self.s2)
-                       * (ez - st.u[..., 2:3] * st.u) / st.l)
-        fm = self.g * self.mass
-        n = fm * st.Rc[..., _YX] * _YX_SIGN + _mv(st.S, fl).sum(-2)  # R·c × fm·e_z + Σ Ra × f
-        st.G = self._wrench_to_X(st, fm * ez + fl.sum(-2), n)
+        F = np.empty(B + (7, 3))
+        F[..., :6, :] = self._gl + self._gn * (self._eye[2] - st.u[..., 2:3] * st.u) / st.l
+        F[..., 6, :] = self._gm
+        st.G = self._wrench_to_X(st, F.sum(-2), _mv(st.S, F).sum(-2))
         st.J = np.empty(B + (6, 6))  # leg Jacobian rows [u_iᵀ, (R·a_i × u_i)ᵀ·E]
         st.J[..., :3] = st.u
-        st.J[..., 3:] = (st.S @ st.u[..., None])[..., 0] @ E
+        st.J[..., 3:] = _mv(st.S[..., :6, :, :], st.u) @ st.E
         return st
 
     def _mass(self, st: _Pose) -> np.ndarray:
-        T = np.zeros(st.E.shape[:-2] + (6, 6))
-        T[..., :3, :3] = self._eye
-        T[..., 3:, 3:] = st.E
-        return np.swapaxes(T, -1, -2) @ st.L @ T
+        L, E = st.L, st.E
+        M = np.empty(L.shape)
+        M[..., :3, :3] = L[..., :3, :3]
+        M[..., :3, 3:] = L[..., :3, 3:] @ E
+        M[..., 3:, :3] = np.swapaxes(M[..., :3, 3:], -1, -2)
+        M[..., 3:, 3:] = np.swapaxes(E, -1, -2) @ L[..., 3:, 3:] @ E
+        return M
 
     @staticmethod
     def _wrench_to_X(st: _Pose, f: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -165,32 +177,33 @@ class LagrangeModel:
         omega = thd @ np.swapaxes(st.E, -1, -2)  # (B, k, 3): ω = E·Θ̇
         cb, sb, cg, sg = (t[..., None] for t in st.trig)
         ad, bd, gd = thd[..., 0], thd[..., 1], thd[..., 2]
-        wd = np.empty(omega.shape)  # Ė·Θ̇: the part of ω̇ that does not come from Θ̈
         gdcb, bdsb = gd * cb, bd * sb
+        wd = np.empty(omega.shape)  # Ė·Θ̇: the part of ω̇ not due to Θ̈
         wd[..., 0] = -(sg * gdcb + cg * bdsb) * ad - cg * gd * bd
         wd[..., 1] = (cg * gdcb - sg * bdsb) * ad - sg * gd * bd
         wd[..., 2] = -cb * bd * ad
-        w2 = _dot(omega, omega)  # (B, k, 1)
-        # mantle: Newton-Euler bias wrench at O1, with ω × (ω × r) = ω·(ω·r) − r·|ω|²
-        Rc, Sc = st.Rc[..., None, :], st.Sc[..., None, :, :]
-        f = self.mass * (omega * _dot(omega, Rc) - Rc * w2 - _mv(Sc, wd))
-        Iw = st.Iw[..., None, :, :]
-        n = _mv(Sc, f) + _mv(Iw, wd) + _cross(omega, _mv(Iw, omega))
-        # legs: hinge point P_i and direction u_i; ü_i from l̈_i and u̇_i (docs/lagrange.md)
-        S, Ra = st.S[..., None, :, :, :], st.Ra[..., None, :, :]
+        # the 7 points at Ẍ = 0: P̈ = ω̇ × P + ω·(ω·P) − P·|ω|²
+        S, P = st.S[..., None, :, :, :], st.P[..., None, :, :]
+        om = omega[..., None, :]
+        Pdd = om * (P @ omega[..., :, None]) - P * _dot(omega, omega)[..., None, :] \
+            - _mv(S, wd[..., None, :])
+        # legs: direction u_i; ü_i from l̈_i and u̇_i (docs/lagrange.md)
         u, l = st.u[..., None, :, :], st.l[..., None, :, :]
-        Pd = pd[..., None, :] - _mv(S, omega[..., None, :])
-        Pdd = (omega[..., None, :] * (Ra @ omega[..., :, None]) - Ra * w2[..., None, :]
-               - _mv(S, wd[..., None, :]))
+        Pd = pd[..., None, :] - _mv(S[..., :6, :, :], om)
+        P6 = Pdd[..., :6, :]
         ld = _dot(u, Pd)
         ud = (Pd - ld * u) / l
-        udd = (Pdd - (_dot(ud, Pd) + _dot(u, Pdd)) * u - 2.0 * ld * ud) / l
-        # force of leg i at P_i: m2·(P̈ − s2·ü) + N·(m1·s1²·ü − m2·s2·(P̈ − s2·ü))
-        z = self.k1 * udd - (self.m2 * self.s2) * Pdd
-        fl = self.m2 * (Pdd - self.s2 * udd) + (z - _dot(u, z) * u) / l
-        f = f + fl.sum(-2)
-        n = n + _mv(S, fl).sum(-2)
-        return self._wrench_to_X(st, f, n)
+        udd = (P6 - (_dot(ud, Pd) + _dot(u, P6)) * u - 2.0 * ld * ud) / l
+        # force of leg i at P_i: m2·(P̈ − s2·ü) + N·(m1·s1²·ü − m2·s2·(P̈ − s2·ü)); mantle: M·a_c
+        z = self.k1 * udd - (self.m2 * self.s2) * P6
+        F = np.empty(Pdd.shape)
+        F[..., :6, :] = self.m2 * (P6 - self.s2 * udd) + (z - _dot(u, z) * u) / l
+        F[..., 6, :] = self.mass * Pdd[..., 6, :]
+        # moments about O1, plus the Euler terms I·ω̇ + ω × I·ω of the mantle's rotation
+        k = omega.shape[-2]
+        IW = np.concatenate([wd, omega], axis=-2) @ st.Iw  # rows I·ω̇, I·ω (I symmetric)
+        n = _mv(S, F).sum(-2) + IW[..., :k, :] + _mv(_skew(omega), IW[..., k:, :])
+        return self._wrench_to_X(st, F.sum(-2), n)
 
     def _gravity(self, st: _Pose) -> np.ndarray:
         return st.G
@@ -261,13 +274,11 @@ class LagrangeModel:
 
     def energy(self, X: np.ndarray, Xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(kinetic ½·ẊᵀMẊ, gravitational potential) [J], potential zero at the base plane."""
-        st = self._state(X)
+        st = self._pose(X)
         Xd = np.asarray(Xd, dtype=float)
         T = 0.5 * np.einsum("...i,...ij,...j->...", Xd, self._mass(st), Xd)
-        X = np.asarray(X, dtype=float)
-        z_m = X[..., 2] + st.Rc[..., 2]
-        z_top = X[..., 2, None] + st.Ra[..., 2]
-        z_cyl = self.s1 * st.u[..., 2]
-        z_rod = z_top - self.s2 * st.u[..., 2]
-        V = self.g * (self.mass * z_m + self.m1 * z_cyl.sum(-1) + self.m2 * z_rod.sum(-1))
+        z = np.asarray(X, dtype=float)[..., 2, None] + st.P[..., 2]  # (B, 7) point heights
+        uz = st.u[..., 2]
+        V = self.g * (self.mass * z[..., 6] + self.m1 * self.s1 * uz.sum(-1)
+                      + self.m2 * (z[..., :6] - self.s2 * uz).sum(-1))
         return T, V

@@ -11,13 +11,14 @@ every leg is re-closed in closed form. The loop residual before projection
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import URDFError
 from .dynamics import PROXIMAL_ACCURACY, PROXIMAL_MAX_ITER, PROXIMAL_MU
+from .errors import URDFError
 
 if TYPE_CHECKING:
     from .model import Crusher

@@ -153,12 +153,9 @@ def plot_reproduction(res: dict, out: Path) -> list[Path]:
         ax.set_ylabel(f"e_{DOF_LABELS[i]}")
         ax.grid(alpha=0.3)
     axes[0, 0].legend()
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    fig.suptitle("Fig. 8 — tracking errors, model uncertainty (0.8 × mantle, no legs in the model)")
-    fig.tight_layout()
-    paths.append(io.savefig(fig, out / "fig8_tracking_errors.png", dpi=110))
-    plt.close(fig)
+    paths.append(_finish(fig, axes, "t [s]", out / "fig8_tracking_errors.png",
+                         "Fig. 8 — tracking errors, model uncertainty (0.8 × mantle, no legs "
+                         "in the model)"))
     # Fig. 9: X-Y and α-β paths
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 5))
     rd = res["robust_uncertain"]
@@ -185,17 +182,28 @@ def plot_reproduction(res: dict, out: Path) -> list[Path]:
         for c in ("ctc", "robust"):
             r = res[f"{c}_disturbed"]
             ax.plot(r.t, 1e3 * r.X[:, i], lw=0.7, color=colors[c], label=c.upper())
-        ax.set_ylabel(DOF_LABELS[i].replace("[", "[").replace("x [", "x [").strip())
+        ax.set_ylabel(DOF_LABELS[i])
         ax.set_xlim(0, min(5.0, rd.t[-1]))
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s] (first 5 s of 20)")
-    fig.suptitle("Fig. 10 — tracking with the external disturbance (model uncertainty too)")
-    fig.tight_layout()
-    paths.append(io.savefig(fig, out / "fig10_disturbed.png", dpi=110))
-    plt.close(fig)
+    paths.append(_finish(fig, axes, f"t [s] (first 5 s of {rd.t[-1]:g})",
+                         out / "fig10_disturbed.png",
+                         "Fig. 10 — tracking with the external disturbance (model uncertainty "
+                         "too)"))
     return paths
+
+
+def _finish(fig, axes, xlabel: str, path: Path, title: str) -> Path:
+    """Label the bottom row, title, save atomically and close a 3×2 panel figure."""
+    import matplotlib.pyplot as plt
+
+    for ax in axes[-1]:
+        ax.set_xlabel(xlabel)
+    fig.suptitle(title)
+    fig.tight_layout()
+    io.savefig(fig, path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _rms_norms(r) -> tuple[float, float]:

@@ -10,8 +10,14 @@ import pytest
 
 from crusher_pin import kinematics
 from crusher_pin import known_answers as ka
-from crusher_pin.errors import (ConvergenceError, CrusherError, InvalidInputError,
-                                JointLimitError, SingularityError, StrokeLimitError)
+from crusher_pin.errors import (
+    ConvergenceError,
+    CrusherError,
+    InvalidInputError,
+    JointLimitError,
+    SingularityError,
+    StrokeLimitError,
+)
 
 
 def test_home_leg_lengths_and_tilt(crusher, params):

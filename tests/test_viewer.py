@@ -78,7 +78,8 @@ def test_viewer_is_not_imported_by_the_library():
     import subprocess
     import sys
 
-    code = "import crusher_pin, sys; sys.exit('crusher_pin.viewer' in sys.modules or 'meshcat' in sys.modules)"
+    code = ("import crusher_pin, sys; "
+            "sys.exit('crusher_pin.viewer' in sys.modules or 'meshcat' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 

@@ -11,6 +11,7 @@ import pinocchio as pin
 
 import crusher_pin as cp
 from crusher_pin import io
+from crusher_pin.simulation import make_controller
 
 RESULTS = Path(__file__).with_name("results")
 
@@ -45,8 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     raw_after = raw_call_cost(c)
     raw = 0.5 * (raw_before + raw_after)
     # the controller alone, on the states the run visited
-    ctrl = cp.simulation.make_controller(cp.SimulationConfig(args.controller, args.scenario),
-                                         c.params)
+    ctrl = make_controller(cp.SimulationConfig(args.controller, args.scenario), c.params)
     idx = np.linspace(0, len(r.t) - 1, 2000).astype(int)
     t0 = time.perf_counter()
     for i in idx:

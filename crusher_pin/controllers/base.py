@@ -18,7 +18,8 @@ def task_gain(value: object, name: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigurationError(f"gain {name} must be a number or six numbers, got {value!r}")
+        raise ConfigurationError(
+            f"gain {name} must be a number or six numbers, got {value!r}") from None
     if arr.ndim == 0:
         arr = np.full(6, float(arr))
     if arr.shape != (6,):
