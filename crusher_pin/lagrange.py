@@ -23,8 +23,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import ConfigurationError, InvalidInputError
 from .parameters import CrusherParameters
+
+try:  # the compiled twin of this module (crusher_pin/_ext/fastlagrange.c), built by pip
+    from . import _fastlagrange
+except ImportError:  # pragma: no cover - no C compiler at install time
+    _fastlagrange = None
+
+BACKENDS = ("auto", "c", "numpy")
 
 # [v]× = (v @ _SKEW).reshape(..., 3, 3): one matrix product builds every cross matrix
 _SKEW = np.zeros((3, 3, 3))
@@ -80,7 +87,15 @@ class LagrangeModel:
     wrench at O1 and mapped by Tᵀ (docs/lagrange.md).
     """
 
-    def __init__(self, params: CrusherParameters) -> None:
+    def __init__(self, params: CrusherParameters, backend: str = "auto") -> None:
+        if backend not in BACKENDS:
+            raise ConfigurationError(f"backend {backend!r} must be one of {', '.join(BACKENDS)}")
+        if backend == "c" and _fastlagrange is None:
+            raise ConfigurationError("the compiled Lagrange model is not built (reinstall with a "
+                                     "C compiler, or use backend='numpy')")
+        #: "c" evaluates :meth:`terms` with the compiled twin of the NumPy code below
+        #: (same algorithm, checked against it in the tests); "numpy" uses this module only.
+        self.backend = "numpy" if backend == "numpy" or _fastlagrange is None else "c"
         self.params = params
         self.b = params.base_points  # (6, 3) base frame
         self.mass = params.mantle_mass
@@ -97,6 +112,9 @@ class LagrangeModel:
         self._gm = np.array([0.0, 0.0, self.g * self.mass])
         self._gl = np.array([0.0, 0.0, self.g * self.m2])
         self._gn = self.g * (self.m1 * self.s1 - self.m2 * self.s2)
+        self._cparams = np.concatenate([self.b.ravel(), self.points.ravel(),
+                                        [self.mass, *params.mantle_inertia, self.m1, self.s1,
+                                         self.m2, self.s2, self.g]])
 
     # -- pose-dependent terms --------------------------------------------------------
     def _pose(self, X: np.ndarray) -> _Pose:
@@ -205,45 +223,58 @@ class LagrangeModel:
         n = _mv(S, F).sum(-2) + IW[..., :k, :] + _mv(_skew(omega), IW[..., k:, :])
         return self._wrench_to_X(st, F.sum(-2), n)
 
-    def _gravity(self, st: _Pose) -> np.ndarray:
-        return st.G
-
-    def _state(self, X: np.ndarray) -> _Pose:
-        return self._pose(X)
-
     # -- public ------------------------------------------------------------------------
     def mass_matrix(self, X: np.ndarray) -> np.ndarray:
         """M(X) (..., 6, 6), symmetric positive definite."""
-        return self._mass(self._state(X))
+        X = np.asarray(X, dtype=float)
+        return self.terms(X, np.zeros_like(X))[0]
 
     def coriolis(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
         """C(X, Ẋ)·Ẋ (..., 6): the Coriolis and centrifugal forces [N, N·m]."""
-        return self._quadratic(self._state(X), np.asarray(Xd, dtype=float)[..., None, :])[..., 0, :]
+        return self.terms(X, Xd)[1]
 
     def coriolis_product(self, X: np.ndarray, Xd: np.ndarray, w: np.ndarray) -> np.ndarray:
         """C(X, Ẋ)·w (..., 6) with the Christoffel C, by polarization."""
-        Xd, w = np.asarray(Xd, dtype=float), np.asarray(w, dtype=float)
-        c = self._quadratic(self._state(X), np.stack([Xd + w, Xd - w], axis=-2))
-        return 0.25 * (c[..., 0, :] - c[..., 1, :])
+        return self.terms(X, Xd, w)[1]
 
     def coriolis_matrix(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
         """C(X, Ẋ) (..., 6, 6), C_ij = Σ_k Γ_ijk(X)·Ẋ_k (Christoffel symbols of M)."""
         Xd = np.asarray(Xd, dtype=float)
         eye = np.eye(6)
         U = np.concatenate([Xd[..., None, :] + eye, Xd[..., None, :] - eye], axis=-2)
-        c = self._quadratic(self._state(X), U)
+        c = self._quadratic(self._pose(X), U)
         return 0.25 * np.swapaxes(c[..., :6, :] - c[..., 6:, :], -1, -2)
 
     def gravity(self, X: np.ndarray) -> np.ndarray:
         """G(X) (..., 6): gravity's generalized force [N, N·m]."""
-        return self._gravity(self._state(X))
+        X = np.asarray(X, dtype=float)
+        return self.terms(X, np.zeros_like(X))[2]
 
     def jacobian(self, X: np.ndarray) -> np.ndarray:
         """J(X) (..., 6, 6) with l̇ = J·Ẋ."""
-        return self._state(X).J
+        X = np.asarray(X, dtype=float)
+        return self.terms(X, np.zeros_like(X))[3]
 
     def terms(self, X: np.ndarray, Xd: np.ndarray, w: np.ndarray | None = None):
         """(M, C(X,Ẋ)·w, G, J) in one pass; w defaults to Ẋ (then C·w = c(X, Ẋ))."""
+        if self.backend == "c":
+            return self._terms_c(X, Xd, w)
+        return self._terms_numpy(X, Xd, w)
+
+    def _terms_c(self, X, Xd, w):
+        X = np.ascontiguousarray(X, dtype=float)
+        if X.shape[-1:] != (6,):
+            raise InvalidInputError(f"X must have shape (..., 6), got {X.shape}")
+        B = X.shape[:-1]
+        Xd = np.ascontiguousarray(np.broadcast_to(Xd, X.shape), dtype=float)
+        if w is not None:
+            w = np.ascontiguousarray(np.broadcast_to(w, X.shape), dtype=float)
+        M, J = np.empty(B + (6, 6)), np.empty(B + (6, 6))
+        cw, G = np.empty(B + (6,)), np.empty(B + (6,))
+        _fastlagrange.terms(self._cparams, X, Xd, w, M, cw, G, J)
+        return M, cw, G, J
+
+    def _terms_numpy(self, X: np.ndarray, Xd: np.ndarray, w: np.ndarray | None = None):
         st = self._pose(X)
         Xd = np.asarray(Xd, dtype=float)
         if w is None:

@@ -121,11 +121,10 @@ class SimulationConfig:
         table.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**table)
 
-    def disturbance(self, t: float) -> np.ndarray:
-        """d(t) [N, N·m], the paper's generalized force on X (zero without disturbance)."""
-        if self.disturbance_amplitude == 0:
-            return np.zeros(6)
-        wt = self.disturbance_frequency * t
+    def disturbance(self, t) -> np.ndarray:
+        """d(t) [N, N·m], the paper's generalized force on X: (6,) for a scalar t, (N, 6)
+        for an array of times (zero without disturbance)."""
+        wt = self.disturbance_frequency * np.asarray(t, dtype=float)[..., None]
         return self.disturbance_amplitude * PAPER_DISTURBANCE * np.where(
             _COSINE, np.cos(wt), np.sin(wt))
 
@@ -202,7 +201,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
     n = int(round(cfg.duration / cfg.dt))
     dt = cfg.dt
     # the reference at every RK4 stage time (k·dt/2), closed form, in one batch
-    Xr, Xdr, Xddr = traj(0.5 * dt * np.arange(2 * n + 1))
+    stage_times = 0.5 * dt * np.arange(2 * n + 1)
+    Xr, Xdr, Xddr = traj(stage_times)
+    D = cfg.disturbance(stage_times)
     X0 = c.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
     q, v = c.configuration(X0), c.velocity(X0, V0)
@@ -233,7 +234,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
         out = np.zeros(c.model.nv)
         out[act] = tau
         if disturbed:
-            out[mv] = disturbance_wrench(R, X[3:], cfg.disturbance(t))
+            out[mv] = disturbance_wrench(R, X[3:], D[i])
         return out
 
     def record(j: int, k: int, q, v, drift: float) -> None:

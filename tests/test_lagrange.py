@@ -89,3 +89,24 @@ def test_lagrange_module_does_not_use_pinocchio():
 def test_bad_state_shape(lm):
     with pytest.raises(InvalidInputError, match="shape"):
         lm.mass_matrix(np.zeros(5))
+
+
+@pytest.mark.skipif(cp.LagrangeModel(cp.default_parameters()).backend != "c",
+                    reason="the compiled Lagrange model was not built (no C compiler)")
+def test_compiled_twin_matches_numpy(params, rng):
+    # same algorithm in C and NumPy: they differ only by rounding (~1e-16 relative)
+    fast, ref = cp.LagrangeModel(params), cp.LagrangeModel(params, backend="numpy")
+    wrong = params.scaled(mantle=0.8, legs=0.0)
+    X = cp.load(with_visuals=False).sample_poses(300, rng)
+    Xd, w = rng.normal(size=(300, 6)), rng.normal(size=(300, 6))
+    for a, b in ((fast, ref), (cp.LagrangeModel(wrong), cp.LagrangeModel(wrong, backend="numpy"))):
+        for got, want in zip(a.terms(X, Xd, w), b.terms(X, Xd, w)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+        for got, want in zip(a.terms(X[0], Xd[0]), b.terms(X[0], Xd[0])):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+
+
+def test_backend_choice(params):
+    assert cp.LagrangeModel(params, backend="numpy").backend == "numpy"
+    with pytest.raises(cp.CrusherError, match="backend 'fortran'"):
+        cp.LagrangeModel(params, backend="fortran")
