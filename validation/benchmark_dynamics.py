@@ -49,18 +49,28 @@ def run(n: int = 500, out: Path = RESULTS) -> dict:
     batch = per_call(lambda: lm.terms(Xb, Xdb), [()] * 3) / n
     rows[f"LagrangeModel terms, batched ({n} states), per state"] = batch
     single = rows["LagrangeModel M + C·Xd + G (terms)"]
+    ln = cp.LagrangeModel(c.params, backend="numpy")
+    rows["NumPy-only LagrangeModel terms, one state"] = per_call(
+        lambda X, Xd, tau: ln.terms(X, Xd), states)
+    rows[f"NumPy-only LagrangeModel terms, batched ({n} states), per state"] = per_call(
+        lambda: ln.terms(Xb, Xdb), [()] * 3) / n
     lines = ["# Dynamics benchmark", "",
              f"{n} random states, one run, median of 5 repeats; ratio = cost / raw call.", "",
              "| path | µs per call | ratio to raw |", "|---|---|---|"]
     for name, t in rows.items():
         lines.append(f"| {name} | {t * 1e6:.1f} | {t / raw:.2f} |")
-    lines += ["", f"Batched Lagrange is {single / batch:.1f}× cheaper per state than one call "
-              "at a time."]
+    np_single = rows["NumPy-only LagrangeModel terms, one state"]
+    np_batch = rows[f"NumPy-only LagrangeModel terms, batched ({n} states), per state"]
+    lines += ["", f"Lagrange model backend: {lm.backend}. Batched is {single / batch:.1f}× cheaper "
+              f"per state than one call at a time ({np_single / np_batch:.1f}× for the NumPy-only "
+              "backend)."]
     text = "\n".join(lines) + "\n"
     print(text)
     io.write_text(out / "benchmark_dynamics.md", text)
     report = {k: {"us": v * 1e6, "ratio": v / raw} for k, v in rows.items()}
     report["batch_speedup"] = single / batch
+    report["batch_speedup_numpy"] = np_single / np_batch
+    report["lagrange_backend"] = lm.backend
     io.write_json(out / "benchmark_dynamics.json", report)
     return report
 
