@@ -124,6 +124,7 @@ class ClosedChainModel:
             raise URDFError(f"Pinocchio cannot parse {path}: {exc}") from exc
         self.path = path
         self.loops = parse_loop_joints(text, self.model)
+        self.n_constraints = 3 * len(self.loops)
         self.data = self.model.createData()
         self.visual_model = None
         if with_visuals:
@@ -137,7 +138,6 @@ class ClosedChainModel:
             for lj in self.loops
         ]
         self.anchor_datas = [cm.createData() for cm in self.anchor_models]
-        self.n_constraints = 3 * len(self.loops)
 
     def rigid_constraints(self, baumgarte: tuple[float, float] | None = None):
         """New (models, datas) containers of 3-D rigid loop constraints for constraintDynamics.
@@ -173,11 +173,11 @@ class ClosedChainModel:
     def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
         """(3·n_loops, nv) Jacobian of the closure position errors (constraint frames)."""
         pin.computeJointJacobians(self.model, self.data, q)
-        rows = []
-        for cm, cd in zip(self.anchor_models, self.anchor_datas):
+        out = np.empty((self.n_constraints, self.model.nv))
+        for k, (cm, cd) in enumerate(zip(self.anchor_models, self.anchor_datas)):
             cm.calc(self.model, self.data, cd)
-            rows.append(cm.jacobian(self.model, self.data, cd))
-        return np.vstack(rows) if rows else np.zeros((0, self.model.nv))
+            out[3 * k:3 * k + 3] = cm.jacobian(self.model, self.data, cd)
+        return out
 
     def constraint_errors(self, q: np.ndarray, v: np.ndarray, a: np.ndarray | None = None):
         """Position, velocity and acceleration errors of the closures, stacked (3·n_loops,).
@@ -187,13 +187,14 @@ class ClosedChainModel:
         """
         a = np.zeros(self.model.nv) if a is None else a
         pin.forwardKinematics(self.model, self.data, q, v, a)
-        pos, vel, acc = [], [], []
-        for cm, cd in zip(self.anchor_models, self.anchor_datas):
+        out = np.empty((3, self.n_constraints))
+        for k, (cm, cd) in enumerate(zip(self.anchor_models, self.anchor_datas)):
             cm.calc(self.model, self.data, cd)
-            pos.append(cd.constraint_position_error.copy())
-            vel.append(cd.constraint_velocity_error.copy())
-            acc.append(cd.constraint_acceleration_error.copy())
-        return np.concatenate(pos), np.concatenate(vel), np.concatenate(acc)
+            rows = slice(3 * k, 3 * k + 3)
+            out[0, rows] = cd.constraint_position_error
+            out[1, rows] = cd.constraint_velocity_error
+            out[2, rows] = cd.constraint_acceleration_error
+        return out[0], out[1], out[2]
 
     def assemble(self, q0: np.ndarray, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
         """Close every loop starting from ``q0`` by Gauss-Newton (least-norm steps) [m].

@@ -49,6 +49,13 @@ def viewer():
 
 
 def test_live_page_renders_the_crusher(viewer, tmp_path):
+    from .test_viewer import html_commands
+
+    # the server's scene tree holds the mantle (what the page loads) ...
+    paths = {c["path"] for c in html_commands(viewer.viewer.static_html())
+             if c["type"] == "set_object"}
+    assert "/meshcat/crusher/visuals/mantle_0" in paths, sorted(paths)[:5]
+    # ... and the browser draws it
     img = screenshot(viewer.url, tmp_path / "live.png")
     assert img.std() > 0.05, "the page is blank"
     shown = mantle_pixels(img)
