@@ -75,7 +75,7 @@ def leg_vectors(geom: LegGeometry, X: np.ndarray):
     R = rpy_matrix(X[3:])
     Ra = geom.mantle_points @ R.T
     d = X[:3] + Ra - geom.base_points
-    l = np.sqrt(np.einsum("ij,ij->i", d, d))
+    l = np.sqrt((d * d).sum(1))
     return R, Ra, d, l, d / l[:, None]
 
 
@@ -124,6 +124,8 @@ def check_workspace(geom: LegGeometry, X: np.ndarray) -> None:
 
 def check_lengths(geom: LegGeometry, l: np.ndarray) -> None:
     """Raise :class:`StrokeLimitError` for the first leg outside its stroke."""
+    if geom.stroke_min <= l.min() and l.max() <= geom.stroke_max:
+        return
     bad = np.flatnonzero((l < geom.stroke_min) | (l > geom.stroke_max))
     if bad.size:
         k = int(bad[0])
