@@ -169,17 +169,6 @@ def forward_kinematics(geom: LegGeometry, l: np.ndarray, X_guess: np.ndarray,
     )
 
 
-def hinge_angles(geom: LegGeometry, d: np.ndarray):
-    """Universal-joint angles (qx, qy) and lengths l of legs d (6,3), base axes.
-
-    In hinge frame i the leg points along Rx(qx)·Ry(qy)·e_z.
-    """
-    dl = np.einsum("kji,kj->ki", geom.hinge_rotations, d)
-    l = np.sqrt(np.einsum("ij,ij->i", dl, dl))
-    ul = dl / l[:, None]
-    return np.arctan2(-ul[:, 1], ul[:, 2]), np.arcsin(ul[:, 0]), l, dl, ul
-
-
 def sample_poses(geom: LegGeometry, home: np.ndarray, n: int, rng: np.random.Generator,
                  span: np.ndarray | None = None) -> np.ndarray:
     """(n, 6) random poses inside the workspace, uniform in a box about home.

@@ -79,7 +79,9 @@ class SimulationResult:
     # -- persistence ----------------------------------------------------------------------
     def save(self, path: str | Path) -> list[Path]:
         """Write ``path`` (.npz) and a sibling .csv atomically; return both paths."""
-        path = Path(path).with_suffix(".npz")
+        path = Path(path)
+        if path.suffix != ".npz":  # "run_x0.5" must not lose its ".5"
+            path = path.with_name(path.name + ".npz")
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         meta = json.dumps(self.meta, default=_jsonable)
 

@@ -23,6 +23,19 @@ def test_static_forces_at_home(crusher, params):
     assert np.all(np.abs(np.diag(M) - ka.HOME_MASS_DIAGONAL) <= ka.HOME_MASS_DIAGONAL_DIGITS)
 
 
+def test_loop_forces_at_rest(crusher, params):
+    # holding the crusher at home, each rod is pushed by the actuator (392.43 N along the leg)
+    # and pulled by its weight: the mantle hinge takes 392.43 − m2·g·cos(39.435°) along the leg
+    X0 = params.home_pose
+    tau = crusher.inverse_dynamics(X0, np.zeros(6), np.zeros(6))
+    a = crusher.dynamics.tree_forward(crusher.configuration(X0), np.zeros(crusher.model.nv),
+                                      crusher.dynamics.actuation(tau))
+    assert np.abs(a).max() < 1e-10
+    axial = np.abs(crusher.dynamics.loop_forces()[:, 2])  # rod frame: z along the leg
+    expected = tau[0] - params.rod_mass * params.gravity * params.home_leg_directions[0, 2]
+    np.testing.assert_allclose(axial, expected, rtol=1e-10)
+
+
 def test_inverse_dynamics_inverts_forward_dynamics(crusher):
     states = crossval.crusher_states(crusher, 100, seed=3)
     worst = 0.0

@@ -76,6 +76,7 @@ def test_result_round_trip(tmp_path, crusher):
     assert csv.read_text().splitlines()[0].startswith("t,x,y,z,alpha")
     assert len(csv.read_text().splitlines()) == len(r.t) + 1
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+    assert r.save(tmp_path / "run_x0.5")[0].name == "run_x0.5.npz"
     m = r.metrics(t_from=0.0)
     assert set(m) >= {"x", "gamma", "max_loop_residual", "max_loop_drift"}
 
