@@ -7,6 +7,7 @@ Public surface::
     crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
     crusher_pin.simulate(...)              # closed-loop simulation
     crusher_pin.study.run(spec, out)       # many runs on Dask (import crusher_pin.study)
+    crusher_pin.mjcf.export_mjcf(path)     # the same machine for MuJoCo (import crusher_pin.mjcf)
 
 Units are SI throughout (m, kg, kg·m², N, s, rad).
 """

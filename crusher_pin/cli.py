@@ -1,4 +1,5 @@
-"""The ``crusher-pin`` command line: info | validate | simulate | reproduce | study | view.
+"""The ``crusher-pin`` command line: info | validate | simulate | reproduce | study | export |
+view.
 
 Every error is one line ``crusher-pin: error: ...`` on stderr with exit status 2;
 results are written atomically.
@@ -196,6 +197,36 @@ def _view(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .mjcf import export_mjcf
+    from .urdf import export_urdf
+
+    out = args.out
+    if out.is_dir():
+        raise CrusherError(f"--out {out} is a folder: give the model file's name, e.g. "
+                           f"{out / ('robotic_crusher.' + ('xml' if args.format == 'mjcf' else 'urdf'))}")
+    written = (export_mjcf if args.format == "mjcf" else export_urdf)(out)
+    for path in written:
+        print(f"wrote {path}")
+    if args.format == "mjcf":
+        try:
+            import mujoco
+        except ImportError:
+            print("checking the MJCF needs MuJoCo: pip install -e \".[mujoco]\"")
+            return 0
+        try:
+            m = mujoco.MjModel.from_xml_path(str(out))
+        except ValueError as exc:
+            raise CrusherError(f"MuJoCo {mujoco.__version__} refuses {out}: "
+                               f"{str(exc).splitlines()[0]}") from None
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        gap = float(abs(d.efc_pos[:3 * m.neq]).max()) if m.neq else 0.0
+        print(f"checked: MuJoCo {mujoco.__version__} loads it (nq = {m.nq}, nv = {m.nv}, "
+              f"{m.nu} motors, {m.neq} loop equalities, loops closed to {gap:.1g} m at home)")
+    return 0
+
+
 def _shipped() -> list[str]:
     from .study import STUDY_DIR
 
@@ -256,6 +287,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="address of a running Dask scheduler, e.g. tcp://10.0.0.1:8786")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_study)
+    p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo) or URDF")
+    p.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf")
+    p.add_argument("--out", type=Path, required=True,
+                   help="the model file; its meshes go into meshes/ beside it")
+    p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")
     p.add_argument("--html", type=Path, default=None, help="export a self-contained HTML file")

@@ -1,4 +1,4 @@
-"""Generate the crusher's closed-chain URDF (and its meshes) from the parameters.
+"""Generate the crusher's closed-chain URDF (its meshes and MJCF twin) from the parameters.
 
 The URDF holds the spanning tree of SPEC §3 plus six top-level
 ``<loop_joint type="spherical">`` elements that close each leg on the mantle.
@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import io
+from .errors import ResultError
 from .parameters import CrusherParameters, default_parameters
 
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
@@ -198,11 +200,35 @@ def generate_urdf(params: CrusherParameters) -> str:
 
 
 def generated_files(params: CrusherParameters | None = None) -> dict[str, str]:
-    """Relative path -> text of every file the generator writes into ``urdf/``."""
+    """Relative path -> text of every file the generator writes into ``urdf/``: the URDF, its
+    MuJoCo twin (:mod:`crusher_pin.mjcf`) and their meshes."""
+    from .mjcf import MJCF_NAME, generate_mjcf
+
     params = params or default_parameters()
-    files = {URDF_NAME: generate_urdf(params)}
+    files = {URDF_NAME: generate_urdf(params), MJCF_NAME: generate_mjcf(params)}
     files.update({f"meshes/{k}": v for k, v in meshes(params).items()})
     return files
+
+
+def write_model(path: str | Path, text: str, mesh_files: dict[str, str]) -> list[Path]:
+    """Write a model file and its meshes (``meshes/<name>`` beside it), each atomically;
+    :class:`ResultError` when ``path`` is a folder or cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise ResultError(f"{path} is a folder: give the model file's name")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ResultError(f"cannot write {path}: {parent} is a file, not a folder")
+            break
+    written = [io.write_text(path.parent / "meshes" / k, v) for k, v in mesh_files.items()]
+    return [io.write_text(path, text), *written]  # the model last: never without its meshes
+
+
+def export_urdf(path: str | Path, params: CrusherParameters | None = None) -> list[Path]:
+    """Write the URDF to ``path`` and its meshes into ``meshes/`` beside it (atomically)."""
+    params = params or default_parameters()
+    return write_model(path, generate_urdf(params), meshes(params))
 
 
 def write(directory: Path, params: CrusherParameters | None = None) -> list[Path]:

@@ -19,9 +19,10 @@ def _numbers():
 def test_readme_numbers_come_from_the_result_files():
     numbers = _numbers()
     readme = (ROOT / "README.md").read_text()
-    assert numbers.section(readme) == numbers.render(), (
-        "README.md disagrees with validation/results/: run python validation/readme_numbers.py "
-        "--write after the commands that wrote the results")
+    for begin, end, render in numbers.BLOCKS:
+        assert numbers.section(readme, begin, end) == render(), (
+            f"README.md's {begin} block disagrees with validation/results/: run python "
+            "validation/readme_numbers.py --write after the commands that wrote the results")
 
 
 def test_a_changed_result_is_caught(tmp_path):

@@ -14,6 +14,7 @@ from pathlib import Path
 RESULTS = Path(__file__).with_name("results")
 README = Path(__file__).resolve().parent.parent / "README.md"
 BEGIN, END = "<!-- checks:begin (validation/readme_numbers.py) -->", "<!-- checks:end -->"
+MJ_BEGIN, MJ_END = "<!-- mujoco:begin (validation/readme_numbers.py) -->", "<!-- mujoco:end -->"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -247,13 +248,63 @@ def _studies(results: Path) -> list[str]:
     return out
 
 
-def section(readme: str) -> str:
-    """The section as it stands in the README text."""
+def render_mujoco(results: Path = RESULTS) -> str:
+    """The "Use it in MuJoCo" section's agreement list, from mujoco_crosscheck.json."""
+    mc = _load(results, "mujoco_crosscheck")
+    st, dy, sp, reg = mc["static"], mc["dynamic"], mc["speed"], mc["regularisation"]
+    soft = {r["impedance"]: r for r in dy["rows"]}
+    cl = mc["closed_loop"]
+
+    def off(ctrl, rot):
+        row = cl[ctrl]
+        dofs = DOF[3:] if rot else DOF[:3]
+        return 1e6 * max(abs(row["mujoco"][d] - row["pinocchio"][d]) for d in dofs)
+
+    ok = all(not r["mujoco_vs_pinocchio"] for r in cl.values())
+    return "\n".join([
+        MJ_BEGIN,
+        f"Measured by `python validation/mujoco_crosscheck.py` (MuJoCo {mc['mujoco_version']}, "
+        f"step {1e6 * mc['timestep_s']:g} µs; `validation/results/mujoco_crosscheck.md`):",
+        "",
+        f"- **Accelerations**, {dy['states']} random consistent states: MuJoCo's mantle "
+        f"acceleration under the same actuator forces differs from `Crusher.forward_dynamics` by "
+        f"at most {soft[0.9999]['max_relative']:.2g} (relative) with the stiffest loops MuJoCo "
+        f"allows (impedance 0.9999), linearly in 1 − d ({soft[0.9]['max_relative']:.2g} at 0.9); "
+        f"extrapolated to hard loops the two engines agree to "
+        f"{dy['hard_limit']['max_relative']:.1g}.",
+        f"- **Static**: the forces `inverse_dynamics(X, 0, 0)` hold MuJoCo's mantle at home and "
+        f"three other poses to {st['max_position_drift_m']:.1g} m and "
+        f"{st['max_angle_drift_rad']:.1g} rad over {st['duration_s']:g} s; the loops stay closed "
+        f"to {st['max_loop_gap_m']:.1g} m.",
+        f"- **Closed loop**, both controllers unchanged on the MuJoCo plant (2 s, disturbed): "
+        f"RMS tracking errors {'within' if ok else 'NOT within'} the engine's convergence "
+        f"criterion of the Pinocchio plant's (CTC's millimetre errors to {off('ctc', False):.2g} µm "
+        f"/ {off('ctc', True):.2g} µrad, the robust law's micrometre errors to "
+        f"{off('robust', False):.2g} µm / {off('robust', True):.2g} µrad); loops closed to "
+        f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m.",
+        f"- **Model**: the regularising mass and inertia ({reg['mass_kg']:g} kg, "
+        f"{reg['inertia_kg_m2']:g} kg·m², MuJoCo's floor) change the task-space mass matrix by "
+        f"{reg['max_relative_change']:.1g} (relative).",
+        f"- **Speed**: one `mj_step` {sp['mj_step_us']:.1f} µs against {sp['plant_evaluation_us']:.1f} "
+        f"µs for one evaluation of our plant, but the stiff robust law needs MuJoCo's "
+        f"{1e6 * sp['mujoco_timestep_s']:g} µs step: a {sp['run_duration_s']:g} s robust run takes "
+        f"{sp['mujoco_wall_s']:.0f} s on MuJoCo ({sp['mujoco_real_time_factor']:.2f}× real time) "
+        f"and {sp['pinocchio_wall_s']:.1f} s on ours ({sp['pinocchio_real_time_factor']:.1f}×), "
+        f"measured in the same run.",
+        MJ_END,
+    ])
+
+
+BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco))
+
+
+def section(readme: str, begin: str = BEGIN, end: str = END) -> str:
+    """The section between ``begin`` and ``end`` as it stands in the README text."""
     try:
-        i, j = readme.index(BEGIN), readme.index(END)
+        i, j = readme.index(begin), readme.index(end)
     except ValueError:
-        raise SystemExit(f"README.md has no section between {BEGIN!r} and {END!r}") from None
-    return readme[i:j + len(END)]
+        raise SystemExit(f"README.md has no section between {begin!r} and {end!r}") from None
+    return readme[i:j + len(end)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -264,11 +315,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--readme", type=Path, default=README)
     args = ap.parse_args(argv)
     text = args.readme.read_text()
-    new = render(args.results)
     if args.write:
-        args.readme.write_text(text.replace(section(text), new))
+        for begin, end, fn in BLOCKS:
+            text = text.replace(section(text, begin, end), fn(args.results))
+        args.readme.write_text(text)
         return 0
-    if section(text) != new:
+    if any(section(text, b, e) != fn(args.results) for b, e, fn in BLOCKS):
         print("README.md disagrees with the result files; run python validation/readme_numbers.py "
               "--write")
         return 1
