@@ -23,7 +23,7 @@
   </asset>
   <worldbody>
     <light name="key" pos="1.5 -1.5 2.5" dir="-0.5 0.5 -1" directional="true"/>
-    <camera name="machine" pos="1.7 -1.7 1.3" xyaxes="0.707106781187 0.707106781187 -0.0 -0.294197582338 0.294197582338 0.909337981772" fovy="40"/>
+    <camera name="machine" pos="1.1 -1.1 0.85" xyaxes="0.707106781187 0.707106781187 -0.0 -0.276172385369 0.276172385369 0.920574617898" fovy="40"/>
 
     <body name="mantle" pos="0.0 0.0 0.27393">
       <freejoint name="mantle_joint"/>
