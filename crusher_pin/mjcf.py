@@ -19,7 +19,7 @@ mass. What MJCF needs differently:
   configuration and every joint position means what it means in Pinocchio (hinge
   angles [rad], leg length [m]).
 
-Writing the file needs nothing beyond NumPy; loading it needs the ``mujoco`` extra.
+Writing the file needs only the core dependencies; loading it needs the ``mujoco`` extra.
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from .errors import CrusherError
 from .parameters import CrusherParameters, default_parameters
-from .urdf import hinge_frames, meshes, write_model
+from .urdf import _f, _vec, hinge_frames, meshes, write_model
 
 MJCF_NAME = "robotic_crusher.xml"
 #: [s] time step: the closed loop's robust law needs h·|λ| < 2 with |λ| ≈ 5.7e4 1/s
@@ -43,31 +43,10 @@ REGULARISING_MASS = 1e-15  # [kg] on the massless cross bodies: mjMINVAL, the le
 REGULARISING_INERTIA = 1e-15  # [kg·m²] each principal moment of bodies without one
 
 
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _vec(v) -> str:
-    return " ".join(_f(x) for x in v)
-
-
-def _quat(R: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
-                      (R[1, 0] - R[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = np.empty(4)
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    return q if q[0] >= 0 else -q
+def _wxyz(R: np.ndarray) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) quaternion of a rotation matrix."""
+    x, y, z, w = pin.Quaternion(R).coeffs()
+    return np.array([w, x, y, z])
 
 
 def _camera(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,12 +57,6 @@ def _camera(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.nd
     return position, np.round(np.concatenate([x, np.cross(x, f)]), 12)
 
 
-def home_leg_lengths(params: CrusherParameters) -> np.ndarray:
-    """(6,) leg lengths at the home pose [m] (the slide joints' ``ref``)."""
-    p0 = np.asarray(params.home_pose[:3])
-    return np.linalg.norm(p0 + params.mantle_points - params.base_points, axis=1)
-
-
 def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshes") -> str:
     """The MJCF text of the crusher for the given parameters (meshes under ``meshdir``,
     relative to the file)."""
@@ -91,11 +64,7 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
     reg, ireg = _f(REGULARISING_MASS), _f(REGULARISING_INERTIA)
     lim = _f(p.cone_limit)
     eff = _f(p.effort_limit)
-    home = np.asarray(p.home_pose, dtype=float)
-    if np.any(home[3:] != 0.0):
-        raise CrusherError("the MJCF generator assumes a home pose without rotation, "
-                           f"got angles {home[3:].tolist()} rad")
-    lengths = home_leg_lengths(p)
+    home, lengths = p.home_pose, p.home_leg_lengths  # home is unrotated (SPEC §2)
     ix, iy, iz = p.mantle_inertia
     cam_pos, cam_xy = _camera(np.array([1.1, -1.1, 0.85]), np.array([0.0, 0.0, 0.19]))
     out = [
@@ -150,7 +119,7 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
         b, R, l0 = p.base_points[i - 1], hinge_frames(p)[i - 1], lengths[i - 1]
         out += [
             f"      <!-- leg {i}: universal hinge at b_{i}, cylinder, actuator, rod -->",
-            f'      <body name="leg{i}_cross" pos="{_vec(b)}" quat="{_vec(_quat(R))}">',
+            f'      <body name="leg{i}_cross" pos="{_vec(b)}" quat="{_vec(_wxyz(R))}">',
             f'        <inertial pos="0 0 0" mass="{reg}" diaginertia="{ireg} {ireg} {ireg}"/>',
             f'        <joint name="leg{i}_hinge_x" type="hinge" axis="1 0 0" '
             f'range="-{lim} {lim}"/>',

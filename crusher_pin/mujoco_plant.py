@@ -94,7 +94,6 @@ class MujocoPlant:
         d.qpos[self._mj_q] = q[self._pin_q]
         d.qvel[self._mj_v] = v[self._pin_v]
         d.qacc_warmstart[:] = 0.0
-        d.act[:] = 0.0
         d.time = t
 
     def rotation(self) -> np.ndarray:
@@ -181,15 +180,9 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
     import time
 
     from .result import SimulationResult
-    from .simulation import SimulationConfig, make_controller, material_load, plant_load
-    from .trajectory import PrecessionTrajectory
+    from .simulation import material_load, plant_load, reference_and_controller, resolve_config
 
-    if isinstance(config, SimulationConfig):
-        cfg = dataclasses.replace(config, **settings)
-    elif config is not None:
-        cfg = SimulationConfig.from_toml(config, **settings)
-    else:
-        cfg = SimulationConfig(**settings)
+    cfg = resolve_config(config, **settings)
     if cfg.control_rate is not None:
         raise CrusherError("simulate_mujoco evaluates the controller at every MuJoCo step: "
                            f"control_rate = {cfg.control_rate:g} Hz is not supported")
@@ -199,10 +192,7 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
         raise CrusherError(f"the recording interval {cfg.dt * cfg.record_every:g} s is not a "
                            f"whole number of MuJoCo steps of {h:g} s")
     per, n = int(round(per)), int(round(cfg.duration / (cfg.dt * cfg.record_every)))
-    traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=c.params)
-    ctrl = make_controller(cfg, c.params)
-    if cfg.actuator_limits:
-        ctrl.limit_forces(c.params.effort_limit)
+    traj, ctrl = reference_and_controller(cfg, c)
     load = plant_load(cfg, material_load(cfg, c, traj))
     X0 = c.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
@@ -222,13 +212,14 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
             plant.step(tau, None if load is None else load(t, X, Xd), X)
         t = j * per * h
         X, Xd = plant.task_state()
-        if not (np.all(np.isfinite(X)) and plant.loop_violation() < 1e-3):
+        viol[j] = plant.loop_violation()
+        if not (np.all(np.isfinite(X)) and viol[j] < 1e-3):
             raise CrusherError(f"the MuJoCo run diverged at t = {t:.4g} s")
         rec["X"][j], rec["Xd"][j], rec["tau"][j] = X, Xd, ctrl(t, X, Xd, traj(t))
         rec["legs"][j], rec["rates"][j] = d.qpos[lq], d.qvel[lv]
         if load is not None:
             rec["load"][j] = load(t, X, Xd)
-        t_rec[j], viol[j] = t, plant.loop_violation()
+        t_rec[j] = t
         mj.mj_forward(m, d)
         energy[j] = d.energy.sum()
         if progress and j % max(1, n // 10) == 0:

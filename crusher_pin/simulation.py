@@ -29,7 +29,7 @@ from .result import SimulationResult
 from .trajectory import PrecessionTrajectory
 
 __all__ = ["CONTROLLERS", "DEFAULT_TOLERANCE", "SCENARIOS", "SimulationConfig", "make_controller",
-           "plant_load", "simulate"]
+           "plant_load", "reference_and_controller", "resolve_config", "simulate"]
 RK4_STABILITY = 2.785  # RK4's stability limit on the negative real axis, h·|λ|
 
 def make_controller(config: SimulationConfig, params) -> Controller:
@@ -87,24 +87,37 @@ def simulate(controller: str | None = None, scenario: str | None = None,
 
     given = {k: v for k, v in (("controller", controller), ("scenario", scenario),
                                ("duration", duration), ("dt", dt)) if v is not None}
-    given.update(settings)
+    cfg = resolve_config(config, **given, **settings)
+    c = crusher or load(with_visuals=False)
+    traj, ctrl = reference_and_controller(cfg, c, model_params)
+    return _run(c, cfg, traj, ctrl, progress)
+
+
+def resolve_config(config: str | Path | SimulationConfig | None = None,
+                   **settings) -> SimulationConfig:
+    """The run's settings: ``config`` (a TOML file, a config or None) with ``settings``, which
+    must be :class:`SimulationConfig` fields, overriding it."""
     names = {f.name for f in dataclasses.fields(SimulationConfig)}
-    unknown = sorted(set(given) - names)
+    unknown = sorted(set(settings) - names)
     if unknown:
         raise ConfigurationError(f"unknown simulation setting(s): {', '.join(unknown)}")
     if isinstance(config, SimulationConfig):
-        cfg = dataclasses.replace(config, **given)
-    elif config is not None:
-        cfg = SimulationConfig.from_toml(config, **given)
-    else:
-        cfg = SimulationConfig(**given)
-    c = crusher or load(with_visuals=False)
-    believed = c.params if model_params is None else model_params
+        return dataclasses.replace(config, **settings)
+    if config is not None:
+        return SimulationConfig.from_toml(config, **settings)
+    return SimulationConfig(**settings)
+
+
+def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None):
+    """(trajectory, controller) of a run on ``crusher``: both from the parameters the
+    controller believes (``model_params``, default the plant's), the forces saturated at the
+    effort limit when the config asks."""
+    believed = crusher.params if model_params is None else model_params
     traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed)
     ctrl = make_controller(cfg, believed)
     if cfg.actuator_limits:
-        ctrl.limit_forces(c.params.effort_limit)
-    return _run(c, cfg, traj, ctrl, progress)
+        ctrl.limit_forces(crusher.params.effort_limit)
+    return traj, ctrl
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):

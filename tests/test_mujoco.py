@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,18 +13,14 @@ from crusher_pin import mjcf
 from crusher_pin.cli import main
 from crusher_pin.urdf import REPO_URDF_DIR, URDF_NAME
 
+from .scripts import validation_script
+
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is the [mujoco] extra (in [test])")
 from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 def _crosscheck():
-    spec = importlib.util.spec_from_file_location("mujoco_crosscheck",
-                                                  ROOT / "validation" / "mujoco_crosscheck.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return validation_script("mujoco_crosscheck")
 
 
 @pytest.fixture(scope="module")
@@ -70,11 +64,8 @@ def test_the_checked_in_mjcf_loads_with_the_urdfs_tree(crusher):
 def test_masses_and_centres_of_mass_match_pinocchio(crusher, plant):
     m = plant.model
     for j in range(1, crusher.model.njoints):
-        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY,
-                                 mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY,
-                                                   m.jnt_bodyid[mujoco.mj_name2id(
-                                                       m, mujoco.mjtObj.mjOBJ_JOINT,
-                                                       crusher.model.names[j])]))
+        body = m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT,
+                                              crusher.model.names[j])]
         inertia = crusher.model.inertias[j]
         assert m.body_mass[body] == pytest.approx(max(inertia.mass, mjcf.REGULARISING_MASS),
                                                   rel=1e-15, abs=0)
@@ -130,6 +121,11 @@ def test_both_controllers_track_on_the_mujoco_plant_as_on_ours(crusher, controll
     pin_run = cp.simulate(controller, duration=0.3, crusher=crusher)
     assert mj_run.deviations(pin_run, t_from=0.15) == []
     assert mj_run.max_loop_drift < 1e-8
+
+
+def test_simulate_mujoco_refuses_an_unknown_setting(crusher):
+    with pytest.raises(cp.CrusherError, match="unknown simulation setting.*controler"):
+        simulate_mujoco(MujocoPlant(crusher), controler="ctc")
 
 
 def test_simulate_mujoco_refuses_a_recording_interval_off_the_step(crusher):

@@ -2,18 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parent.parent
+from .scripts import ROOT, validation_script
 
 
 def _numbers():
-    spec = importlib.util.spec_from_file_location("readme_numbers",
-                                                  ROOT / "validation" / "readme_numbers.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return validation_script("readme_numbers")
 
 
 def test_readme_numbers_come_from_the_result_files():

@@ -3,21 +3,15 @@ keeps running."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from .scripts import ROOT, validation_script
 
 
 def _bounds():
-    spec = importlib.util.spec_from_file_location("robust_bounds",
-                                                  ROOT / "validation" / "robust_bounds.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return validation_script("robust_bounds")
 
 
 def test_the_page_quotes_the_computed_numbers():

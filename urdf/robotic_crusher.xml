@@ -41,7 +41,7 @@
       <geom name="base_ring" type="cylinder" size="0.4 0.02" pos="0 0 -0.02" material="steel"/>
       <geom name="concave" type="mesh" mesh="concave" material="concave"/>
       <!-- leg 1: universal hinge at b_1, cylinder, actuator, rod -->
-      <body name="leg1_cross" pos="0.34468271355427277 -0.06077686218342561 0.0" quat="0.8633686351518637 0.30942861536567995 -0.13446676999573273 -0.375189578207872">
+      <body name="leg1_cross" pos="0.34468271355427277 -0.06077686218342561 0.0" quat="0.8633686351518637 0.30942861536568 -0.13446676999573276 -0.375189578207872">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
         <joint name="leg1_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
         <body name="leg1_cylinder">
@@ -57,7 +57,7 @@
         </body>
       </body>
       <!-- leg 2: universal hinge at b_2, cylinder, actuator, rod -->
-      <body name="leg2_cross" pos="0.34468271355427277 0.06077686218342561 0.0" quat="0.375189578207872 0.13446676999573273 -0.30942861536567995 -0.8633686351518637">
+      <body name="leg2_cross" pos="0.34468271355427277 0.06077686218342561 0.0" quat="-0.375189578207872 -0.13446676999573276 0.30942861536568 0.8633686351518637">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
         <joint name="leg2_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
         <body name="leg2_cylinder">
@@ -105,7 +105,7 @@
         </body>
       </body>
       <!-- leg 5: universal hinge at b_5, cylinder, actuator, rod -->
-      <body name="leg5_cross" pos="-0.2249756633902888 -0.26811555509164225 0.0" quat="0.10676061161274601 0.03826266890169623 -0.33520642656238914 -0.9352939599761485">
+      <body name="leg5_cross" pos="-0.2249756633902888 -0.26811555509164225 0.0" quat="-0.106760611612746 -0.03826266890169623 0.3352064265623891 0.9352939599761485">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
         <joint name="leg5_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
         <body name="leg5_cylinder">
@@ -121,7 +121,7 @@
         </body>
       </body>
       <!-- leg 6: universal hinge at b_6, cylinder, actuator, rod -->
-      <body name="leg6_cross" pos="-0.11970705016398399 -0.3288924172750679 0.0" quat="0.5601043817682763 0.20073965656665638 0.27116594646398373 0.7566080235391176">
+      <body name="leg6_cross" pos="-0.11970705016398399 -0.3288924172750679 0.0" quat="0.5601043817682763 0.20073965656665635 0.27116594646398373 0.7566080235391175">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
         <joint name="leg6_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
         <body name="leg6_cylinder">

@@ -65,7 +65,9 @@ def main(argv: list[str] | None = None) -> int:
         f"<= {AIM:,}): {'target met' if ratio <= TARGET else 'target NOT met'}"
         f"{', aim met' if ratio <= AIM else ', aim not met'}",
         f"- {args.duration / wall:.1f}× faster than real time here",
-        f"- {steps} steps ({r.meta['rejected_steps']} rejected), {evals} plant evaluations "
+        f"- {steps} steps ({r.meta['rejected_steps']} rejected; from {r.meta['h_min'] * 1e6:.3g} µs "
+        f"in the start-up transient to {r.meta['h_max'] * 1e3:.3g} ms, "
+        f"{args.duration / steps * 1e3:.3g} ms on average), {evals} plant evaluations "
         f"({evals / steps:.2f} per step): Pinocchio itself is {evals * raw / wall:.0%} of the "
         f"wall time; {ratio / steps:.1f} raw calls per step in all",
         f"- Newton: {r.meta['newton_iterations'] / max(1, r.meta['implicit_solves']):.2f} "
@@ -84,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_time": wall, "raw_us": raw * 1e6, "raw_calls": ratio, "target": TARGET, "aim": AIM,
         "target_met": ratio <= TARGET, "aim_met": ratio <= AIM,
         "real_time_factor": args.duration / wall, "steps": steps,
+        "h_min": r.meta["h_min"], "h_max": r.meta["h_max"], "mean_step": args.duration / steps,
         "rejected_steps": r.meta["rejected_steps"], "plant_evaluations": evals,
         "newton_iterations_per_stage": r.meta["newton_iterations"] / max(1, r.meta["implicit_solves"]),
         "max_loop_drift": r.max_loop_drift, "python_path_raw_calls": py})

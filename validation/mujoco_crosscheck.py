@@ -14,7 +14,8 @@ MuJoCo runs the generated MJCF (``crusher_pin.mjcf``: the URDF's tree, the loops
    largest), and extrapolated to d → 1 (hard loops) from the three stiffest.
 4. Closed loop: both controllers, the ``disturbed`` scenario, 2 s, on the MuJoCo plant at the
    MJCF's step and at half of it, against the Pinocchio plant: RMS tracking errors over
-   [1, 2] s and the force range, compared with the engine's convergence criterion.
+   [1, 2] s and the force range, compared with the engine's convergence criterion; and each
+   at a longer step (CTC 0.1 ms, robust 50 µs), to show which needs the MJCF's.
 5. Speed, in this run: one ``mj_step`` against one evaluation of our plant (constrained
    dynamics of the tree and its readout), and a 20 s run on each plant.
 """
@@ -35,6 +36,8 @@ from crusher_pin.result import DOF
 
 RESULTS = Path(__file__).with_name("results")
 IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
+#: [s] longer MuJoCo steps tried: CTC is not stiff; the robust law at h·|λ| ≈ 2.9 (unstable)
+COARSE_STEPS = {"ctc": 1e-4, "robust": 5e-5}
 STATIC_DRIFT, LIMIT_AGREEMENT, REGULARISATION = 1e-6, 1e-6, 1e-6  # pass marks (see the md)
 
 
@@ -146,6 +149,14 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
             "mujoco_timestep_s": h,
         }
         runs[ctrl] = (pin_run, mj_runs[0])
+    for ctrl, step in COARSE_STEPS.items():  # is the MJCF's step needed?
+        plant = MujocoPlant(c)
+        plant.model.opt.timestep = step
+        plant.set_softness(timeconst=2 * step)
+        coarse = simulate_mujoco(plant, controller=ctrl, scenario="disturbed", duration=duration)
+        out[ctrl]["coarse_step_s"] = step
+        out[ctrl]["coarse_vs_pinocchio"] = coarse.deviations(runs[ctrl][0], out[ctrl]["t_from"])
+        out[ctrl]["coarse_force_range"] = coarse.metrics(out[ctrl]["t_from"])["force_range"]
     return out, runs
 
 
@@ -293,6 +304,12 @@ def report(res: dict) -> str:
                      + "; MuJoCo converged in its step: "
                      + ("yes" if not conv else "no: " + "; ".join(conv))
                      + f"; largest loop gap {row['mujoco']['max_loop_gap_m']:.2g} m.")
+    for ctrl, row in res["closed_loop"].items():
+        dev, fr = row["coarse_vs_pinocchio"], row["coarse_force_range"]
+        lines.append(f"- {ctrl} at a {1e6 * row['coarse_step_s']:g} µs MuJoCo step: within the "
+                     "criterion of the Pinocchio plant: " + ("**yes**" if not dev else
+                                                             "no: " + "; ".join(dev))
+                     + f" (force range {fr[0]:.0f} … {fr[1]:.0f} N).")
     lines += [
         "", "## Speed (this run, this machine)", "",
         f"- One `mj_step`: {sp['mj_step_us']:.1f} µs; one evaluation of our plant: "
@@ -343,7 +360,8 @@ def main(argv: list[str] | None = None) -> int:
         and res["static"]["max_position_drift_m"] <= STATIC_DRIFT
         and res["dynamic"]["hard_limit"]["max_relative"] <= LIMIT_AGREEMENT
         and all(not r["mujoco_vs_pinocchio"] and not r["mujoco_step_convergence"]
-                for r in res["closed_loop"].values()))
+                for r in res["closed_loop"].values())
+        and not res["closed_loop"]["ctc"]["coarse_vs_pinocchio"])
     figure(runs, res["dynamic"], out / "mujoco_crosscheck.png")
     io.write_text(out / "mujoco_crosscheck.md", report(res))
     io.write_json(out / "mujoco_crosscheck.json", res)

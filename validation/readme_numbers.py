@@ -59,7 +59,9 @@ def render(results: Path = RESULTS) -> str:
         f"`pin.constraintDynamics` calls measured in the same process "
         f"({bench['wall_time']:.2f} s at {bench['raw_us']:.1f} µs a call, "
         f"{bench['real_time_factor']:.1f}× faster than real time here; target <= "
-        f"{bench['target']:,}, aim <= {bench['aim']:,}).",
+        f"{bench['target']:,}, aim <= {bench['aim']:,}); the error control takes steps from "
+        f"{1e6 * bench['h_min']:.3g} µs in the start-up transient to {1e3 * bench['h_max']:.3g} "
+        f"ms, {1e3 * bench['mean_step']:.3g} ms on average.",
         f"- **The paper's comparison** (`crusher-pin reproduce`, or "
         f"`python validation/reproduce_paper.py`, {rep['duration']:g} s runs): with the "
         f"disturbance the robust controller's RMS error is "
@@ -281,7 +283,14 @@ def render_mujoco(results: Path = RESULTS) -> str:
         f"criterion of the Pinocchio plant's (CTC's millimetre errors to {off('ctc', False):.2g} µm "
         f"/ {off('ctc', True):.2g} µrad, the robust law's micrometre errors to "
         f"{off('robust', False):.2g} µm / {off('robust', True):.2g} µrad); loops closed to "
-        f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m.",
+        f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m. At a longer MuJoCo "
+        f"step CTC is {'still within it' if not cl['ctc']['coarse_vs_pinocchio'] else 'NOT within it'}"
+        f" ({1e3 * cl['ctc']['coarse_step_s']:g} ms) and the robust law "
+        f"{'is still within it' if not cl['robust']['coarse_vs_pinocchio'] else 'is not'} "
+        f"({1e6 * cl['robust']['coarse_step_s']:g} µs: forces "
+        f"{cl['robust']['coarse_force_range'][0]:.0f} … {cl['robust']['coarse_force_range'][1]:.0f}"
+        f" N against {cl['robust']['pinocchio']['force_range'][0]:.0f} … "
+        f"{cl['robust']['pinocchio']['force_range'][1]:.0f} N).",
         f"- **Model**: the regularising mass and inertia ({reg['mass_kg']:g} kg, "
         f"{reg['inertia_kg_m2']:g} kg·m², MuJoCo's floor) change the task-space mass matrix by "
         f"{reg['max_relative_change']:.1g} (relative).",
