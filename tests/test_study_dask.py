@@ -161,6 +161,13 @@ def _wait_for_port(port: int, timeout: float = 30.0) -> None:
     raise AssertionError(f"no scheduler on port {port}")
 
 
+def _wait_for_workers(address: str, n: int, timeout: float = 60.0) -> None:
+    from distributed import Client
+
+    with Client(address, timeout=30) as client:
+        client.wait_for_workers(n, timeout=timeout)
+
+
 @pytest.fixture()
 def scheduler():
     port = free_port()
@@ -175,6 +182,7 @@ def test_the_cli_reaches_a_dask_scheduler_and_workers_started_as_processes(sched
     address, _ = scheduler
     worker = _start("worker", address, "--nthreads", "1", "--nworkers", "2", "--no-dashboard")
     try:
+        _wait_for_workers(address, 2)  # the CLI waits for one; this test counts two
         spec = tmp_path / "spec.toml"
         spec.write_text('[study]\nkind = "grid"\ncontrollers = ["ctc", "robust"]\n'
                         'duration = 0.2\nt_from = 0.1\n[vary]\nd = [0.39, 0.41]\n')

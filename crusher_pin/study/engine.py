@@ -46,7 +46,7 @@ class Throughput:
     reused: int = 0  # found stored
     failed: int = 0  # status "failed" among the spec's runs
     lost: list = field(default_factory=list)  # (run_id, message) of runs that raised
-    workers: int = 0
+    workers: int = 0  # the most workers connected while the study ran (start or end)
     startup: float = 0.0  # [s] cluster start or connection, and the workers' warm-up
     wall: float = 0.0  # [s] first submission to last result
     compute: float = 0.0  # [s] summed simulation time in the workers
@@ -231,7 +231,7 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
     bar, interrupted = None, False
     try:
         client.register_plugin(_WarmUp(), name=_WarmUp.name)
-        tp.workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        tp.workers = _connected(client)
         tp.startup = time.perf_counter() - t0
         by_key = {}
         model_digest()  # the run ids' model part, computed here once
@@ -264,6 +264,9 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
             fut.release()
         tp.wall = time.perf_counter() - t1
         tp.finished = time.time()
+        # a worker may join a scheduler after the study started (only one is waited for)
+        served = {(host, pid) for pid, host, _, _ in tp.timeline}
+        tp.workers = max(tp.workers, len(served), _connected(client))
         try:
             tp.worker_memory = max(client.run(_resident).values(), default=0)
         except Exception:  # noqa: BLE001 - a worker gone by now: no reading
@@ -285,6 +288,14 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
                 except (Exception, KeyboardInterrupt):  # noqa: BLE001, S110 - going away anyway
                     pass
     return rows, tp
+
+
+def _connected(client) -> int:
+    """How many workers the client's scheduler has now (0 if it cannot say)."""
+    try:
+        return len(client.scheduler_info(n_workers=-1)["workers"])
+    except Exception:  # noqa: BLE001 - a scheduler going away: no reading
+        return 0
 
 
 def _resident() -> int:
