@@ -1,5 +1,5 @@
-"""Build the optional compiled twins (loop closure, Lagrange model, control laws, material bed); metadata lives in
-pyproject.toml."""
+"""Build the optional compiled twins (loop closure, Lagrange model, control laws, material
+bed); metadata lives in pyproject.toml."""
 
 from setuptools import Extension, setup
 
