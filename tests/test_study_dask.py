@@ -205,6 +205,7 @@ def test_a_killed_worker_loses_no_run_and_duplicates_none(scheduler, tmp_path):
     spec.write_text('[study]\nkind = "grid"\ncontrollers = ["ctc", "robust"]\nduration = 4.0\n'
                     '[vary]\ndisturbance_amplitude = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]\n')
     try:
+        _wait_for_workers(address, 2)  # so that one of two is killed, not the only one
         proc = subprocess.Popen([str(DASK.with_name("crusher-pin")), "study", str(spec), "--out",
                                  str(out), "--scheduler", address, "--quiet"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
