@@ -86,7 +86,9 @@ def _simulate(args) -> int:
 
     out = io.output_folder(args.out)
     settings = {}
-    for name in ("control_rate", "integrator", "tolerance"):
+    for name in ("control_rate", "integrator", "tolerance", "control_delay", "sensing",
+                 "encoder_resolution", "encoder_noise", "noise_seed", "observer_bandwidth",
+                 "actuator_bandwidth"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     if args.fixed_step:
@@ -104,6 +106,11 @@ def _simulate(args) -> int:
     print("  RMS error (t >= 1 s): " + ", ".join(
         f"{d} {m[d]['rms']:.3g}" for d in ("x", "y", "z", "alpha", "beta", "gamma"))
         + "  [m, rad]")
+    if "estimation" in m:
+        print("  pose estimate RMS error (t >= 1 s): " + ", ".join(
+            f"{d} {m['estimation'][d]['rms']:.3g}" for d in ("x", "y", "z", "alpha", "beta",
+                                                             "gamma"))
+            + f"  [m, rad]; {r.meta['control_samples']} samples at {r.meta['control_rate']:g} Hz")
     print(f"  loop drift per step {m['max_loop_drift']:.2e} m (before projection); "
           f"{r.meta['steps']} {r.meta['integrator']} steps; peak actuator force "
           f"{m['max_actuator_force']:.0f} N")
@@ -247,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/validation"))
     p.set_defaults(func=_validate)
     p = sub.add_parser("simulate", help="one closed-loop run: results and figures into --out")
-    p.add_argument("--controller", choices=("ctc", "robust"), default=None)
+    p.add_argument("--controller", choices=("ctc", "robust", "adrc"), default=None)
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
     p.add_argument("--material-scale", type=float, default=None,
@@ -262,6 +269,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local position error per step [m, rad] (default 1e-6)")
     p.add_argument("--fixed-step", action="store_true", help="imex schemes: every step is dt")
     p.add_argument("--control-rate", type=float, default=None, help="[Hz] zero-order hold")
+    p.add_argument("--control-delay", type=int, default=None,
+                   help="[samples] forces computed at t_k act from t_k+d (default 0)")
+    p.add_argument("--sensing", choices=("ideal", "encoders"), default=None,
+                   help="ideal: the exact state (default); encoders: leg lengths only")
+    p.add_argument("--encoder-resolution", type=float, default=None, help="[m] (default 1e-6)")
+    p.add_argument("--encoder-noise", type=float, default=None,
+                   help="[m] standard deviation of the readings' noise (default 0)")
+    p.add_argument("--noise-seed", type=int, default=None, help="seed of the encoder noise")
+    p.add_argument("--observer-bandwidth", type=float, default=None,
+                   help="[rad/s] the ESO giving ctc/robust their rates on encoders (1000)")
+    p.add_argument("--actuator-bandwidth", type=float, default=None,
+                   help="[Hz] first-order force loop of each leg (default: ideal)")
     p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -149,10 +149,16 @@ class ClosedLoop:
         return (np.array([q[mq], q[mq + 1], q[mq + 2], *theta]),
                 np.concatenate([R @ vm[:3], EiR @ vm[3:]]))
 
-    def hold(self, tau: np.ndarray | None) -> None:
-        """Apply fixed forces τ [N] from now on (a zero-order hold); None: continuous control."""
-        self.held = None if tau is None else np.array(tau, dtype=float)
+    def hold(self, tau) -> None:
+        """Apply given forces from now on instead of the controller's: fixed forces τ [N] (a
+        zero-order hold) or a function of time t -> τ [N] (a digital controller's actuators,
+        smooth between its samples); None: continuous control."""
+        self.held = None if tau is None else tau if callable(tau) else np.array(tau, dtype=float)
         self._stage = None
+
+    def _held_force(self, t: float) -> np.ndarray:
+        """The held forces at time t [N] (a fresh array)."""
+        return self.held(t) if callable(self.held) else self.held.copy()
 
     def _reference(self, t: float):
         """(reference(t), the same as one (18,) vector): remembered for the few last times, as
@@ -182,7 +188,7 @@ class ClosedLoop:
         if self._stage is not None and self._stage[0] is y and self._stage[1] == t:
             return self._stage[2]
         if self._kernel is not None:
-            tau = np.empty(6) if self.held is None else self.held.copy()
+            tau = np.empty(6) if self.held is None else self._held_force(t)
             v, qd = np.empty(self.plant.nv), np.empty(self.nq)
             X, Xd, R = np.empty(6), np.empty(6), np.empty(9)
             if not self._kernel.evaluate(self._ref(t), y, tau, v, qd, X, Xd, R):
@@ -193,7 +199,7 @@ class ClosedLoop:
         mq = self.plant.mq
         X = np.array([q[mq], q[mq + 1], q[mq + 2], *theta])
         Xd = np.concatenate([R @ vm[:3], EiR @ vm[3:]])
-        tau = (self.held if self.held is not None
+        tau = (self._held_force(t) if self.held is not None
                else self.controller(t, X, Xd, self._reference(t)[0]))
         v = self.plant.tree_velocity(q, vm, R)
         return tau, v, self.plant.qdot(q, v, R), X, Xd, R
@@ -235,7 +241,7 @@ class ClosedLoop:
     def implicit(self, t: float, r: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
         """(y, f_I) with y = r + c·f_I(t, y): Newton on the six mantle rates."""
         if self._kernel is not None:
-            y, tau = np.empty(r.size), np.empty(6) if self.held is None else self.held.copy()
+            y, tau = np.empty(r.size), np.empty(6) if self.held is None else self._held_force(t)
             v, qd = np.empty(self.plant.nv), np.empty(self.nq)
             X, R, Xd = np.empty(6), np.empty(9), self._Xd.copy()
             it = self._kernel.implicit(self._ref(t), r, c, self.A, Xd, y, tau, v, qd, X, R)
@@ -252,7 +258,7 @@ class ClosedLoop:
             X = np.array([q[mq], q[mq + 1], q[mq + 2], *theta])
             it = 0
             if self.held is not None:
-                tau = self.held
+                tau = self._held_force(t)
             else:
                 B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
                 b = np.concatenate([R @ r[self.nq:self.nq + 3], EiR @ r[self.nq + 3:]])

@@ -30,7 +30,10 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIOS = ("nominal", "uncertain", "disturbed", "crushing")
-CONTROLLERS = ("ctc", "robust")
+CONTROLLERS = ("ctc", "robust", "adrc")
+SENSING = ("ideal", "encoders")
+MAX_CONTROL_RATE = 1e5  # [Hz] the fastest sampled controller a run may ask for
+DEFAULT_OBSERVER_BANDWIDTH = 1000.0  # [rad/s] the ESO that gives CTC and the robust law rates
 MAX_STEP = 0.01  # [s]
 DEFAULT_TOLERANCE = 1e-6  # [m, rad] local error of the positions per step (imex schemes)
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
@@ -92,6 +95,14 @@ class SimulationConfig:
     (default: the trajectory's ω). ``material_scale`` scales the material bed's pressure
     (the ``crushing`` scenario: 1, the others: 0, no bed); ``actuator_limits`` saturates the
     controller's forces at the URDF effort limit.
+
+    A real controller's signal chain (docs/adrc.md): ``control_rate`` samples the law with a
+    zero-order hold, ``control_delay`` [samples] delays its forces, ``sensing = "encoders"``
+    shows it only the leg lengths (quantised to ``encoder_resolution``, plus white noise
+    ``encoder_noise`` seeded by ``noise_seed``; the pose by forward kinematics, the rates from
+    an extended state observer of bandwidth ``observer_bandwidth``) and ``actuator_bandwidth``
+    puts a first-order force loop in each leg. Encoders, a delay, a force lag and the
+    ``adrc`` controller need a control rate.
     """
 
     controller: str = "robust"
@@ -102,6 +113,14 @@ class SimulationConfig:
     tolerance: float | None = None  # [m, rad] local position error per step (None: the default)
     fixed_step: bool = False  # imex schemes: no error control, every step is dt
     control_rate: float | None = None  # [Hz] zero-order hold; None = continuous
+    control_delay: int = 0  # [samples] forces computed at t_k act from t_(k+d)
+    sensing: str = "ideal"  # "ideal": the exact state; "encoders": leg-length readings only
+    encoder_resolution: float = 1e-6  # [m] quantum of a leg reading
+    encoder_noise: float = 0.0  # [m] standard deviation of the readings' white noise
+    noise_seed: int = 0  # seed of the encoder noise
+    observer_bandwidth: float | None = None  # [rad/s] ESO of ctc/robust on encoders (adrc:
+    # its gain omega_o); None: 1000 rad/s
+    actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
     d: float = 0.40  # [m] trajectory suspension distance
     theta: float = float(np.deg2rad(2.0))  # [rad] eccentric angle
     omega: float = float(2.0 * np.pi)  # [rad/s] gyration rate
@@ -131,6 +150,7 @@ class SimulationConfig:
         self.project = _boolean("project", self.project)
         self.control_rate = _number("control_rate", self.control_rate, "Hz", positive=True,
                                     optional=True)
+        self._check_chain()
         self.d = _number("d", self.d, "m", positive=True)
         self.theta = _number("theta", self.theta, "rad", nonnegative=True)
         self.omega = _number("omega", self.omega, "rad/s")
@@ -169,6 +189,44 @@ class SimulationConfig:
             raise ConfigurationError(f"mantle_factor = {self.mantle_factor!r} must be > 0")
         if self.disturbance_frequency is None:
             self.disturbance_frequency = self.omega
+
+    def _check_chain(self) -> None:
+        """The signal chain's settings (the controller issue's rules)."""
+        self.sensing = _choice("sensing", self.sensing, SENSING)
+        self.encoder_resolution = _number("encoder_resolution", self.encoder_resolution, "m",
+                                          positive=True)
+        self.encoder_noise = _number("encoder_noise", self.encoder_noise, "m", nonnegative=True)
+        for name in ("control_delay", "noise_seed"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+                    or value < 0:
+                raise ConfigurationError(f"{name} = {value!r} must be a whole number >= 0"
+                                         + (" [samples]" if name == "control_delay" else ""))
+            setattr(self, name, int(value))
+        self.observer_bandwidth = _number("observer_bandwidth", self.observer_bandwidth, "rad/s",
+                                          positive=True, optional=True)
+        self.actuator_bandwidth = _number("actuator_bandwidth", self.actuator_bandwidth, "Hz",
+                                          positive=True, optional=True)
+        rate = self.control_rate
+        if rate is not None and rate > MAX_CONTROL_RATE:
+            raise ConfigurationError(f"control_rate = {rate:g} Hz is above the "
+                                     f"{MAX_CONTROL_RATE:g} Hz a run may sample at")
+        if rate is None:
+            needs = [what for what, on in (
+                ("sensing = 'encoders'", self.sensing == "encoders"),
+                (f"control_delay = {self.control_delay}", self.control_delay > 0),
+                (f"actuator_bandwidth = {self.actuator_bandwidth}",
+                 self.actuator_bandwidth is not None),
+                ("controller 'adrc' (its observer is discrete)", self.controller == "adrc"),
+                (f"observer_bandwidth = {self.observer_bandwidth}",
+                 self.observer_bandwidth is not None)) if on]
+            if needs:
+                raise ConfigurationError(f"{needs[0]} needs a control_rate [Hz]: the signal "
+                                         f"chain runs at the sample instants")
+        if self.controller == "adrc" and self.observer_bandwidth is not None:
+            raise ConfigurationError(f"observer_bandwidth = {self.observer_bandwidth:g} rad/s: "
+                                     f"the adrc controller's observer is its gain omega_o "
+                                     f"(set it under [gains])")
 
     def _check_steps(self) -> None:
         if self.dt > self.duration:

@@ -23,7 +23,7 @@ CONVERGENCE_TOLERANCE = (0.03, 1.5e-6, 2e-6, 10.0)
 _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual", "loop_drift",
            "energy")
 #: arrays of later versions: a result without them reads them as absent (None)
-_OPTIONAL = ("leg_rates", "external_load", "material_load")
+_OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured")
 
 
 @dataclass
@@ -40,6 +40,11 @@ class SimulationResult:
     ``external_load`` the whole load on the plant (disturbance and material bed) and
     ``material_load`` the bed's part, generalized forces on X [N, N·m] like the
     disturbance; ``meta`` the settings and the integrator's statistics.
+
+    A sampled run (a control rate) also records its digital controller, held between
+    samples: ``tau_cmd`` the commanded forces [N] (``tau`` is what the legs applied, after
+    the delay, the force lag and saturation), ``X_hat`` its pose estimate [m, rad] and, on
+    encoders, ``l_measured`` the leg readings it used [m].
     """
 
     t: np.ndarray
@@ -55,6 +60,9 @@ class SimulationResult:
     leg_rates: np.ndarray | None = None
     external_load: np.ndarray | None = None
     material_load: np.ndarray | None = None
+    tau_cmd: np.ndarray | None = None
+    X_hat: np.ndarray | None = None
+    l_measured: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -90,6 +98,13 @@ class SimulationResult:
         for i, name in enumerate(DOF):
             out[name] = {"rms": _rms(t, e[:, i]), "max": float(np.max(np.abs(e[:, i]))),
                          "final": float(self.error[-1, i])}
+        if self.X_hat is not None:  # the digital controller's pose estimate against the truth
+            est = (self.X_hat - self.X)[sel]
+            out["estimation"] = {name: {"rms": _rms(t, est[:, i]),
+                                        "max": float(np.max(np.abs(est[:, i])))}
+                                 for i, name in enumerate(DOF)}
+        if self.tau_cmd is not None:
+            out["command_range"] = [float(self.tau_cmd[sel].min()), float(self.tau_cmd[sel].max())]
         out["max_loop_drift"] = self.max_loop_drift
         out["max_loop_residual"] = self.max_loop_residual
         out["max_actuator_force"] = float(np.max(np.abs(self.tau)))
@@ -210,13 +225,17 @@ class SimulationResult:
 
     def to_csv(self) -> str:
         """The time series as CSV text (one row a sample): pose, reference, forces, leg
-        lengths and (when recorded) rates, the external load on X, the loop figures and the
-        energy."""
+        lengths and (when recorded) rates, the external load on X, a sampled run's commanded
+        forces, pose estimate and leg readings, the loop figures and the energy."""
         buf = _io.StringIO()
         w = csv.writer(buf)
-        extra = [k for k in ("leg_rates", "external_load") if getattr(self, k) is not None]
+        extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured")
+                 if getattr(self, k) is not None]
         names = {"leg_rates": [f"ldot{i}" for i in range(1, 7)],
-                 "external_load": [f"load_{n}" for n in DOF]}
+                 "external_load": [f"load_{n}" for n in DOF],
+                 "tau_cmd": [f"tau_cmd{i}" for i in range(1, 7)],
+                 "X_hat": [f"{n}_hat" for n in DOF],
+                 "l_measured": [f"l_meas{i}" for i in range(1, 7)]}
         w.writerow(["t"] + [f"{n}" for n in DOF] + [f"{n}_d" for n in DOF]
                    + [f"tau{i}" for i in range(1, 7)] + [f"l{i}" for i in range(1, 7)]
                    + [c for k in extra for c in names[k]]

@@ -19,9 +19,29 @@ from pathlib import Path
 
 import numpy as np
 
+from . import kinematics
+from .chain import (
+    DelayLine,
+    DigitalController,
+    EncoderSensor,
+    ExtendedStateObserver,
+    ForceActuator,
+    IdealSensor,
+)
 from .closed_loop import ClosedLoop
-from .config import CONTROLLERS, DEFAULT_TOLERANCE, SCENARIOS, SimulationConfig
-from .controllers import ComputedTorqueController, Controller, RobustController
+from .config import (
+    CONTROLLERS,
+    DEFAULT_OBSERVER_BANDWIDTH,
+    DEFAULT_TOLERANCE,
+    SCENARIOS,
+    SimulationConfig,
+)
+from .controllers import (
+    ADRCController,
+    ComputedTorqueController,
+    Controller,
+    RobustController,
+)
 from .errors import ConfigurationError, CrusherError, WorkspaceError
 from .integrators import DEFAULT_INTEGRATOR, make_integrator
 from .lagrange import LagrangeModel
@@ -29,14 +49,16 @@ from .result import SimulationResult
 from .trajectory import PrecessionTrajectory
 
 __all__ = ["CONTROLLERS", "DEFAULT_TOLERANCE", "SCENARIOS", "SimulationConfig", "make_controller",
-           "plant_load", "reference_and_controller", "resolve_config", "simulate"]
+           "make_digital_controller", "plant_load", "reference_and_controller", "resolve_config",
+           "simulate"]
 RK4_STABILITY = 2.785  # RK4's stability limit on the negative real axis, h·|λ|
 
 def make_controller(config: SimulationConfig, params) -> Controller:
     """The configured controller with its (possibly wrong) Lagrange model."""
     model = LagrangeModel(params.scaled(mantle=config.mantle_factor, legs=config.leg_factor),
                           backend="numpy" if config.backend == "numpy" else "auto")
-    cls = ComputedTorqueController if config.controller == "ctc" else RobustController
+    cls = {"ctc": ComputedTorqueController, "robust": RobustController,
+           "adrc": ADRCController}[config.controller]
     try:
         return cls(model, **config.gains)
     except TypeError as exc:
@@ -90,7 +112,9 @@ def simulate(controller: str | None = None, scenario: str | None = None,
     cfg = resolve_config(config, **given, **settings)
     c = crusher or load(with_visuals=False)
     traj, ctrl = reference_and_controller(cfg, c, model_params)
-    return _run(c, cfg, traj, ctrl, progress)
+    digital = (None if cfg.control_rate is None
+               else make_digital_controller(cfg, c, traj, ctrl, model_params))
+    return _run(c, cfg, traj, ctrl, progress, digital)
 
 
 def resolve_config(config: str | Path | SimulationConfig | None = None,
@@ -118,6 +142,27 @@ def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None):
     if cfg.actuator_limits:
         ctrl.limit_forces(crusher.params.effort_limit)
     return traj, ctrl
+
+
+def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controller,
+                            model_params=None) -> DigitalController:
+    """The sampled controller of a run with a control rate: its sensor, estimator (the
+    controller's own geometry for the forward kinematics of readings; an extended state
+    observer unless the law gets the exact state), delay line and actuators."""
+    believed = crusher.params if model_params is None else model_params
+    if cfg.sensing == "encoders":
+        sensor = EncoderSensor(cfg.encoder_resolution, cfg.encoder_noise, cfg.noise_seed)
+    else:
+        sensor = IdealSensor()
+    omega_o = getattr(controller, "omega_o", None) or cfg.observer_bandwidth \
+        or DEFAULT_OBSERVER_BANDWIDTH
+    needs_observer = cfg.sensing == "encoders" or cfg.controller == "adrc"
+    observer = ExtendedStateObserver(cfg.control_rate, omega_o) if needs_observer else None
+    limit = crusher.params.effort_limit if cfg.actuator_limits else None
+    return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
+                             kinematics.geometry_from_params(believed),
+                             DelayLine(cfg.control_delay),
+                             ForceActuator(cfg.actuator_bandwidth, limit))
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):
@@ -168,7 +213,8 @@ def _check_initial_state(c, X0: np.ndarray, V0: np.ndarray) -> None:
                                  f"beyond the actuators' {limit:g} m/s")
 
 
-def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResult:
+def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
+         digital: DigitalController | None = None) -> SimulationResult:
     bed = material_load(cfg, c, traj)
     load = plant_load(cfg, bed)
     system = ClosedLoop(c, ctrl, traj, load, baumgarte=cfg.baumgarte,
@@ -180,44 +226,57 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
     _check_initial_state(c, X0, V0)
     y = system.state(c, X0, V0)
-    sub = 1 if cfg.control_rate is None else cfg.samples_per_step  # ZOH samples per output step
-    every = 1 if cfg.control_rate is None else cfg.steps_per_sample
+    sampled = digital is not None
+    sub = 1 if not sampled else cfg.samples_per_step  # samples per output step
+    every = 1 if not sampled else cfg.steps_per_sample  # output sub-intervals per sample
     m = n // cfg.record_every + 1
-    rec = {k: np.zeros((m, 6)) for k in ("X", "Xd", "tau", "legs", "rates", "load", "bed")}
+    names = ("X", "Xd", "tau", "legs", "rates", "load", "bed") + (
+        ("tau_cmd", "X_hat", "l_measured") if sampled else ())
+    rec = {k: np.zeros((m, 6)) for k in names}
     t_rec, drift_rec, resid_rec, energy_rec = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros(m)
     nq, legs_q, legs_v = system.nq, c.leg_q[:, 2], c.actuator_v
     stroke = (c.params.stroke_min, c.params.stroke_max)
 
-    def record(j: int, t: float, y: np.ndarray, tau: np.ndarray, drift: float) -> None:
+    def record(j: int, t: float, y: np.ndarray, drift: float) -> None:
         q = y[:nq]
-        _, v, _, rec["X"][j], rec["Xd"][j], _ = system.evaluate(t, y)
+        tau, v, _, rec["X"][j], rec["Xd"][j], _ = system.evaluate(t, y)
         rec["legs"][j], rec["tau"][j], rec["rates"][j] = q[legs_q], tau, v[legs_v]
         if load is not None:
             rec["load"][j] = load(t, rec["X"][j], rec["Xd"][j])
         if bed is not None:
             rec["bed"][j] = bed(t, rec["X"][j], rec["Xd"][j])
+        if sampled:
+            rec["tau_cmd"][j], rec["X_hat"][j] = digital.command, digital.estimate
+            rec["l_measured"][j] = digital.reading
         t_rec[j], drift_rec[j], resid_rec[j] = t, drift, c.loop_drift(q)
         T, V = c.energy(q, v)
         energy_rec[j] = T + V
 
+    def read(t: float, y: np.ndarray) -> None:  # a sample instant: the digital controller reads
+        X, Xd = system.task_state(y)
+        digital.sample(t, X, Xd, y[legs_q])
+
     bar = _Progress(n, f"{cfg.controller}/{cfg.scenario}", progress)
     t0 = time.perf_counter()
-    if cfg.control_rate is not None:
-        system.hold(system.control(0.0, y))
-    record(0, 0.0, y, system.forces(0.0, y), 0.0)
+    if sampled:
+        digital.reset(X0, V0)
+        read(0.0, y)
+        system.hold(digital.force)
+    record(0, 0.0, y, 0.0)
     for k in range(n):
         system.step_drift = 0.0
         t = k * dt
         try:
-            if cfg.control_rate is None:
+            if not sampled:
                 y = integ.advance(system, t, y, t + dt)
             else:
                 h = dt / sub
                 for j in range(sub):
                     tj = t + j * h
-                    if (k * sub + j) % every == 0:  # a sample instant: the controller reads
-                        system.hold(system.control(tj, y))
                     y = integ.advance(system, tj, y, tj + h)
+                    if (k * sub + j + 1) % every == 0:
+                        read(t + (j + 1) * h, y)
+                        system.hold(digital.force)  # the stage cache ends with the interval
         except (np.linalg.LinAlgError, FloatingPointError, CrusherError) as exc:
             bar.close()
             if isinstance(exc, WorkspaceError):
@@ -238,9 +297,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
                                  f"leg {i + 1} length {lengths[i]:.6g} m outside stroke "
                                  f"[{stroke[0]:.6g}, {stroke[1]:.6g}] m")
         if (k + 1) % cfg.record_every == 0:
-            sample = cfg.control_rate is not None and ((k + 1) * sub) % every == 0
-            tau = system.control(tk, y) if sample else system.forces(tk, y)
-            record((k + 1) // cfg.record_every, tk, y, tau, drift)
+            record((k + 1) // cfg.record_every, tk, y, drift)
         bar.update(k + 1)
     wall = time.perf_counter() - t0
     bar.close()
@@ -249,8 +306,15 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool) -> SimulationResu
     meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit)
     meta.update(wall_time=wall, plant_evaluations=system.plant.evaluations,
                 newton_iterations=system.newton_iterations, implicit_solves=system.implicit_solves,
+                control_samples=digital.samples if sampled else None,
+                observer_bandwidth_used=(digital.observer.omega_o if sampled and
+                                         digital.observer is not None else None),
                 **integ.stats.as_dict())
+    chain = {k: rec[k] for k in ("tau_cmd", "X_hat", "l_measured")} if sampled else {}
+    if sampled and cfg.sensing != "encoders":
+        chain["l_measured"] = None
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr,
                             tau=rec["tau"], leg_lengths=rec["legs"], loop_residual=resid_rec,
                             loop_drift=drift_rec, energy=energy_rec, leg_rates=rec["rates"],
-                            external_load=rec["load"], material_load=rec["bed"], meta=meta)
+                            external_load=rec["load"], material_load=rec["bed"], meta=meta,
+                            **chain)

@@ -8,9 +8,10 @@ its own :class:`~crusher_pin.lagrange.LagrangeModel`, possibly built from
 deliberately wrong parameters.
 """
 
+from .adrc import ADRCController
 from .base import ConstantForces, Controller, task_gain
 from .ctc import ComputedTorqueController
 from .robust import RobustController
 
-__all__ = ["ComputedTorqueController", "ConstantForces", "Controller", "RobustController",
+__all__ = ["ADRCController", "ComputedTorqueController", "ConstantForces", "Controller", "RobustController",
            "task_gain"]

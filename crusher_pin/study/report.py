@@ -133,6 +133,8 @@ def _grid(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]
         errs = " | ".join(_scaled(d, r[f"rms_{d}"]) for d in DOFS)
         lines.append(f"| {r['controller']} | {vals} | {errs} | {_fmt(r['peak_force'], 4)} |")
     lines.append("")
+    if spec.thresholds and names:
+        lines += _grid_thresholds(spec, frame, names)
     figs = []
     fit = ok.dropna(subset=names)  # "default" points are not on the power law
     positive = [n for n in names if (fit[n] > 0).all() and fit[n].nunique() > 1]
@@ -164,6 +166,64 @@ def _grid(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]
     if figs:
         lines += [f"![{f.stem}]({f.name})" for f in figs] + [""]
     return lines, figs
+
+
+def _grid_thresholds(spec: StudySpec, frame, names: list) -> list[str]:
+    """Where each controller keeps every thresholded RMS error: per controller (and value of
+    the grid's text-valued names), the lowest value of the first numeric name and the largest
+    of the second at which some point passes, and a pass table over the two."""
+    thr = spec.thresholds
+    text = [n for n in spec.vary if n not in names]
+    a, b = names[0], names[1] if len(names) > 1 else None
+    said = ", ".join(f"{SYMBOL[d]} ≤ {_scaled(d, v)} {UNITS[d][0]}" for d, v in thr.items())
+    source = f" (source: {spec.thresholds_source})" if spec.thresholds_source else ""
+    passed = np.ones(len(frame), dtype=bool)
+    for d, v in thr.items():
+        passed &= (frame["status"] == "ok").to_numpy() & (frame[f"rms_{d}"] <= v).to_numpy()
+    frame = frame.assign(_pass=passed)
+    lines = ["## Where the thresholds hold", "",
+             f"A point passes when every RMS error over t ≥ {spec.t_from:g} s is within the "
+             f"spec's thresholds: {said}{source}. A failed run does not pass.", "",
+             "| controller | " + "".join(f"`{n}` | " for n in text) + f"lowest `{a}` | "
+             + (f"largest `{b}` | " if b else "") + "peak force there [N] |",
+             "|---|" + "---|" * (len(text) + (3 if b else 2))]
+    groups = frame.groupby(["controller", *text], sort=False)
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        p = g[g["_pass"]]
+        head = f"| {key[0]} | " + "".join(f"{k} | " for k in key[1:])
+        if not len(p):
+            lines.append(head + "none passes | " + ("– | " if b else "") + "– |")
+            continue
+        low = p.loc[p[a].idxmin()]
+        cell = f"{low[a]:g}" + (f" (at `{b}` = {low[b]:g})" if b else "")
+        if b:
+            wide = p.loc[p[b].idxmax()]
+            cell += f" | {wide[b]:g} (at `{a}` = {wide[a]:g})"
+        lines.append(head + cell + f" | {_fmt(low['peak_force'], 4)} |")
+    lines.append("")
+    if b:
+        lines += [f"Pass table (✓: passes, with its peak force [N]; ✗: over a threshold; "
+                  f"fail: the run failed), rows `{b}`, columns `{a}`:", ""]
+        cols = sorted(frame[a].dropna().unique())
+        for key, g in groups:
+            key = key if isinstance(key, tuple) else (key,)
+            lines += [f"**{' / '.join(str(k) for k in key)}**", "",
+                      f"| `{b}` \\ `{a}` | " + " | ".join(f"{c:g}" for c in cols) + " |",
+                      "|---|" + "---|" * len(cols)]
+            for rv in sorted(g[b].dropna().unique()):
+                cells = []
+                for c in cols:
+                    r = g[(g[a] == c) & (g[b] == rv)]
+                    if not len(r):
+                        cells.append("")
+                        continue
+                    r = r.iloc[0]
+                    cells.append("fail" if r["status"] != "ok" else
+                                 f"✓ {_fmt(r['peak_force'], 3)}" if r["_pass"] else "✗")
+                lines.append(f"| {rv:g} | " + " | ".join(cells) + " |")
+            lines.append("")
+    return lines
 
 
 def power_law(ok, names: list, controller: str, column: str):

@@ -66,8 +66,11 @@ PLANT_NAMES = tuple(f"plant.{n}" for n in (*PLANT_SCALARS, *PLANT_DERIVED))
 #: SimulationConfig fields a study may vary or fix (the controller is the study's axis)
 CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
                      if f.name not in ("controller", "gains", "backend"))
+#: settings whose values are names, not numbers (a grid may list them)
+TEXT_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
+                   if f.name in CONFIG_NAMES and isinstance(f.default, str))
 STUDY_KEYS = ("kind", "name", "description", "controllers", "samples", "seed", "keep_series",
-              "thresholds", "t_from", "report", "outputs")
+              "thresholds", "thresholds_source", "t_from", "report", "outputs")
 REPORTS = ("auto", "paper", "crushing")
 #: a grid value meaning "this setting's default" (e.g. control_rate: the continuous law)
 DEFAULT = "default"
@@ -137,6 +140,7 @@ class StudySpec:
     name: str = "study"
     description: str = ""
     thresholds: dict = field(default_factory=dict)
+    thresholds_source: str = ""
     t_from: float = 1.0
     report: str = "auto"
     outputs: tuple[str, ...] = tuple(f"rms_{d}" for d in DOFS)
@@ -188,6 +192,10 @@ class StudySpec:
         if not isinstance(keep, bool):
             raise ConfigurationError(f"{where}: keep_series = {keep!r} must be true or false")
         thresholds = _thresholds(study.pop("thresholds", {}), where)
+        thresholds_source = study.pop("thresholds_source", "")
+        if not isinstance(thresholds_source, str):
+            raise ConfigurationError(f"{where}: thresholds_source = {thresholds_source!r} must "
+                                     f"be text (where the thresholds come from)")
         t_from = study.pop("t_from", 1.0)
         if isinstance(t_from, bool) or not isinstance(t_from, numbers.Real) or not (
                 math.isfinite(t_from) and t_from >= 0):
@@ -231,7 +239,8 @@ class StudySpec:
                                              f"[[run]] {r.get('name', '')!r}")
         spec = cls(kind=kind, controllers=tuple(controllers), fixed=study, vary=vary,
                    samples=int(samples), seed=int(seed), keep_series=keep, name=str(label),
-                   description=description, thresholds=thresholds, t_from=float(t_from),
+                   description=description, thresholds=thresholds,
+                   thresholds_source=thresholds_source, t_from=float(t_from),
                    report=report, outputs=tuple(outputs), listed=list(listed), source=source)
         spec.runs()  # every setting checked now, before any work
         return spec
@@ -325,7 +334,7 @@ def _show(point: dict) -> str:
 
 
 def _thresholds(value: object, where: str) -> dict:
-    """{dof: error threshold [m or rad]} for the Monte Carlo report."""
+    """{dof: RMS error threshold [m or rad]} for the Monte Carlo and grid reports."""
     if not isinstance(value, dict):
         raise ConfigurationError(f"{where}: thresholds = {value!r} must be a table "
                                  f"{{ z = 1e-4, ... }} of errors [m, rad]")
@@ -353,6 +362,12 @@ def _variable(name: str, value: object, kind: str, where: str) -> Variable:
             raise ConfigurationError(f"{where}: {name} = []: an empty grid has no points")
         if name in PLANT_NAMES and DEFAULT in value:
             raise ConfigurationError(f"{where}: {name}: a plant name has no {DEFAULT!r} value")
+        if name in TEXT_NAMES:  # a choice (scenario, sensing, ...): checked by the config
+            bad = [v for v in value if not isinstance(v, str)]
+            if bad:
+                raise ConfigurationError(f"{where}: {name}: grid values must be names, got "
+                                         f"{bad[0]!r}")
+            return Variable(name, values=tuple(value))
         bad = [v for v in value if v != DEFAULT and (isinstance(v, bool) or not isinstance(
             v, numbers.Real))]
         if bad:
