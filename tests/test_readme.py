@@ -16,6 +16,9 @@ def test_readme_numbers_come_from_the_result_files():
         assert numbers.section(readme, begin, end) == render(), (
             f"README.md's {begin} block disagrees with validation/results/: run python "
             "validation/readme_numbers.py --write after the commands that wrote the results")
+    for path, begin, end, render in numbers.DOC_BLOCKS:
+        assert numbers.section(path.read_text(), begin, end) == render(), (
+            f"{path.name}'s {begin} block disagrees with validation/results/")
 
 
 def test_a_changed_result_is_caught(tmp_path):

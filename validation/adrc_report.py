@@ -141,6 +141,7 @@ def targets(c: cp.Crusher, duration: float) -> dict:
 
 
 def markdown(res: dict) -> str:
+    """The report as Markdown."""
     d = res["design"]
     lines = ["# ADRC as a digital controller", "",
              "Written by `python validation/adrc_report.py`.", "",
@@ -156,8 +157,8 @@ def markdown(res: dict) -> str:
         lines.append(f"| {r['rate']:g} | {r['eso_pole']:.4f} | {min(r['rho_at_machine']):.4f} … "
                      f"{max(r['rho_at_machine']):.4f} | {r['decay_rate']:.3g} | [{lo:.3g}, "
                      f"{hi:.3g}] | {'yes' if r['stable_at_kappa_1'] else 'NO'} |")
-    lines += ["", f"## Targets (measured): 20 s `disturbed`, 2 kHz, 1 µm encoders, one sample "
-              f"of delay", "",
+    lines += ["", "## Targets (measured): 20 s `disturbed`, 2 kHz, 1 µm encoders, one sample "
+              "of delay", "",
               "| run | x [µm] | y | z | α [µrad] | β | γ | force range t ≥ 1 s [N] | peak whole run [N] "
               "| cost × continuous |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, v in res["targets"].items():

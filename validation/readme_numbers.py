@@ -15,6 +15,8 @@ RESULTS = Path(__file__).with_name("results")
 README = Path(__file__).resolve().parent.parent / "README.md"
 BEGIN, END = "<!-- checks:begin (validation/readme_numbers.py) -->", "<!-- checks:end -->"
 MJ_BEGIN, MJ_END = "<!-- mujoco:begin (validation/readme_numbers.py) -->", "<!-- mujoco:end -->"
+AD_BEGIN, AD_END = "<!-- adrc:begin (validation/readme_numbers.py) -->", "<!-- adrc:end -->"
+ADRC_DOC = README.parent / "docs" / "adrc.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -304,7 +306,87 @@ def render_mujoco(results: Path = RESULTS) -> str:
     ])
 
 
-BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco))
+def _um(v: float, i: int) -> str:
+    return f"{1e6 * v:.2g} {'µm' if i < 3 else 'µrad'}"
+
+
+def render_adrc(results: Path = RESULTS) -> str:
+    """The real controller's block (README and docs/adrc.md): the controller issue's targets
+    from adrc_report.json and the `implementation` study's answers from its runs.parquet."""
+    import pandas as pd
+
+    rep = _load(results, "adrc_report")
+    tg, design = rep["targets"], rep["design"]
+    a, rb, ct, cont = tg["adrc"], tg["robust"], tg["ctc"], tg["robust_continuous_ideal"]
+    lim = tg["adrc_actuator_limits"]
+
+    def errs(run: dict) -> str:
+        return ", ".join(f"{s} {_um(v, i)}" for i, (s, v) in enumerate(zip(
+            ("x", "y", "z", "α", "β", "γ"), run["rms"])))
+
+    meets = tg["adrc_meets"]
+    missed = [k for k, v in meets.items() if not v]
+    rates = {r["rate"]: r for r in design["rates"]}
+    unstable = [f"{r:g}" for r, row in rates.items() if not row["stable_at_kappa_1"]]
+    lines = [AD_BEGIN,
+             f"- **ADRC at 2 kHz on 1 µm encoders with one sample of delay** (`python "
+             f"validation/adrc_report.py`, 20 s `disturbed`, RMS over t ≥ 1 s): {errs(a)}; forces "
+             f"{a['force_range'][0]:.0f} … {a['force_range'][1]:.0f} N for t ≥ 1 s, but the step "
+             f"of the reference at t = 0 asks {a['peak_force_whole_run'] / 1e3:.0f} kN, so the "
+             f"run within the 10 kN rating is the one with `--actuator-limits` ({errs(lim)}). "
+             f"The paper's robust law at the same settings: {errs(rb)}, forces "
+             f"{rb['force_range'][0]:.0f} … {rb['force_range'][1]:.0f} N; CTC: {errs(ct)}; the "
+             f"robust law continuous on the exact state: z {_um(cont['rms'][2], 2)}. "
+             + ("Every target met." if not missed else
+                "Targets not met: " + ", ".join(missed).replace("_", " ") + ".")
+             + f" Cost: {a['cost_vs_continuous']:.1f}× the continuous robust run's wall time "
+             f"({a['plant_evaluations']:,} plant evaluations, one implicit step of four per "
+             f"sample, against {cont['plant_evaluations']:,}; the forward kinematics and the "
+             f"observer run in Python at every sample).",
+             f"- **Linear design check** (same script): the six decoupled loops (input gains "
+             f"κ = eig(M⁻¹·M̂) = {design['machine_kappa'][0]:.3f} … "
+             f"{design['machine_kappa'][1]:.3f}) are stable at every rate 0.5 … 20 kHz with one "
+             f"sample of delay; at 2 kHz for κ in [{rates[2000.0]['kappa_stable'][0]:.2f}, "
+             f"{rates[2000.0]['kappa_stable'][1]:.2f}]"
+             + (f"; with an exact model (κ = 1) unstable at {', '.join(unstable)} Hz"
+                if unstable else "") + "."]
+    runs = results / "studies" / "implementation" / "runs.parquet"
+    if runs.is_file():
+        f = pd.read_parquet(runs)
+        thr = {"z": 50e-6, "alpha": 5e-6}
+        ok = (f["status"] == "ok")
+        for d, v in thr.items():
+            ok &= f[f"rms_{d}"] <= v
+        f = f.assign(passes=ok)
+        parts = []
+        for (ctrl, scen), g in f.groupby(["controller", "scenario"], sort=False):
+            p = g[g["passes"]]
+            if not len(p):
+                best = g[g["status"] == "ok"]
+                parts.append(f"{ctrl}/{scen}: at no point" + (
+                    f" (best z {1e6 * best['rms_z'].min():.2g} µm, α "
+                    f"{1e6 * best['rms_alpha'].min():.2g} µrad)" if len(best) else ""))
+                continue
+            low = p.loc[p["control_rate"].idxmin()]
+            coarse = p.loc[p["encoder_resolution"].idxmax()]
+            parts.append(f"{ctrl}/{scen}: from {low['control_rate'] / 1e3:g} kHz (with "
+                         f"{low['encoder_resolution'] * 1e6:g} µm encoders, peak force "
+                         f"{low['peak_force']:.0f} N), encoders up to "
+                         f"{coarse['encoder_resolution'] * 1e6:g} µm (at "
+                         f"{coarse['control_rate'] / 1e3:g} kHz)")
+        failed = int((f["status"] != "ok").sum())
+        lines.append(f"- **Where each controller holds the paper's continuous robust accuracy** "
+                     f"(RMS z ≤ 50 µm and α ≤ 5 µrad; `crusher-pin study implementation`, "
+                     f"{len(f)} runs of 3 s, 0.5 … 20 kHz × 0.1 / 1 / 10 µm encoders, one sample "
+                     f"of delay; {failed} failed): "
+                     + "; ".join(parts) + ".")
+    lines.append(AD_END)
+    return "\n".join(lines)
+
+
+BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc))
+#: blocks of other pages: (file, begin, end, renderer)
+DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),)
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:
@@ -328,8 +410,12 @@ def main(argv: list[str] | None = None) -> int:
         for begin, end, fn in BLOCKS:
             text = text.replace(section(text, begin, end), fn(args.results))
         args.readme.write_text(text)
+        for path, begin, end, fn in DOC_BLOCKS:
+            doc = path.read_text()
+            path.write_text(doc.replace(section(doc, begin, end), fn(args.results)))
         return 0
-    if any(section(text, b, e) != fn(args.results) for b, e, fn in BLOCKS):
+    if any(section(text, b, e) != fn(args.results) for b, e, fn in BLOCKS) or any(
+            section(p.read_text(), b, e) != fn(args.results) for p, b, e, fn in DOC_BLOCKS):
         print("README.md disagrees with the result files; run python validation/readme_numbers.py "
               "--write")
         return 1
