@@ -30,6 +30,12 @@ GRID = {"study": {"kind": "grid", "name": "small_grid", "controllers": ["ctc", "
                  "plant.mantle_mass_factor": [1.0, 1.1]}}
 
 
+def _stored(out):
+    """The runs stored in ``out``: their files, not the store's temporary ones (.<id>.json.*)."""
+    runs = out / "runs"
+    return [p for p in runs.glob("*.json") if not p.name.startswith(".")] if runs.is_dir() else []
+
+
 @pytest.fixture(scope="module")
 def cluster():
     """A LocalCluster with two worker processes, one thread each."""
@@ -78,7 +84,7 @@ def test_a_second_invocation_computes_nothing(cluster, tmp_path):
     again = study.run(GRID, tmp_path, scheduler=cluster, progress=False)
     assert (again.throughput.computed, again.throughput.reused) == (0, 8)
     pd.testing.assert_frame_equal(first.table, again.table)
-    victim = sorted((tmp_path / "runs").glob("*.json"))[3]  # one row lost: one run computed
+    victim = sorted(_stored(tmp_path))[3]  # one row lost: one run computed
     victim.unlink()
     third = study.run(GRID, tmp_path, scheduler=cluster, progress=False)
     assert (third.throughput.computed, third.throughput.reused) == (1, 7)
@@ -210,17 +216,17 @@ def test_a_killed_worker_loses_no_run_and_duplicates_none(scheduler, tmp_path):
                                  str(out), "--scheduler", address, "--quiet"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         t0 = time.monotonic()
-        while not (out / "runs").is_dir() or not list((out / "runs").glob("*.json")):
+        while not (out / "runs").is_dir() or not _stored(out):
             assert time.monotonic() - t0 < 60 and proc.poll() is None
             time.sleep(0.05)
         os.killpg(workers[0].pid, signal.SIGKILL)  # mid-study: it holds a run in progress
-        assert len(list((out / "runs").glob("*.json"))) < 12
+        assert len(_stored(out)) < 12
         stdout, stderr = proc.communicate(timeout=120)
         assert proc.returncode == 0, stderr
         table = pd.read_parquet(out / "runs.parquet")
         assert len(table) == 12 and table["run_id"].is_unique
         assert set(table["status"]) == {"ok"}
-        assert len(list((out / "runs").glob("*.json"))) == 12
+        assert len(_stored(out)) == 12
     finally:
         _stop(*workers)
 
@@ -245,12 +251,12 @@ def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
            "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
-    while not (out / "runs").is_dir() or len(list((out / "runs").glob("*.json"))) < 2:
+    while not (out / "runs").is_dir() or len(_stored(out)) < 2:
         assert time.monotonic() - t0 < 60 and proc.poll() is None
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)  # as Ctrl-C does
     _, err = proc.communicate(timeout=60)
-    kept = len(list((out / "runs").glob("*.json")))
+    kept = len(_stored(out))
     assert proc.returncode == 130 and err.count("\n") == 1, (proc.returncode, err)
     assert err.startswith("crusher-pin: interrupted: ") and f"{kept} of 16 runs" in err
     assert 2 <= kept < 16
