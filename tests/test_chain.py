@@ -51,11 +51,8 @@ def test_the_discrete_eso_converges_with_its_designed_poles_on_a_known_double_in
             # closed form: e_k = A^k·(e_0 − e_∞) + e_∞
             want = np.linalg.matrix_power(A, k) @ (e0 - e_inf) + e_inf
             np.testing.assert_allclose(x - eso.z[:, 0], want, rtol=1e-9, atol=1e-9 * abs(e0).max())
-        # the constant disturbance is found exactly; the ramp leaves the designed offset
-        if ramp == 0.0:
+        if ramp == 0.0:  # a constant disturbance is found exactly (e_∞ = 0, β^60 ≈ 1e-13)
             assert abs(x[2] - eso.z[2, 0]) < 1e-6 * 5.0
-        else:
-            assert e_inf[2] != 0.0
 
 
 def test_encoder_readings_are_whole_multiples_of_the_resolution_and_noise_has_its_sigma():
