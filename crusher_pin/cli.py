@@ -266,7 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output interval and longest step [s] (default 0.005)")
     p.add_argument("--integrator", default=None, help="imex3 (default), imex2 or rk4")
     p.add_argument("--tolerance", type=float, default=None,
-                   help="local position error per step [m, rad] (default 1e-6)")
+                   help="local error of the mantle's pose per step [m] (default 1e-7, "
+                        "range 1e-12 … 1e-4)")
     p.add_argument("--fixed-step", action="store_true", help="imex schemes: every step is dt")
     p.add_argument("--control-rate", type=float, default=None, help="[Hz] zero-order hold")
     p.add_argument("--control-delay", type=int, default=None,

@@ -29,8 +29,10 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 from .dynamics import disturbance_wrench
+from .errors import ConvergenceError
 from .integrators import StageFailure
 from .plant import BAUMGARTE, Plant, quaternion_matrix, unit_quaternion
 
@@ -101,15 +103,16 @@ class ClosedLoop:
     [N, N·m] applied to the plant (the controller does not see it). With
     ``project`` every accepted step is moved back onto the loop closures;
     :attr:`step_drift` holds the largest loop drift of the steps accepted since
-    it was last reset [m]. ``backend="numpy"`` forces the reference implementation.
+    it was last reset [m]. ``backend="numpy"`` forces the reference implementation;
+    ``fuse=False`` keeps the compiled stages but steps in Python (:meth:`fused`).
     """
 
     def __init__(self, crusher, controller, reference: Reference, load: Load | None = None,
                  baumgarte: tuple[float, float] | None = BAUMGARTE, project: bool = True,
-                 backend: str = "auto") -> None:
+                 backend: str = "auto", fuse: bool = True) -> None:
         self.plant = Plant(crusher, baumgarte, backend="numpy" if backend == "numpy" else None)
         self.controller, self.reference, self.load = controller, reference, load
-        self.project = project
+        self.project, self.fuse = project, fuse
         self.nq = self.plant.nq
         self.held: np.ndarray | None = None  # zero-order-hold forces, when sampled
         self.A = np.zeros((6, 6))
@@ -126,7 +129,8 @@ class ClosedLoop:
             self._kernel = _compiled.Kernel(crusher.closure_geometry,
                                             controller.model.compiled_parameters, law, traj)
         self.backend = "c" if self._kernel is not None else "numpy"
-        self._Xd = np.zeros(6)  # last solved Ẋ: Newton's first guess
+        self._Xd = np.zeros(6)  # last solved Ẋ: Newton's first guess (see _first_guess)
+        self._Xd_ref = np.zeros(6)  # the reference's Ẋ at the time _Xd was solved
         self._stage: tuple | None = None  # (y, t, (τ, v, q̇, X, Ẋ, R)) of the last stage solved
         self._refs: dict[float, tuple] = {}  # the reference at the last few stage times
 
@@ -235,22 +239,34 @@ class ClosedLoop:
         fI[self.nq:] = self.A @ tau
         fE[:self.nq] = qd
         fE[self.nq:] = am - fI[self.nq:]
-        self._Xd = Xd
+        self._guess(t, Xd)
         return fE, fI
+
+    def _guess(self, t: float, Xd: np.ndarray) -> None:
+        """Keep Ẋ [m/s, rad/s] solved at time t [s] for Newton's next first guess."""
+        self._Xd = Xd
+        if self.held is None:
+            self._Xd_ref = self._reference(t)[0][1]
+
+    def _first_guess(self, t: float) -> np.ndarray:
+        """Newton's first guess at stage time t: the last Ẋ solved, moved as the reference's
+        rates moved since (the loop tracks, so its rates follow the reference's)."""
+        return self._Xd + (self._reference(t)[0][1] - self._Xd_ref)
 
     def implicit(self, t: float, r: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
         """(y, f_I) with y = r + c·f_I(t, y): Newton on the six mantle rates."""
         if self._kernel is not None:
             y, tau = np.empty(r.size), np.empty(6) if self.held is None else self._held_force(t)
             v, qd = np.empty(self.plant.nv), np.empty(self.nq)
-            X, R, Xd = np.empty(6), np.empty(9), self._Xd.copy()
+            X, R = np.empty(6), np.empty(9)
+            Xd = self._first_guess(t) if self.held is None else self._Xd.copy()
             it = self._kernel.implicit(self._ref(t), r, c, self.A, Xd, y, tau, v, qd, X, R)
             if it < 0:
                 raise StageFailure(f"the implicit feedback equation did not converge at "
                                    f"t = {t:.6g} s")
             R = R.reshape(3, 3)
             if self.held is None:
-                self._Xd = Xd
+                self._guess(t, Xd)
         else:
             q = r[:self.nq]
             R, theta, EiR = self._pose(q)
@@ -263,8 +279,9 @@ class ClosedLoop:
                 B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
                 b = np.concatenate([R @ r[self.nq:self.nq + 3], EiR @ r[self.nq + 3:]])
                 Xd, tau, it = solve_feedback(self.controller.linearize, t, X,
-                                             self._reference(t)[0], B, c, b, self._Xd)
-                self._Xd = Xd
+                                             self._reference(t)[0], B, c, b,
+                                             self._first_guess(t))
+                self._guess(t, Xd)
             y = r.copy()
             y[self.nq:] += c * (self.A @ tau)
             vm = y[self.nq:]
@@ -299,8 +316,10 @@ class ClosedLoop:
         return f
 
     def error_norm(self, err: np.ndarray) -> float:
-        """Largest local error of the position components [m for lengths, rad for angles]."""
-        return float(np.abs(err[:self.nq]).max())
+        """Largest local error of the mantle's pose components [m, and quaternion units ≈
+        half a radian]; with projection on, the legs' own errors are discarded by it (each step
+        re-closes them on the mantle), so they are not counted; without it, every joint."""
+        return float(np.abs(err[self.plant.mq if self.project else 0:self.nq]).max())
 
     def accept(self, t: float, y: np.ndarray) -> np.ndarray:
         """Record the step's loop drift and, with projection on, re-close the loops."""
@@ -328,8 +347,86 @@ class ClosedLoop:
         self._stage = None
         return float(np.abs(np.linalg.eigvals(B @ dtau)).max())
 
+    # -- whole steps, compiled --------------------------------------------------------------
+    def fused(self, scheme, t: float, y: np.ndarray) -> FusedSteps | None:
+        """The compiled engine taking whole steps of ``scheme`` (an adaptive IMEX scheme) from
+        (t, y), or None where it does not apply: no compiled kernel or trajectory, held
+        forces, or a load it does not know (the paper's disturbance and the material bed
+        are known)."""
+        if (self._kernel is None or not self._compiled_reference or self.held is not None
+                or not getattr(scheme, "adaptive", False) or not self.fuse):
+            return None
+        dist, bed, ramp = None, None, 0.0
+        if self.load is not None:
+            known = getattr(self.load, "compiled_parameters", None)
+            if known is None:
+                return None
+            dist, bed, ramp = known
+        return FusedSteps(self, scheme, t, y, dist, bed, ramp)
+
     # -- states --------------------------------------------------------------------------
     def state(self, crusher, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
         """The state y of pose X and rate Ẋ, every loop closed."""
         q, v = crusher.configuration(X), crusher.velocity(X, Xd)
         return np.concatenate([q, v[self.plant.mv:]])
+
+
+class FusedSteps:
+    """Whole steps of an adaptive IMEX scheme on a :class:`ClosedLoop`, one compiled call each
+    (``crusher_pin/_ext/engine.c``): the same stages, error estimate, step-size rule,
+    projection and first stage of the next step as :class:`~crusher_pin.integrators.
+    DenseOutput` with the loop's compiled kernel, which stays the reference (tested to agree).
+
+    :attr:`y`, :attr:`f` (the derivative at y) and :attr:`tau` (the forces at y) are the
+    state after the last :meth:`advance`.
+    """
+
+    def __init__(self, loop: ClosedLoop, scheme, t: float, y: np.ndarray, dist, bed,
+                 ramp: float) -> None:
+        pl, tab = loop.plant, scheme.tab
+        self.loop, self.scheme = loop, scheme
+        self.y, self.tau = np.array(y, dtype=float), np.zeros(6)
+        self._fe, self._fi = np.zeros(y.size), np.zeros(y.size)
+        self._A, self._xd = np.zeros((6, 6)), np.zeros(6)
+        self.kinematics = np.zeros(37)
+        q, v, tau = np.zeros(pl.nq), np.zeros(pl.nv), np.zeros(pl.nv)
+        args = (pl.model, pl.data, q, v, tau, pl.cms, pl.cds, pl.prox)
+        ctrl = loop.controller
+        eb = np.zeros(len(tab.c))
+        eb[:-1] = scheme._eb[:-1]
+        self._engine = _compiled.Engine(
+            loop.plant.c.closure_geometry, ctrl.model.compiled_parameters, ctrl.law_vector(),
+            loop.reference.compiled_parameters,
+            (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
+             np.ascontiguousarray(tab.c, dtype=float), eb), tab.order,
+            pin.constraintDynamics, args, pl.data.constraint_chol.solve, pl._unit,
+            pl._rows.start, np.asarray(pl._act, dtype=float), dist, bed, float(ramp),
+            bool(loop.project), (self.y, self._fe, self._fi, self._A, self._xd, self.tau))
+        self._base = (pl.evaluations, loop.newton_iterations, loop.implicit_solves)
+        if not self._engine.start(float(t)):
+            raise StageFailure(f"the controller's Jacobian is singular at t = {t:.6g} s")
+        pl.evaluations += 1
+
+    def state_at(self, t_out: float) -> tuple[np.ndarray, np.ndarray]:
+        """(state, forces) at t_out [s] (not before the last instant read): steps on as far as
+        needed in one compiled call and interpolates as DenseOutput does, the state's legs
+        re-closed when the loop projects; new arrays. :attr:`kinematics` then holds X, Ẋ, the
+        tree velocity v and the loop residual [m] of that state (37,). Keeps the scheme's step
+        size and statistics and the loop's counters and step drift."""
+        sch = self.scheme
+        y, tau = np.empty(self.y.size), np.empty(6)
+        sch.h, ok, err = self._engine.advance_to(float(t_out), sch.h, sch.tolerance,
+                                                 sch.max_step, sch.SAFETY, sch.GROW, sch.SHRINK,
+                                                 y, tau, self.kinematics)
+        (t, steps, rejected, h_min, h_max, drift, evals, newton,
+         solves) = self._engine.statistics()
+        st, loop, base = sch.stats, self.loop, self._base
+        st.steps, st.rejected = steps, rejected
+        st.h_min, st.h_max = h_min, h_max
+        loop.plant.evaluations = base[0] + evals
+        loop.newton_iterations, loop.implicit_solves = base[1] + newton, base[2] + solves
+        loop.step_drift = max(loop.step_drift, drift)
+        if not ok:
+            raise ConvergenceError(f"{sch.name}: step size fell below 1e-12 s at t = {t:.6g} s "
+                                   f"(error estimate {err:.3g})")
+        return y, tau

@@ -35,7 +35,9 @@ SENSING = ("ideal", "encoders")
 MAX_CONTROL_RATE = 1e5  # [Hz] the fastest sampled controller a run may ask for
 DEFAULT_OBSERVER_BANDWIDTH = 1000.0  # [rad/s] the ESO that gives CTC and the robust law rates
 MAX_STEP = 0.01  # [s]
-DEFAULT_TOLERANCE = 1e-6  # [m, rad] local error of the positions per step (imex schemes)
+DEFAULT_TOLERANCE = 1e-7  # [m, quaternion] local error of the mantle's pose per step (imex)
+TOLERANCE_RANGE = (1e-12, 1e-4)  # [m] what error control can honour: below, round-off; above,
+# every step is the longest allowed and the estimate steers nothing
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
 _COSINE = np.array([False, True, False, True, False, False])  # 15·cos ωt on y and α
 RECORD_BYTES = 62 * 8  # per recorded sample: t, X, Ẋ, X_d, Ẋ_d, τ, legs, leg rates, loads, drift,
@@ -146,6 +148,12 @@ class SimulationConfig:
         self.duration = _number("duration", self.duration, "s", positive=True)
         self.dt = _number("dt", self.dt, "s", positive=True)
         self.tolerance = _number("tolerance", self.tolerance, positive=True, optional=True)
+        if self.tolerance is not None and not (
+                TOLERANCE_RANGE[0] <= self.tolerance <= TOLERANCE_RANGE[1]):
+            raise ConfigurationError(
+                f"tolerance = {self.tolerance:g} m is outside [{TOLERANCE_RANGE[0]:g}, "
+                f"{TOLERANCE_RANGE[1]:g}] m: below, round-off in the positions swamps the "
+                f"error estimate; above, it no longer controls the step")
         self.fixed_step = _boolean("fixed_step", self.fixed_step)
         self.project = _boolean("project", self.project)
         self.control_rate = _number("control_rate", self.control_rate, "Hz", positive=True,

@@ -203,13 +203,14 @@ class IMEX(Integrator):
         self._rows = [(tableau.AE[i, :i].copy(), tableau.AI[i, :i].copy(), tableau.AI[i, i])
                       for i in range(len(tableau.c))]
 
-    def step(self, system: SplitSystem, t: float, y: np.ndarray, h: float):
-        """One step of size h; returns (y_new, error estimate)."""
+    def step(self, system: SplitSystem, t: float, y: np.ndarray, h: float, first=None):
+        """One step of size h; returns (y_new, error estimate). ``first`` = (f_E, f_I) of
+        :meth:`SplitSystem.start` at (t, y) when the caller already has it."""
         tab = self.tab
         s = len(tab.c)
         FE = np.empty((s - 1, y.size))
         FI = np.empty((s - 1, y.size))
-        FE[0], FI[0] = system.start(t, y)
+        FE[0], FI[0] = system.start(t, y) if first is None else first
         for i in range(1, s):
             ae, ai, aii = self._rows[i]
             r = y + h * (ae @ FE[:i] + ai @ FI[:i])
@@ -246,6 +247,94 @@ class IMEX(Integrator):
                     raise ConvergenceError(f"{self.name}: step size fell below 1e-12 s at "
                                            f"t = {t:.6g} s (error estimate {err:.3g})")
         return y
+
+
+class DenseOutput:
+    """An adaptive scheme's solution read at any instant: steps run past the instants asked
+    for, never shortened to land on them, and the state between two step ends is the cubic
+    Hermite interpolant of their states and derivatives (error O(h⁴), below the scheme's own
+    O(h³) global error). The derivative at a step's end is the next step's first stage,
+    evaluated at once, so reading costs no evaluation of the system.
+
+    ``companion(t, y)`` (optional) is a quantity of the state read at every step end and
+    interpolated linearly between them (:meth:`companion_at`): for what a stiff law
+    makes of the state (forces), which must come from the steps' own states and not from
+    re-evaluating the law on an interpolated one (an error of 1e-6 m/s in Ẋ is ~3 N of the
+    robust law's force).
+    """
+
+    def __init__(self, scheme: IMEX, system: SplitSystem, t: float, y: np.ndarray,
+                 companion=None) -> None:
+        if not scheme.adaptive:
+            raise ConfigurationError(f"{scheme.name}: dense output needs error control")
+        self.scheme, self.system, self.companion = scheme, system, companion
+        self.t, self.y = float(t), y
+        self._prev: tuple | None = None  # (t, y, y', companion) at the start of the last step
+        maker = getattr(system, "fused", None)
+        self.fused = maker(scheme, t, y) if maker is not None else None
+        if self.fused is not None:  # whole steps compiled; the companion is its forces
+            self.y, self.first, self._c = None, None, None
+            return
+        self.first = system.start(t, y)
+        self._c = None if companion is None else np.array(companion(self.t, y), dtype=float)
+
+    def _step(self) -> None:
+        """One accepted step from (t, y), however many tries it takes."""
+        sch, sysm = self.scheme, self.system
+        t, y, first = self.t, self.y, self.first
+        while True:
+            h = sch.h
+            try:
+                y_new, est = sch.step(sysm, t, y, h, first)
+                err = sysm.error_norm(est)
+            except StageFailure:
+                y_new, err = None, np.inf
+            fac = sch.SAFETY * (sch.tolerance / err) ** (1.0 / sch.order) if err > 0 else sch.GROW
+            if err <= sch.tolerance:
+                break
+            sch.stats.rejected += 1
+            sch.h = h * max(sch.SHRINK, min(fac, 0.5))
+            if sch.h < 1e-12:
+                raise ConvergenceError(f"{sch.name}: step size fell below 1e-12 s at "
+                                       f"t = {t:.6g} s (error estimate {err:.3g})")
+        y_new = sysm.accept(t + h, y_new)
+        sch.stats.record(h)
+        sch.h = min(sch.max_step, h * min(sch.GROW, fac))
+        self._prev = (t, y, first[0] + first[1], self._c)
+        self.t, self.y = t + h, y_new
+        self.first = sysm.start(self.t, y_new)
+        if self.companion is not None:
+            self._c = np.array(self.companion(self.t, y_new), dtype=float)
+
+    def state_at(self, t_out: float) -> np.ndarray:
+        """The state at t_out [s] (not before the last instant read): stepping on as far as
+        needed; a new array."""
+        if self.fused is not None:
+            y, self._c = self.fused.state_at(t_out)
+            self.t = t_out
+            return y
+        tol = 1e-12 * max(1.0, abs(t_out))
+        while self.t < t_out - tol:
+            self._step()
+        if self.t - t_out <= tol or self._prev is None:
+            return self.y.copy()
+        t0, y0, f0, _ = self._prev
+        h = self.t - t0
+        s = (t_out - t0) / h
+        f1 = self.first[0] + self.first[1]
+        s2, s3 = s * s, s * s * s
+        return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * f0
+                + (3 * s2 - 2 * s3) * self.y + (s3 - s2) * h * f1)
+
+    def companion_at(self, t_out: float) -> np.ndarray:
+        """The companion quantity at t_out [s], after :meth:`state_at` (t_out) was read."""
+        if self.fused is not None:
+            return self._c.copy()
+        if self._prev is None or self.t - t_out <= 1e-12 * max(1.0, abs(t_out)):
+            return self._c.copy()
+        t0, c0 = self._prev[0], self._prev[3]
+        s = (t_out - t0) / (self.t - t0)
+        return (1 - s) * c0 + s * self._c
 
 
 INTEGRATORS = ("imex3", "imex2", "rk4")

@@ -18,8 +18,38 @@ from .errors import ResultError
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 UNITS = ("m", "m", "m", "rad", "rad", "rad")
 SYMBOLS = ("x", "y", "z", "α", "β", "γ")  # the paper's
-#: the engine's convergence criterion: 3 % + 1.5 µm / 2 µrad per error metric, 3 % + 10 N per force
-CONVERGENCE_TOLERANCE = (0.03, 1.5e-6, 2e-6, 10.0)
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """How close two runs' :meth:`SimulationResult.metrics` must be: every per-DOF RMS and max
+    error within ``relative``·|ref| + ``position`` [m] / ``orientation`` [rad], except where
+    the reference's RMS of that DOF is below ``floor`` [m, rad] (a reference that tracks
+    exactly, as robust/nominal): there within ``floor`` absolute; both ends of the force
+    range within ``force_relative``·|ref| + ``force`` [N]."""
+
+    relative: float
+    position: float
+    orientation: float
+    force_relative: float
+    force: float
+    floor: float = 0.0
+
+    def describe(self) -> str:
+        """The criterion in words."""
+        text = (f"{self.relative:.0%} + {self.position * 1e6:g} µm / "
+                f"{self.orientation * 1e6:g} µrad per error metric")
+        if self.floor:
+            text += (f" ({self.floor * 1e6:g} µm / µrad absolute where the reference's RMS is "
+                     f"below that)")
+        return text + f", {self.force_relative:.0%} + {self.force:g} N per end of the force range"
+
+
+#: the engine's convergence criterion (against a step-converged reference): 2 % + 0.01 µm /
+#: 0.01 µrad, 0.1 µm / µrad absolute where the reference tracks below that, forces 1 % + 2 N
+CONVERGENCE_TOLERANCE = Tolerance(0.02, 1e-8, 1e-8, 0.01, 2.0, floor=1e-7)
+#: agreement of two different engines (MuJoCo against Pinocchio): 3 % + 1.5 µm / 2 µrad, 3 % + 10 N
+ENGINE_AGREEMENT = Tolerance(0.03, 1.5e-6, 2e-6, 0.03, 10.0)
 _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual", "loop_drift",
            "energy")
 #: arrays of later versions: a result without them reads them as absent (None)
@@ -177,22 +207,27 @@ class SimulationResult:
         return out
 
     def deviations(self, reference: SimulationResult, t_from: float = 1.0,
-                   tolerance: tuple = CONVERGENCE_TOLERANCE) -> list[str]:
+                   tolerance: Tolerance | tuple = CONVERGENCE_TOLERANCE) -> list[str]:
         """What of this run's :meth:`metrics` lies outside ``tolerance`` of a reference run's
-        (empty: they agree). ``tolerance`` = (relative, absolute position [m], absolute
-        orientation [rad], absolute force [N]) applies to every per-DOF RMS and max error
-        and to both ends of the actuator force range: |a − b| <= rel·|b| + abs.
+        (empty: they agree). ``tolerance`` is a :class:`Tolerance`, or (relative, position
+        [m], orientation [rad], force [N]) with the same relative part for the forces.
         """
-        rel, pos, rot, force = tolerance
+        if not isinstance(tolerance, Tolerance):
+            rel, pos, rot, force = tolerance
+            tolerance = Tolerance(rel, pos, rot, rel, force)
+        tol = tolerance
         m, r = self.metrics(t_from), reference.metrics(t_from)
         out = []
         for i, dof in enumerate(DOF):
+            floor = r[dof]["rms"] < tol.floor
             for k in ("rms", "max"):
                 a, b = m[dof][k], r[dof][k]
-                if abs(a - b) > rel * abs(b) + (pos if i < 3 else rot):
+                allowed = (tol.floor if floor else
+                           tol.relative * abs(b) + (tol.position if i < 3 else tol.orientation))
+                if not abs(a - b) <= allowed:
                     out.append(f"{dof} {k} {a:.4g} vs {b:.4g} {UNITS[i]}")
         for a, b, end in zip(m["force_range"], r["force_range"], ("min", "max")):
-            if abs(a - b) > rel * abs(b) + force:
+            if not abs(a - b) <= tol.force_relative * abs(b) + tol.force:
                 out.append(f"force {end} {a:.5g} vs {b:.5g} N")
         return out
 

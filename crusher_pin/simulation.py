@@ -13,6 +13,7 @@ scheme) or, with ``control_rate``, sampled with a zero-order hold.
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 from pathlib import Path
@@ -33,6 +34,7 @@ from .config import (
     CONTROLLERS,
     DEFAULT_OBSERVER_BANDWIDTH,
     DEFAULT_TOLERANCE,
+    PAPER_DISTURBANCE,
     SCENARIOS,
     SimulationConfig,
 )
@@ -43,7 +45,8 @@ from .controllers import (
     RobustController,
 )
 from .errors import ConfigurationError, CrusherError, WorkspaceError
-from .integrators import DEFAULT_INTEGRATOR, make_integrator
+from .held import HeldForces
+from .integrators import DEFAULT_INTEGRATOR, DenseOutput, make_integrator
 from .lagrange import LagrangeModel
 from .result import SimulationResult
 from .trajectory import PrecessionTrajectory
@@ -51,6 +54,7 @@ from .trajectory import PrecessionTrajectory
 __all__ = ["CONTROLLERS", "DEFAULT_TOLERANCE", "SCENARIOS", "SimulationConfig", "make_controller",
            "make_digital_controller", "plant_load", "reference_and_controller", "resolve_config",
            "simulate"]
+HELD_STEP = 1e-3  # [s] the longest plant step under held forces (see validation/step_convergence.py)
 RK4_STABILITY = 2.785  # RK4's stability limit on the negative real axis, h·|λ|
 
 def make_controller(config: SimulationConfig, params) -> Controller:
@@ -177,14 +181,53 @@ def material_load(cfg: SimulationConfig, crusher, trajectory):
                                        backend="numpy" if cfg.backend == "numpy" else "auto")
 
 
-def plant_load(cfg: SimulationConfig, material=None):
+class PlantLoad:
+    """The plant's external load, a generalized force on X [N, N·m]: the paper's disturbance
+    d(t) of a config and the material bed (either may be absent). Callable as (t, X, Ẋ)."""
+
+    def __init__(self, cfg: SimulationConfig, material=None) -> None:
+        self.cfg, self.material = cfg, material
+        self.disturbed = cfg.disturbance_amplitude != 0
+
+    def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """d(t) + the bed's load at (t, X, Ẋ)."""
+        if self.material is None:
+            return self.cfg.disturbance(t)
+        if not self.disturbed:
+            return self.material(t, X, Xd)
+        return self.cfg.disturbance(t) + self.material(t, X, Xd)
+
+    @property
+    def compiled_parameters(self):
+        """(disturbance (7,): amplitudes and frequency, or None; packed bed or None; the bed's
+        feed ramp [s]) for the compiled engine, or None when the bed has no compiled twin."""
+        dist = (np.append(self.cfg.disturbance_amplitude * PAPER_DISTURBANCE,
+                          self.cfg.disturbance_frequency) if self.disturbed else None)
+        if self.material is None:
+            return dist, None, 0.0
+        packed = getattr(self.material, "_packed", None)
+        if packed is None:
+            return None
+        return dist, packed, self.material.ramp
+
+
+def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
     """The plant's external load: the paper's disturbance and the material bed (either may be
     absent), a generalized force on X; None without either."""
-    if cfg.disturbance_amplitude == 0:
-        return material
-    if material is None:
-        return lambda t, X, Xd: cfg.disturbance(t)
-    return lambda t, X, Xd: cfg.disturbance(t) + material(t, X, Xd)
+    if cfg.disturbance_amplitude == 0 and material is None:
+        return None
+    return PlantLoad(cfg, material)
+
+
+def held_step(period: float, dt: float, longest: float | None = None) -> float:
+    """The plant step under held forces [s]: as long as ``longest`` allows (default
+    HELD_STEP) while ending on every piece boundary, g = min(sample period, dt): a whole
+    number of pieces when g is shorter, else g split evenly."""
+    longest = HELD_STEP if longest is None else longest
+    g = min(period, dt)
+    if g <= longest:
+        return g * max(1, math.floor(longest / g + 1e-9))
+    return g / math.ceil(g / longest - 1e-9)
 
 
 def _check_step(c, cfg: SimulationConfig, system: ClosedLoop) -> None:
@@ -237,9 +280,14 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     nq, legs_q, legs_v = system.nq, c.leg_q[:, 2], c.actuator_v
     stroke = (c.params.stroke_min, c.params.stroke_max)
 
-    def record(j: int, t: float, y: np.ndarray, drift: float) -> None:
+    def record(j: int, t: float, y: np.ndarray, drift: float, tau=None, kin=None) -> None:
         q = y[:nq]
-        tau, v, _, rec["X"][j], rec["Xd"][j], _ = system.evaluate(t, y)
+        if kin is None:
+            tau_y, v, _, rec["X"][j], rec["Xd"][j], _ = system.evaluate(t, y)
+            tau = tau_y if tau is None else tau
+            resid_rec[j] = c.loop_drift(q)
+        else:  # the compiled engine's kinematics of y: X, Ẋ, v, loop residual
+            rec["X"][j], rec["Xd"][j], v, resid_rec[j] = kin[:6], kin[6:12], kin[12:36], kin[36]
         rec["legs"][j], rec["tau"][j], rec["rates"][j] = q[legs_q], tau, v[legs_v]
         if load is not None:
             rec["load"][j] = load(t, rec["X"][j], rec["Xd"][j])
@@ -248,7 +296,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
         if sampled:
             rec["tau_cmd"][j], rec["X_hat"][j] = digital.command, digital.estimate
             rec["l_measured"][j] = digital.reading
-        t_rec[j], drift_rec[j], resid_rec[j] = t, drift, c.loop_drift(q)
+        t_rec[j], drift_rec[j] = t, drift
         T, V = c.energy(q, v)
         energy_rec[j] = T + V
 
@@ -258,22 +306,35 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
 
     bar = _Progress(n, f"{cfg.controller}/{cfg.scenario}", progress)
     t0 = time.perf_counter()
+    held = None
     if sampled:
         digital.reset(X0, V0)
         read(0.0, y)
         system.hold(digital.force)
+        if integ.adaptive:
+            held = HeldForces(system, held_step(1.0 / cfg.control_rate, dt))
+            held.reset(0.0, y)
     record(0, 0.0, y, 0.0)
+    dense = (DenseOutput(integ, system, 0.0, y, companion=system.forces)
+             if integ.adaptive and not sampled else None)
     for k in range(n):
         system.step_drift = 0.0
         t = k * dt
         try:
-            if not sampled:
+            if dense is not None:
+                y = dense.state_at(t + dt)
+                if cfg.project and dense.fused is None:  # interpolated: legs re-closed
+                    y[:nq] = system.plant.close_loops(y[:nq])[0]
+            elif not sampled:
                 y = integ.advance(system, t, y, t + dt)
             else:
                 h = dt / sub
                 for j in range(sub):
                     tj = t + j * h
-                    y = integ.advance(system, tj, y, tj + h)
+                    if held is not None:
+                        y = held.advance(tj + h)
+                    else:
+                        y = integ.advance(system, tj, y, tj + h)
                     if (k * sub + j + 1) % every == 0:
                         read(t + (j + 1) * h, y)
                         system.hold(digital.force)  # the stage cache ends with the interval
@@ -297,7 +358,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                                  f"leg {i + 1} length {lengths[i]:.6g} m outside stroke "
                                  f"[{stroke[0]:.6g}, {stroke[1]:.6g}] m")
         if (k + 1) % cfg.record_every == 0:
-            record((k + 1) // cfg.record_every, tk, y, drift)
+            record((k + 1) // cfg.record_every, tk, y, drift,
+                   None if dense is None else dense.companion_at(tk),
+                   None if dense is None or dense.fused is None else dense.fused.kinematics)
         bar.update(k + 1)
     wall = time.perf_counter() - t0
     bar.close()

@@ -11,6 +11,7 @@ import pytest
 import crusher_pin as cp
 from crusher_pin import mjcf
 from crusher_pin.cli import main
+from crusher_pin.result import ENGINE_AGREEMENT
 from crusher_pin.urdf import REPO_URDF_DIR, URDF_NAME
 
 from .scripts import validation_script
@@ -119,7 +120,7 @@ def test_state_mapping_round_trips(crusher, plant, rng):
 def test_both_controllers_track_on_the_mujoco_plant_as_on_ours(crusher, controller):
     mj_run = simulate_mujoco(MujocoPlant(crusher), controller=controller, duration=0.3)
     pin_run = cp.simulate(controller, duration=0.3, crusher=crusher)
-    assert mj_run.deviations(pin_run, t_from=0.15) == []
+    assert mj_run.deviations(pin_run, t_from=0.15, tolerance=ENGINE_AGREEMENT) == []
     assert mj_run.max_loop_drift < 1e-8
 
 

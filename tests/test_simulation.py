@@ -48,11 +48,12 @@ def test_loop_drift_per_step_stays_below_a_nanometre(pair):
 
 def test_without_projection_the_accumulated_loop_residual_stays_bounded(crusher):
     # no projection: nothing removes what each step leaves, the state's residual is the drift
-    # accumulated — 1.1e-8 m over 2 s, nearly all of it from the start-up transient
+    # accumulated — 1.5e-9 m over 2 s, nearly all of it from the start-up transient (the
+    # Baumgarte corrector holds it there: 1.386e-9 m at 1 s, 1.372e-9 m at 2 s)
     r = cp.simulate("robust", "disturbed", 2.0, crusher=crusher, project=False)
-    assert r.max_loop_residual <= 5e-8
-    late = r.loop_residual[r.t >= 1.0]
-    assert late.max() <= r.loop_residual[r.t < 0.2].max()
+    assert r.max_loop_residual <= 5e-9
+    at = {t: r.loop_residual[np.isclose(r.t, t)][0] for t in (1.0, 2.0)}
+    assert at[2.0] <= at[1.0] + 1e-10
 
 
 def test_ctc_nominal_converges_below_a_micrometre(crusher):
@@ -84,7 +85,7 @@ def test_the_step_size_follows_the_error_estimate(crusher):
     r = cp.simulate("robust", "disturbed", 0.5, crusher=crusher)
     assert r.meta["h_min"] < 1e-3 < r.meta["h_max"] <= r.meta["dt"]
     assert r.meta["steps"] < 0.5 / r.meta["h_min"]
-    tight = cp.simulate("robust", "disturbed", 0.5, crusher=crusher, tolerance=1e-7)
+    tight = cp.simulate("robust", "disturbed", 0.5, crusher=crusher, tolerance=1e-8)
     assert tight.meta["steps"] > r.meta["steps"] and tight.max_loop_drift < r.max_loop_drift
 
 

@@ -32,7 +32,7 @@ import pinocchio as pin
 import crusher_pin as cp
 from crusher_pin import io, mjcf
 from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco
-from crusher_pin.result import DOF
+from crusher_pin.result import DOF, ENGINE_AGREEMENT
 
 RESULTS = Path(__file__).with_name("results")
 IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
@@ -144,8 +144,8 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
             "mujoco": {d: mm[d]["rms"] for d in DOF} | {"force_range": mm["force_range"],
                                                          "max_loop_gap_m": mm["max_loop_drift"]},
             "mujoco_half_step": {d: mh[d]["rms"] for d in DOF} | {"force_range": mh["force_range"]},
-            "mujoco_vs_pinocchio": mj_runs[0].deviations(pin_run, t_from),
-            "mujoco_step_convergence": mj_runs[1].deviations(mj_runs[0], t_from),
+            "mujoco_vs_pinocchio": mj_runs[0].deviations(pin_run, t_from, ENGINE_AGREEMENT),
+            "mujoco_step_convergence": mj_runs[1].deviations(mj_runs[0], t_from, ENGINE_AGREEMENT),
             "mujoco_timestep_s": h,
         }
         runs[ctrl] = (pin_run, mj_runs[0])
@@ -155,7 +155,8 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
         plant.set_softness(timeconst=2 * step)
         coarse = simulate_mujoco(plant, controller=ctrl, scenario="disturbed", duration=duration)
         out[ctrl]["coarse_step_s"] = step
-        out[ctrl]["coarse_vs_pinocchio"] = coarse.deviations(runs[ctrl][0], out[ctrl]["t_from"])
+        out[ctrl]["coarse_vs_pinocchio"] = coarse.deviations(runs[ctrl][0], out[ctrl]["t_from"],
+                                                          ENGINE_AGREEMENT)
         out[ctrl]["coarse_force_range"] = coarse.metrics(out[ctrl]["t_from"])["force_range"]
     return out, runs
 

@@ -126,29 +126,31 @@ static void task_linearization(const LawContext *ctx, const double *Xd, double *
     }
 }
 
-/* tau = J^-T F and the derivatives at Xd */
+/* tau = J^-T F and the derivatives at Xd (only those asked for are solved for) */
 static void law_eval(const LawContext *ctx, const double *Xd, double *tau, double *dtau_dX,
                      double *dtau_dXd) {
     double F[6], dX[36], dXd[36], rhs[6 * 13];
     task_linearization(ctx, Xd, F, dX, dXd);
+    /* columns: F, then dF/dX (6) if asked, then dF/dXd (6) if asked */
+    int ox = 1, oxd = dtau_dX ? 7 : 1, m = oxd + (dtau_dXd ? 6 : 0);
     for (int i = 0; i < 6; i++) {
-        rhs[13 * i] = F[i];
+        rhs[m * i] = F[i];
         for (int j = 0; j < 6; j++) {
-            rhs[13 * i + 1 + j] = dX[6 * i + j];
-            rhs[13 * i + 7 + j] = dXd[6 * i + j];
+            if (dtau_dX) rhs[m * i + ox + j] = dX[6 * i + j];
+            if (dtau_dXd) rhs[m * i + oxd + j] = dXd[6 * i + j];
         }
     }
-    lu_solve(6, 13, ctx->JT, ctx->piv, rhs);
+    lu_solve(6, m, ctx->JT, ctx->piv, rhs);
     for (int i = 0; i < 6; i++) {
-        tau[i] = rhs[13 * i];
+        tau[i] = rhs[m * i];
         int held = 0;  /* saturated: the force is the limit and does not move with the state */
         if (ctx->limit > 0.0 && fabs(tau[i]) > ctx->limit) {
             tau[i] = tau[i] > 0.0 ? ctx->limit : -ctx->limit;
             held = 1;
         }
         for (int j = 0; j < 6; j++) {
-            if (dtau_dX) dtau_dX[6 * i + j] = held ? 0.0 : rhs[13 * i + 1 + j];
-            if (dtau_dXd) dtau_dXd[6 * i + j] = held ? 0.0 : rhs[13 * i + 7 + j];
+            if (dtau_dX) dtau_dX[6 * i + j] = held ? 0.0 : rhs[m * i + ox + j];
+            if (dtau_dXd) dtau_dXd[6 * i + j] = held ? 0.0 : rhs[m * i + oxd + j];
         }
     }
 }

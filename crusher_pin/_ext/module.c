@@ -1,5 +1,5 @@
 /* crusher_pin._compiled: Python bindings of the compiled twins (closure.c, lagrange.c, laws.c,
- * stage.c).
+ * stage.c, bed.c; engine.c adds its own type).
  *
  * Every function takes float64 buffers (NumPy arrays) and fills the output buffers it is
  * given; shapes are checked by size. The Python code in crusher_pin.model (closure),
@@ -12,6 +12,7 @@
 
 #include "bed.h"
 #include "closure.h"
+#include "engine.h"
 #include "lagrange.h"
 #include "laws.h"
 #include "stage.h"
@@ -396,6 +397,10 @@ PyMODINIT_FUNC PyInit__compiled(void) {
     Py_INCREF(&KernelType);
     if (PyModule_AddObject(m, "Kernel", (PyObject *)&KernelType) < 0) {
         Py_DECREF(&KernelType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    if (engine_register(m) < 0) {
         Py_DECREF(m);
         return NULL;
     }

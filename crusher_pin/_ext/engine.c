@@ -1,0 +1,490 @@
+/* crusher_pin._compiled.Engine: whole steps of the closed loop in one call (see engine.h).
+ *
+ * The same algorithm, stage for stage, as crusher_pin.integrators.DenseOutput driving
+ * crusher_pin.closed_loop.ClosedLoop (its compiled-kernel path), which stays the reference:
+ * an additive Runge-Kutta step of the tableau given (the explicit first stage from the last
+ * step's end, implicit stages by stage_implicit with A frozen over the step), the error
+ * estimate of the embedded weights on the positions, the step-size rule, the loop projection
+ * and the first stage of the next step. Pinocchio's constrained dynamics is called through
+ * its Python binding (pin.constraintDynamics and the factorization's solve), which costs
+ * about what the same call costs from C++; nothing else of a step runs in the interpreter.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#include "bed.h"
+#include "closure.h"
+#include "engine.h"
+#include "laws.h"
+#include "stage.h"
+
+#define NQ STAGE_NQ
+#define NV STAGE_NV
+#define NY STAGE_NY
+#define MAX_STAGES 8
+
+typedef struct {
+    PyObject_HEAD
+    Stage stage;
+    Py_buffer geometry, model, law, traj, bed;
+    int has_bed, has_dist, project;
+    double dist[7]; /* amplitudes (6) of the paper's disturbance, its frequency [rad/s] */
+    double ramp;    /* [s] the bed's feed ramp */
+    /* the plant: pin.constraintDynamics(model, data, q, v, tau, cms, cds, prox) and solve */
+    PyObject *cd, *cd_args, *solve, *unit;
+    Py_buffer qb, vb, taub;
+    Py_ssize_t row0; /* first row of the mantle in solve's answer */
+    int act[6];
+    /* the scheme */
+    int s, order;
+    double AE[MAX_STAGES * MAX_STAGES], AI[MAX_STAGES * MAX_STAGES], c[MAX_STAGES];
+    double eb[MAX_STAGES];
+    /* the state, shared with Python: y, f_E and f_I of the first stage, A, Newton's guess, the
+     * forces at y */
+    Py_buffer yb, feb, fib, Ab, xdb, tub;
+    long evaluations, newton, solves;
+    /* dense output: the last step's start (t0, y0, y0', tau0) and the time of the state */
+    double t, t0, y0[NY], f0[NY], tau0[6];
+    int has_prev;
+    double guess_ref[6]; /* the reference's rates at the time of Newton's guess (Xd buffer) */
+    double drift_max, h_min, h_max;
+    long steps, rejected;
+} EngineObject;
+
+static int need_len(Py_buffer *b, Py_ssize_t n, const char *what) {
+    if (b->len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "Engine: %s: expected %zd float64 values, got %zd bytes",
+                     what, n, b->len);
+        return 0;
+    }
+    return 1;
+}
+
+/* read an (n,) or (rows, cols) float64 array answer of Pinocchio with its strides */
+static int read_matrix(PyObject *o, Py_ssize_t r0, Py_ssize_t rows, Py_ssize_t cols,
+                       double *out) {
+    Py_buffer v;
+    if (PyObject_GetBuffer(o, &v, PyBUF_STRIDED_RO | PyBUF_FORMAT) < 0) return -1;
+    int ok = v.format && strcmp(v.format, "d") == 0 && v.itemsize == 8
+             && (v.ndim == 1 ? cols == 1 && v.shape[0] >= r0 + rows
+                             : v.ndim == 2 && v.shape[0] >= r0 + rows && v.shape[1] == cols);
+    if (!ok) {
+        PyBuffer_Release(&v);
+        PyErr_SetString(PyExc_ValueError, "Engine: unexpected array from Pinocchio");
+        return -1;
+    }
+    Py_ssize_t s0 = v.strides[0], s1 = v.ndim == 2 ? v.strides[1] : 0;
+    for (Py_ssize_t i = 0; i < rows; i++)
+        for (Py_ssize_t j = 0; j < cols; j++)
+            out[i * cols + j] = *(const double *)((const char *)v.buf + (r0 + i) * s0 + j * s1);
+    PyBuffer_Release(&v);
+    return 0;
+}
+
+/* the plant's external load d(t, X, Xd) on X */
+static void load(EngineObject *e, double t, const double *X, const double *Xd, double *d) {
+    for (int i = 0; i < 6; i++) d[i] = 0.0;
+    if (e->has_dist) {
+        double sn = sin(e->dist[6] * t), cs = cos(e->dist[6] * t);
+        double tr[6] = {sn, cs, sn, cs, sn, sn};
+        for (int i = 0; i < 6; i++) d[i] = e->dist[i] * tr[i];
+    }
+    if (e->has_bed) {
+        double Q[6];
+        bed_load(e->bed.buf, X, Xd, Q, NULL);
+        double f = t >= e->ramp ? 1.0 : 0.5 * (1.0 - cos(M_PI * (t > 0 ? t : 0.0) / e->ramp));
+        for (int i = 0; i < 6; i++) d[i] += f * Q[i];
+    }
+}
+
+/* the mantle's acceleration (6) at (q, v) under tau and the load at (t, X, Xd); with A not
+ * NULL also its response to the forces, A = da/dtau (6x6). 0, or -1 with an exception. */
+static int plant(EngineObject *e, double t, const double *q, const double *v, const double *tau,
+                 const double *X, const double *Xd, const double *R, double *a, double *A) {
+    double *qq = e->qb.buf, *vv = e->vb.buf, *tt = e->taub.buf;
+    memcpy(qq, q, NQ * sizeof(double));
+    memcpy(vv, v, NV * sizeof(double));
+    memset(tt, 0, NV * sizeof(double));
+    for (int i = 0; i < 6; i++) tt[e->act[i]] = tau[i];
+    if (e->has_dist || e->has_bed) {
+        double d[6];
+        load(e, t, X, Xd, d);
+        stage_wrench(R, X + 3, d, tt + 18);
+    }
+    e->evaluations++;
+    PyObject *res = PyObject_Call(e->cd, e->cd_args, NULL);
+    if (res == NULL) return -1;
+    int rc = read_matrix(res, 18, 6, 1, a);
+    Py_DECREF(res);
+    if (rc < 0 || A == NULL) return rc;
+    res = PyObject_CallOneArg(e->solve, e->unit);
+    if (res == NULL) return -1;
+    rc = read_matrix(res, e->row0, 6, 6, A);
+    Py_DECREF(res);
+    return rc;
+}
+
+/* f_E = (qdot, a - A tau), f_I = (0, A tau) */
+static void split(const double *A, const double *tau, const double *qd, const double *a,
+                  double *fE, double *fI) {
+    memcpy(fE, qd, NQ * sizeof(double));
+    memset(fI, 0, NQ * sizeof(double));
+    for (int i = 0; i < 6; i++) {
+        double at = 0.0;
+        for (int j = 0; j < 6; j++) at += A[6 * i + j] * tau[j];
+        fI[NQ + i] = at;
+        fE[NQ + i] = a[i] - at;
+    }
+}
+
+/* the first stage at (t, y) from what the last stage left (tau, v, qd, X, Xd, R) */
+static int first_stage(EngineObject *e, double t, const double *tau, const double *v,
+                       const double *qd, const double *X, const double *Xd, const double *R) {
+    double a[6], *A = e->Ab.buf;
+    if (plant(e, t, e->yb.buf, v, tau, X, Xd, R, a, A) < 0) return -1;
+    split(A, tau, qd, a, e->feb.buf, e->fib.buf);
+    memcpy(e->xdb.buf, Xd, 6 * sizeof(double));
+    double ref[18];
+    stage_precession(e->traj.buf, t, ref);
+    memcpy(e->guess_ref, ref + 6, 6 * sizeof(double));
+    memcpy(e->tub.buf, tau, 6 * sizeof(double));
+    return 0;
+}
+
+/* start(t): the first stage at the state y in the shared buffer */
+static PyObject *Engine_start(EngineObject *e, PyObject *args) {
+    double t, ref[18], tau[6], v[NV], qd[NQ], X[6], Xd[6], R[9];
+    if (!PyArg_ParseTuple(args, "d", &t)) return NULL;
+    stage_precession(e->traj.buf, t, ref);
+    if (stage_evaluate(&e->stage, ref, e->yb.buf, tau, v, qd, X, Xd, R) < 0)
+        return PyBool_FromLong(0);
+    if (first_stage(e, t, tau, v, qd, X, Xd, R) < 0) return NULL;
+    e->t = t;
+    e->has_prev = 0;
+    return PyBool_FromLong(1);
+}
+
+/* One try of a step of size h from (t, y): the new state (not projected) in yn, the last
+ * stage's tau, v, qd, X, Xd, R, and the error norm (inf when an implicit stage failed). */
+static int try_step(EngineObject *e, double t, double h, double *yn, double *tau, double *v,
+                    double *qd, double *X, double *Xd, double *R, double *err) {
+    int s = e->s;
+    double FE[MAX_STAGES][NY], FI[MAX_STAGES][NY], r[NY], ref[18], a[6];
+    const double *y = e->yb.buf, *A = e->Ab.buf;
+    memcpy(FE[0], e->feb.buf, NY * sizeof(double));
+    memcpy(FI[0], e->fib.buf, NY * sizeof(double));
+    double *guess = e->xdb.buf;
+    for (int i = 1; i < s; i++) {
+        for (int k = 0; k < NY; k++) {
+            double acc = 0.0;
+            for (int j = 0; j < i; j++)
+                acc += e->AE[i * s + j] * FE[j][k] + e->AI[i * s + j] * FI[j][k];
+            r[k] = y[k] + h * acc;
+        }
+        double ti = t + e->c[i] * h;
+        stage_precession(e->traj.buf, ti, ref);
+        /* Newton's guess: the last rates solved for, moved as the reference moved since */
+        for (int k = 0; k < 6; k++) Xd[k] = guess[k] + ref[6 + k] - e->guess_ref[k];
+        int it = stage_implicit(&e->stage, ref, r, h * e->AI[i * s + i], A, Xd, yn, tau, v, qd,
+                                X, R);
+        if (it < 0) {
+            *err = INFINITY;
+            return 0;
+        }
+        memcpy(guess, Xd, 6 * sizeof(double));
+        memcpy(e->guess_ref, ref + 6, 6 * sizeof(double));
+        e->newton += it;
+        e->solves++;
+        if (i < s - 1) {
+            if (plant(e, ti, yn, v, tau, X, Xd, R, a, NULL) < 0) return -1;
+            split(A, tau, qd, a, FE[i], FI[i]);
+        }
+    }
+    double m = 0.0;
+    for (int k = e->project ? 18 : 0; k < NQ; k++) {
+        double acc = 0.0;
+        for (int j = 0; j < s - 1; j++) acc += e->eb[j] * FE[j][k];
+        acc = fabs(h * acc);
+        if (acc > m || isnan(acc)) m = isnan(acc) ? INFINITY : acc;
+    }
+    *err = m;
+    return 0;
+}
+
+/* One accepted step of the shared state from e->t, projected onto the loops, and the first
+ * stage of the next. 1, 0 when the step size fell below 1e-12 s, -1 with an exception. */
+static int step(EngineObject *e, double *h, double tol, double hmax, double safety,
+                double grow, double shrink, double *err) {
+    double yn[NY], tau[6], v[NV], qd[NQ], X[6], Xd[6], R[9], fac = 0.0, t = e->t;
+    for (;;) {
+        if (try_step(e, t, *h, yn, tau, v, qd, X, Xd, R, err) < 0) return -1;
+        fac = *err > 0 ? safety * pow(tol / *err, 1.0 / e->order) : grow;
+        if (*err <= tol) break;
+        e->rejected++;
+        double lo = fac < 0.5 ? fac : 0.5;
+        *h = *h * (shrink > lo ? shrink : lo);
+        if (*h < 1e-12) return 0;
+    }
+    double *y = e->yb.buf, *fe = e->feb.buf, *fi = e->fib.buf, drift;
+    e->t0 = t;
+    memcpy(e->y0, y, sizeof e->y0);
+    for (int k = 0; k < NY; k++) e->f0[k] = fe[k] + fi[k];
+    memcpy(e->tau0, e->tub.buf, sizeof e->tau0);
+    e->has_prev = 1;
+    if (e->project) {
+        drift = closure_close(e->geometry.buf, yn, y);
+        memcpy(y + NQ, yn + NQ, 6 * sizeof(double));
+    } else {
+        double tmp[NQ];
+        drift = closure_close(e->geometry.buf, yn, tmp);
+        memcpy(y, yn, NY * sizeof(double));
+    }
+    if (drift > e->drift_max || isnan(drift)) e->drift_max = isnan(drift) ? INFINITY : drift;
+    e->steps++;
+    if (*h < e->h_min) e->h_min = *h;
+    if (*h > e->h_max) e->h_max = *h;
+    e->t = t + *h;
+    double h_next = *h * (grow < fac ? grow : fac);
+    *h = h_next > hmax ? hmax : h_next;
+    if (first_stage(e, e->t, tau, v, qd, X, Xd, R) < 0) return -1;
+    return 1;
+}
+
+/* advance_to(t_out, h, tolerance, max_step, safety, grow, shrink, y_out, tau_out, kin) ->
+ * (h_next, ok, err): steps until the state's time reaches t_out, then the state and the
+ * forces at t_out into y_out and tau_out: the cubic Hermite interpolant of the last step's
+ * ends and derivatives for y, linear for the forces (as DenseOutput.state_at and
+ * companion_at); with projection on, its legs re-closed on the mantle. kin (37) receives
+ * X, Xd, the tree velocity v and the loop residual of y_out [m]. ok False: the step size fell
+ * below 1e-12 s. */
+static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
+    double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
+    Py_buffer yo, to, ko;
+    if (!PyArg_ParseTuple(args, "dddddddw*w*w*", &t_out, &h, &tol, &hmax, &safety, &grow,
+                          &shrink, &yo, &to, &ko))
+        return NULL;
+    PyObject *ret = NULL;
+    if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 37, "kin"))
+        goto done;
+    double eps = 1e-12 * (fabs(t_out) > 1.0 ? fabs(t_out) : 1.0);
+    int ok = 1;
+    while (e->t < t_out - eps) {
+        int rc = step(e, &h, tol, hmax, safety, grow, shrink, &err);
+        if (rc < 0) goto done;
+        if (rc == 0) { ok = 0; break; }
+    }
+    double *y = yo.buf, *tau = to.buf;
+    const double *y1 = e->yb.buf, *t1 = e->tub.buf;
+    if (!ok || e->t - t_out <= eps || !e->has_prev) {
+        memcpy(y, y1, NY * sizeof(double));
+        memcpy(tau, t1, 6 * sizeof(double));
+    } else {
+        const double *fe = e->feb.buf, *fi = e->fib.buf;
+        double hh = e->t - e->t0, s = (t_out - e->t0) / hh, s2 = s * s, s3 = s2 * s;
+        double a = 2 * s3 - 3 * s2 + 1, b = s3 - 2 * s2 + s, c = 3 * s2 - 2 * s3, d = s3 - s2;
+        for (int k = 0; k < NY; k++)
+            y[k] = a * e->y0[k] + b * hh * e->f0[k] + c * y1[k] + d * hh * (fe[k] + fi[k]);
+        for (int i = 0; i < 6; i++) tau[i] = (1 - s) * e->tau0[i] + s * t1[i];
+        if (e->project) {
+            double q[NQ];
+            closure_close(e->geometry.buf, y, q);
+            memcpy(y, q, NQ * sizeof(double));
+        }
+    }
+    {
+        Stage kinematic = e->stage;
+        double *k = ko.buf, tau_unused[6], qd[NQ], R[9];
+        kinematic.law = NULL;
+        stage_evaluate(&kinematic, NULL, y, tau_unused, k + 12, qd, k, k + 6, R);
+        k[36] = closure_drift(e->geometry.buf, y, y + 18, R);
+    }
+    ret = Py_BuildValue("(dOd)", h, ok ? Py_True : Py_False, err);
+done:
+    PyBuffer_Release(&yo);
+    PyBuffer_Release(&to);
+    PyBuffer_Release(&ko);
+    return ret;
+}
+
+/* statistics() -> (time, steps, rejected, h_min, h_max, largest drift, evaluations, newton
+ * iterations, implicit solves), all since the engine was made (the drift since the last
+ * call, which resets it) */
+static PyObject *Engine_statistics(EngineObject *e, PyObject *noargs) {
+    PyObject *r = Py_BuildValue("(dlldddlll)", e->t, e->steps, e->rejected, e->h_min, e->h_max,
+                                e->drift_max, e->evaluations, e->newton, e->solves);
+    e->drift_max = 0.0;
+    return r;
+}
+
+static void Engine_dealloc(EngineObject *e) {
+    Py_buffer *bufs[] = {&e->geometry, &e->model, &e->law, &e->traj, &e->bed, &e->qb, &e->vb,
+                         &e->taub, &e->yb, &e->feb, &e->fib, &e->Ab, &e->xdb, &e->tub};
+    for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; i++)
+        if (bufs[i]->obj) PyBuffer_Release(bufs[i]);
+    Py_XDECREF(e->cd);
+    Py_XDECREF(e->cd_args);
+    Py_XDECREF(e->solve);
+    Py_XDECREF(e->unit);
+    Py_TYPE(e)->tp_free((PyObject *)e);
+}
+
+static int get(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *what, int writable) {
+    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
+                                          : PyBUF_C_CONTIGUOUS) < 0)
+        return 0;
+    return need_len(b, n, what);
+}
+
+/* Engine(geometry, lagrange_params, law, precession, tableau, order, cd, cd_args, solve, unit,
+ *        row0, actuators, disturbance or None, bed or None, ramp, project, state)
+ * tableau = (AE, AI, c, eb) flattened (s*s, s*s, s, s); cd_args = (model, data, q, v, tau,
+ * cms, cds, prox) with q, v, tau arrays the engine writes; state = (y, fE, fI, A, Xd, tau) */
+static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
+    PyObject *geo, *par, *law, *trj, *tab, *cd, *cda, *solve, *unit, *act, *dist, *bed, *state;
+    Py_ssize_t row0;
+    int order, project;
+    if (!PyArg_ParseTuple(args, "OOOOOiOO!OOnOOOdpO!", &geo, &par, &law, &trj, &tab, &order,
+                          &cd, &PyTuple_Type, &cda, &solve, &unit, &row0, &act, &dist, &bed,
+                          &e->ramp, &project, &PyTuple_Type, &state))
+        return -1;
+    if (!get(geo, &e->geometry, CLOSURE_NGEOM, "geometry", 0)
+        || !get(par, &e->model, LAGRANGE_NPARAM, "params", 0)
+        || !get(trj, &e->traj, 4, "precession", 0))
+        return -1;
+    if (PyObject_GetBuffer(law, &e->law, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    Py_ssize_t nl = e->law.len / 8;
+    const double *lv = e->law.buf;
+    if (!(nl >= 1 && (((int)lv[0] == LAW_CTC && nl == LAW_NPARAM_CTC)
+                      || ((int)lv[0] == LAW_ROBUST && nl == LAW_NPARAM_ROBUST)))) {
+        PyErr_SetString(PyExc_ValueError, "Engine: law is not a computed-torque or robust law");
+        return -1;
+    }
+    e->stage.geometry = e->geometry.buf;
+    lagrange_unpack(e->model.buf, &e->stage.model);
+    e->stage.law = e->law.buf;
+    /* the tableau */
+    if (!PyTuple_Check(tab) || PyTuple_GET_SIZE(tab) != 4) {
+        PyErr_SetString(PyExc_ValueError, "Engine: tableau must be (AE, AI, c, eb)");
+        return -1;
+    }
+    Py_buffer tb[4];
+    for (int k = 0; k < 4; k++)
+        if (PyObject_GetBuffer(PyTuple_GET_ITEM(tab, k), &tb[k], PyBUF_C_CONTIGUOUS) < 0) {
+            for (int j = 0; j < k; j++) PyBuffer_Release(&tb[j]);
+            return -1;
+        }
+    int s = (int)(tb[2].len / 8), ok = s >= 2 && s <= MAX_STAGES && tb[0].len == 8 * s * s
+                                       && tb[1].len == 8 * s * s && tb[3].len == 8 * s;
+    if (ok) {
+        e->s = s;
+        memcpy(e->AE, tb[0].buf, 8 * s * s);
+        memcpy(e->AI, tb[1].buf, 8 * s * s);
+        memcpy(e->c, tb[2].buf, 8 * s);
+        memcpy(e->eb, tb[3].buf, 8 * s);
+    }
+    for (int k = 0; k < 4; k++) PyBuffer_Release(&tb[k]);
+    if (!ok || order < 1) {
+        PyErr_SetString(PyExc_ValueError, "Engine: a tableau of 2 to 8 stages and order >= 1");
+        return -1;
+    }
+    e->order = order;
+    /* the plant */
+    if (PyTuple_GET_SIZE(cda) != 8 || !PyCallable_Check(cd) || !PyCallable_Check(solve)) {
+        PyErr_SetString(PyExc_ValueError, "Engine: cd(model, data, q, v, tau, cms, cds, prox)");
+        return -1;
+    }
+    if (!get(PyTuple_GET_ITEM(cda, 2), &e->qb, NQ, "q", 1)
+        || !get(PyTuple_GET_ITEM(cda, 3), &e->vb, NV, "v", 1)
+        || !get(PyTuple_GET_ITEM(cda, 4), &e->taub, NV, "tau", 1))
+        return -1;
+    Py_INCREF(cd); e->cd = cd;
+    Py_INCREF(cda); e->cd_args = cda;
+    Py_INCREF(solve); e->solve = solve;
+    Py_INCREF(unit); e->unit = unit;
+    e->row0 = row0;
+    Py_buffer ab;
+    if (PyObject_GetBuffer(act, &ab, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    ok = ab.len == 6 * 8;
+    for (int i = 0; ok && i < 6; i++) {
+        double x = ((const double *)ab.buf)[i];
+        ok = x >= 0 && x < 18 && x == (int)x;
+        e->act[i] = (int)x;
+    }
+    PyBuffer_Release(&ab);
+    if (!ok) {
+        PyErr_SetString(PyExc_ValueError, "Engine: actuators must be 6 leg velocity indices");
+        return -1;
+    }
+    /* the load */
+    e->has_dist = dist != Py_None;
+    if (e->has_dist) {
+        Py_buffer db;
+        if (!get(dist, &db, 7, "disturbance", 0)) return -1;
+        memcpy(e->dist, db.buf, sizeof e->dist);
+        PyBuffer_Release(&db);
+    }
+    e->has_bed = bed != Py_None;
+    if (e->has_bed) {
+        if (PyObject_GetBuffer(bed, &e->bed, PyBUF_C_CONTIGUOUS) < 0) return -1;
+        const double *b = e->bed.buf;
+        if (e->bed.len < 8 * BED_HEADER || e->bed.len != 8 * bed_size((long)b[0], (long)b[1])
+            || b[1] < 1) {
+            PyErr_SetString(PyExc_ValueError, "Engine: bed is not a packed bed vector");
+            return -1;
+        }
+        if (!(e->ramp > 0)) {
+            PyErr_SetString(PyExc_ValueError, "Engine: the bed's ramp must be > 0");
+            return -1;
+        }
+    }
+    e->project = project;
+    e->h_min = INFINITY;
+    /* the shared state */
+    if (PyTuple_GET_SIZE(state) != 6) {
+        PyErr_SetString(PyExc_ValueError, "Engine: state = (y, fE, fI, A, Xd, tau)");
+        return -1;
+    }
+    if (!get(PyTuple_GET_ITEM(state, 0), &e->yb, NY, "y", 1)
+        || !get(PyTuple_GET_ITEM(state, 1), &e->feb, NY, "fE", 1)
+        || !get(PyTuple_GET_ITEM(state, 2), &e->fib, NY, "fI", 1)
+        || !get(PyTuple_GET_ITEM(state, 3), &e->Ab, 36, "A", 1)
+        || !get(PyTuple_GET_ITEM(state, 4), &e->xdb, 6, "Xd", 1)
+        || !get(PyTuple_GET_ITEM(state, 5), &e->tub, 6, "tau", 1))
+        return -1;
+    return 0;
+}
+
+static PyMethodDef Engine_methods[] = {
+    {"start", (PyCFunction)Engine_start, METH_VARARGS,
+     "start(t) -> ok: the first stage at the shared state y (False: the law is singular)."},
+    {"advance_to", (PyCFunction)Engine_advance_to, METH_VARARGS,
+     "advance_to(t_out, h, tolerance, max_step, safety, grow, shrink, y_out, tau_out, kin) -> "
+     "(h_next, ok, err): steps past t_out; the interpolated state, forces and kinematics there."},
+    {"statistics", (PyCFunction)Engine_statistics, METH_NOARGS,
+     "statistics() -> (t, steps, rejected, h_min, h_max, drift since last call, evaluations, "
+     "newton, solves)."},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject EngineType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "crusher_pin._compiled.Engine",
+    .tp_doc = "Engine(...): whole adaptive IMEX steps of the closed loop, compiled.",
+    .tp_basicsize = sizeof(EngineObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Engine_init,
+    .tp_dealloc = (destructor)Engine_dealloc,
+    .tp_methods = Engine_methods,
+};
+
+int engine_register(PyObject *m) {
+    if (PyType_Ready(&EngineType) < 0) return -1;
+    Py_INCREF(&EngineType);
+    if (PyModule_AddObject(m, "Engine", (PyObject *)&EngineType) < 0) {
+        Py_DECREF(&EngineType);
+        return -1;
+    }
+    return 0;
+}
