@@ -10,7 +10,21 @@ Public surface::
     crusher_pin.mjcf.export_mjcf(path)     # the same machine for MuJoCo (import crusher_pin.mjcf)
 
 Units are SI throughout (m, kg, kg·m², N, s, rad).
+
+Without the compiled twins (``crusher_pin._compiled``, built by ``pip install`` when a C
+compiler is there) everything runs in NumPy with the same numbers, about 45× slower; a
+warning says so once, at import.
 """
+
+import warnings as _warnings
+
+try:
+    from . import _compiled as _compiled_twins  # noqa: F401
+except ImportError:  # pragma: no cover - built without a C compiler
+    _warnings.warn("crusher_pin: the compiled twins (crusher_pin._compiled) were not built "
+                   "(no C compiler at install time?): the NumPy path runs, same numbers, about "
+                   "45x slower. Install a C compiler and reinstall to build them.",
+                   RuntimeWarning, stacklevel=2)
 
 from .controllers import ComputedTorqueController, RobustController
 from .errors import CrusherError

@@ -350,11 +350,20 @@ class ClosedLoop:
     # -- whole steps, compiled --------------------------------------------------------------
     def fused(self, scheme, t: float, y: np.ndarray) -> FusedSteps | None:
         """The compiled engine taking whole steps of ``scheme`` (an adaptive IMEX scheme) from
-        (t, y), or None where it does not apply: no compiled kernel or trajectory, held
-        forces, or a load it does not know (the paper's disturbance and the material bed
-        are known)."""
-        if (self._kernel is None or not self._compiled_reference or self.held is not None
-                or not getattr(scheme, "adaptive", False) or not self.fuse):
+        (t, y), or None where it does not apply (see :meth:`compiled_engine`; and held
+        forces)."""
+        if self.held is not None or not getattr(scheme, "adaptive", False) or not self.fuse:
+            return None
+        state = tuple(np.zeros(n) for n in (y.size, y.size, y.size, 36, 6, 6))
+        engine = self.compiled_engine(scheme.tab, scheme._eb, state)
+        return None if engine is None else FusedSteps(self, scheme, t, y, engine, state)
+
+    def compiled_engine(self, tableau, error_weights, state):
+        """A ``crusher_pin._compiled.Engine`` on this loop sharing the buffers ``state`` = (y,
+        f_E, f_I, A, Ẋ guess, τ), or None where it does not apply: no compiled kernel or
+        trajectory, or a load it does not know (the paper's disturbance and the material
+        bed are known)."""
+        if self._kernel is None or not self._compiled_reference or not self.fuse:
             return None
         dist, bed, ramp = None, None, 0.0
         if self.load is not None:
@@ -362,7 +371,19 @@ class ClosedLoop:
             if known is None:
                 return None
             dist, bed, ramp = known
-        return FusedSteps(self, scheme, t, y, dist, bed, ramp)
+        pl, tab, ctrl = self.plant, tableau, self.controller
+        q, v, tau = np.zeros(pl.nq), np.zeros(pl.nv), np.zeros(pl.nv)
+        args = (pl.model, pl.data, q, v, tau, pl.cms, pl.cds, pl.prox)
+        eb = np.zeros(len(tab.c))
+        eb[:-1] = error_weights[:-1]
+        return _compiled.Engine(
+            pl.c.closure_geometry, ctrl.model.compiled_parameters, ctrl.law_vector(),
+            self.reference.compiled_parameters,
+            (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
+             np.ascontiguousarray(tab.c, dtype=float), eb), tab.order,
+            pin.constraintDynamics, args, pl.data.constraint_chol.solve, pl._unit,
+            pl._rows.start, np.asarray(pl._act, dtype=float), dist, bed, float(ramp),
+            bool(self.project), state)
 
     # -- states --------------------------------------------------------------------------
     def state(self, crusher, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
@@ -381,27 +402,13 @@ class FusedSteps:
     state after the last :meth:`advance`.
     """
 
-    def __init__(self, loop: ClosedLoop, scheme, t: float, y: np.ndarray, dist, bed,
-                 ramp: float) -> None:
-        pl, tab = loop.plant, scheme.tab
-        self.loop, self.scheme = loop, scheme
-        self.y, self.tau = np.array(y, dtype=float), np.zeros(6)
-        self._fe, self._fi = np.zeros(y.size), np.zeros(y.size)
-        self._A, self._xd = np.zeros((6, 6)), np.zeros(6)
+    def __init__(self, loop: ClosedLoop, scheme, t: float, y: np.ndarray, engine,
+                 state: tuple) -> None:
+        self.loop, self.scheme, self._engine = loop, scheme, engine
+        self.y, self._fe, self._fi, self._A, self._xd, self.tau = state
+        self.y[:] = y
         self.kinematics = np.zeros(37)
-        q, v, tau = np.zeros(pl.nq), np.zeros(pl.nv), np.zeros(pl.nv)
-        args = (pl.model, pl.data, q, v, tau, pl.cms, pl.cds, pl.prox)
-        ctrl = loop.controller
-        eb = np.zeros(len(tab.c))
-        eb[:-1] = scheme._eb[:-1]
-        self._engine = _compiled.Engine(
-            loop.plant.c.closure_geometry, ctrl.model.compiled_parameters, ctrl.law_vector(),
-            loop.reference.compiled_parameters,
-            (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
-             np.ascontiguousarray(tab.c, dtype=float), eb), tab.order,
-            pin.constraintDynamics, args, pl.data.constraint_chol.solve, pl._unit,
-            pl._rows.start, np.asarray(pl._act, dtype=float), dist, bed, float(ramp),
-            bool(loop.project), (self.y, self._fe, self._fi, self._A, self._xd, self.tau))
+        pl = loop.plant
         self._base = (pl.evaluations, loop.newton_iterations, loop.implicit_solves)
         if not self._engine.start(float(t)):
             raise StageFailure(f"the controller's Jacobian is singular at t = {t:.6g} s")

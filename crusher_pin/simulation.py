@@ -13,7 +13,6 @@ scheme) or, with ``control_rate``, sampled with a zero-order hold.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import time
 from pathlib import Path
@@ -45,7 +44,7 @@ from .controllers import (
     RobustController,
 )
 from .errors import ConfigurationError, CrusherError, WorkspaceError
-from .held import HeldForces
+from .held import CompiledHeldForces, HeldForces
 from .integrators import DEFAULT_INTEGRATOR, DenseOutput, make_integrator
 from .lagrange import LagrangeModel
 from .result import SimulationResult
@@ -54,7 +53,7 @@ from .trajectory import PrecessionTrajectory
 __all__ = ["CONTROLLERS", "DEFAULT_TOLERANCE", "SCENARIOS", "SimulationConfig", "make_controller",
            "make_digital_controller", "plant_load", "reference_and_controller", "resolve_config",
            "simulate"]
-HELD_STEP = 1e-3  # [s] the longest plant step under held forces (see validation/step_convergence.py)
+HELD_STEP = 1e-3  # [s] the longest plant step under held forces (validation/step_convergence.py)
 RK4_STABILITY = 2.785  # RK4's stability limit on the negative real axis, h·|λ|
 
 def make_controller(config: SimulationConfig, params) -> Controller:
@@ -219,17 +218,6 @@ def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
     return PlantLoad(cfg, material)
 
 
-def held_step(period: float, dt: float, longest: float | None = None) -> float:
-    """The plant step under held forces [s]: as long as ``longest`` allows (default
-    HELD_STEP) while ending on every piece boundary, g = min(sample period, dt): a whole
-    number of pieces when g is shorter, else g split evenly."""
-    longest = HELD_STEP if longest is None else longest
-    g = min(period, dt)
-    if g <= longest:
-        return g * max(1, math.floor(longest / g + 1e-9))
-    return g / math.ceil(g / longest - 1e-9)
-
-
 def _check_step(c, cfg: SimulationConfig, system: ClosedLoop) -> None:
     """Refuse an explicit scheme at a step beyond its stability limit for the feedback."""
     if cfg.integrator != "rk4" or cfg.control_rate is not None:
@@ -289,10 +277,11 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
         else:  # the compiled engine's kinematics of y: X, Ẋ, v, loop residual
             rec["X"][j], rec["Xd"][j], v, resid_rec[j] = kin[:6], kin[6:12], kin[12:36], kin[36]
         rec["legs"][j], rec["tau"][j], rec["rates"][j] = q[legs_q], tau, v[legs_v]
-        if load is not None:
-            rec["load"][j] = load(t, rec["X"][j], rec["Xd"][j])
-        if bed is not None:
+        if bed is not None:  # the bed once: the load is the disturbance and it
             rec["bed"][j] = bed(t, rec["X"][j], rec["Xd"][j])
+            rec["load"][j] = rec["bed"][j] + (cfg.disturbance(t) if load.disturbed else 0.0)
+        elif load is not None:
+            rec["load"][j] = load(t, rec["X"][j], rec["Xd"][j])
         if sampled:
             rec["tau_cmd"][j], rec["X_hat"][j] = digital.command, digital.estimate
             rec["l_measured"][j] = digital.reading
@@ -312,7 +301,10 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
         read(0.0, y)
         system.hold(digital.force)
         if integ.adaptive:
-            held = HeldForces(system, held_step(1.0 / cfg.control_rate, dt))
+            piece = min(1.0 / cfg.control_rate, dt)
+            held = (CompiledHeldForces.make(system, digital.actuator, piece, HELD_STEP,
+                                            cfg.step_tolerance)
+                    or HeldForces(system, piece, HELD_STEP, cfg.step_tolerance))
             held.reset(0.0, y)
     record(0, 0.0, y, 0.0)
     dense = (DenseOutput(integ, system, 0.0, y, companion=system.forces)
@@ -369,6 +361,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit)
     meta.update(wall_time=wall, plant_evaluations=system.plant.evaluations,
                 newton_iterations=system.newton_iterations, implicit_solves=system.implicit_solves,
+                held_steps=None if held is None else held.steps,
+                held_h_min=None if held is None else held.h_min,
+                held_h_max=None if held is None else held.h_max,
                 control_samples=digital.samples if sampled else None,
                 observer_bandwidth_used=(digital.observer.omega_o if sampled and
                                          digital.observer is not None else None),

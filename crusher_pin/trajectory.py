@@ -21,6 +21,11 @@ from .errors import ConfigurationError, WorkspaceError
 from .parameters import CrusherParameters, default_parameters
 from .rotations import euler_rate_matrix_dot, euler_rates, matrix_rpy
 
+try:  # the compiled twin of the scalar closed form (crusher_pin/_ext/stage.c)
+    from . import _compiled
+except ImportError:  # pragma: no cover - built without a C compiler
+    _compiled = None
+
 
 class PrecessionTrajectory:
     """Desired mantle motion X_d(t), Ẋ_d(t), Ẍ_d(t) [m, rad, s].
@@ -70,7 +75,11 @@ class PrecessionTrajectory:
     def __call__(self, t):
         """(X_d, Ẋ_d, Ẍ_d) at time(s) t: shape (6,) for a scalar, (N, 6) for an array."""
         if isinstance(t, float):
-            return self._at(t)
+            if _compiled is None:
+                return self._at(t)
+            ref = np.empty(18)
+            _compiled.precession(self.compiled_parameters, t, ref)
+            return ref[:6], ref[6:12], ref[12:]
         t = np.asarray(t, dtype=float)
         phi = self.omega * t
         c, s = np.cos(phi), np.sin(phi)

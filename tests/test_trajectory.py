@@ -65,3 +65,10 @@ def test_unreachable_motion_raises():
         cp.PrecessionTrajectory(d=-1)
     with pytest.raises(ConfigurationError, match="theta = nan"):
         cp.PrecessionTrajectory(theta=float("nan"))
+
+
+def test_the_compiled_scalar_closed_form_is_the_python_one(traj):
+    # __call__ of a float uses crusher_pin/_ext/stage.c when built; _at is the reference
+    for t in (0.0, 0.123, 0.77, 3.4):
+        for a, b in zip(traj(t), traj._at(t)):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)

@@ -1,4 +1,4 @@
-"""Benchmark the default closed loop: one 20 s run priced in raw pin.constraintDynamics calls."""
+"""Benchmark the default closed loop: 20 s runs priced in raw pin.constraintDynamics calls."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pinocchio as pin
 
 import crusher_pin as cp
 from crusher_pin import io
+from crusher_pin.config import DEFAULT_TOLERANCE
 
 RESULTS = Path(__file__).with_name("results")
-TARGET, AIM = 150_000, 75_000  # raw calls per 20 s run: ~10× and ~20× faster than real time
 
 
 def raw_call_cost(c: cp.Crusher, n: int = 2000) -> float:
@@ -32,11 +32,24 @@ def raw_call_cost(c: cp.Crusher, n: int = 2000) -> float:
     return float(np.median(times))
 
 
+CASES = [  # (name, controller, scenario, settings): the issue's figures, one process
+    ("robust/disturbed", "robust", "disturbed", {}),
+    ("ctc/disturbed", "ctc", "disturbed", {}),
+    ("robust/crushing", "robust", "crushing", {}),
+    ("robust/disturbed at 2 kHz", "robust", "disturbed", {"control_rate": 2000.0}),
+    ("robust/disturbed at 10 kHz", "robust", "disturbed", {"control_rate": 10000.0}),
+]
+#: (case, bound, what the bound is relative to: None for raw calls, else a case's cost)
+TARGETS = [("robust/disturbed", 50_000, None), ("ctc/disturbed", 50_000, None),
+           ("robust/crushing", 1.5, "robust/disturbed"),
+           ("robust/disturbed at 2 kHz", 1.5, "robust/disturbed"),
+           ("robust/disturbed at 10 kHz", 3.0, "robust/disturbed")]
+AIM = 30_000  # raw calls, robust/disturbed
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Time one run (default: robust, disturbed, 20 s, the default engine) and report."""
+    """Time the cases (default 20 s, the default engine) in one process and report."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--controller", default="robust")
-    ap.add_argument("--scenario", default="disturbed")
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--python-seconds", type=float, default=2.0,
                     help="[s] simulated by the pure-Python path for comparison (0: skip)")
@@ -44,52 +57,86 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     c = cp.load(with_visuals=False)
     raw_before = raw_call_cost(c)
-    r = cp.simulate(args.controller, args.scenario, args.duration, crusher=c)
+    runs = {}
+    for name, controller, scenario, settings in CASES:
+        r = cp.simulate(controller, scenario, args.duration, crusher=c, **settings)
+        runs[name] = r
     raw_after = raw_call_cost(c)
     raw = 0.5 * (raw_before + raw_after)
-    wall, evals, steps = r.meta["wall_time"], r.meta["plant_evaluations"], r.meta["steps"]
-    ratio = wall / raw
+    cost = {k: r.meta["wall_time"] / raw for k, r in runs.items()}
     py = None
     if args.python_seconds > 0:
-        p = cp.simulate(args.controller, args.scenario, args.python_seconds, crusher=c,
-                        backend="numpy")
+        p = cp.simulate("robust", "disturbed", args.python_seconds, crusher=c, backend="numpy")
         py = p.meta["wall_time"] / args.python_seconds * args.duration / raw
+    checks = []
+    for name, bound, rel in TARGETS:
+        value = cost[name] if rel is None else cost[name] / cost[rel]
+        checks.append({"case": name, "value": value, "bound": bound, "relative_to": rel,
+                       "met": value <= bound})
+    r = runs["robust/disturbed"]
+    wall, evals, steps = r.meta["wall_time"], r.meta["plant_evaluations"], r.meta["steps"]
     lines = [
         "# Simulation benchmark", "",
-        f"Written by `python validation/benchmark_simulation.py`: {args.controller}/"
-        f"{args.scenario}, {args.duration:g} s with the defaults ({r.meta['integrator']}, "
-        f"dt = {r.meta['dt']:g} s, tolerance {1e-6:g}), one process on this machine.", "",
-        f"- raw `pin.constraintDynamics`: {raw * 1e6:.1f} µs per call, measured before "
-        f"({raw_before * 1e6:.1f}) and after ({raw_after * 1e6:.1f}) the run",
-        f"- wall time {wall:.2f} s: **{ratio:,.0f} raw calls** (target <= {TARGET:,}, aim "
-        f"<= {AIM:,}): {'target met' if ratio <= TARGET else 'target NOT met'}"
-        f"{', aim met' if ratio <= AIM else ', aim not met'}",
-        f"- {args.duration / wall:.1f}× faster than real time here",
-        f"- {steps} steps ({r.meta['rejected_steps']} rejected; from {r.meta['h_min'] * 1e6:.3g} µs "
-        f"in the start-up transient to {r.meta['h_max'] * 1e3:.3g} ms, "
-        f"{args.duration / steps * 1e3:.3g} ms on average), {evals} plant evaluations "
-        f"({evals / steps:.2f} per step): Pinocchio itself is {evals * raw / wall:.0%} of the "
-        f"wall time; {ratio / steps:.1f} raw calls per step in all",
-        f"- Newton: {r.meta['newton_iterations'] / max(1, r.meta['implicit_solves']):.2f} "
-        f"iterations per implicit stage",
-        f"- loop drift per step <= {r.max_loop_drift:.2e} m",
-    ]
+        f"Written by `python validation/benchmark_simulation.py`: {args.duration:g} s runs with "
+        f"the defaults ({r.meta['integrator']}, dt = {r.meta['dt']:g} s, tolerance "
+        f"{DEFAULT_TOLERANCE:g}), one after the other in one process on this machine, priced in "
+        f"raw `pin.constraintDynamics` calls measured in the same process: "
+        f"{raw * 1e6:.1f} µs a call (before {raw_before * 1e6:.1f}, after "
+        f"{raw_after * 1e6:.1f}).", "",
+        "| run | wall [s] | raw-call equivalents | × real time | plant evaluations | "
+        "steps |", "|---|---|---|---|---|---|"]
+    for name, run in runs.items():
+        m = run.meta
+        nsteps = m["steps"] if m.get("held_steps") is None else m["held_steps"]
+        lines.append(f"| {name} | {m['wall_time']:.2f} | {cost[name]:,.0f} | "
+                     f"{args.duration / m['wall_time']:.1f} | {m['plant_evaluations']:,} | "
+                     f"{nsteps:,}{' held' if m.get('held_steps') is not None else ''} |")
+    lines += ["", "Targets (issue 18):", ""]
+    for ch in checks:
+        what = (f"{ch['value']:,.0f} raw calls (target <= {ch['bound']:,})" if ch["relative_to"]
+                is None else f"{ch['value']:.2f}× {ch['relative_to']} (target <= "
+                             f"{ch['bound']:g}×)")
+        lines.append(f"- {ch['case']}: {what}: {'met' if ch['met'] else 'NOT met'}")
+    lines += [
+        f"- aim for robust/disturbed: <= {AIM:,} raw calls: "
+        f"{'met' if cost['robust/disturbed'] <= AIM else 'not met'}", "",
+        f"robust/disturbed in detail: {steps} steps ({r.meta['rejected_steps']} rejected; from "
+        f"{r.meta['h_min'] * 1e6:.3g} µs in the start-up transient to "
+        f"{r.meta['h_max'] * 1e3:.3g} ms, {args.duration / steps * 1e3:.3g} ms on average), "
+        f"{evals} plant evaluations ({evals / steps:.2f} per step): Pinocchio's own calls are "
+        f"{evals * raw / wall:.0%} of the wall time, {cost['robust/disturbed'] / evals:.2f} "
+        f"raw calls per evaluation in all; Newton "
+        f"{r.meta['newton_iterations'] / max(1, r.meta['implicit_solves']):.2f} iterations per "
+        f"implicit stage; loop drift per step <= {r.max_loop_drift:.2e} m.", ""]
+    for name in ("robust/disturbed at 2 kHz", "robust/disturbed at 10 kHz"):
+        m = runs[name].meta
+        samples = m["control_samples"]
+        lines.append(f"{name}: {m['plant_evaluations'] / samples:.2f} plant evaluations a sample "
+                     f"(held-force steps up to {m['held_h_max'] * 1e3:.3g} ms); "
+                     f"{m['wall_time'] / samples * 1e6:.0f} µs a sample in all, of which the "
+                     f"plant's calls are {m['plant_evaluations'] * raw / m['wall_time']:.0%}: the "
+                     f"rest is the signal chain and the held steps in Python, per sample.")
     if py is not None:
-        lines.append(f"- the pure-Python path (`backend=\"numpy\"`, same numbers) would cost "
-                     f"{py:,.0f} raw calls for the same run ({py / ratio:.1f}× the compiled one; "
-                     f"timed over {args.python_seconds:g} s)")
+        lines += ["", f"The pure-Python path (`backend=\"numpy\"`, same numbers) would cost "
+                      f"{py:,.0f} raw calls for the robust/disturbed run "
+                      f"({py / cost['robust/disturbed']:.1f}× the compiled one; timed over "
+                      f"{args.python_seconds:g} s)."]
     text = "\n".join(lines) + "\n"
     print(text)
     io.write_text(args.out / "benchmark_simulation.md", text)
     io.write_json(args.out / "benchmark_simulation.json", {
-        "controller": args.controller, "scenario": args.scenario, "duration": args.duration,
-        "wall_time": wall, "raw_us": raw * 1e6, "raw_calls": ratio, "target": TARGET, "aim": AIM,
-        "target_met": ratio <= TARGET, "aim_met": ratio <= AIM,
+        "controller": "robust", "scenario": "disturbed", "duration": args.duration,
+        "wall_time": wall, "raw_us": raw * 1e6, "raw_calls": cost["robust/disturbed"],
+        "target": 50_000, "aim": AIM, "target_met": checks[0]["met"],
+        "aim_met": cost["robust/disturbed"] <= AIM,
         "real_time_factor": args.duration / wall, "steps": steps,
         "h_min": r.meta["h_min"], "h_max": r.meta["h_max"], "mean_step": args.duration / steps,
         "rejected_steps": r.meta["rejected_steps"], "plant_evaluations": evals,
         "newton_iterations_per_stage": r.meta["newton_iterations"] / max(1, r.meta["implicit_solves"]),
-        "max_loop_drift": r.max_loop_drift, "python_path_raw_calls": py})
+        "max_loop_drift": r.max_loop_drift, "python_path_raw_calls": py,
+        "cases": {k: {"wall_time": v.meta["wall_time"], "raw_calls": cost[k],
+                      "plant_evaluations": v.meta["plant_evaluations"]} for k, v in runs.items()},
+        "targets": checks})
     return 0
 
 

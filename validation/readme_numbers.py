@@ -11,6 +11,8 @@ import argparse
 import json
 from pathlib import Path
 
+from crusher_pin.result import CONVERGENCE_TOLERANCE
+
 RESULTS = Path(__file__).with_name("results")
 README = Path(__file__).resolve().parent.parent / "README.md"
 BEGIN, END = "<!-- checks:begin (validation/readme_numbers.py) -->", "<!-- checks:end -->"
@@ -22,6 +24,15 @@ DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 def _load(results: Path, name: str) -> dict:
     return json.loads((results / f"{name}.json").read_text())
+
+
+def _target(t: dict) -> str:
+    """One speed target of the benchmark, met or not."""
+    if t["relative_to"] is None:
+        return (f"{t['case']} {t['value']:,.0f} (target <= {t['bound']:,}: "
+                f"{'met' if t['met'] else 'NOT met'})")
+    return (f"{t['case']} {t['value']:.2g}× {t['relative_to']} (target <= {t['bound']:g}×: "
+            f"{'met' if t['met'] else 'NOT met'})")
 
 
 def render(results: Path = RESULTS) -> str:
@@ -40,6 +51,9 @@ def render(results: Path = RESULTS) -> str:
     robust = {row["duration"]: row for row in acc
               if row["controller"] == "robust" and row["scenario"] == "disturbed"}
     long = robust[durations[-1]]["default"]["rms"]
+    converged = robust[durations[-1]]["reference"]["rms"]
+    off = max(abs(a - b) / b for a, b in zip(long, converged))
+    sampled = sc.get("sampled", [])
     ratio = rep["robust_over_ctc_disturbed"]
     lag = dyn["LagrangeModel M + C·Xd + G (terms)"]["us"]
     raw_dyn = dyn["pin.constraintDynamics (raw, containers prebuilt)"]["us"]
@@ -52,25 +66,27 @@ def render(results: Path = RESULTS) -> str:
         "",
         f"- **The engine is step-converged** (`python validation/step_convergence.py`): for "
         f"every controller × scenario, {' s and '.join(f'{d:g}' for d in durations)} s runs, "
-        f"the defaults' per-DOF RMS and max errors lie within 3 % + 1.5 µm / 2 µrad of RK4 "
-        f"at 0.04 ms and the force range within 3 % + 10 N "
+        f"the defaults' per-DOF RMS and max errors over t ≥ 1 s lie within "
+        f"{CONVERGENCE_TOLERANCE.describe()} of RK4 at 0.04 ms "
         f"({sum(r['passed'] for r in acc)}/{len(acc)} cases pass); the per-step loop drift "
-        f"before projection is at most {drift:.1e} m.",
-        f"- **Speed** (`python validation/benchmark_simulation.py`): a "
-        f"{bench['duration']:g} s robust/disturbed run costs {bench['raw_calls']:,.0f} raw "
-        f"`pin.constraintDynamics` calls measured in the same process "
-        f"({bench['wall_time']:.2f} s at {bench['raw_us']:.1f} µs a call, "
-        f"{bench['real_time_factor']:.1f}× faster than real time here; target <= "
-        f"{bench['target']:,}, aim <= {bench['aim']:,}); the error control takes steps from "
-        f"{1e6 * bench['h_min']:.3g} µs in the start-up transient to {1e3 * bench['h_max']:.3g} "
-        f"ms, {1e3 * bench['mean_step']:.3g} ms on average.",
+        f"before projection is at most {drift:.1e} m. Sampled control (the plant under held "
+        f"forces, ideal sensing) against RK4 at 0.1 ms: "
+        f"{sum(r['passed'] for r in sampled)}/{len(sampled)} cases pass.",
+        f"- **Speed** (`python validation/benchmark_simulation.py`, {bench['duration']:g} s "
+        f"runs in one process, priced in raw `pin.constraintDynamics` calls of "
+        f"{bench['raw_us']:.1f} µs): robust/disturbed {bench['raw_calls']:,.0f} "
+        f"({bench['wall_time']:.2f} s, {bench['real_time_factor']:.1f}× faster than real "
+        f"time; steps from {1e6 * bench['h_min']:.3g} µs in the start-up transient to "
+        f"{1e3 * bench['h_max']:.3g} ms, {1e3 * bench['mean_step']:.3g} ms on average); "
+        + "; ".join(_target(t) for t in bench["targets"]) + ".",
         f"- **The paper's comparison** (`crusher-pin reproduce`, or "
         f"`python validation/reproduce_paper.py`, {rep['duration']:g} s runs): with the "
         f"disturbance the robust controller's RMS error is "
         f"{min(ratio.values()):.2g}–{max(ratio.values()):.2g} × CTC's per coordinate; "
         f"robust/disturbed RMS x, y, z = "
         f"{', '.join(f'{1e6 * v:.3g}' for v in long[:3])} µm, α, β, γ = "
-        f"{', '.join(f'{1e6 * v:.3g}' for v in long[3:])} µrad. Sweep × {keys[0]} … × "
+        f"{', '.join(f'{1e6 * v:.3g}' for v in long[3:])} µrad (within {off:.1%} of the "
+        f"step-converged values). Sweep × {keys[0]} … × "
         f"{float(keys[-1]):g}: orientation RMS {1e6 * amp[keys[0]][1]:.3g} → "
         f"{1e6 * amp[keys[-1]][1]:.3g} µrad with the amplitude, "
         f"{1e6 * frq[keys[0]][1]:.3g} → {1e6 * frq[keys[-1]][1]:.3g} µrad with the frequency.",

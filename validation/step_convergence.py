@@ -12,6 +12,7 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
+from crusher_pin.config import DEFAULT_TOLERANCE
 from crusher_pin.result import CONVERGENCE_TOLERANCE, DOF
 
 RESULTS = Path(__file__).with_name("results")
@@ -92,6 +93,41 @@ def acceptance(crusher, durations, log) -> list[dict]:
     return table
 
 
+SAMPLED = [("adrc", 2000.0), ("adrc", 10000.0), ("ctc", 2000.0), ("robust", 10000.0)]
+SAMPLED_REFERENCE_DT = 1e-4  # [s] RK4 under held forces (not stiff): 5 to 1 steps a sample
+
+
+def sampled_acceptance(crusher, durations, log) -> list[dict]:
+    """Held-force plant steps of sampled runs (ideal sensing, disturbed) against RK4 at
+    SAMPLED_REFERENCE_DT, which takes a whole number of steps in every sample."""
+    table = []
+    for duration in durations:
+        for controller, rate in SAMPLED:
+            if duration > 2 and controller != "adrc":
+                continue
+            t0 = time.perf_counter()
+            kw = dict(control_rate=rate, crusher=crusher)
+            every = int(round(GRID / SAMPLED_REFERENCE_DT))
+            ref = cp.simulate(controller, "disturbed", duration, dt=SAMPLED_REFERENCE_DT,
+                              integrator="rk4", record_every=every, **kw)
+            d = cp.simulate(controller, "disturbed", duration, **kw)
+            dev = d.deviations(ref)
+            m, r = d.metrics(), ref.metrics()
+            table.append({
+                "controller": controller, "control_rate": rate, "duration": duration,
+                "default": {k: [m[q][k] for q in DOF] for k in ("rms", "max")},
+                "reference": {k: [r[q][k] for q in DOF] for k in ("rms", "max")},
+                "force_range": m["force_range"], "reference_force_range": r["force_range"],
+                "evaluations": d.meta["plant_evaluations"],
+                "reference_evaluations": ref.meta["plant_evaluations"],
+                "held_steps": d.meta["held_steps"], "held_h_max": d.meta["held_h_max"],
+                "deviations": dev, "passed": not dev})
+            log(f"  {controller} at {rate:g} Hz, {duration:g} s: "
+                f"{'agrees' if not dev else 'DIFFERS: ' + '; '.join(dev)} "
+                f"({time.perf_counter() - t0:.0f} s)")
+    return table
+
+
 def plot(study: dict, path: Path) -> None:
     """Log-log error against step, position and orientation, the default marked."""
     import matplotlib
@@ -121,9 +157,9 @@ def plot(study: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def report(study: dict, table: list[dict], duration: float) -> str:
+def report(study: dict, table: list[dict], duration: float, sampled: list[dict]) -> str:
     """The Markdown report."""
-    rel, pos, rot, force = CONVERGENCE_TOLERANCE
+    tol = CONVERGENCE_TOLERANCE
     lines = ["# Step convergence", "",
              f"Written by `python validation/step_convergence.py`. Every run is recorded every "
              f"{GRID * 1e3:g} ms and compared there.", "",
@@ -147,10 +183,10 @@ def report(study: dict, table: list[dict], duration: float) -> str:
               "|λ| = 5.7e4 1/s, h·|λ| <= 2.785); at 1 ms it used to produce a numerical limit "
               "cycle.", "",
               "## Defaults against the step-converged reference", "",
-              f"Defaults (imex3, dt = {GRID:g} s, tolerance 1e-6) against RK4 at "
+              f"Defaults (imex3, dt = {GRID:g} s, tolerance {DEFAULT_TOLERANCE:g}, steps that "
+              f"cross the output instants, the output interpolated) against RK4 at "
               f"{REFERENCE_DT:g} s. Criterion: every per-DOF RMS and max error over t >= 1 s "
-              f"within {rel:.0%} + {pos * 1e6:g} µm / {rot * 1e6:g} µrad, the force range within "
-              f"{rel:.0%} + {force:g} N, and the per-step loop drift <= 1e-9 m.", "",
+              f"within {tol.describe()}; and the per-step loop drift <= 1e-9 m.", "",
               "| run | duration [s] | RMS x, y, z [µm] | RMS α, β, γ [µrad] | reference RMS x, y, z | "
               "reference RMS α, β, γ | forces [N] | reference forces | loop drift [m] | steps | "
               "result |", "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -163,6 +199,26 @@ def report(study: dict, table: list[dict], duration: float) -> str:
         lines.append(f"| {row['controller']}/{row['scenario']} | {row['duration']:g} | {fmt(d[:3])} "
                      f"| {fmt(d[3:])} | {fmt(r[:3])} | {fmt(r[3:])} | {f[0]:.1f} … {f[1]:.1f} | "
                      f"{rf[0]:.1f} … {rf[1]:.1f} | {row['loop_drift']:.1e} | {row['steps']} | "
+                     f"{'pass' if row['passed'] else 'FAIL: ' + '; '.join(row['deviations'])} |")
+    lines += ["", "## Sampled control: the plant under held forces", "",
+              f"Ideal sensing, disturbed: the default held-force steps (one plant evaluation a "
+              f"step, error-controlled to the same tolerance, at most 1 ms) against RK4 at "
+              f"{SAMPLED_REFERENCE_DT:g} s, same criterion (no drift criterion: each held step "
+              f"re-closes the legs, and what it left them is 8e-8 m in ADRC's 51 kN start, "
+              f"2e-10 m when tracking). Encoder readings are left out: a reading rounds the "
+              f"length to the resolution, so a 1e-12 m difference flips one and two runs become "
+              f"two realisations (they agree in distribution, not sample by sample).", "",
+              "| run | rate [Hz] | duration [s] | RMS x, y, z [µm] | RMS α, β, γ [µrad] | "
+              "reference RMS x, y, z | reference RMS α, β, γ | forces [N] | reference forces | "
+              "plant evaluations (reference) | result |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in sampled:
+        d, r = row["default"]["rms"], row["reference"]["rms"]
+        f, rf = row["force_range"], row["reference_force_range"]
+        lines.append(f"| {row['controller']}/disturbed | {row['control_rate']:g} | "
+                     f"{row['duration']:g} | {fmt(d[:3])} | {fmt(d[3:])} | {fmt(r[:3])} | "
+                     f"{fmt(r[3:])} | {f[0]:.1f} … {f[1]:.1f} | {rf[0]:.1f} … {rf[1]:.1f} | "
+                     f"{row['evaluations']} ({row['reference_evaluations']}) | "
                      f"{'pass' if row['passed'] else 'FAIL: ' + '; '.join(row['deviations'])} |")
     return "\n".join(lines) + "\n"
 
@@ -182,14 +238,18 @@ def main(argv: list[str] | None = None) -> int:
     log("error against step:")
     study = order_study(c, args.duration, log)
     log("defaults against the reference:")
-    table = acceptance(c, [args.duration] + ([args.long] if args.long > 0 else []), log)
-    text = report(study, table, args.duration)
+    durations = [args.duration] + ([args.long] if args.long > 0 else [])
+    table = acceptance(c, durations, log)
+    log("sampled control, held forces, against the reference:")
+    sampled = sampled_acceptance(c, durations, log)
+    text = report(study, table, args.duration, sampled)
+    passed = all(r["passed"] for r in table + sampled)
     io.write_json(args.out / "step_convergence.json", {"order_study": study, "acceptance": table,
-                                                       "passed": all(r["passed"] for r in table)})
+                                                       "sampled": sampled, "passed": passed})
     io.write_text(args.out / "step_convergence.md", text)
     plot(study, args.out / "step_convergence.png")
     print(text)
-    return 0 if all(r["passed"] for r in table) else 1
+    return 0 if passed else 1
 
 
 if __name__ == "__main__":

@@ -25,6 +25,20 @@
 #define NY STAGE_NY
 #define MAX_STAGES 8
 
+/* The plant under held forces between control samples (crusher_pin.held.HeldForces) */
+typedef struct {
+    double g, longest, tol, H, t;
+    int open, has_last;
+    /* the open step */
+    double t0, y0[NY], alpha[6], A[36], da[6], dA[36], qd[NQ], kappa[NQ], R[9], s, Hs;
+    double V[6], D[6], T[6], W[6];
+    /* the last step */
+    double H0, a0[6], A0[36], qd0[NQ], vm0[6], da0[6], dA0[36], T0[6], q0[NQ], R0[9], W0[6];
+    double kappa0[NQ];
+    long steps;
+    double h_min, h_max, drift_max;
+} Held;
+
 typedef struct {
     PyObject_HEAD
     Stage stage;
@@ -51,6 +65,7 @@ typedef struct {
     double guess_ref[6]; /* the reference's rates at the time of Newton's guess (Xd buffer) */
     double drift_max, h_min, h_max;
     long steps, rejected;
+    Held held;
 } EngineObject;
 
 static int need_len(Py_buffer *b, Py_ssize_t n, const char *what) {
@@ -318,6 +333,178 @@ static PyObject *Engine_statistics(EngineObject *e, PyObject *noargs) {
     return r;
 }
 
+/* -- held forces --------------------------------------------------------------------- */
+static const double GAUSS[2] = {0.21132486540518713, 0.7886751345948129}; /* ½ ∓ ½/√3 */
+
+static void held_twist(EngineObject *e, const double *q, const double *R, const double *w,
+                       double *out) {
+    stage_twist_rates(&e->stage, q, R, w, out);
+}
+
+static void held_next_size(Held *h, double est) {
+    double fac = 2.0;
+    if (est > 0) {
+        fac = 0.9 * pow(h->tol / est, 1.0 / 3.0);
+        fac = fac < 0.25 ? 0.25 : fac > 2.0 ? 2.0 : fac;
+    }
+    double want = h->H * fac;
+    if (want > h->longest) want = h->longest;
+    double g = h->g;
+    if (want >= g) {
+        h->H = g * floor(want / g + 1e-9);
+    } else {
+        double k = h->t / g, rest;
+        rest = k - floor(k + 1e-6) > 1e-6 ? (floor(k + 1e-6) + 1 - k) * g : g;
+        if (rest > g * (1 + 1e-6)) rest = g;
+        double n = ceil(rest / want - 1e-9);
+        h->H = rest / (n > 1 ? n : 1);
+    }
+}
+
+/* open a step at (h->t, y): one plant evaluation; the step size from the last step's error */
+static int held_open(EngineObject *e, const double *y) {
+    Held *h = &e->held;
+    double tau[6] = {0}, v[NV], X[6], Xd[6], zero[6] = {0};
+    Stage kin = e->stage;
+    kin.law = NULL;
+    stage_evaluate(&kin, NULL, y, tau, v, h->qd, X, Xd, h->R);
+    if (plant(e, h->t, y, v, zero, X, Xd, h->R, h->alpha, h->A) < 0) return -1;
+    const double *q = y, *vm = y + NQ;
+    if (!h->has_last) {
+        memset(h->da, 0, sizeof h->da);
+        memset(h->dA, 0, sizeof h->dA);
+        memset(h->kappa, 0, sizeof h->kappa);
+    } else {
+        double H0 = h->H0, dvm[6], r1[NQ], r2[NQ], r3[NQ], w[6], dv[6];
+        for (int i = 0; i < 6; i++) h->da[i] = (h->alpha[i] - h->a0[i]) / H0;
+        for (int i = 0; i < 36; i++) h->dA[i] = (h->A[i] - h->A0[i]) / H0;
+        for (int i = 0; i < 6; i++) dvm[i] = vm[i] - h->vm0[i];
+        held_twist(e, q, h->R, dvm, r1);
+        for (int k = 0; k < NQ; k++) h->kappa[k] = (h->qd[k] - h->qd0[k] - r1[k]) / H0;
+        double est = 0.0;
+        for (int i = 0; i < 6; i++) {
+            double at = 0.0;
+            for (int j = 0; j < 6; j++)
+                at += (h->A[6 * i + j] - h->A0[6 * i + j] - H0 * h->dA0[6 * i + j])
+                      * (h->T0[j] / H0);
+            dv[i] = 0.5 * H0 * ((h->alpha[i] - h->a0[i] - H0 * h->da0[i]) + at);
+            double m = H0 * fabs(dv[i]);
+            if (m > est) est = m;
+        }
+        held_twist(e, q, h->R, h->vm0, r1);
+        for (int i = 0; i < 6; i++) w[i] = h->W0[i] / H0;
+        held_twist(e, q, h->R, w, r2);
+        held_twist(e, h->q0, h->R0, w, r3);
+        for (int k = 18; k < NQ; k++) {
+            double dq = 0.5 * H0 * (r1[k] - h->qd0[k] - H0 * h->kappa0[k]) + r2[k] - r3[k];
+            if (fabs(dq) > est) est = fabs(dq);
+        }
+        held_next_size(h, est);
+    }
+    h->t0 = h->t;
+    memcpy(h->y0, y, sizeof h->y0);
+    h->s = 0.0;
+    h->Hs = h->H;
+    memset(h->V, 0, sizeof h->V); memset(h->D, 0, sizeof h->D);
+    memset(h->T, 0, sizeof h->T); memset(h->W, 0, sizeof h->W);
+    h->open = 1;
+    return 0;
+}
+
+/* held_reset(t, piece, longest, tolerance): start from the shared state y at t */
+static PyObject *Engine_held_reset(EngineObject *e, PyObject *args) {
+    Held *h = &e->held;
+    double t, g, longest, tol;
+    if (!PyArg_ParseTuple(args, "dddd", &t, &g, &longest, &tol)) return NULL;
+    if (!(g > 0 && longest > 0 && tol > 0)) {
+        PyErr_SetString(PyExc_ValueError, "held_reset: piece, longest and tolerance must be > 0");
+        return NULL;
+    }
+    memset(h, 0, sizeof *h);
+    h->g = g; h->longest = longest; h->tol = tol; h->t = t;
+    h->H = g < longest ? g : longest;
+    h->h_min = INFINITY;
+    Py_RETURN_NONE;
+}
+
+/* held_advance(t_end, t0, start, command, rate, limit, y_out) -> (largest drift of the steps
+ * ended, steps, h_min, h_max, plant evaluations so far): the shared state y to t_end under the actuators' force clip(c + (s - c) e^{-r(t -
+ * t0)}, ±limit) (rate <= 0: c; limit <= 0: no clip); y_out the state at t_end on the loops */
+static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
+    Held *h = &e->held;
+    double t_end, ta, rate, limit;
+    Py_buffer sb, cb, yo;
+    if (!PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit, &yo))
+        return NULL;
+    PyObject *ret = NULL;
+    if (!need_len(&sb, 6, "start") || !need_len(&cb, 6, "command") || !need_len(&yo, NY, "y_out"))
+        goto done;
+    const double *st = sb.buf, *cm = cb.buf;
+    double *y = e->yb.buf, drift_max = 0.0;
+    double eps = 1e-12 * (fabs(t_end) > 1.0 ? fabs(t_end) : 1.0);
+    while (h->t < t_end - eps) {
+        if (!h->open && held_open(e, y) < 0) goto done;
+        double H = h->Hs, end = h->t0 + H < t_end ? h->t0 + H : t_end;
+        double a = h->s, b = end - h->t0, hh = b - a, dV[6] = {0}, dD[6] = {0};
+        for (int gi = 0; gi < 2; gi++) {
+            double u = a + GAUSS[gi] * hh, tau[6];
+            double f = rate > 0 ? exp(-rate * (h->t0 + u - ta)) : 0.0;
+            for (int i = 0; i < 6; i++) {
+                tau[i] = cm[i] + (st[i] - cm[i]) * f;
+                if (limit > 0) tau[i] = tau[i] > limit ? limit : tau[i] < -limit ? -limit : tau[i];
+            }
+            for (int i = 0; i < 6; i++) {
+                double acc = h->alpha[i] + u * h->da[i];
+                for (int j = 0; j < 6; j++) acc += (h->A[6 * i + j] + u * h->dA[6 * i + j]) * tau[j];
+                dV[i] += 0.5 * hh * acc;
+                dD[i] += 0.5 * hh * (b - u) * acc;
+                h->T[i] += 0.5 * hh * tau[i];
+            }
+        }
+        for (int i = 0; i < 6; i++) {
+            h->D[i] = h->D[i] + hh * h->V[i] + dD[i];
+            h->W[i] += hh * (a + 0.5 * hh) * (h->V[i] + 0.5 * dV[i]);
+            h->V[i] += dV[i];
+        }
+        h->s = b;
+        h->t = end;
+        int done_ = fabs(b - H) <= 1e-12 * (H > 1.0 ? H : 1.0);
+        double yn[NY], r[NQ], s = h->s;
+        memcpy(yn, h->y0, sizeof yn);
+        held_twist(e, h->y0, h->R, h->D, r);
+        for (int k = done_ ? 0 : 18; k < NQ; k++)
+            yn[k] += s * h->qd[k] + 0.5 * s * s * h->kappa[k] + r[k];
+        for (int i = 0; i < 6; i++) yn[NQ + i] += h->V[i];
+        double drift = closure_close(e->geometry.buf, yn, y);
+        memcpy(y + NQ, yn + NQ, 6 * sizeof(double));
+        if (done_) {
+            if (drift > drift_max || isnan(drift)) drift_max = isnan(drift) ? INFINITY : drift;
+            h->H0 = H;
+            memcpy(h->a0, h->alpha, sizeof h->a0); memcpy(h->A0, h->A, sizeof h->A0);
+            memcpy(h->qd0, h->qd, sizeof h->qd0); memcpy(h->vm0, h->y0 + NQ, sizeof h->vm0);
+            memcpy(h->da0, h->da, sizeof h->da0); memcpy(h->dA0, h->dA, sizeof h->dA0);
+            memcpy(h->T0, h->T, sizeof h->T0); memcpy(h->q0, h->y0, sizeof h->q0);
+            memcpy(h->R0, h->R, sizeof h->R0); memcpy(h->W0, h->W, sizeof h->W0);
+            memcpy(h->kappa0, h->kappa, sizeof h->kappa0);
+            h->has_last = 1;
+            h->open = 0;
+            h->steps++;
+            if (H < h->h_min) h->h_min = H;
+            if (H > h->h_max) h->h_max = H;
+        }
+    }
+    memcpy(yo.buf, y, NY * sizeof(double));
+    ret = Py_BuildValue("(dlddl)", drift_max, h->steps, h->h_min, h->h_max, e->evaluations);
+done:
+    PyBuffer_Release(&sb); PyBuffer_Release(&cb); PyBuffer_Release(&yo);
+    return ret;
+}
+
+/* held_statistics() -> (steps, h_min, h_max, evaluations) */
+static PyObject *Engine_held_statistics(EngineObject *e, PyObject *noargs) {
+    return Py_BuildValue("(lddl)", e->held.steps, e->held.h_min, e->held.h_max, e->evaluations);
+}
+
 static void Engine_dealloc(EngineObject *e) {
     Py_buffer *bufs[] = {&e->geometry, &e->model, &e->law, &e->traj, &e->bed, &e->qb, &e->vb,
                          &e->taub, &e->yb, &e->feb, &e->fib, &e->Ab, &e->xdb, &e->tub};
@@ -465,6 +652,13 @@ static PyMethodDef Engine_methods[] = {
     {"statistics", (PyCFunction)Engine_statistics, METH_NOARGS,
      "statistics() -> (t, steps, rejected, h_min, h_max, drift since last call, evaluations, "
      "newton, solves)."},
+    {"held_reset", (PyCFunction)Engine_held_reset, METH_VARARGS,
+     "held_reset(t, piece, longest, tolerance): held-force steps from the shared state at t."},
+    {"held_advance", (PyCFunction)Engine_held_advance, METH_VARARGS,
+     "held_advance(t_end, t0, start, command, rate, limit, y_out) -> (drift, steps, h_min, h_max, "
+     "evaluations): the shared state to t_end under the actuators' lagged, clipped force."},
+    {"held_statistics", (PyCFunction)Engine_held_statistics, METH_NOARGS,
+     "held_statistics() -> (steps, h_min, h_max, evaluations)."},
     {NULL, NULL, 0, NULL}};
 
 static PyTypeObject EngineType = {

@@ -58,6 +58,12 @@ static void kinematics(const Stage *s, const double *q, const double *vm, const 
     qdot[MQ + 6] = -0.5 * (x * wx + y * wy + z * wz);
 }
 
+void stage_twist_rates(const Stage *s, const double *q, const double *R, const double *w,
+                       double *qdot) {
+    double v[STAGE_NV];
+    kinematics(s, q, w, R, v, qdot);
+}
+
 void stage_readout(const double *y, double *X, double *R, double *Xd) {
     double EiR[9];
     pose(y, R, X + 3, EiR);

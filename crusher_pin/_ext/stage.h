@@ -37,6 +37,11 @@ int stage_implicit(const Stage *s, const double *ref, const double *r, double c,
                    const double *A, double *Xd, double *y, double *tau, double *v,
                    double *qdot, double *X, double *R);
 
+/* dq/dt (STAGE_NQ) of mantle twist w at configuration q with mantle rotation R: the legs'
+ * rates from the loop closure (linear in w). */
+void stage_twist_rates(const Stage *s, const double *q, const double *R, const double *w,
+                       double *qdot);
+
 /* The precession reference (crusher_pin.trajectory.PrecessionTrajectory) at time t:
  * traj = {d, theta, omega, z of the suspension point}; fills ref = {X_d, Xd_d, Xdd_d} (18). */
 void stage_precession(const double *traj, double t, double *ref);

@@ -1,0 +1,143 @@
+"""Engine II: dense output, the compiled whole-step engine against the Python stepping, the
+held-force plant between control samples, and the tolerance's bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin import closed_loop
+from crusher_pin.cli import main
+from crusher_pin.errors import ConfigurationError
+from crusher_pin.integrators import DenseOutput, make_integrator
+from tests.test_integrators import Oscillator
+
+
+def test_dense_output_steps_do_not_depend_on_the_instants_read():
+    # the steps run past the instants asked for: reading 10 or 370 instants takes the same
+    # steps, and the interpolated states match the closed form to the scheme's accuracy
+    counts, worst = [], []
+    for n in (10, 370):
+        osc = Oscillator()
+        integ = make_integrator("imex3", 0.05, 1e-9)
+        dense = DenseOutput(integ, osc, 0.0, np.array([1.0, 0.0]))
+        ts = np.linspace(0.0, 0.37, n + 1)[1:]
+        err = [abs(dense.state_at(t)[0] - osc.exact(t)) for t in ts]
+        counts.append(integ.stats.steps)
+        worst.append(max(err))
+    assert counts[0] == counts[1]
+    assert max(worst) < 1e-7
+    # and not the steps of landing on every instant: those are more
+    landing = make_integrator("imex3", 0.05, 1e-9)
+    y, osc = np.array([1.0, 0.0]), Oscillator()
+    for k in range(370):
+        y = landing.advance(osc, k * 0.001, y, (k + 1) * 0.001)
+    assert landing.stats.steps > counts[0]
+
+
+def test_dense_output_interpolates_the_companion_linearly():
+    osc = Oscillator()
+    dense = DenseOutput(make_integrator("imex3", 0.05, 1e-9), osc, 0.0, np.array([1.0, 0.0]),
+                        companion=lambda t, y: np.array([t]))
+    dense.state_at(0.123)
+    assert dense.companion_at(0.123)[0] == pytest.approx(0.123, abs=1e-12)
+
+
+def _run(crusher, fuse: bool, backend: str = "auto", scenario: str = "disturbed",
+         controller: str = "robust", duration: float = 0.4):
+    original = closed_loop.ClosedLoop.__init__
+
+    def init(self, *args, **kwargs):
+        original(self, *args, **{**kwargs, "fuse": fuse})
+
+    closed_loop.ClosedLoop.__init__ = init
+    try:
+        return cp.simulate(controller, scenario, duration, crusher=crusher, backend=backend)
+    finally:
+        closed_loop.ClosedLoop.__init__ = original
+
+
+@pytest.mark.parametrize("controller, scenario", [("robust", "disturbed"), ("ctc", "crushing")])
+def test_the_compiled_engine_takes_the_python_steps(crusher, controller, scenario):
+    # the same steps, evaluations and Newton iterations, and the same numbers: the Python
+    # stepping (compiled stages) and the pure-NumPy path are the reference
+    fused = _run(crusher, True, controller=controller, scenario=scenario)
+    stepped = _run(crusher, False, controller=controller, scenario=scenario)
+    assert fused.meta["plant_evaluations"] > stepped.meta["steps"] > 0
+    for key in ("steps", "rejected_steps", "plant_evaluations", "newton_iterations"):
+        assert fused.meta[key] == stepped.meta[key], key
+    for name in ("X", "Xd", "leg_lengths", "leg_rates", "loop_residual"):
+        np.testing.assert_allclose(getattr(fused, name), getattr(stepped, name), rtol=0,
+                                   atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(fused.external_load, stepped.external_load, rtol=1e-12,
+                               atol=1e-12)
+    np.testing.assert_allclose(fused.tau, stepped.tau, rtol=0, atol=1e-7)
+    assert abs(fused.energy - stepped.energy).max() < 1e-9
+
+
+def test_the_numpy_path_agrees_with_the_compiled_engine(crusher):
+    fused = _run(crusher, True, duration=0.15)
+    numpy = _run(crusher, False, backend="numpy", duration=0.15)
+    assert fused.meta["steps"] == numpy.meta["steps"]
+    np.testing.assert_allclose(fused.X, numpy.X, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fused.tau, numpy.tau, rtol=0, atol=1e-7)
+
+
+def test_held_forces_match_a_fine_rk4_reference(crusher):
+    # ADRC sampled at 2 kHz on the exact state: one plant evaluation per 1 ms step (two
+    # samples) against RK4 at 0.1 ms (five steps per sample); agreement within the engine's
+    # convergence criterion (measured: the RMS errors agree to 4 digits)
+    kw = dict(control_rate=2000.0, crusher=crusher)
+    held = cp.simulate("adrc", "disturbed", 1.2, **kw)
+    ref = cp.simulate("adrc", "disturbed", 1.2, dt=1e-4, integrator="rk4", record_every=50,
+                      **kw)
+    assert held.meta["plant_evaluations"] <= 1.1 * 1.2 / 1e-3  # mostly 1 ms steps
+    assert held.deviations(ref) == []
+    # what a step leaves the legs off their loops (re-closed after it): 8e-8 m in the 51 kN
+    # start, 2e-10 m once tracking
+    assert held.loop_drift[held.t >= 0.1].max() <= 1e-9
+
+
+def test_held_steps_follow_the_error_estimate_and_end_on_sample_instants(crusher):
+    # the 51 kN start of ADRC: small steps first, then the longest (1 ms: ten samples)
+    r = cp.simulate("adrc", "disturbed", 0.3, control_rate=10000.0, crusher=crusher)
+    assert r.meta["held_h_min"] == pytest.approx(1e-4)  # one sample: the first step
+    assert r.meta["held_h_max"] == pytest.approx(1e-3)
+    assert r.meta["plant_evaluations"] < 0.3 * 10000 / 5
+    # below a sample period of a step, a sample is split evenly
+    slow = cp.simulate("ctc", "disturbed", 0.1, control_rate=100.0, crusher=crusher)
+    assert slow.meta["held_h_max"] <= 1e-3 + 1e-15
+    assert slow.meta["held_steps"] >= 0.1 / 1e-3
+
+
+def test_a_force_changing_inside_a_plant_step_moves_the_positions_at_once(crusher):
+    # 10 kHz: ten samples share one plant evaluation; the forces of every sample act on the
+    # positions inside the step. The result matches plant steps of one sample.
+    from crusher_pin import simulation
+
+    kw = dict(control_rate=10000.0, crusher=crusher)
+    coarse = cp.simulate("adrc", "disturbed", 0.3, **kw)
+    saved = simulation.HELD_STEP
+    simulation.HELD_STEP = 1e-4
+    try:
+        fine = cp.simulate("adrc", "disturbed", 0.3, **kw)
+    finally:
+        simulation.HELD_STEP = saved
+    assert coarse.meta["plant_evaluations"] * 5 < fine.meta["plant_evaluations"]
+    late = coarse.t >= 0.1  # after the 51 kN start (2.5e-7 m apart there, held to 1e-7 a step)
+    assert np.abs(coarse.X - fine.X)[late].max() < 1e-9
+    assert np.abs(coarse.X - fine.X).max() < 1e-6
+    assert np.abs(coarse.tau - fine.tau)[late].max() < 0.05
+
+
+@pytest.mark.parametrize("value", [1e-300, 1e-13, 1e-3, 1e300])
+def test_a_tolerance_the_scheme_cannot_honour_is_refused_before_any_work(value):
+    with pytest.raises(ConfigurationError, match=r"outside \[1e-12, 0.0001\] m"):
+        cp.SimulationConfig(tolerance=value)
+
+
+def test_the_cli_refuses_an_unusable_tolerance_in_one_line(capsys):
+    assert main(["simulate", "--tolerance", "1e300", "--duration", "0.01"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "1e+300" in err and "0.0001" in err
