@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from .errors import SingularityError
+from .integrators import TABLEAUX
 from .plant import unit_quaternion
 
 #: two-point Gauss-Legendre nodes on [0, 1] and their weight
@@ -205,8 +207,6 @@ class CompiledHeldForces:
     @classmethod
     def make(cls, loop, actuator, piece: float, longest: float, tolerance: float):
         """The compiled stepper on ``loop`` for ``actuator``'s forces, or None."""
-        from .integrators import TABLEAUX
-
         tab = TABLEAUX["imex3"]  # the engine's constructor wants one; held steps do not use it
         n = loop.nq + 6
         state = tuple(np.zeros(k) for k in (n, n, n, 36, 6, 6))
@@ -221,6 +221,46 @@ class CompiledHeldForces:
         self._engine.held_reset(float(t), self.g, self.longest, self.tolerance)
         self._base = self.loop.plant.evaluations
         self._e0 = self._engine.held_statistics()[3]
+        self.digital = None
+
+    def attach(self, digital, every: int) -> bool:
+        """Run ``digital`` (a :class:`~crusher_pin.chain.DigitalController`, after its first
+        sample) in compiled code too, sampling at the end of every ``every``-th piece, when it
+        reads the exact state with no observer and its law is this loop's compiled one; True
+        if so (then drive the run with :meth:`advance_sampled`)."""
+        if (digital.sensor.kind != "ideal" or digital.observer is not None
+                or digital.law is not self.loop.controller or digital.takes_disturbance
+                or digital.delay.delay > 64 or not getattr(digital.law, "compiled", False)):
+            return False
+        act, queue = digital.actuator, list(digital.delay._queue)
+        self._engine.digital_reset(int(every), int(digital.delay.delay),
+                                   -1.0 if act.rate is None else act.rate,
+                                   -1.0 if act.limit is None else float(act.limit), act._t0,
+                                   act._start, act._command,
+                                   np.concatenate(queue) if queue else np.zeros(0))
+        self.digital = digital
+        self._samples0 = digital.samples
+        return True
+
+    def advance_sampled(self, t_end: float) -> np.ndarray:
+        """The state at t_end [s] with the attached controller sampling on the way (a new
+        array); the controller's record (command, estimate, samples) follows."""
+        drift, self.steps, self.h_min, self.h_max, evals, samples, ok = (
+            self._engine.digital_advance(float(t_end), self.g, self._out))
+        self.loop.step_drift = max(self.loop.step_drift, drift)
+        self.loop.plant.evaluations = self._base + evals - self._e0
+        dg = self.digital
+        if self._samples0 + samples != dg.samples:  # sampled on the way: its record follows
+            command, X, Xd, applied, start, t0 = self._engine.digital_state()
+            dg.samples = self._samples0 + samples
+            dg.command, dg.estimate, dg.rate_estimate = (np.array(command), np.array(X),
+                                                         np.array(Xd))
+            dg.applied = np.array(applied)
+            dg.actuator._t0, dg.actuator._start = t0, np.array(start)
+            dg.actuator._command = dg.applied.copy()
+        if not ok:
+            raise SingularityError(float("inf"), dg.model.params.condition_limit)
+        return self._out.copy()
 
     def advance(self, t_end: float) -> np.ndarray:
         """The state at t_end [s] under the actuators' forces, on the loops (a new array)."""

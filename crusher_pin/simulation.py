@@ -291,7 +291,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
 
     def read(t: float, y: np.ndarray) -> None:  # a sample instant: the digital controller reads
         X, Xd = system.task_state(y)
-        digital.sample(t, X, Xd, y[legs_q])
+        digital.sample(t, X, Xd, lambda: y[legs_q])
 
     bar = _Progress(n, f"{cfg.controller}/{cfg.scenario}", progress)
     t0 = time.perf_counter()
@@ -306,6 +306,8 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                                             cfg.step_tolerance)
                     or HeldForces(system, piece, HELD_STEP, cfg.step_tolerance))
             held.reset(0.0, y)
+    compiled_held = isinstance(held, CompiledHeldForces)
+    compiled_chain = compiled_held and held.attach(digital, every)
     record(0, 0.0, y, 0.0)
     dense = (DenseOutput(integ, system, 0.0, y, companion=system.forces)
              if integ.adaptive and not sampled else None)
@@ -319,6 +321,8 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                     y[:nq] = system.plant.close_loops(y[:nq])[0]
             elif not sampled:
                 y = integ.advance(system, t, y, t + dt)
+            elif compiled_chain:  # pieces and samples of this interval in one call
+                y = held.advance_sampled(t + dt)
             else:
                 h = dt / sub
                 for j in range(sub):
@@ -329,7 +333,8 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                         y = integ.advance(system, tj, y, tj + h)
                     if (k * sub + j + 1) % every == 0:
                         read(t + (j + 1) * h, y)
-                        system.hold(digital.force)  # the stage cache ends with the interval
+                        if not compiled_held:  # the stage cache ends with the interval
+                            system.hold(digital.force)
         except (np.linalg.LinAlgError, FloatingPointError, CrusherError) as exc:
             bar.close()
             if isinstance(exc, WorkspaceError):

@@ -141,3 +141,44 @@ def test_the_cli_refuses_an_unusable_tolerance_in_one_line(capsys):
     assert main(["simulate", "--tolerance", "1e300", "--duration", "0.01"]) != 0
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "1e+300" in err and "0.0001" in err
+
+
+def _sampled(crusher, controller, compiled_held: bool, compiled_chain: bool, **settings):
+    from crusher_pin import held
+
+    make, attach = held.CompiledHeldForces.make, held.CompiledHeldForces.attach
+    if not compiled_held:
+        held.CompiledHeldForces.make = classmethod(lambda cls, *a, **k: None)
+    if not compiled_chain:
+        held.CompiledHeldForces.attach = lambda self, *a, **k: False
+    try:
+        return cp.simulate(controller, "disturbed", 0.3, crusher=crusher, **settings)
+    finally:
+        held.CompiledHeldForces.make, held.CompiledHeldForces.attach = make, attach
+
+
+def test_the_compiled_held_steps_are_the_python_ones(crusher):
+    # ADRC (its observer keeps the chain in Python): held steps in C against held.py
+    kw = dict(control_rate=10000.0, actuator_bandwidth=200.0, actuator_limits=True)
+    c = _sampled(crusher, "adrc", True, False, **kw)
+    p = _sampled(crusher, "adrc", False, False, **kw)
+    assert c.meta["held_steps"] == p.meta["held_steps"] > 0
+    assert c.meta["plant_evaluations"] == p.meta["plant_evaluations"]
+    np.testing.assert_allclose(c.X, p.X, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(c.tau, p.tau, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("controller, settings", [
+    ("robust", dict(control_rate=10000.0, actuator_bandwidth=200.0, actuator_limits=True,
+                    control_delay=2)),
+    ("ctc", dict(control_rate=100.0, control_delay=1)),  # a sample every two output steps
+])
+def test_the_compiled_digital_controller_is_the_python_one(crusher, controller, settings):
+    c = _sampled(crusher, controller, True, True, **settings)
+    p = _sampled(crusher, controller, True, False, **settings)
+    assert c.meta["control_samples"] == p.meta["control_samples"] > 0
+    np.testing.assert_allclose(c.X, p.X, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.X_hat, p.X_hat, rtol=0, atol=1e-12)
+    # the robust law's gain turns the 1e-14 m of round-off into ~1e-6 N
+    np.testing.assert_allclose(c.tau_cmd, p.tau_cmd, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(c.tau, p.tau, rtol=0, atol=1e-5)

@@ -39,6 +39,18 @@ typedef struct {
     double h_min, h_max, drift_max;
 } Held;
 
+/* A digital controller on the exact state (crusher_pin.chain.DigitalController with an ideal
+ * sensor and no observer): the law at every sample, a delay line, the actuators' lag and
+ * saturation (crusher_pin.chain.actuators) */
+#define DIGITAL_MAX_DELAY 64
+typedef struct {
+    int every, pieces, d, head;              /* pieces a sample; pieces since the last */
+    double ring[DIGITAL_MAX_DELAY * 6];      /* the delay line's d commands, oldest at head */
+    double t0, start[6], applied[6], rate, limit;  /* the actuators */
+    double command[6], X[6], Xd[6];          /* the last sample's command and state */
+    long samples;
+} Digital;
+
 typedef struct {
     PyObject_HEAD
     Stage stage;
@@ -66,6 +78,7 @@ typedef struct {
     double drift_max, h_min, h_max;
     long steps, rejected;
     Held held;
+    Digital digital;
 } EngineObject;
 
 static int need_len(Py_buffer *b, Py_ssize_t n, const char *what) {
@@ -430,20 +443,15 @@ static PyObject *Engine_held_reset(EngineObject *e, PyObject *args) {
 /* held_advance(t_end, t0, start, command, rate, limit, y_out) -> (largest drift of the steps
  * ended, steps, h_min, h_max, plant evaluations so far): the shared state y to t_end under the actuators' force clip(c + (s - c) e^{-r(t -
  * t0)}, ±limit) (rate <= 0: c; limit <= 0: no clip); y_out the state at t_end on the loops */
-static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
+/* the shared state y to t_end under the force clip(c + (s - c) e^{-r(t - ta)}, ±limit)
+ * (rate <= 0: c; limit <= 0: no clip); *drift the largest loop drift of the steps ended */
+static int held_run(EngineObject *e, double t_end, double ta, const double *st,
+                    const double *cm, double rate, double limit, double *drift) {
     Held *h = &e->held;
-    double t_end, ta, rate, limit;
-    Py_buffer sb, cb, yo;
-    if (!PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit, &yo))
-        return NULL;
-    PyObject *ret = NULL;
-    if (!need_len(&sb, 6, "start") || !need_len(&cb, 6, "command") || !need_len(&yo, NY, "y_out"))
-        goto done;
-    const double *st = sb.buf, *cm = cb.buf;
     double *y = e->yb.buf, drift_max = 0.0;
     double eps = 1e-12 * (fabs(t_end) > 1.0 ? fabs(t_end) : 1.0);
     while (h->t < t_end - eps) {
-        if (!h->open && held_open(e, y) < 0) goto done;
+        if (!h->open && held_open(e, y) < 0) return -1;
         double H = h->Hs, end = h->t0 + H < t_end ? h->t0 + H : t_end;
         double a = h->s, b = end - h->t0, hh = b - a, dV[6] = {0}, dD[6] = {0};
         for (int gi = 0; gi < 2; gi++) {
@@ -475,10 +483,10 @@ static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
         for (int k = done_ ? 0 : 18; k < NQ; k++)
             yn[k] += s * h->qd[k] + 0.5 * s * s * h->kappa[k] + r[k];
         for (int i = 0; i < 6; i++) yn[NQ + i] += h->V[i];
-        double drift = closure_close(e->geometry.buf, yn, y);
+        double dr = closure_close(e->geometry.buf, yn, y);
         memcpy(y + NQ, yn + NQ, 6 * sizeof(double));
         if (done_) {
-            if (drift > drift_max || isnan(drift)) drift_max = isnan(drift) ? INFINITY : drift;
+            if (dr > drift_max || isnan(dr)) drift_max = isnan(dr) ? INFINITY : dr;
             h->H0 = H;
             memcpy(h->a0, h->alpha, sizeof h->a0); memcpy(h->A0, h->A, sizeof h->A0);
             memcpy(h->qd0, h->qd, sizeof h->qd0); memcpy(h->vm0, h->y0 + NQ, sizeof h->vm0);
@@ -493,8 +501,25 @@ static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
             if (H > h->h_max) h->h_max = H;
         }
     }
-    memcpy(yo.buf, y, NY * sizeof(double));
-    ret = Py_BuildValue("(dlddl)", drift_max, h->steps, h->h_min, h->h_max, e->evaluations);
+    *drift = drift_max;
+    return 0;
+}
+
+/* held_advance(t_end, t0, start, command, rate, limit, y_out) -> (largest drift of the steps
+ * ended, steps, h_min, h_max, plant evaluations so far): the shared state y to t_end under
+ * the actuators' force (held_run); y_out the state at t_end on the loops */
+static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
+    Held *h = &e->held;
+    double t_end, ta, rate, limit, drift;
+    Py_buffer sb, cb, yo;
+    if (!PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit, &yo))
+        return NULL;
+    PyObject *ret = NULL;
+    if (!need_len(&sb, 6, "start") || !need_len(&cb, 6, "command") || !need_len(&yo, NY, "y_out"))
+        goto done;
+    if (held_run(e, t_end, ta, sb.buf, cb.buf, rate, limit, &drift) < 0) goto done;
+    memcpy(yo.buf, e->yb.buf, NY * sizeof(double));
+    ret = Py_BuildValue("(dlddl)", drift, h->steps, h->h_min, h->h_max, e->evaluations);
 done:
     PyBuffer_Release(&sb); PyBuffer_Release(&cb); PyBuffer_Release(&yo);
     return ret;
@@ -503,6 +528,102 @@ done:
 /* held_statistics() -> (steps, h_min, h_max, evaluations) */
 static PyObject *Engine_held_statistics(EngineObject *e, PyObject *noargs) {
     return Py_BuildValue("(lddl)", e->held.steps, e->held.h_min, e->held.h_max, e->evaluations);
+}
+
+/* -- a digital controller on the exact state ----------------------------------------- */
+/* digital_reset(every, delay, rate, limit, t0, start, applied, queue): the controller's state
+ * after its first sample (queue: the delay line's d commands, oldest first) */
+static PyObject *Engine_digital_reset(EngineObject *e, PyObject *args) {
+    Digital *D = &e->digital;
+    int every, d;
+    double rate, limit, t0;
+    Py_buffer sb, ab, qb;
+    if (!PyArg_ParseTuple(args, "iidddy*y*y*", &every, &d, &rate, &limit, &t0, &sb, &ab, &qb))
+        return NULL;
+    PyObject *ret = NULL;
+    if (every < 1 || d < 0 || d > DIGITAL_MAX_DELAY) {
+        PyErr_Format(PyExc_ValueError, "digital_reset: every >= 1 and 0 <= delay <= %d",
+                     DIGITAL_MAX_DELAY);
+        goto done;
+    }
+    if (!need_len(&sb, 6, "start") || !need_len(&ab, 6, "applied") || !need_len(&qb, 6 * d, "queue"))
+        goto done;
+    memset(D, 0, sizeof *D);
+    D->every = every; D->d = d; D->rate = rate; D->limit = limit; D->t0 = t0;
+    memcpy(D->start, sb.buf, sizeof D->start);
+    memcpy(D->applied, ab.buf, sizeof D->applied);
+    if (d > 0) memcpy(D->ring, qb.buf, 6 * d * sizeof(double));
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    PyBuffer_Release(&sb); PyBuffer_Release(&ab); PyBuffer_Release(&qb);
+    return ret;
+}
+
+/* digital_advance(t_end, piece, y_out) -> (drift, steps, h_min, h_max, evaluations, samples,
+ * ok): pieces of the held-force plant until t_end, the controller sampling the exact state
+ * at the end of every `every`-th piece; ok False: its law was singular */
+static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
+    Digital *D = &e->digital;
+    Held *h = &e->held;
+    double t_end, g;
+    Py_buffer yo;
+    if (!PyArg_ParseTuple(args, "ddw*", &t_end, &g, &yo)) return NULL;
+    PyObject *ret = NULL;
+    if (!need_len(&yo, NY, "y_out")) goto done;
+    double drift = 0.0, eps = 1e-12 * (fabs(t_end) > 1.0 ? fabs(t_end) : 1.0);
+    int ok = 1;
+    while (ok && h->t < t_end - eps) {
+        double te = h->t + g, dr;
+        if (te > t_end) te = t_end;
+        if (held_run(e, te, D->t0, D->start, D->applied, D->rate, D->limit, &dr) < 0) goto done;
+        if (dr > drift || isnan(dr)) drift = isnan(dr) ? INFINITY : dr;
+        if (++D->pieces < D->every) continue;
+        D->pieces = 0;
+        /* a sample at te: the exact state, the law, the delay line, the actuators */
+        double R[9], ref[18], tau[6], applied[6], lag = D->rate > 0 ? exp(-D->rate * (te - D->t0)) : 0;
+        stage_readout(e->yb.buf, D->X, R, D->Xd);
+        stage_precession(e->traj.buf, te, ref);
+        if (law_linearize(&e->stage.model, e->stage.law, D->X, D->Xd, ref, tau, NULL, NULL) < 0) {
+            ok = 0;
+            break;
+        }
+        memcpy(D->command, tau, sizeof tau);
+        if (D->d == 0) {
+            memcpy(applied, tau, sizeof applied);
+        } else {
+            memcpy(applied, D->ring + 6 * D->head, sizeof applied);
+            memcpy(D->ring + 6 * D->head, tau, sizeof tau);
+            D->head = (D->head + 1) % D->d;
+        }
+        /* the lag starts from where it has got to (unclipped), or at once without one */
+        for (int i = 0; i < 6; i++)
+            D->start[i] = D->rate > 0 ? D->applied[i] + (D->start[i] - D->applied[i]) * lag
+                                      : applied[i];
+        memcpy(D->applied, applied, sizeof applied);
+        D->t0 = te;
+        D->samples++;
+    }
+    memcpy(yo.buf, e->yb.buf, NY * sizeof(double));
+    ret = Py_BuildValue("(dlddllO)", drift, h->steps, h->h_min, h->h_max, e->evaluations,
+                        D->samples, ok ? Py_True : Py_False);
+done:
+    PyBuffer_Release(&yo);
+    return ret;
+}
+
+/* digital_state() -> (command, X, Xd, applied, start, t0): the last sample's, for the record */
+static PyObject *Engine_digital_state(EngineObject *e, PyObject *noargs) {
+    Digital *D = &e->digital;
+    PyObject *out = PyTuple_New(6);
+    const double *v[5] = {D->command, D->X, D->Xd, D->applied, D->start};
+    for (int k = 0; k < 5; k++) {
+        PyObject *l = PyTuple_New(6);
+        for (int i = 0; i < 6; i++) PyTuple_SET_ITEM(l, i, PyFloat_FromDouble(v[k][i]));
+        PyTuple_SET_ITEM(out, k, l);
+    }
+    PyTuple_SET_ITEM(out, 5, PyFloat_FromDouble(D->t0));
+    return out;
 }
 
 static void Engine_dealloc(EngineObject *e) {
@@ -657,6 +778,14 @@ static PyMethodDef Engine_methods[] = {
     {"held_advance", (PyCFunction)Engine_held_advance, METH_VARARGS,
      "held_advance(t_end, t0, start, command, rate, limit, y_out) -> (drift, steps, h_min, h_max, "
      "evaluations): the shared state to t_end under the actuators' lagged, clipped force."},
+    {"digital_reset", (PyCFunction)Engine_digital_reset, METH_VARARGS,
+     "digital_reset(every, delay, rate, limit, t0, start, applied, queue): an exact-state "
+     "digital controller after its first sample."},
+    {"digital_advance", (PyCFunction)Engine_digital_advance, METH_VARARGS,
+     "digital_advance(t_end, piece, y_out) -> (drift, steps, h_min, h_max, evaluations, "
+     "samples, ok): held-force pieces and the controller's samples until t_end."},
+    {"digital_state", (PyCFunction)Engine_digital_state, METH_NOARGS,
+     "digital_state() -> (command, X, Xd, applied, start, t0) of the last sample."},
     {"held_statistics", (PyCFunction)Engine_held_statistics, METH_NOARGS,
      "held_statistics() -> (steps, h_min, h_max, evaluations)."},
     {NULL, NULL, 0, NULL}};

@@ -36,6 +36,8 @@ class DelayLine:
 
     def push(self, command: np.ndarray) -> np.ndarray:
         """Put the newest command in; return the one that acts from now on."""
+        if self.delay == 0:
+            return np.array(command, dtype=float)
         if not self._queue:  # the first command fills the line
             self._queue.extend(np.array(command, dtype=float) for _ in range(self.delay))
         self._queue.append(np.array(command, dtype=float))
@@ -67,6 +69,8 @@ class ForceActuator:
         tau_cmd = np.array(tau_cmd, dtype=float)
         if self._command is None:
             start = tau_cmd if self._start is None else self._start
+        elif self.rate is None:  # no lag: the force is the command from now on
+            start = tau_cmd
         else:
             start = self._lagged(t)
         self._t0, self._start, self._command = float(t), start, tau_cmd

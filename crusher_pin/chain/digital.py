@@ -69,8 +69,12 @@ class DigitalController:
         M, cXd, G, J = self.model.terms(X, Xd, check=False)
         return np.linalg.solve(M, J.T @ tau - cXd - G)
 
-    def sample(self, t: float, X: np.ndarray, Xd: np.ndarray, lengths: np.ndarray) -> None:
-        """Read the sensor at t [s], estimate, compute and issue the next command."""
+    def sample(self, t: float, X: np.ndarray, Xd: np.ndarray, lengths) -> None:
+        """Read the sensor at t [s], estimate, compute and issue the next command. ``lengths``
+        [m] are the legs' (or a function giving them, called only by a sensor that reads
+        them)."""
+        if callable(lengths):  # the leg lengths only when the sensor reads them
+            lengths = lengths() if self.sensor.kind != "ideal" else None
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
         if reading is not None:
             self.reading = reading
