@@ -2,9 +2,12 @@
 
 A scheme advances a :class:`SplitSystem` y' = f_E(t, y) + f_I(t, y) — f_I the
 stiff part, treated implicitly; f_E the rest, treated explicitly — by whole
-steps. The simulation loop asks for :meth:`Integrator.advance` over an output
-interval and never sees a stage: the scheme owns its stages, its step-size
-control and the post-step projection hook (:meth:`SplitSystem.accept`).
+steps. The simulation loop never sees a stage: the scheme owns its stages, its
+step-size control and the post-step projection hook (:meth:`SplitSystem.accept`).
+With error control the loop reads the solution through :class:`DenseOutput`:
+steps run past the output instants and the state there is interpolated (the
+default); :meth:`Integrator.advance` lands on the end of an interval instead
+(fixed steps, RK4, and the tests of the schemes).
 
 Schemes (``INTEGRATORS``):
 

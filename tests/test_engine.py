@@ -182,3 +182,22 @@ def test_the_compiled_digital_controller_is_the_python_one(crusher, controller, 
     # the robust law's gain turns the 1e-14 m of round-off into ~1e-6 N
     np.testing.assert_allclose(c.tau_cmd, p.tau_cmd, rtol=0, atol=1e-5)
     np.testing.assert_allclose(c.tau, p.tau, rtol=0, atol=1e-5)
+
+
+def test_without_the_compiled_twins_everything_runs_and_says_so():
+    # a machine without a C compiler: crusher_pin._compiled cannot be imported; the import
+    # warns once and a run (continuous and sampled) still works, on the NumPy path
+    import subprocess
+    import sys
+
+    code = ("import sys, warnings; sys.modules['crusher_pin._compiled'] = None\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    import crusher_pin as cp\n"
+            "print(sum('compiled twins' in str(x.message) for x in w))\n"
+            "r = cp.simulate('robust', 'disturbed', 0.02)\n"
+            "s = cp.simulate('ctc', 'disturbed', 0.02, control_rate=1000.0)\n"
+            "print(r.meta['steps'] > 0, s.meta['control_samples'])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, check=True).stdout.split()
+    assert out == ["1", "True", "21"]

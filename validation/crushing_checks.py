@@ -23,6 +23,7 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
+from crusher_pin.config import DEFAULT_TOLERANCE
 from crusher_pin.loads import Chamber, MaterialLoad
 from crusher_pin.parameters import CHAMBER_MARGIN
 from crusher_pin.trajectory import PrecessionTrajectory
@@ -84,7 +85,8 @@ def runs(c, duration: float) -> dict:
     out = {}
     for ctrl in ("ctc", "robust"):
         r = cp.simulate(ctrl, "crushing", duration, crusher=c)
-        fine = cp.simulate(ctrl, "crushing", duration, crusher=c, tolerance=2.5e-7, dt=2.5e-3)
+        fine = cp.simulate(ctrl, "crushing", duration, crusher=c,
+                           tolerance=DEFAULT_TOLERANCE / 4, dt=2.5e-3)
         e, ef = r.metrics()["energy"], fine.metrics()["energy"]
         balance = abs(e["balance"]) / abs(e["energy_per_cycle"])
         dev = r.deviations(fine)

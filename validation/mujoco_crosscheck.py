@@ -14,7 +14,8 @@ MuJoCo runs the generated MJCF (``crusher_pin.mjcf``: the URDF's tree, the loops
    largest), and extrapolated to d → 1 (hard loops) from the three stiffest.
 4. Closed loop: both controllers, the ``disturbed`` scenario, 2 s, on the MuJoCo plant at the
    MJCF's step and at half of it, against the Pinocchio plant: RMS tracking errors over
-   [1, 2] s and the force range, compared with the engine's convergence criterion; and each
+   [1, 2] s and the force range, compared with the engines' agreement criterion
+   (result.ENGINE_AGREEMENT); and each
    at a longer step (CTC 0.1 ms, robust 50 µs), to show which needs the MJCF's.
 5. Speed, in this run: one ``mj_step`` against one evaluation of our plant (constrained
    dynamics of the tree and its readout), and a 20 s run on each plant.
@@ -300,7 +301,7 @@ def report(res: dict) -> str:
                      f"µm / {1e6 * max(off[3:]):.2g} µrad; halving MuJoCo's step moves its RMS "
                      f"by ≤ {1e6 * max(half[:3]):.2g} µm / {1e6 * max(half[3:]):.2g} µrad (its "
                      "semi-implicit Euler is first order).")
-        lines.append(f"- {ctrl}: MuJoCo vs Pinocchio within the engine's convergence criterion: "
+        lines.append(f"- {ctrl}: MuJoCo vs Pinocchio within the engines' agreement criterion: "
                      + ("**yes**" if not dev else "no: " + "; ".join(dev))
                      + "; MuJoCo converged in its step: "
                      + ("yes" if not conv else "no: " + "; ".join(conv))

@@ -11,7 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
-from crusher_pin.result import CONVERGENCE_TOLERANCE
+from crusher_pin.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
 
 RESULTS = Path(__file__).with_name("results")
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -77,8 +77,10 @@ def render(results: Path = RESULTS) -> str:
         f"{bench['raw_us']:.1f} µs): robust/disturbed {bench['raw_calls']:,.0f} "
         f"({bench['wall_time']:.2f} s, {bench['real_time_factor']:.1f}× faster than real "
         f"time; steps from {1e6 * bench['h_min']:.3g} µs in the start-up transient to "
-        f"{1e3 * bench['h_max']:.3g} ms, {1e3 * bench['mean_step']:.3g} ms on average); "
-        + "; ".join(_target(t) for t in bench["targets"]) + ".",
+        f"{1e3 * bench['h_max']:.3g} ms, {1e3 * bench['mean_step']:.3g} ms on average; "
+        f"target <= {bench['target']:,}: {'met' if bench['target_met'] else 'NOT met'}, aim <= "
+        f"{bench['aim']:,}: {'met' if bench['aim_met'] else 'not met'}); "
+        + "; ".join(_target(t) for t in bench["targets"][1:]) + ".",
         f"- **The paper's comparison** (`crusher-pin reproduce`, or "
         f"`python validation/reproduce_paper.py`, {rep['duration']:g} s runs): with the "
         f"disturbance the robust controller's RMS error is "
@@ -297,8 +299,9 @@ def render_mujoco(results: Path = RESULTS) -> str:
         f"{st['max_angle_drift_rad']:.1g} rad over {st['duration_s']:g} s; the loops stay closed "
         f"to {st['max_loop_gap_m']:.1g} m.",
         f"- **Closed loop**, both controllers unchanged on the MuJoCo plant (2 s, disturbed): "
-        f"RMS tracking errors {'within' if ok else 'NOT within'} the engine's convergence "
-        f"criterion of the Pinocchio plant's (CTC's millimetre errors to {off('ctc', False):.2g} µm "
+        f"RMS tracking errors {'within' if ok else 'NOT within'} two engines' agreement "
+        f"({ENGINE_AGREEMENT.describe()}) of the Pinocchio plant's (CTC's millimetre errors "
+        f"to {off('ctc', False):.2g} µm "
         f"/ {off('ctc', True):.2g} µrad, the robust law's micrometre errors to "
         f"{off('robust', False):.2g} µm / {off('robust', True):.2g} µrad); loops closed to "
         f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m. At a longer MuJoCo "
@@ -356,9 +359,10 @@ def render_adrc(results: Path = RESULTS) -> str:
              + ("Every target met." if not missed else
                 "Targets not met: " + ", ".join(missed).replace("_", " ") + ".")
              + f" Cost: {a['cost_vs_continuous']:.1f}× the continuous robust run's wall time "
-             f"({a['plant_evaluations']:,} plant evaluations, one implicit step of four per "
-             f"sample, against {cont['plant_evaluations']:,}; the forward kinematics and the "
-             f"observer run in Python at every sample).",
+             f"({a['plant_evaluations']:,} plant evaluations in held-force steps of up to 1 ms, "
+             f"against {cont['plant_evaluations']:,}: the plant is cheap; the encoders' forward "
+             f"kinematics and the observer run in Python at every sample, and they are the "
+             f"cost).",
              f"- **Linear design check** (same script): the six decoupled loops (input gains "
              f"κ = eig(M⁻¹·M̂) = {design['machine_kappa'][0]:.3f} … "
              f"{design['machine_kappa'][1]:.3f}) are stable at every rate 0.5 … 20 kHz with one "
