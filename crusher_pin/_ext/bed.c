@@ -5,8 +5,11 @@
 
 long bed_size(long n, long nseg) { return BED_HEADER + 8 * n + 4 * nseg; }
 
-/* tanh, with the saturated ends exact and cheap: |tanh(x)| rounds to 1 for |x| >= 19.1 */
-static inline double tanh_(double x) { return x > 20.0 ? 1.0 : x < -20.0 ? -1.0 : tanh(x); }
+/* ½(1 + tanh(x)) = 1 / (1 + e^{-2x}): one exp instead of a tanh (a third of its cost);
+ * exactly 0 and 1 in the saturated ends, as the tanh form rounds there */
+static inline double half_up(double x) {
+    return x > 20.0 ? 1.0 : x < -20.0 ? 0.0 : 1.0 / (1.0 + exp(-2.0 * x));
+}
 
 static void rpy(const double *th, double *R) {
     double ca = cos(th[0]), sa = sin(th[0]), cb = cos(th[1]), sb = sin(th[1]);
@@ -58,8 +61,8 @@ void bed_load(const double *bed, const double *X, const double *Xd, double *Q,
         double rate = -(vel[0] * nn[0] + vel[1] * nn[1] + vel[2] * nn[2]);
         double s0 = 1.0 - t / G[e];
         double s = 0.5 * (s0 + sqrt(s0 * s0 + BED_RATIO_SMOOTHING * BED_RATIO_SMOOTHING));
-        double wf = 0.25 * (1.0 + tanh_(fill_k * (zh - bottom))) * (1.0 + tanh_(fill_k * (fill - p[2])));
-        double wc = 0.5 * (1.0 - tanh_(rate / vcl));
+        double wf = half_up(fill_k * (zh - bottom)) * half_up(fill_k * (fill - p[2]));
+        double wc = half_up(-rate / vcl);
         double pr = scale * s * (k1 + k2 * s) * wc * wf;
         if (pressure) pressure[e] = pr;
         double f = -pr * A[e];
