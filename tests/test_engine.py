@@ -201,3 +201,49 @@ def test_without_the_compiled_twins_everything_runs_and_says_so():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=600, check=True).stdout.split()
     assert out == ["1", "True", "21"]
+
+
+def test_the_engine_refuses_what_would_crash_or_hang_it():
+    # an engine never initialised, a held step before its reset, a NaN or negative step:
+    # exceptions naming the problem, never a segfault or an endless loop
+    from crusher_pin import _compiled
+
+    e = _compiled.Engine.__new__(_compiled.Engine)
+    y = np.zeros(31)
+    with pytest.raises(RuntimeError, match="not initialised"):
+        e.start(0.0)
+    with pytest.raises(RuntimeError, match="not initialised"):
+        e.held_advance(0.1, 0.0, np.zeros(6), np.zeros(6), -1.0, -1.0, y)
+    with pytest.raises(RuntimeError, match="not initialised"):
+        e.digital_state()
+
+
+def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
+    from crusher_pin.closed_loop import ClosedLoop
+    from crusher_pin.integrators import TABLEAUX
+    from crusher_pin.simulation import reference_and_controller, resolve_config
+
+    cfg = resolve_config(None)
+    traj, ctrl = reference_and_controller(cfg, crusher)
+    loop = ClosedLoop(crusher, ctrl, traj)
+    tab = TABLEAUX["imex3"]
+    state = tuple(np.zeros(n) for n in (31, 31, 31, 36, 6, 6))
+    state[0][:] = loop.state(crusher, crusher.params.home_pose, np.zeros(6))
+    e = loop.compiled_engine(tab, tab.AE[-1] - tab.bE_hat, state)
+    assert e.start(0.0)
+    y, tau, kin = np.zeros(31), np.zeros(6), np.zeros(37)
+    for h in (float("nan"), -1e-3, 0.0):
+        with pytest.raises(ValueError, match="argument 2"):
+            e.advance_to(0.01, h, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)
+    with pytest.raises(ValueError, match="argument 1 is nan"):
+        e.advance_to(float("nan"), 1e-3, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)
+    with pytest.raises(ValueError, match="expected 31"):
+        e.advance_to(0.01, 1e-3, 1e-7, 5e-3, 0.9, 2.0, 0.2, np.zeros(30), tau, kin)
+    with pytest.raises(RuntimeError, match="held_reset first"):
+        e.held_advance(0.1, 0.0, np.zeros(6), np.zeros(6), -1.0, -1.0, y)
+    with pytest.raises(RuntimeError, match="digital_reset first"):
+        e.digital_advance(0.1, 1e-3, y)
+    with pytest.raises(RuntimeError, match="already initialised"):
+        e.__init__(*([None] * 17))
+    h, ok, _ = e.advance_to(0.01, 1e-3, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)
+    assert ok and np.isfinite(y).all() and h > 0

@@ -79,7 +79,27 @@ typedef struct {
     long steps, rejected;
     Held held;
     Digital digital;
+    int ready; /* set by a successful __init__; every method checks it */
 } EngineObject;
+
+/* 1, or 0 with an exception when the engine was never (successfully) initialised */
+static int ready(EngineObject *e) {
+    if (!e->ready) PyErr_SetString(PyExc_RuntimeError, "Engine: not initialised");
+    return e->ready;
+}
+
+/* 1 when every value is finite and the positive ones > 0, else 0 with an exception */
+static int finite_args(const char *what, int n, const double *v, const int *positive) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i]) || (positive[i] && !(v[i] > 0))) {
+            char *txt = PyOS_double_to_string(v[i], 'r', 0, 0, NULL);
+            PyErr_Format(PyExc_ValueError, "Engine.%s: argument %d is %s, it must be finite%s",
+                         what, i + 1, txt ? txt : "?", positive[i] ? " and > 0" : "");
+            PyMem_Free(txt);
+            return 0;
+        }
+    return 1;
+}
 
 static int need_len(Py_buffer *b, Py_ssize_t n, const char *what) {
     if (b->len != n * (Py_ssize_t)sizeof(double)) {
@@ -184,7 +204,8 @@ static int first_stage(EngineObject *e, double t, const double *tau, const doubl
 /* start(t): the first stage at the state y in the shared buffer */
 static PyObject *Engine_start(EngineObject *e, PyObject *args) {
     double t, ref[18], tau[6], v[NV], qd[NQ], X[6], Xd[6], R[9];
-    if (!PyArg_ParseTuple(args, "d", &t)) return NULL;
+    if (!ready(e) || !PyArg_ParseTuple(args, "d", &t)) return NULL;
+    if (!finite_args("start", 1, &t, (int[]){0})) return NULL;
     stage_precession(e->traj.buf, t, ref);
     if (stage_evaluate(&e->stage, ref, e->yb.buf, tau, v, qd, X, Xd, R) < 0)
         return PyBool_FromLong(0);
@@ -290,10 +311,12 @@ static int step(EngineObject *e, double *h, double tol, double hmax, double safe
 static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
     double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
     Py_buffer yo, to, ko;
-    if (!PyArg_ParseTuple(args, "dddddddw*w*w*", &t_out, &h, &tol, &hmax, &safety, &grow,
-                          &shrink, &yo, &to, &ko))
+    if (!ready(e) || !PyArg_ParseTuple(args, "dddddddw*w*w*", &t_out, &h, &tol, &hmax, &safety,
+                                       &grow, &shrink, &yo, &to, &ko))
         return NULL;
     PyObject *ret = NULL;
+    double vals[7] = {t_out, h, tol, hmax, safety, grow, shrink};
+    if (!finite_args("advance_to", 7, vals, (int[]){0, 1, 1, 1, 1, 1, 1})) goto done;
     if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 37, "kin"))
         goto done;
     double eps = 1e-12 * (fabs(t_out) > 1.0 ? fabs(t_out) : 1.0);
@@ -340,6 +363,7 @@ done:
  * iterations, implicit solves), all since the engine was made (the drift since the last
  * call, which resets it) */
 static PyObject *Engine_statistics(EngineObject *e, PyObject *noargs) {
+    if (!ready(e)) return NULL;
     PyObject *r = Py_BuildValue("(dlldddlll)", e->t, e->steps, e->rejected, e->h_min, e->h_max,
                                 e->drift_max, e->evaluations, e->newton, e->solves);
     e->drift_max = 0.0;
@@ -428,11 +452,9 @@ static int held_open(EngineObject *e, const double *y) {
 static PyObject *Engine_held_reset(EngineObject *e, PyObject *args) {
     Held *h = &e->held;
     double t, g, longest, tol;
-    if (!PyArg_ParseTuple(args, "dddd", &t, &g, &longest, &tol)) return NULL;
-    if (!(g > 0 && longest > 0 && tol > 0)) {
-        PyErr_SetString(PyExc_ValueError, "held_reset: piece, longest and tolerance must be > 0");
-        return NULL;
-    }
+    if (!ready(e) || !PyArg_ParseTuple(args, "dddd", &t, &g, &longest, &tol)) return NULL;
+    double vals[4] = {t, g, longest, tol};
+    if (!finite_args("held_reset", 4, vals, (int[]){0, 1, 1, 1})) return NULL;
     memset(h, 0, sizeof *h);
     h->g = g; h->longest = longest; h->tol = tol; h->t = t;
     h->H = g < longest ? g : longest;
@@ -512,11 +534,18 @@ static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
     Held *h = &e->held;
     double t_end, ta, rate, limit, drift;
     Py_buffer sb, cb, yo;
-    if (!PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit, &yo))
+    if (!ready(e) || !PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit,
+                                       &yo))
         return NULL;
     PyObject *ret = NULL;
     if (!need_len(&sb, 6, "start") || !need_len(&cb, 6, "command") || !need_len(&yo, NY, "y_out"))
         goto done;
+    double vals[2] = {t_end, ta};
+    if (!finite_args("held_advance", 2, vals, (int[]){0, 0})) goto done;
+    if (!(h->g > 0)) {
+        PyErr_SetString(PyExc_RuntimeError, "Engine.held_advance: call held_reset first");
+        goto done;
+    }
     if (held_run(e, t_end, ta, sb.buf, cb.buf, rate, limit, &drift) < 0) goto done;
     memcpy(yo.buf, e->yb.buf, NY * sizeof(double));
     ret = Py_BuildValue("(dlddl)", drift, h->steps, h->h_min, h->h_max, e->evaluations);
@@ -527,6 +556,7 @@ done:
 
 /* held_statistics() -> (steps, h_min, h_max, evaluations) */
 static PyObject *Engine_held_statistics(EngineObject *e, PyObject *noargs) {
+    if (!ready(e)) return NULL;
     return Py_BuildValue("(lddl)", e->held.steps, e->held.h_min, e->held.h_max, e->evaluations);
 }
 
@@ -538,7 +568,8 @@ static PyObject *Engine_digital_reset(EngineObject *e, PyObject *args) {
     int every, d;
     double rate, limit, t0;
     Py_buffer sb, ab, qb;
-    if (!PyArg_ParseTuple(args, "iidddy*y*y*", &every, &d, &rate, &limit, &t0, &sb, &ab, &qb))
+    if (!ready(e) || !PyArg_ParseTuple(args, "iidddy*y*y*", &every, &d, &rate, &limit, &t0, &sb,
+                                       &ab, &qb))
         return NULL;
     PyObject *ret = NULL;
     if (every < 1 || d < 0 || d > DIGITAL_MAX_DELAY) {
@@ -568,9 +599,16 @@ static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
     Held *h = &e->held;
     double t_end, g;
     Py_buffer yo;
-    if (!PyArg_ParseTuple(args, "ddw*", &t_end, &g, &yo)) return NULL;
+    if (!ready(e) || !PyArg_ParseTuple(args, "ddw*", &t_end, &g, &yo)) return NULL;
     PyObject *ret = NULL;
     if (!need_len(&yo, NY, "y_out")) goto done;
+    double vals[2] = {t_end, g};
+    if (!finite_args("digital_advance", 2, vals, (int[]){0, 1})) goto done;
+    if (!(h->g > 0) || D->every < 1) {
+        PyErr_SetString(PyExc_RuntimeError,
+                        "Engine.digital_advance: call held_reset and digital_reset first");
+        goto done;
+    }
     double drift = 0.0, eps = 1e-12 * (fabs(t_end) > 1.0 ? fabs(t_end) : 1.0);
     int ok = 1;
     while (ok && h->t < t_end - eps) {
@@ -614,6 +652,7 @@ done:
 
 /* digital_state() -> (command, X, Xd, applied, start, t0): the last sample's, for the record */
 static PyObject *Engine_digital_state(EngineObject *e, PyObject *noargs) {
+    if (!ready(e)) return NULL;
     Digital *D = &e->digital;
     PyObject *out = PyTuple_New(6);
     const double *v[5] = {D->command, D->X, D->Xd, D->applied, D->start};
@@ -653,6 +692,10 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     PyObject *geo, *par, *law, *trj, *tab, *cd, *cda, *solve, *unit, *act, *dist, *bed, *state;
     Py_ssize_t row0;
     int order, project;
+    if (e->ready || e->geometry.obj) {
+        PyErr_SetString(PyExc_RuntimeError, "Engine: already initialised");
+        return -1;
+    }
     if (!PyArg_ParseTuple(args, "OOOOOiOO!OOnOOOdpO!", &geo, &par, &law, &trj, &tab, &order,
                           &cd, &PyTuple_Type, &cda, &solve, &unit, &row0, &act, &dist, &bed,
                           &e->ramp, &project, &PyTuple_Type, &state))
@@ -711,6 +754,10 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     Py_INCREF(cda); e->cd_args = cda;
     Py_INCREF(solve); e->solve = solve;
     Py_INCREF(unit); e->unit = unit;
+    if (row0 < 0) {
+        PyErr_SetString(PyExc_ValueError, "Engine: row0 must be >= 0");
+        return -1;
+    }
     e->row0 = row0;
     Py_buffer ab;
     if (PyObject_GetBuffer(act, &ab, PyBUF_C_CONTIGUOUS) < 0) return -1;
@@ -761,6 +808,7 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
         || !get(PyTuple_GET_ITEM(state, 4), &e->xdb, 6, "Xd", 1)
         || !get(PyTuple_GET_ITEM(state, 5), &e->tub, 6, "tau", 1))
         return -1;
+    e->ready = 1;
     return 0;
 }
 
