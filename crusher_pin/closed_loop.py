@@ -407,7 +407,7 @@ class FusedSteps:
         self.loop, self.scheme, self._engine = loop, scheme, engine
         self.y, self._fe, self._fi, self._A, self._xd, self.tau = state
         self.y[:] = y
-        self.kinematics = np.zeros(37)
+        self.kinematics = np.zeros(49)
         pl = loop.plant
         self._base = (pl.evaluations, loop.newton_iterations, loop.implicit_solves)
         if not self._engine.start(float(t)):
@@ -418,7 +418,8 @@ class FusedSteps:
         """(state, forces) at t_out [s] (not before the last instant read): steps on as far as
         needed in one compiled call and interpolates as DenseOutput does, the state's legs
         re-closed when the loop projects; new arrays. :attr:`kinematics` then holds X, Ẋ, the
-        tree velocity v and the loop residual [m] of that state (37,). Keeps the scheme's step
+        tree velocity v, the loop residual [m], the external load and the bed's part of it
+        [N, N·m] of that state (49,). Keeps the scheme's step
         size and statistics and the loop's counters and step drift."""
         sch = self.scheme
         y, tau = np.empty(self.y.size), np.empty(6)

@@ -274,13 +274,14 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
             tau_y, v, _, rec["X"][j], rec["Xd"][j], _ = system.evaluate(t, y)
             tau = tau_y if tau is None else tau
             resid_rec[j] = c.loop_drift(q)
-        else:  # the compiled engine's kinematics of y: X, Ẋ, v, loop residual
+        else:  # the compiled engine's kinematics of y: X, Ẋ, v, loop residual, loads
             rec["X"][j], rec["Xd"][j], v, resid_rec[j] = kin[:6], kin[6:12], kin[12:36], kin[36]
+            rec["load"][j], rec["bed"][j] = kin[37:43], kin[43:49]
         rec["legs"][j], rec["tau"][j], rec["rates"][j] = q[legs_q], tau, v[legs_v]
-        if bed is not None:  # the bed once: the load is the disturbance and it
+        if kin is None and bed is not None:  # the bed once: the load is the disturbance and it
             rec["bed"][j] = bed(t, rec["X"][j], rec["Xd"][j])
             rec["load"][j] = rec["bed"][j] + (cfg.disturbance(t) if load.disturbed else 0.0)
-        elif load is not None:
+        elif kin is None and load is not None:
             rec["load"][j] = load(t, rec["X"][j], rec["Xd"][j])
         if sampled:
             rec["tau_cmd"][j], rec["X_hat"][j] = digital.command, digital.estimate

@@ -70,8 +70,9 @@ def test_the_compiled_engine_takes_the_python_steps(crusher, controller, scenari
     for name in ("X", "Xd", "leg_lengths", "leg_rates", "loop_residual"):
         np.testing.assert_allclose(getattr(fused, name), getattr(stepped, name), rtol=0,
                                    atol=1e-12, err_msg=name)
-    np.testing.assert_allclose(fused.external_load, stepped.external_load, rtol=1e-12,
-                               atol=1e-12)
+    for name in ("external_load", "material_load"):
+        np.testing.assert_allclose(getattr(fused, name), getattr(stepped, name), rtol=1e-12,
+                                   atol=1e-12, err_msg=name)
     np.testing.assert_allclose(fused.tau, stepped.tau, rtol=0, atol=1e-7)
     assert abs(fused.energy - stepped.energy).max() < 1e-9
 
@@ -231,7 +232,7 @@ def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
     state[0][:] = loop.state(crusher, crusher.params.home_pose, np.zeros(6))
     e = loop.compiled_engine(tab, tab.AE[-1] - tab.bE_hat, state)
     assert e.start(0.0)
-    y, tau, kin = np.zeros(31), np.zeros(6), np.zeros(37)
+    y, tau, kin = np.zeros(31), np.zeros(6), np.zeros(49)
     for h in (float("nan"), -1e-3, 0.0):
         with pytest.raises(ValueError, match="argument 2"):
             e.advance_to(0.01, h, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)

@@ -131,8 +131,9 @@ static int read_matrix(PyObject *o, Py_ssize_t r0, Py_ssize_t rows, Py_ssize_t c
     return 0;
 }
 
-/* the plant's external load d(t, X, Xd) on X */
-static void load(EngineObject *e, double t, const double *X, const double *Xd, double *d) {
+/* the plant's external load d(t, X, Xd) on X; with bed not NULL also the bed's part of it */
+static void loads(EngineObject *e, double t, const double *X, const double *Xd, double *d,
+                  double *bed) {
     for (int i = 0; i < 6; i++) d[i] = 0.0;
     if (e->has_dist) {
         double sn = sin(e->dist[6] * t), cs = cos(e->dist[6] * t);
@@ -143,8 +144,18 @@ static void load(EngineObject *e, double t, const double *X, const double *Xd, d
         double Q[6];
         bed_load(e->bed.buf, X, Xd, Q, NULL);
         double f = t >= e->ramp ? 1.0 : 0.5 * (1.0 - cos(M_PI * (t > 0 ? t : 0.0) / e->ramp));
-        for (int i = 0; i < 6; i++) d[i] += f * Q[i];
+        for (int i = 0; i < 6; i++) {
+            Q[i] = f == 1.0 ? Q[i] : f * Q[i];
+            d[i] += Q[i];
+            if (bed) bed[i] = Q[i];
+        }
+    } else if (bed) {
+        for (int i = 0; i < 6; i++) bed[i] = 0.0;
     }
+}
+
+static void load(EngineObject *e, double t, const double *X, const double *Xd, double *d) {
+    loads(e, t, X, Xd, d, NULL);
 }
 
 /* the mantle's acceleration (6) at (q, v) under tau and the load at (t, X, Xd); with A not
@@ -305,9 +316,9 @@ static int step(EngineObject *e, double *h, double tol, double hmax, double safe
  * (h_next, ok, err): steps until the state's time reaches t_out, then the state and the
  * forces at t_out into y_out and tau_out: the cubic Hermite interpolant of the last step's
  * ends and derivatives for y, linear for the forces (as DenseOutput.state_at and
- * companion_at); with projection on, its legs re-closed on the mantle. kin (37) receives
- * X, Xd, the tree velocity v and the loop residual of y_out [m]. ok False: the step size fell
- * below 1e-12 s. */
+ * companion_at); with projection on, its legs re-closed on the mantle. kin (49) receives
+ * X, Xd, the tree velocity v, the loop residual of y_out [m], the external load on X and the
+ * bed's part of it [N, N m]. ok False: the step size fell below 1e-12 s. */
 static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
     double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
     Py_buffer yo, to, ko;
@@ -317,7 +328,7 @@ static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
     PyObject *ret = NULL;
     double vals[7] = {t_out, h, tol, hmax, safety, grow, shrink};
     if (!finite_args("advance_to", 7, vals, (int[]){0, 1, 1, 1, 1, 1, 1})) goto done;
-    if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 37, "kin"))
+    if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 49, "kin"))
         goto done;
     double eps = 1e-12 * (fabs(t_out) > 1.0 ? fabs(t_out) : 1.0);
     int ok = 1;
@@ -350,6 +361,7 @@ static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
         kinematic.law = NULL;
         stage_evaluate(&kinematic, NULL, y, tau_unused, k + 12, qd, k, k + 6, R);
         k[36] = closure_drift(e->geometry.buf, y, y + 18, R);
+        loads(e, t_out, k, k + 6, k + 37, k + 43);
     }
     ret = Py_BuildValue("(dOd)", h, ok ? Py_True : Py_False, err);
 done:
