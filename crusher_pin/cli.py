@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_simulate)
-    p = sub.add_parser("reproduce", help="the paper's figures and tables (about 1 min)")
+    p = sub.add_parser("reproduce", help="the paper's figures and tables (about 10 s on two cores)")
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--dt", type=float, default=None, help="output interval [s] (default 0.005)")
     p.add_argument("--workers", type=int, default=None,
