@@ -393,20 +393,19 @@ class ClosedLoop:
 
 
 class FusedSteps:
-    """Whole steps of an adaptive IMEX scheme on a :class:`ClosedLoop`, one compiled call each
-    (``crusher_pin/_ext/engine.c``): the same stages, error estimate, step-size rule,
-    projection and first stage of the next step as :class:`~crusher_pin.integrators.
-    DenseOutput` with the loop's compiled kernel, which stays the reference (tested to agree).
-
-    :attr:`y`, :attr:`f` (the derivative at y) and :attr:`tau` (the forces at y) are the
-    state after the last :meth:`advance`.
+    """Whole steps of an adaptive IMEX scheme on a :class:`ClosedLoop`, in compiled code
+    (``crusher_pin/_ext/engine.c``), read at output instants (:meth:`state_at`): the same
+    stages, error estimate, step-size rule, projection, first stage of the next step and
+    interpolation as :class:`~crusher_pin.integrators.DenseOutput` with the loop's compiled
+    kernel, which stays the reference (tested to agree). ``state`` are the engine's buffers
+    (see :meth:`ClosedLoop.compiled_engine`), y first.
     """
 
     def __init__(self, loop: ClosedLoop, scheme, t: float, y: np.ndarray, engine,
                  state: tuple) -> None:
         self.loop, self.scheme, self._engine = loop, scheme, engine
-        self.y, self._fe, self._fi, self._A, self._xd, self.tau = state
-        self.y[:] = y
+        self._state = state  # the engine writes into these
+        state[0][:] = y
         self.kinematics = np.zeros(49)
         pl = loop.plant
         self._base = (pl.evaluations, loop.newton_iterations, loop.implicit_solves)
@@ -419,10 +418,10 @@ class FusedSteps:
         needed in one compiled call and interpolates as DenseOutput does, the state's legs
         re-closed when the loop projects; new arrays. :attr:`kinematics` then holds X, Ẋ, the
         tree velocity v, the loop residual [m], the external load and the bed's part of it
-        [N, N·m] of that state (49,). Keeps the scheme's step
-        size and statistics and the loop's counters and step drift."""
+        [N, N·m] of that state (49,). Keeps the scheme's step size and statistics and the
+        loop's counters and step drift."""
         sch = self.scheme
-        y, tau = np.empty(self.y.size), np.empty(6)
+        y, tau = np.empty(self._state[0].size), np.empty(6)
         sch.h, ok, err = self._engine.advance_to(float(t_out), sch.h, sch.tolerance,
                                                  sch.max_step, sch.SAFETY, sch.GROW, sch.SHRINK,
                                                  y, tau, self.kinematics)

@@ -4,10 +4,12 @@ The plant is :class:`~crusher_pin.plant.Plant` (constrained dynamics of the
 whole tree with the true parameters; the role ADAMS plays in the paper); the
 controller holds a Lagrange model with its own, possibly wrong, parameters
 (the MATLAB role). :class:`~crusher_pin.closed_loop.ClosedLoop` joins them
-into the ODE that an integrator of :mod:`crusher_pin.integrators` advances,
-one output interval ``dt`` at a time. The controller acts continuously
+into the ODE that an integrator of :mod:`crusher_pin.integrators` advances and
+the run reads at every output instant ``dt``. The controller acts continuously
 (evaluated at every stage, its feedback treated implicitly by the default
-scheme) or, with ``control_rate``, sampled with a zero-order hold.
+scheme) or, with ``control_rate``, as a digital controller
+(:mod:`crusher_pin.chain`) whose forces the plant holds between samples
+(:mod:`crusher_pin.held`: explicit steps of one evaluation each).
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 from crusher_pin.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
@@ -24,6 +25,13 @@ DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 def _load(results: Path, name: str) -> dict:
     return json.loads((results / f"{name}.json").read_text())
+
+
+def _held(value: float, deviation: float) -> str:
+    """``value`` to the significant digits a relative ``deviation`` from the converged one
+    leaves (2.8 %: two; 0.6 %: three), at most three."""
+    digits = 3 if deviation <= 0 else max(1, min(3, math.floor(-math.log10(deviation)) + 1))
+    return f"{value:#.{digits}g}".rstrip(".")
 
 
 def _target(t: dict) -> str:
@@ -52,7 +60,9 @@ def render(results: Path = RESULTS) -> str:
               if row["controller"] == "robust" and row["scenario"] == "disturbed"}
     long = robust[durations[-1]]["default"]["rms"]
     converged = robust[durations[-1]]["reference"]["rms"]
-    off = max(abs(a - b) / b for a, b in zip(long, converged))
+    devs = [abs(a - b) / b for a, b in zip(long, converged)]
+    off = max(devs)
+    held = [_held(1e6 * v, d) for v, d in zip(long, devs)]
     sampled = sc.get("sampled", [])
     ratio = rep["robust_over_ctc_disturbed"]
     lag = dyn["LagrangeModel M + C·Xd + G (terms)"]["us"]
@@ -86,9 +96,8 @@ def render(results: Path = RESULTS) -> str:
         f"disturbance the robust controller's RMS error is "
         f"{min(ratio.values()):.2g}–{max(ratio.values()):.2g} × CTC's per coordinate; "
         f"robust/disturbed RMS x, y, z = "
-        f"{', '.join(f'{1e6 * v:.3g}' for v in long[:3])} µm, α, β, γ = "
-        f"{', '.join(f'{1e6 * v:.3g}' for v in long[3:])} µrad (within {off:.1%} of the "
-        f"step-converged values). Sweep × {keys[0]} … × "
+        f"{', '.join(held[:3])} µm, α, β, γ = {', '.join(held[3:])} µrad (each to the digits "
+        f"that hold: within {off:.1%} of the step-converged values). Sweep × {keys[0]} … × "
         f"{float(keys[-1]):g}: orientation RMS {1e6 * amp[keys[0]][1]:.3g} → "
         f"{1e6 * amp[keys[-1]][1]:.3g} µrad with the amplitude, "
         f"{1e6 * frq[keys[0]][1]:.3g} → {1e6 * frq[keys[-1]][1]:.3g} µrad with the frequency.",
