@@ -29,7 +29,8 @@ setup(
              "crusher_pin/_ext/engine.c"],
             depends=["crusher_pin/_ext/closure.h", "crusher_pin/_ext/lagrange.h",
                      "crusher_pin/_ext/laws.h", "crusher_pin/_ext/stage.h", "crusher_pin/_ext/bed.h",
-                     "crusher_pin/_ext/engine.h"],
+                     "crusher_pin/_ext/engine.h",
+                     "crusher_pin/_ext/buffers.h", "crusher_pin/_ext/checks.h"],
             extra_compile_args=["-O3"],
             optional=True,  # without a C compiler the NumPy implementation is used
         )

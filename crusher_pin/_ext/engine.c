@@ -15,6 +15,8 @@
 #include <string.h>
 
 #include "bed.h"
+#include "buffers.h"
+#include "checks.h"
 #include "closure.h"
 #include "engine.h"
 #include "laws.h"
@@ -55,6 +57,7 @@ typedef struct {
     PyObject_HEAD
     Stage stage;
     Py_buffer geometry, model, law, traj, bed;
+    double lawc[LAW_NPARAM_CTC];
     int has_bed, has_dist, project;
     double dist[7]; /* amplitudes (6) of the paper's disturbance, its frequency [rad/s] */
     double ramp;    /* [s] the bed's feed ramp */
@@ -322,8 +325,7 @@ static int step(EngineObject *e, double *h, double tol, double hmax, double safe
 static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
     double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
     Py_buffer yo, to, ko;
-    if (!ready(e) || !PyArg_ParseTuple(args, "dddddddw*w*w*", &t_out, &h, &tol, &hmax, &safety,
-                                       &grow, &shrink, &yo, &to, &ko))
+    if (!ready(e) || !PyArg_ParseTuple(args, "dddddddO&O&O&", &t_out, &h, &tol, &hmax, &safety, &grow, &shrink, f64_out, &yo, f64_out, &to, f64_out, &ko))
         return NULL;
     PyObject *ret = NULL;
     double vals[7] = {t_out, h, tol, hmax, safety, grow, shrink};
@@ -546,8 +548,7 @@ static PyObject *Engine_held_advance(EngineObject *e, PyObject *args) {
     Held *h = &e->held;
     double t_end, ta, rate, limit, drift;
     Py_buffer sb, cb, yo;
-    if (!ready(e) || !PyArg_ParseTuple(args, "ddy*y*ddw*", &t_end, &ta, &sb, &cb, &rate, &limit,
-                                       &yo))
+    if (!ready(e) || !PyArg_ParseTuple(args, "ddO&O&ddO&", &t_end, &ta, f64_in, &sb, f64_in, &cb, &rate, &limit, f64_out, &yo))
         return NULL;
     PyObject *ret = NULL;
     if (!need_len(&sb, 6, "start") || !need_len(&cb, 6, "command") || !need_len(&yo, NY, "y_out"))
@@ -580,8 +581,7 @@ static PyObject *Engine_digital_reset(EngineObject *e, PyObject *args) {
     int every, d;
     double rate, limit, t0;
     Py_buffer sb, ab, qb;
-    if (!ready(e) || !PyArg_ParseTuple(args, "iidddy*y*y*", &every, &d, &rate, &limit, &t0, &sb,
-                                       &ab, &qb))
+    if (!ready(e) || !PyArg_ParseTuple(args, "iidddO&O&O&", &every, &d, &rate, &limit, &t0, f64_in, &sb, f64_in, &ab, f64_in, &qb))
         return NULL;
     PyObject *ret = NULL;
     if (every < 1 || d < 0 || d > DIGITAL_MAX_DELAY) {
@@ -611,7 +611,7 @@ static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
     Held *h = &e->held;
     double t_end, g;
     Py_buffer yo;
-    if (!ready(e) || !PyArg_ParseTuple(args, "ddw*", &t_end, &g, &yo)) return NULL;
+    if (!ready(e) || !PyArg_ParseTuple(args, "ddO&", &t_end, &g, f64_out, &yo)) return NULL;
     PyObject *ret = NULL;
     if (!need_len(&yo, NY, "y_out")) goto done;
     double vals[2] = {t_end, g};
@@ -690,10 +690,7 @@ static void Engine_dealloc(EngineObject *e) {
 }
 
 static int get(PyObject *o, Py_buffer *b, Py_ssize_t n, const char *what, int writable) {
-    if (PyObject_GetBuffer(o, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
-                                          : PyBUF_C_CONTIGUOUS) < 0)
-        return 0;
-    return need_len(b, n, what);
+    return get_f64(o, b, writable, what) && need_len(b, n, what);
 }
 
 /* Engine(geometry, lagrange_params, law, precession, tableau, order, cd, cd_args, solve, unit,
@@ -708,25 +705,17 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
         PyErr_SetString(PyExc_RuntimeError, "Engine: already initialised");
         return -1;
     }
-    if (!PyArg_ParseTuple(args, "OOOOOiOO!OOnOOOdpO!", &geo, &par, &law, &trj, &tab, &order,
-                          &cd, &PyTuple_Type, &cda, &solve, &unit, &row0, &act, &dist, &bed,
-                          &e->ramp, &project, &PyTuple_Type, &state))
+    if (!PyArg_ParseTuple(args, "OOOOOiOO!OOnOOOdpO!", &geo, &par, &law, &trj, &tab, &order, &cd, &PyTuple_Type, &cda, &solve, &unit, &row0, &act, &dist, &bed, &e->ramp, &project, &PyTuple_Type, &state))
         return -1;
     if (!get(geo, &e->geometry, CLOSURE_NGEOM, "geometry", 0)
         || !get(par, &e->model, LAGRANGE_NPARAM, "params", 0)
         || !get(trj, &e->traj, 4, "precession", 0))
         return -1;
-    if (PyObject_GetBuffer(law, &e->law, PyBUF_C_CONTIGUOUS) < 0) return -1;
-    Py_ssize_t nl = e->law.len / 8;
-    const double *lv = e->law.buf;
-    if (!(nl >= 1 && (((int)lv[0] == LAW_CTC && nl == LAW_NPARAM_CTC)
-                      || ((int)lv[0] == LAW_ROBUST && nl == LAW_NPARAM_ROBUST)))) {
-        PyErr_SetString(PyExc_ValueError, "Engine: law is not a computed-torque or robust law");
-        return -1;
-    }
+    if (!get_f64(law, &e->law, 0, "law") || !law_ok(e->law.buf, e->law.len / 8)) return -1;
+    memcpy(e->lawc, e->law.buf, e->law.len); /* a copy: the caller's array may change */
     e->stage.geometry = e->geometry.buf;
     lagrange_unpack(e->model.buf, &e->stage.model);
-    e->stage.law = e->law.buf;
+    e->stage.law = e->lawc;
     /* the tableau */
     if (!PyTuple_Check(tab) || PyTuple_GET_SIZE(tab) != 4) {
         PyErr_SetString(PyExc_ValueError, "Engine: tableau must be (AE, AI, c, eb)");
@@ -734,7 +723,7 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     }
     Py_buffer tb[4];
     for (int k = 0; k < 4; k++)
-        if (PyObject_GetBuffer(PyTuple_GET_ITEM(tab, k), &tb[k], PyBUF_C_CONTIGUOUS) < 0) {
+        if (!get_f64(PyTuple_GET_ITEM(tab, k), &tb[k], 0, "tableau")) {
             for (int j = 0; j < k; j++) PyBuffer_Release(&tb[j]);
             return -1;
         }
@@ -772,7 +761,7 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     }
     e->row0 = row0;
     Py_buffer ab;
-    if (PyObject_GetBuffer(act, &ab, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    if (!get_f64(act, &ab, 0, "actuators")) return -1;
     ok = ab.len == 6 * 8;
     for (int i = 0; ok && i < 6; i++) {
         double x = ((const double *)ab.buf)[i];
@@ -794,13 +783,8 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     }
     e->has_bed = bed != Py_None;
     if (e->has_bed) {
-        if (PyObject_GetBuffer(bed, &e->bed, PyBUF_C_CONTIGUOUS) < 0) return -1;
-        const double *b = e->bed.buf;
-        if (e->bed.len < 8 * BED_HEADER || e->bed.len != 8 * bed_size((long)b[0], (long)b[1])
-            || b[1] < 1) {
-            PyErr_SetString(PyExc_ValueError, "Engine: bed is not a packed bed vector");
-            return -1;
-        }
+        if (!get_f64(bed, &e->bed, 0, "bed")) return -1;
+        if (!bed_ok(e->bed.buf, e->bed.len / 8)) return -1;
         if (!(e->ramp > 0)) {
             PyErr_SetString(PyExc_ValueError, "Engine: the bed's ramp must be > 0");
             return -1;

@@ -8,9 +8,12 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <math.h>
 #include <string.h>
 
 #include "bed.h"
+#include "buffers.h"
+#include "checks.h"
 #include "closure.h"
 #include "engine.h"
 #include "lagrange.h"
@@ -26,12 +29,47 @@ static int need(Py_buffer *b, Py_ssize_t n, const char *what) {
     return 1;
 }
 
+/* 1 when law (n doubles) is a computed-torque or robust law vector (laws.h): the code exactly
+ * 0 or 1 with its length, every value finite, the force limit >= 0 and the robust boundary
+ * layer eps > 0; else 0 with a ValueError */
+int law_ok(const double *l, Py_ssize_t n) {
+    const char *why = NULL;
+    if (n < 1 || !((l[0] == LAW_CTC && n == LAW_NPARAM_CTC)
+                   || (l[0] == LAW_ROBUST && n == LAW_NPARAM_ROBUST)))
+        why = "not a computed-torque (code 0, 14 values) or robust (code 1, 6 values) law vector";
+    for (Py_ssize_t i = 0; !why && i < n; i++)
+        if (!isfinite(l[i])) why = "a value is not finite";
+    if (!why && l[n - 1] < 0) why = "the force limit must be >= 0 (0: none)";
+    if (!why && l[0] == LAW_ROBUST && !(l[4] > 0)) why = "the boundary layer eps must be > 0";
+    if (why) PyErr_Format(PyExc_ValueError, "law: %s", why);
+    return why == NULL;
+}
+
 static int law_size_ok(Py_buffer *law) {
-    Py_ssize_t n = law->len / (Py_ssize_t)sizeof(double);
-    const double *l = law->buf;
-    if (n >= 1 && (int)l[0] == LAW_CTC && n == LAW_NPARAM_CTC) return 1;
-    if (n >= 1 && (int)l[0] == LAW_ROBUST && n == LAW_NPARAM_ROBUST) return 1;
-    PyErr_SetString(PyExc_ValueError, "law: not a computed-torque or robust law vector");
+    return law_ok(law->buf, law->len / (Py_ssize_t)sizeof(double));
+}
+
+/* 1 when every value of b is finite */
+static int all_finite(const Py_buffer *b) {
+    const double *v = b->buf;
+    for (Py_ssize_t i = 0; i < b->len / (Py_ssize_t)sizeof(double); i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* 1 when bed (len doubles) is a packed bed (bed.h) of a sane size; else 0 with a ValueError */
+int bed_ok(const double *b, Py_ssize_t len) {
+    if (len < BED_HEADER) goto bad;
+    for (int i = 0; i < BED_HEADER; i++)
+        if (!isfinite(b[i])) goto bad;
+    if (!(b[0] >= 1 && b[0] <= 1e7 && b[0] == (long)b[0] && b[1] >= 1 && b[1] <= 1e4
+          && b[1] == (long)b[1]))
+        goto bad;
+    if (len != bed_size((long)b[0], (long)b[1])) goto bad;
+    return 1;
+bad:
+    PyErr_SetString(PyExc_ValueError, "bed: not a packed bed vector (see bed.h): 1 <= n <= 1e7 "
+                                      "elements, 1 <= nseg <= 1e4 pieces, 9 + 8 n + 4 nseg values");
     return 0;
 }
 
@@ -39,11 +77,11 @@ static int law_size_ok(Py_buffer *law) {
 static PyObject *py_terms(PyObject *self, PyObject *args) {
     Py_buffer q, X, Xd, M, cw, G, J, w = {0};
     PyObject *wobj;
-    if (!PyArg_ParseTuple(args, "y*y*y*Ow*w*w*w*", &q, &X, &Xd, &wobj, &M, &cw, &G, &J))
+    if (!PyArg_ParseTuple(args, "O&O&O&OO&O&O&O&", f64_in, &q, f64_in, &X, f64_in, &Xd, &wobj, f64_out, &M, f64_out, &cw, f64_out, &G, f64_out, &J))
         return NULL;
     PyObject *ret = NULL;
     int has_w = wobj != Py_None;
-    if (has_w && PyObject_GetBuffer(wobj, &w, PyBUF_SIMPLE) < 0) goto done;
+    if (has_w && !get_f64(wobj, &w, 0, "w")) goto done;
     Py_ssize_t n = X.len / (6 * (Py_ssize_t)sizeof(double));
     if (!need(&q, LAGRANGE_NPARAM, "params") || !need(&X, 6 * n, "X") || !need(&Xd, 6 * n, "Xd")
         || (has_w && !need(&w, 6 * n, "w")) || !need(&M, 36 * n, "M")
@@ -71,10 +109,10 @@ done:
 static PyObject *py_linearize(PyObject *self, PyObject *args) {
     Py_buffer q, law, X, Xd, ref, tau, dX = {0}, dXd = {0};
     PyObject *dXo, *dXdo, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*OO", &q, &law, &X, &Xd, &ref, &tau, &dXo, &dXdo))
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&O&OO", f64_in, &q, f64_in, &law, f64_in, &X, f64_in, &Xd, f64_in, &ref, f64_out, &tau, &dXo, &dXdo))
         return NULL;
-    if (dXo != Py_None && PyObject_GetBuffer(dXo, &dX, PyBUF_WRITABLE) < 0) goto done;
-    if (dXdo != Py_None && PyObject_GetBuffer(dXdo, &dXd, PyBUF_WRITABLE) < 0) goto done;
+    if (dXo != Py_None && !get_f64(dXo, &dX, 1, "dtau_dX")) goto done;
+    if (dXdo != Py_None && !get_f64(dXdo, &dXd, 1, "dtau_dXd")) goto done;
     if (!need(&q, LAGRANGE_NPARAM, "params") || !law_size_ok(&law) || !need(&X, 6, "X")
         || !need(&Xd, 6, "Xd") || !need(&ref, 18, "ref") || !need(&tau, 6, "tau")
         || (dX.obj && !need(&dX, 36, "dtau_dX")) || (dXd.obj && !need(&dXd, 36, "dtau_dXd")))
@@ -83,7 +121,9 @@ static PyObject *py_linearize(PyObject *self, PyObject *args) {
     lagrange_unpack((const double *)q.buf, &p);
     int rc = law_linearize(&p, law.buf, X.buf, Xd.buf, ref.buf, tau.buf,
                            dX.obj ? dX.buf : NULL, dXd.obj ? dXd.buf : NULL);
-    ret = PyBool_FromLong(rc == 0);
+    /* a singular Jacobian, or inputs that were not finite: not ok */
+    ret = PyBool_FromLong(rc == 0 && all_finite(&tau) && (!dX.obj || all_finite(&dX))
+                          && (!dXd.obj || all_finite(&dXd)));
 done:
     if (dX.obj) PyBuffer_Release(&dX);
     if (dXd.obj) PyBuffer_Release(&dXd);
@@ -97,7 +137,7 @@ static PyObject *py_solve_feedback(PyObject *self, PyObject *args) {
     Py_buffer q, law, X, ref, B, b, Xd, tau;
     double c;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*dy*w*w*", &q, &law, &X, &ref, &B, &c, &b, &Xd, &tau))
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&dO&O&O&", f64_in, &q, f64_in, &law, f64_in, &X, f64_in, &ref, f64_in, &B, &c, f64_in, &b, f64_out, &Xd, f64_out, &tau))
         return NULL;
     if (!need(&q, LAGRANGE_NPARAM, "params") || !law_size_ok(&law) || !need(&X, 6, "X")
         || !need(&ref, 18, "ref") || !need(&B, 36, "B") || !need(&b, 6, "b")
@@ -106,7 +146,7 @@ static PyObject *py_solve_feedback(PyObject *self, PyObject *args) {
     Params p;
     lagrange_unpack((const double *)q.buf, &p);
     int it = feedback_solve(&p, law.buf, X.buf, ref.buf, B.buf, c, b.buf, Xd.buf, tau.buf);
-    ret = PyLong_FromLong(it);
+    ret = PyLong_FromLong(it >= 0 && isfinite(c) && all_finite(&Xd) && all_finite(&tau) ? it : -1);
 done:
     PyBuffer_Release(&q); PyBuffer_Release(&law); PyBuffer_Release(&X); PyBuffer_Release(&ref);
     PyBuffer_Release(&B); PyBuffer_Release(&b); PyBuffer_Release(&Xd); PyBuffer_Release(&tau);
@@ -117,12 +157,11 @@ done:
 static PyObject *py_closure(PyObject *self, PyObject *args) {
     Py_buffer g, p, R, legs, pd = {0}, om = {0}, rates = {0};
     PyObject *pdo, *omo, *rateso, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*OOw*O", &g, &p, &R, &pdo, &omo, &legs, &rateso))
+    if (!PyArg_ParseTuple(args, "O&O&O&OOO&O", f64_in, &g, f64_in, &p, f64_in, &R, &pdo, &omo, f64_out, &legs, &rateso))
         return NULL;
     int with_rates = rateso != Py_None;
-    if (with_rates && (PyObject_GetBuffer(pdo, &pd, PyBUF_SIMPLE) < 0
-                       || PyObject_GetBuffer(omo, &om, PyBUF_SIMPLE) < 0
-                       || PyObject_GetBuffer(rateso, &rates, PyBUF_WRITABLE) < 0))
+    if (with_rates && (!get_f64(pdo, &pd, 0, "pd") || !get_f64(omo, &om, 0, "omega")
+                       || !get_f64(rateso, &rates, 1, "rates")))
         goto done;
     if (!need(&g, CLOSURE_NGEOM, "geometry") || !need(&p, 3, "p") || !need(&R, 9, "R")
         || !need(&legs, 18, "legs")
@@ -144,7 +183,7 @@ done:
 static PyObject *py_loop_drift(PyObject *self, PyObject *args) {
     Py_buffer g, legs, p, R;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*", &g, &legs, &p, &R)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&O&", f64_in, &g, f64_in, &legs, f64_in, &p, f64_in, &R)) return NULL;
     if (need(&g, CLOSURE_NGEOM, "geometry") && need(&legs, 18, "legs") && need(&p, 3, "p")
         && need(&R, 9, "R"))
         ret = PyFloat_FromDouble(closure_drift(g.buf, legs.buf, p.buf, R.buf));
@@ -155,10 +194,16 @@ static PyObject *py_loop_drift(PyObject *self, PyObject *args) {
 /* -- the closed-loop stage kernel --------------------------------------------------------- */
 typedef struct {
     PyObject_HEAD
-    Py_buffer geometry, model, law, traj;
-    int has_law, has_traj;
+    double geometry[CLOSURE_NGEOM], law[LAW_NPARAM_CTC], traj[4]; /* copies: nothing the
+                                                                     caller can change later */
+    int has_law, has_traj, ready;
     Stage stage;
 } KernelObject;
+
+static int kernel_ready(KernelObject *self) {
+    if (!self->ready) PyErr_SetString(PyExc_RuntimeError, "Kernel: not initialised");
+    return self->ready;
+}
 
 /* the reference argument of the kernel's methods: a time t [s] (the compiled precession),
  * an (18,) buffer, or None (held forces: no law). Returns 1 with ref set, 0 for None, -1 on
@@ -170,45 +215,56 @@ static int get_reference(KernelObject *self, PyObject *o, double *out, Py_buffer
             PyErr_SetString(PyExc_ValueError, "reference: a time needs the kernel's trajectory");
             return -1;
         }
-        stage_precession(self->traj.buf, PyFloat_AS_DOUBLE(o), out);
+        stage_precession(self->traj, PyFloat_AS_DOUBLE(o), out);
         return 1;
     }
-    if (PyObject_GetBuffer(o, view, PyBUF_SIMPLE) < 0) return -1;
+    if (!get_f64(o, view, 0, "ref")) return -1;
     if (!need(view, 18, "ref")) return -1;
     memcpy(out, view->buf, 18 * sizeof(double));
     return 1;
 }
 
-static void Kernel_dealloc(KernelObject *self) {
-    if (self->geometry.obj) PyBuffer_Release(&self->geometry);
-    if (self->model.obj) PyBuffer_Release(&self->model);
-    if (self->law.obj) PyBuffer_Release(&self->law);
-    if (self->traj.obj) PyBuffer_Release(&self->traj);
-    Py_TYPE(self)->tp_free((PyObject *)self);
-}
+static void Kernel_dealloc(KernelObject *self) { Py_TYPE(self)->tp_free((PyObject *)self); }
 
-/* Kernel(geometry, lagrange_params, law or None, precession or None) */
+/* Kernel(geometry, lagrange_params, law or None, precession or None): copies all four */
 static int Kernel_init(KernelObject *self, PyObject *args, PyObject *kwds) {
     PyObject *lawo, *trajo = Py_None;
-    if (!PyArg_ParseTuple(args, "y*y*O|O", &self->geometry, &self->model, &lawo, &trajo))
+    Py_buffer g = {0}, m = {0}, l = {0}, t = {0};
+    int rc = -1;
+    if (self->ready) {
+        PyErr_SetString(PyExc_RuntimeError, "Kernel: already initialised");
         return -1;
+    }
+    if (kwds != NULL && PyDict_Size(kwds) > 0) {
+        PyErr_SetString(PyExc_TypeError, "Kernel() takes positional arguments only");
+        return -1;
+    }
+    if (!PyArg_ParseTuple(args, "O&O&O|O", f64_in, &g, f64_in, &m, &lawo, &trajo)) return -1;
+    if (!need(&g, CLOSURE_NGEOM, "geometry") || !need(&m, LAGRANGE_NPARAM, "params")
+        || !all_finite(&g) || !all_finite(&m)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "Kernel: geometry and params "
+                                                                 "must be finite");
+        goto done;
+    }
     self->has_traj = trajo != Py_None;
-    if (self->has_traj) {
-        if (PyObject_GetBuffer(trajo, &self->traj, PyBUF_SIMPLE) < 0) return -1;
-        if (!need(&self->traj, 4, "precession")) return -1;
-    }
-    if (!need(&self->geometry, CLOSURE_NGEOM, "geometry")
-        || !need(&self->model, LAGRANGE_NPARAM, "params"))
-        return -1;
+    if (self->has_traj && (!get_f64(trajo, &t, 0, "precession") || !need(&t, 4, "precession")))
+        goto done;
     self->has_law = lawo != Py_None;
-    if (self->has_law) {
-        if (PyObject_GetBuffer(lawo, &self->law, PyBUF_SIMPLE) < 0) return -1;
-        if (!law_size_ok(&self->law)) return -1;
-    }
-    self->stage.geometry = self->geometry.buf;
-    lagrange_unpack(self->model.buf, &self->stage.model);
-    self->stage.law = self->has_law ? self->law.buf : NULL;
-    return 0;
+    if (self->has_law && (!get_f64(lawo, &l, 0, "law") || !law_size_ok(&l))) goto done;
+    memcpy(self->geometry, g.buf, sizeof self->geometry);
+    if (self->has_law) memcpy(self->law, l.buf, l.len);
+    if (self->has_traj) memcpy(self->traj, t.buf, sizeof self->traj);
+    self->stage.geometry = self->geometry;
+    lagrange_unpack(m.buf, &self->stage.model);
+    self->stage.law = self->has_law ? self->law : NULL;
+    self->ready = 1;
+    rc = 0;
+done:
+    if (g.obj) PyBuffer_Release(&g);
+    if (m.obj) PyBuffer_Release(&m);
+    if (l.obj) PyBuffer_Release(&l);
+    if (t.obj) PyBuffer_Release(&t);
+    return rc;
 }
 
 /* evaluate(ref, y, tau, v, qdot, X, Xd, R) -> ok: forces (the law's at ref — a time or an (18,)
@@ -217,7 +273,8 @@ static PyObject *Kernel_evaluate(KernelObject *self, PyObject *args) {
     PyObject *refo, *ret = NULL;
     Py_buffer ref = {0}, y, tau, v, qd, X, Xd, R;
     double refv[18];
-    if (!PyArg_ParseTuple(args, "Oy*w*w*w*w*w*w*", &refo, &y, &tau, &v, &qd, &X, &Xd, &R))
+    if (!kernel_ready(self)) return NULL;
+    if (!PyArg_ParseTuple(args, "OO&O&O&O&O&O&O&", &refo, f64_in, &y, f64_out, &tau, f64_out, &v, f64_out, &qd, f64_out, &X, f64_out, &Xd, f64_out, &R))
         return NULL;
     int got = self->has_law ? get_reference(self, refo, refv, &ref) : 0;
     if (got < 0) goto done;
@@ -230,7 +287,7 @@ static PyObject *Kernel_evaluate(KernelObject *self, PyObject *args) {
     if (!with_law) st.law = NULL;
     int rc = stage_evaluate(&st, with_law ? refv : NULL, y.buf, tau.buf, v.buf, qd.buf, X.buf,
                             Xd.buf, R.buf);
-    ret = PyBool_FromLong(rc == 0);
+    ret = PyBool_FromLong(rc == 0 && all_finite(&tau) && all_finite(&v));
 done:
     if (ref.obj) PyBuffer_Release(&ref);
     PyBuffer_Release(&y); PyBuffer_Release(&tau); PyBuffer_Release(&v); PyBuffer_Release(&qd);
@@ -243,8 +300,8 @@ static PyObject *Kernel_implicit(KernelObject *self, PyObject *args) {
     PyObject *refo, *ret = NULL;
     Py_buffer ref = {0}, r, A, Xd, y, tau, v, qd, X, R;
     double c, refv[18];
-    if (!PyArg_ParseTuple(args, "Oy*dy*w*w*w*w*w*w*w*", &refo, &r, &c, &A, &Xd, &y, &tau, &v,
-                          &qd, &X, &R))
+    if (!kernel_ready(self)) return NULL;
+    if (!PyArg_ParseTuple(args, "OO&dO&O&O&O&O&O&O&O&", &refo, f64_in, &r, &c, f64_in, &A, f64_out, &Xd, f64_out, &y, f64_out, &tau, f64_out, &v, f64_out, &qd, f64_out, &X, f64_out, &R))
         return NULL;
     int got = self->has_law ? get_reference(self, refo, refv, &ref) : 0;
     if (got < 0) goto done;
@@ -258,7 +315,7 @@ static PyObject *Kernel_implicit(KernelObject *self, PyObject *args) {
     if (!with_law) st.law = NULL;
     int it = stage_implicit(&st, with_law ? refv : NULL, r.buf, c, A.buf, Xd.buf, y.buf,
                             tau.buf, v.buf, qd.buf, X.buf, R.buf);
-    ret = PyLong_FromLong(it);
+    ret = PyLong_FromLong(it >= 0 && isfinite(c) && all_finite(&y) && all_finite(&tau) ? it : -1);
 done:
     if (ref.obj) PyBuffer_Release(&ref);
     PyBuffer_Release(&r); PyBuffer_Release(&A); PyBuffer_Release(&Xd); PyBuffer_Release(&y);
@@ -290,7 +347,7 @@ static PyTypeObject KernelType = {
 static PyObject *py_wrench(PyObject *self, PyObject *args) {
     Py_buffer R, th, d, w;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*", &R, &th, &d, &w)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&O&", f64_in, &R, f64_in, &th, f64_in, &d, f64_out, &w)) return NULL;
     if (need(&R, 9, "R") && need(&th, 3, "theta") && need(&d, 6, "d") && need(&w, 6, "out")) {
         stage_wrench(R.buf, th.buf, d.buf, w.buf);
         ret = Py_None;
@@ -305,7 +362,7 @@ static PyObject *py_precession(PyObject *self, PyObject *args) {
     Py_buffer tr, ref;
     double t;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*dw*", &tr, &t, &ref)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&dO&", f64_in, &tr, &t, f64_out, &ref)) return NULL;
     if (need(&tr, 4, "precession") && need(&ref, 18, "ref")) {
         stage_precession(tr.buf, t, ref.buf);
         ret = Py_None;
@@ -319,7 +376,7 @@ static PyObject *py_precession(PyObject *self, PyObject *args) {
 static PyObject *py_readout(PyObject *self, PyObject *args) {
     Py_buffer y, X, R, Xd;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*w*w*w*", &y, &X, &R, &Xd)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&O&", f64_in, &y, f64_out, &X, f64_out, &R, f64_out, &Xd)) return NULL;
     if (need(&y, STAGE_NY, "y") && need(&X, 6, "X") && need(&R, 9, "R") && need(&Xd, 6, "Xd")) {
         stage_readout(y.buf, X.buf, R.buf, Xd.buf);
         ret = Py_None;
@@ -333,7 +390,7 @@ static PyObject *py_readout(PyObject *self, PyObject *args) {
 static PyObject *py_close_loops(PyObject *self, PyObject *args) {
     Py_buffer g, q, out;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*w*", &g, &q, &out)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&", f64_in, &g, f64_in, &q, f64_out, &out)) return NULL;
     if (need(&g, CLOSURE_NGEOM, "geometry") && need(&q, 25, "q") && need(&out, 25, "out"))
         ret = PyFloat_FromDouble(closure_close(g.buf, q.buf, out.buf));
     PyBuffer_Release(&g); PyBuffer_Release(&q); PyBuffer_Release(&out);
@@ -344,14 +401,10 @@ static PyObject *py_close_loops(PyObject *self, PyObject *args) {
 static PyObject *py_bed_load(PyObject *self, PyObject *args) {
     Py_buffer bed, X, Xd, Q, pr = {0};
     PyObject *pro, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*O", &bed, &X, &Xd, &Q, &pro)) return NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O", f64_in, &bed, f64_in, &X, f64_in, &Xd, f64_out, &Q, &pro)) return NULL;
     const double *b = bed.buf;
-    Py_ssize_t len = bed.len / (Py_ssize_t)sizeof(double);
-    if (len < BED_HEADER || len != bed_size((long)b[0], (long)b[1]) || b[1] < 1) {
-        PyErr_SetString(PyExc_ValueError, "bed: not a packed bed vector (see bed.h)");
-        goto done;
-    }
-    if (pro != Py_None && PyObject_GetBuffer(pro, &pr, PyBUF_WRITABLE) < 0) goto done;
+    if (!bed_ok(b, bed.len / (Py_ssize_t)sizeof(double))) goto done;
+    if (pro != Py_None && !get_f64(pro, &pr, 1, "pressure")) goto done;
     if (need(&X, 6, "X") && need(&Xd, 6, "Xd") && need(&Q, 6, "Q")
         && (pro == Py_None || need(&pr, (Py_ssize_t)b[0], "pressure"))) {
         bed_load(b, X.buf, Xd.buf, Q.buf, pro == Py_None ? NULL : pr.buf);
