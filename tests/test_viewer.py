@@ -110,6 +110,25 @@ def test_exaggeration_magnifies_the_motion_about_the_reference_centre(offline, s
     np.testing.assert_allclose(b[key][:3, 3] - centre, 10 * (a[key][:3, 3] - centre), atol=1e-12)
 
 
+def test_exaggeration_magnifies_every_coordinate_of_the_drawn_pose(offline, short_run):
+    # the drawn mantle is at centre + 10·(X − centre) in position and in orientation
+    from crusher_pin.rotations import rpy_matrix
+
+    X = short_run.X[-1]
+    centre = short_run.X_d.mean(axis=0)
+    offline.prepare(short_run, 1.0)
+    key = next(k for k in offline.node_transforms(X) if k.endswith("mantle_0"))
+    a = offline.node_transforms(X)[key]
+    offline.prepare(short_run, 10.0)
+    b = offline.node_transforms(X)[key]
+    shown = centre + 10 * (X - centre)
+    local = rpy_matrix(X[3:]).T @ a[:3, :3]  # the mesh's own placement in the mantle frame
+    np.testing.assert_allclose(b[:3, :3], rpy_matrix(shown[3:]) @ local, atol=1e-12)
+    offset = a[:3, 3] - X[:3]  # the mesh origin relative to O1, in base axes at X
+    np.testing.assert_allclose(b[:3, 3], shown[:3] + rpy_matrix(shown[3:]) @ (
+        rpy_matrix(X[3:]).T @ offset), atol=1e-12)
+
+
 def test_show_accepts_a_ghost_and_forces(offline, params):
     offline.show(params.home_pose, params.home_pose + np.array([0, 0.01, 0, 0.02, 0, 0]),
                  forces=np.linspace(300, 500, 6))
