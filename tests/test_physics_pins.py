@@ -63,7 +63,7 @@ def _finite_differences(law, t, X, Xd, ref, h=1e-7):
     lambda m: ComputedTorqueController(m, Kp=[400, 380, 360, 340, 320, 300],
                                        Kd=[30, 35, 40, 45, 50, 55]),
     lambda m: RobustController(m),
-], ids=["ctc unequal gains", "robust"])
+], ids=["ctc-unequal-gains", "robust"])
 def test_each_laws_derivatives_match_finite_differences(models, params, backend, make):
     # ∂τ/∂Ẋ with Kd ≠ Kp (a C twin computing it with Kp would pass every test at Kp = Kd)
     law = make(models[backend])

@@ -39,7 +39,7 @@ MUTATIONS = [
      "fac = *err > 0 ? safety * pow(tol / *err, 1.0 / (e->order + 1)) : grow;",
      ["tests/test_engine.py"]),
     ("the embedded error estimate's weights", "crusher_pin/integrators.py",
-     "np.array([1 / 4, 0, 3 / 4, 0, 0]),", "np.array([1 / 4, 0, 3 / 4 - 1e-3, 1e-3, 0]),",
+     "np.array([1 / 4, 0, 3 / 4, 0, 0]),", "np.array([1 / 4, 1 / 4, 1 / 2, 0, 0]),",
      ["tests/test_physics_pins.py"]),
     ("the viewer's exaggeration applied to positions only", "crusher_pin/viewer.py",
      "return self.centre + self.exaggerate * (np.asarray(X, dtype=float) - self.centre)",
