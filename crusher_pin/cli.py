@@ -145,6 +145,16 @@ def _check_workers(args) -> None:
     if args.workers is not None and args.scheduler is not None:
         raise _UsageError("--workers sizes a local cluster; with --scheduler the cluster's own "
                           "workers run the study")
+    if args.workers is not None:
+        from .study.engine import default_workers, max_workers
+
+        if args.workers > max_workers():
+            raise _UsageError(f"--workers {args.workers} is more than this machine can run: at "
+                              f"most {max_workers()} ({default_workers()} cores × 4, and ~250 "
+                              f"MiB of free memory each)")
+    timeout = getattr(args, "worker_timeout", None)
+    if timeout is not None and not (0 < timeout <= 86400):
+        raise _UsageError(f"--worker-timeout {timeout:g} must be in (0, 86400] s")
 
 
 def _study(args) -> int:
@@ -153,6 +163,7 @@ def _study(args) -> int:
     _check_workers(args)
     spec = study.load_spec(args.spec)  # checked before any folder is made or cluster started
     res = study.run(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                    worker_timeout=args.worker_timeout,
                     progress=not args.quiet)
     tp = res.throughput
     print(f"{spec.name}: {len(res.table)} runs ({tp.computed} computed, {tp.reused} reused, "
@@ -305,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local Dask worker processes (default: one per core)")
     p.add_argument("--scheduler", default=None,
                    help="address of a running Dask scheduler, e.g. tcp://10.0.0.1:8786")
+    p.add_argument("--worker-timeout", type=float, default=None, metavar="SECONDS",
+                   help="end the study when the cluster has had no worker this long (60)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_study)
     p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo) or URDF")

@@ -61,10 +61,16 @@ def load_spec(spec: str | Path | dict | StudySpec) -> StudySpec:
 
 
 def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | None = None,
-        scheduler: str | None = None, progress: bool = True) -> StudyResult:
+        scheduler: str | None = None, progress: bool = True,
+        worker_timeout: float | None = None) -> StudyResult:
     """Carry out a study and write its results into ``out`` (see the module docstring).
 
-    Runs stored in ``out`` by an earlier invocation are not computed again. A run the machine
+    Runs stored in ``out`` by an earlier invocation are not computed again when their id
+    matches: the id names every setting the row depends on (canonical: ``3`` is ``3.0``, a
+    default given explicitly is the default) and the package's version, code and parameter
+    file, so a row computed by other code or for other settings is computed again. A cluster
+    with no worker for ``worker_timeout`` [s] (default 60) ends the study with what is
+    stored. A run the machine
     cannot do is recorded with ``status = "failed"``; runs that could not be computed at all
     (a task that raised, a worker lost too often) raise :class:`StudyError` after the rest is
     stored and reported.
@@ -75,6 +81,11 @@ def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | Non
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
         raise StudyError(f"workers = {workers!r} must be an integer >= 1")
+    if worker_timeout is None:
+        worker_timeout = engine.WORKER_TIMEOUT
+    if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not (
+            0 < worker_timeout <= 86400):
+        raise StudyError(f"worker_timeout = {worker_timeout!r} must be a time in (0, 86400] s")
     out = io.output_folder(out)
     runs = spec.runs()
     rows = store.stored(out, runs, spec.keep_series)
@@ -82,10 +93,13 @@ def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | Non
     if progress:
         import sys
 
-        print(f"{spec.name}: {len(runs)} runs, {len(runs) - len(todo)} already stored in {out}",
+        stale = store.others(out, {r.run_id for r in runs})
+        print(f"{spec.name}: {len(runs)} runs, {len(runs) - len(todo)} already stored in {out}"
+              + (f" ({stale} stored by other code or settings are not reused)" if stale else ""),
               file=sys.stderr)
     earlier = engine.computed_by(out, spec)
-    new, tp = engine.execute(spec, out, runs, todo, workers, scheduler, progress)
+    new, tp = engine.execute(spec, out, runs, todo, workers, scheduler, progress,
+                             float(worker_timeout))
     rows.update(new)
     frame = store.table(spec, runs, rows)
     tp.failed = int((frame["status"] != "ok").sum()) if len(frame) else 0

@@ -58,6 +58,7 @@ class Throughput:
     submitted: float = 0.0  # wall-clock time of the first submission [s]
     finished: float = 0.0  # wall-clock time the last result arrived [s]
     saved_breakdown: dict | None = None  # a breakdown read back from study.json
+    stale: int = 0  # runs stored in the folder by other code or settings (not reused)
 
     @classmethod
     def from_dict(cls, d: dict) -> Throughput:
@@ -66,7 +67,7 @@ class Throughput:
                    failed=d["failed"], workers=d["workers"], startup=d["startup_s"],
                    wall=d["wall_s"], compute=d["compute_s"], build=d["build_s"],
                    simulated=d["simulated_s"], worker_memory=d.get("worker_memory_bytes", 0),
-                   saved_breakdown=d["breakdown"])
+                   saved_breakdown=d["breakdown"], stale=d.get("stale", 0))
 
     @property
     def runs_per_second(self) -> float:
@@ -113,7 +114,7 @@ class Throughput:
                 "build_s": self.build, "simulated_s": self.simulated,
                 "runs_per_s": self.runs_per_second, "simulated_s_per_wall_s": self.speed,
                 "overhead": self.overhead, "breakdown": self.breakdown(),
-                "worker_memory_bytes": self.worker_memory}
+                "worker_memory_bytes": self.worker_memory, "stale": self.stale}
 
 
 class _Progress:
@@ -171,9 +172,19 @@ class _WarmUp(WorkerPlugin):
         warm_up()
 
 
-def connect(workers: int | None = None, scheduler: str | None = None, quiet: bool = True):
+def max_workers() -> int:
+    """The most local workers a study may start: four per core, and as many as the
+    available memory holds at ~250 MiB a worker."""
+    import psutil
+
+    return max(1, min(4 * default_workers(), psutil.virtual_memory().available // (250 << 20)))
+
+
+def connect(workers: int | None = None, scheduler: str | None = None, quiet: bool = True,
+            worker_timeout: float = WORKER_TIMEOUT):
     """A Dask client and what to close after: a new ``LocalCluster`` of ``workers`` processes
-    with one thread each, or the scheduler at ``scheduler`` (answer within 10 s)."""
+    with one thread each, or the scheduler at ``scheduler`` (answer within 10 s, a worker
+    within ``worker_timeout`` [s])."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -187,15 +198,20 @@ def connect(workers: int | None = None, scheduler: str | None = None, quiet: boo
             raise StudyError(f"cannot reach the Dask scheduler at {scheduler!r} within "
                              f"{CONNECT_TIMEOUT:g} s: {first}") from None
         try:
-            client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+            client.wait_for_workers(1, timeout=worker_timeout)
         except (TimeoutError, OSError):
             client.close()
             raise StudyError(f"the Dask scheduler at {scheduler} has no workers (waited "
-                             f"{WORKER_TIMEOUT:g} s)") from None
+                             f"{worker_timeout:g} s)") from None
         return client, [client]
     n = default_workers() if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise StudyError(f"workers = {workers!r} must be an integer >= 1")
+    limit = max_workers()
+    if n > limit:
+        raise StudyError(f"workers = {n} is more than this machine can run: at most {limit} "
+                         f"({default_workers()} cores × 4, and ~250 MiB of free memory each); "
+                         f"a bigger cluster is a scheduler address (--scheduler)")
     import dask
 
     with dask.config.set(WORKER_CONFIG):  # the nannies hand the config to their workers
@@ -214,35 +230,37 @@ def connect(workers: int | None = None, scheduler: str | None = None, quiet: boo
 
 
 def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], workers, scheduler,
-            progress: bool) -> tuple[dict, Throughput]:
+            progress: bool, worker_timeout: float = WORKER_TIMEOUT) -> tuple[dict, Throughput]:
     """Compute ``todo`` on Dask, storing each result as it arrives; return the new rows and the
     throughput. Raises :class:`StudyInterrupted` on Ctrl-C (after stopping the cluster)."""
-    from distributed import as_completed
-
     from .task import execute as run_job
-    from .task import model_digest
+    from .task import identity
 
-    tp = Throughput(runs=len(runs), reused=len(runs) - len(todo))
+    tp = Throughput(runs=len(runs), reused=len(runs) - len(todo),
+                    stale=store.others(out, {r.run_id for r in runs}))
     rows: dict = {}
     if not todo:
         return rows, tp
     t0 = time.perf_counter()
-    client, closing = connect(workers, scheduler, quiet=not progress)
+    client, closing = connect(workers, scheduler, quiet=not progress,
+                              worker_timeout=worker_timeout)
     bar, interrupted = None, False
     try:
         client.register_plugin(_WarmUp(), name=_WarmUp.name)
         tp.workers = _connected(client)
         tp.startup = time.perf_counter() - t0
         by_key = {}
-        model_digest()  # the run ids' model part, computed here once
+        identity()  # the run ids' code and model parts, computed here once
         t1 = time.perf_counter()
         tp.submitted = time.time()
         for r in todo:
-            fut = client.submit(run_job, r.job(spec.t_from, spec.keep_series),
+            fut = client.submit(run_job, r.job(),
                                 key=f"crusher-run-{r.run_id}", retries=RETRIES)
             by_key[fut.key] = (r, fut)
         bar = _Progress(len(runs), tp.reused, progress, spec.name)
-        for fut in as_completed([f for _, f in by_key.values()]):
+        for fut in _completed(client, [f for _, f in by_key.values()], worker_timeout,
+                              lambda: (f"{tp.reused + tp.computed} of {len(runs)} runs are "
+                                       f"stored in {out}")):
             run, _ = by_key[fut.key]
             try:
                 got = fut.result()
@@ -288,6 +306,33 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
                 except (Exception, KeyboardInterrupt):  # noqa: BLE001, S110 - going away anyway
                     pass
     return rows, tp
+
+
+POLL = 2.0  # [s] how often a study that waits for results looks at its cluster
+
+
+def _completed(client, futures: list, worker_timeout: float, stored):
+    """The futures as they complete; a :class:`StudyError` when the cluster has had no
+    worker for ``worker_timeout`` [s] (``stored()`` says what is kept)."""
+    from distributed import wait
+
+    pending, alone = set(futures), None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        yield from done
+        if done or not pending:
+            alone = None
+            continue
+        if _connected(client) > 0:
+            alone = None
+        elif alone is None:
+            alone = time.perf_counter()
+        elif time.perf_counter() - alone > worker_timeout:
+            raise StudyError(f"the cluster has had no worker for {worker_timeout:g} s: "
+                             f"{stored()}; run the same study again when it has workers")
 
 
 def _connected(client) -> int:

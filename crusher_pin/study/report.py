@@ -544,7 +544,9 @@ def _throughput(frame, tp: Throughput, reused_now: bool) -> list[str]:
     if tp.computed:
         lines.append(
             f"{'That' if reused_now else 'This'} invocation computed {tp.computed} runs "
-            f"({tp.reused} were already stored) on "
+            f"({tp.reused} were already stored"
+            + (f"; {tp.stale} stored by other code or settings were not reused" if tp.stale
+               else "") + ") on "
             f"{tp.workers} worker(s) in {tp.wall:.1f} s after {tp.startup:.1f} s of start-up: "
             f"**{tp.runs_per_second:.3g} runs/s, {tp.speed:.3g} simulated seconds per wall "
             f"second**. The workers simulated for {tp.compute:.1f} s; on top of that, as "

@@ -31,6 +31,7 @@ them (:attr:`Run.run_id`), so a study can be resumed and never runs twice.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -75,6 +76,7 @@ REPORTS = ("auto", "paper", "crushing")
 #: a grid value meaning "this setting's default" (e.g. control_rate: the continuous law)
 DEFAULT = "default"
 DOFS = ("x", "y", "z", "alpha", "beta", "gamma")
+MAX_SAMPLES = 100_000  # Monte Carlo samples or Sobol' base samples of one study
 
 
 @dataclass(frozen=True)
@@ -99,31 +101,51 @@ class Variable:
 
 @dataclass(frozen=True)
 class Run:
-    """One simulation of a study: its controller, its settings, its plant and, for the
-    table, the values of the varied names (as written in the spec)."""
+    """One simulation of a study: its controller, its settings, its plant, how its row is
+    measured (``t_from`` [s], ``keep_series``) and, for the table, the values of the varied
+    names (as written in the spec)."""
 
     controller: str
     settings: dict
     plant: dict
     values: dict
     label: str = ""
+    t_from: float = 1.0
+    keep_series: bool = False
 
-    @property
+    @functools.cached_property
     def run_id(self) -> str:
-        """16 hex digits of the SHA-256 of the run's canonical settings and of the parameter
-        file (the nominal machine)."""
-        from .task import model_digest
+        """16 hex digits of the SHA-256 of everything the run's row depends on, in canonical
+        form: every setting of the run's :class:`~crusher_pin.SimulationConfig` as the config
+        resolves it (so ``3`` and ``3.0``, an explicit default and ``"default"`` are one run;
+        the tolerance as the integrator gets it), the plant, ``t_from``, ``keep_series``, and
+        the package's version, code and parameter file (:func:`.task.identity`)."""
+        from .task import identity
 
-        text = json.dumps({"controller": self.controller, "settings": self.settings,
-                           "plant": self.plant, "model": model_digest()}, sort_keys=True,
-                          default=float)
+        cfg = SimulationConfig(controller=self.controller, **self.settings)
+        config = dataclasses.asdict(cfg)
+        config["tolerance"] = cfg.step_tolerance
+        text = json.dumps({"config": config, "plant": self.plant, "t_from": float(self.t_from),
+                           "keep_series": bool(self.keep_series), "identity": identity()},
+                          sort_keys=True, default=_canonical)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-    def job(self, t_from: float, keep_series: bool) -> dict:
+    def job(self) -> dict:
         """What a worker needs (plain data: it crosses process and machine boundaries)."""
+        from .task import identity
+
         return {"run_id": self.run_id, "controller": self.controller,
-                "settings": dict(self.settings), "plant": dict(self.plant), "t_from": t_from,
-                "keep_series": keep_series}
+                "settings": dict(self.settings), "plant": dict(self.plant),
+                "t_from": self.t_from, "keep_series": self.keep_series, "identity": identity()}
+
+
+def _canonical(value):
+    """JSON for what json does not know: numbers as floats, arrays as lists."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (numbers.Real, np.generic)):
+        return float(value)
+    raise TypeError(f"cannot hash a setting of type {type(value).__name__}")
 
 
 @dataclass
@@ -188,6 +210,11 @@ class StudySpec:
                 raise ConfigurationError(f"{where}: {key} = {value!r} must be an integer")
         if kind in ("monte_carlo", "sobol") and samples <= 0:
             raise ConfigurationError(f"{where}: samples = {samples} must be > 0 for kind {kind!r}")
+        if kind in ("monte_carlo", "sobol") and samples > MAX_SAMPLES:
+            raise ConfigurationError(
+                f"{where}: samples = {samples} is more than the {MAX_SAMPLES:,} a study may "
+                f"draw: it would expand into at least {samples:,} runs per controller (each "
+                f"~0.1-10 s of a core and ~1.5 kB stored) before any is computed")
         keep = study.pop("keep_series", False)
         if not isinstance(keep, bool):
             raise ConfigurationError(f"{where}: keep_series = {keep!r} must be true or false")
@@ -262,10 +289,13 @@ class StudySpec:
         if self.kind == "grid":
             return [dict(zip(names, combo))
                     for combo in itertools.product(*(self.vary[n].values for n in names))]
-        if self.kind == "monte_carlo":
-            rng = np.random.default_rng(self.seed)
-            draws = {n: self.vary[n].sample(rng, self.samples) for n in names}
-            return [{n: float(draws[n][k]) for n in names} for k in range(self.samples)]
+        if self.kind == "monte_carlo":  # sample k is drawn from its own stream: the same
+            # machine whatever the number of samples, so a study extended reuses its runs
+            out = []
+            for k in range(self.samples):
+                rng = np.random.default_rng([self.seed, k])
+                out.append({n: float(self.vary[n].sample(rng, 1)[0]) for n in names})
+            return out
         if self.kind == "sobol":
             from SALib.sample import sobol as sobol_sample
 
@@ -322,7 +352,7 @@ class StudySpec:
                     raise ConfigurationError(f"{self.source}: t_from = {self.t_from:g} s leaves "
                                              f"nothing of a {cfg.duration:g} s run to measure")
                 values = {n: (None if v == DEFAULT else v) for n, v in point.items()}
-                run = Run(c, settings, plant, values, label)
+                run = Run(c, settings, plant, values, label, self.t_from, self.keep_series)
                 if run.run_id not in seen:  # a repeated grid value is one run, not two
                     seen.add(run.run_id)
                     out.append(run)

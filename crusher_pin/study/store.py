@@ -62,6 +62,16 @@ def stored(out: Path, runs: list[Run], keep_series: bool) -> dict[str, dict]:
     return done
 
 
+def others(out: Path, ids: set) -> int:
+    """How many runs stored in ``out`` are none of ``ids`` (other settings, or rows computed
+    by other code: their ids name the code)."""
+    folder = out / "runs"
+    if not folder.is_dir():
+        return 0
+    return sum(1 for p in folder.glob("*.json") if not p.name.startswith(".")
+               and p.stem not in ids)
+
+
 def store(out: Path, run: Run, row: dict, result=None) -> None:
     """Keep one finished run: its series first (if any), then its row."""
     if result is not None:

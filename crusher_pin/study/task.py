@@ -15,10 +15,11 @@ import socket
 import time
 from collections import OrderedDict
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
-from ..errors import CrusherError
+from ..errors import CrusherError, StudyError
 from ..parameters import DEFAULT_PARAMETER_FILE, CrusherParameters
 from .spec import DOFS
 
@@ -34,6 +35,30 @@ def model_digest() -> str:
     """12 hex digits of the SHA-256 of the parameter file: part of every run's identity, so
     runs stored under another set of parameters are not taken for this one's."""
     return hashlib.sha256(DEFAULT_PARAMETER_FILE.read_bytes()).hexdigest()[:12]
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """12 hex digits of the SHA-256 of the package's version and of every source file that
+    computes a row (``crusher_pin/**/*.py`` and the compiled twins' C sources): part of every
+    run's identity, so rows computed by other code are not reused."""
+    from .. import __version__
+
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(__version__.encode())
+    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h")
+                       and "__pycache__" not in p.parts):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def identity() -> dict:
+    """What a row depends on besides its settings: the package version, the code and the
+    parameter file (digests)."""
+    from .. import __version__
+
+    return {"version": __version__, "code": code_digest(), "model": model_digest()}
 
 
 @lru_cache(maxsize=1)
@@ -115,6 +140,12 @@ def execute(job: dict) -> dict:
     """
     from ..simulation import simulate
 
+    wanted, mine = job.get("identity"), identity()
+    if wanted is not None and wanted != mine:  # a worker on other code: refuse, do not guess
+        raise StudyError(f"this worker runs crusher-pin {mine['version']} (code {mine['code']}, "
+                         f"parameters {mine['model']}) but the study was made by "
+                         f"{wanted['version']} (code {wanted['code']}, parameters "
+                         f"{wanted['model']}): install the same version on every worker")
     row: dict = {"run_id": job["run_id"], "status": "ok", "message": ""}
     started = time.time()
     out: dict = {"row": row, "result": None, "timing": None}
@@ -154,4 +185,4 @@ def warm_up() -> str:
     import crusher_pin.simulation  # noqa: F401
 
     nominal()
-    return model_digest()
+    return code_digest()

@@ -1,0 +1,101 @@
+"""A study's second run: run ids that name everything a row depends on (canonical settings,
+t_from, the code), Monte Carlo samples that extend, a cluster without workers that ends,
+and limits checked before any work."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from crusher_pin.cli import main
+from crusher_pin.errors import ConfigurationError, StudyError
+from crusher_pin.study import task
+from crusher_pin.study.spec import MAX_SAMPLES, StudySpec
+
+
+def ids(study: dict, vary: dict | None = None) -> list[str]:
+    raw = {"study": {"kind": "grid", "controllers": ["robust"], **study},
+           "vary": vary or {"disturbance_amplitude": [1.0]}}
+    return [r.run_id for r in StudySpec.from_dict(raw).runs()]
+
+
+def test_t_from_and_kept_series_are_part_of_the_id():
+    base = ids({"duration": 3.0})
+    assert ids({"duration": 3.0, "t_from": 2.0}) != base
+    assert ids({"duration": 3.0, "keep_series": True}) != base
+
+
+def test_equal_settings_written_differently_are_one_run():
+    base = ids({"duration": 3.0})
+    assert ids({"duration": 3}) == base  # 3 and 3.0
+    assert ids({"duration": 3.0, "dt": 0.005}) == base  # an explicit default
+    assert ids({"duration": 3.0, "tolerance": 1e-7}) == base  # the default tolerance
+    assert ids({"duration": 3.0}, {"disturbance_amplitude": [1.0], "control_rate": ["default"]}
+               ) == base  # "default" is the setting's default
+    assert ids({"duration": 3.0, "dt": 0.0025}) != base
+
+
+def test_a_row_from_other_code_is_not_reused(monkeypatch):
+    base = ids({"duration": 3.0})
+    mine = task.identity()
+    monkeypatch.setattr(task, "identity", lambda: {**mine, "code": "0" * 12})
+    assert ids({"duration": 3.0}) != base
+    # a worker on other code refuses the job instead of computing a row for it
+    run = StudySpec.from_dict({"study": {"kind": "grid", "duration": 3.0},
+                               "vary": {"disturbance_amplitude": [1.0]}}).runs()[0]
+    job = {**run.job(), "identity": {**mine, "version": "0.0.0"}}
+    monkeypatch.undo()
+    with pytest.raises(StudyError, match="install the same version on every worker"):
+        task.execute(job)
+
+
+def test_the_code_digest_covers_the_sources():
+    digest = task.code_digest()
+    assert len(digest) == 12 and task.identity()["code"] == digest
+
+
+def test_a_monte_carlo_study_extended_reuses_its_samples():
+    def mc(n):
+        raw = {"study": {"kind": "monte_carlo", "samples": n, "seed": 3, "duration": 2.0},
+               "vary": {"plant.mantle_mass_factor": {"uniform": [0.9, 1.1]},
+                        "plant.hinge_error": {"normal": [0.0, 1e-4]}}}
+        return [r.run_id for r in StudySpec.from_dict(raw).runs()]
+
+    small, large = mc(5), mc(10)
+    assert large[:5] == small and len(set(large)) == 10
+
+
+def test_a_cluster_without_workers_ends_within_the_timeout():
+    from distributed import Client, LocalCluster
+
+    from crusher_pin.study import engine
+
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        fut = client.submit(sum, [1, 2], key="never-computed")
+        t0 = time.perf_counter()
+        with pytest.raises(StudyError, match=r"no worker for 3 s: 0 of 1 runs are stored"):
+            list(engine._completed(client, [fut], 3.0, lambda: "0 of 1 runs are stored"))
+        assert time.perf_counter() - t0 < 3.0 + 3 * engine.POLL
+        # and a scheduler that has none at all is refused at the start
+        with pytest.raises(StudyError, match="has no workers .waited 1 s"):
+            engine.connect(scheduler=cluster.scheduler_address, worker_timeout=1.0)
+
+
+def test_limits_are_checked_before_any_work(tmp_path, capsys):
+    raw = {"study": {"kind": "monte_carlo", "samples": 10**9},
+           "vary": {"plant.mantle_mass_factor": {"uniform": [0.9, 1.1]}}}
+    with pytest.raises(ConfigurationError, match=f"more than the {MAX_SAMPLES:,}"):
+        StudySpec.from_dict(raw)
+    from crusher_pin.study import engine
+
+    with pytest.raises(StudyError, match="more than this machine can run"):
+        engine.connect(workers=10**6)
+    out = tmp_path / "never"
+    assert main(["study", "disturbance_grid", "--out", str(out), "--workers", "1000000"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "more than this machine can run" in err
+    assert not out.exists()
+    assert main(["study", "disturbance_grid", "--out", str(out), "--worker-timeout", "0"]) == 2
+    assert not out.exists()
