@@ -99,3 +99,50 @@ def test_limits_are_checked_before_any_work(tmp_path, capsys):
     assert not out.exists()
     assert main(["study", "disturbance_grid", "--out", str(out), "--worker-timeout", "0"]) == 2
     assert not out.exists()
+
+
+def _synthetic(spec, error):
+    """The spec's table with every run ok and RMS errors error(point) (same for each DOF)."""
+    from crusher_pin.study import store
+
+    runs = spec.runs()
+    rows = {}
+    for r in runs:
+        e = error(r.values)
+        rows[r.run_id] = {"status": "ok", "message": "", "wall_time": 0.1, "build_time": 0.0,
+                          "peak_force": 1.0, "loop_drift": 0.0, "steps": 1, "duration": 2.0,
+                          **{f"rms_{d}": e for d in DOFS}, **{f"max_{d}": e for d in DOFS}}
+    return store.table(spec, runs, rows)
+
+
+DOFS = ("x", "y", "z", "alpha", "beta", "gamma")
+
+
+def test_the_monte_carlo_report_sees_a_v_shaped_effect(tmp_path):
+    # error = |m − 1|: the plain rank correlation reads ~0, the one of |m − median| ~1
+    from crusher_pin.study import report
+
+    spec = StudySpec.from_dict({"study": {"kind": "monte_carlo", "samples": 60, "seed": 2,
+                                          "controllers": ["robust"], "duration": 2.0},
+                                "vary": {"plant.mantle_mass_factor": {"uniform": [0.8, 1.2]}}})
+    frame = _synthetic(spec, lambda v: 1e-6 + abs(v["plant.mantle_mass_factor"] - 1.0))
+    lines, _ = report._monte_carlo(tmp_path, spec, frame, frame)
+    row = next(x for x in lines if x.startswith("| robust | `plant.mantle_mass_factor`"))
+    plain, away = (float(v) for v in row.split("|")[3].split(","))
+    assert abs(plain) < 0.3 and away > 0.9  # measured: 0.08 and 0.93 (60 samples)
+
+
+def test_sobol_intervals_are_bootstrap_percentiles_inside_zero_one():
+    from crusher_pin.study.report import sobol_indices
+
+    spec = StudySpec.from_dict({"study": {"kind": "sobol", "samples": 64, "seed": 4,
+                                          "controllers": ["robust"], "duration": 2.0},
+                                "vary": {"plant.mantle_mass_factor": {"uniform": [0.8, 1.2]},
+                                         "plant.leg_mass_factor": {"uniform": [0.5, 1.5]}}})
+    # the error depends on the mantle only: ST ≈ (1, 0)
+    frame = _synthetic(spec, lambda v: v["plant.mantle_mass_factor"] ** 2)
+    s = sobol_indices(spec, frame, "robust", "rms_z")
+    assert s["ST"][0] == pytest.approx(1.0, abs=0.05) and abs(s["ST"][1]) < 0.02
+    for key in ("S1", "ST"):
+        assert (0 <= s[f"{key}_low"]).all() and (s[f"{key}_high"] <= 1).all()
+        assert (s[f"{key}_low"] <= s[f"{key}_high"]).all()

@@ -242,7 +242,8 @@ def _studies(results: Path) -> list[str]:
         f"- **Plant Monte Carlo** (`crusher-pin study plant_monte_carlo`, {spec.samples} machines × "
         f"2 controllers holding the nominal model, 3 s runs): P(RMS ≤ "
         f"{1e6 * spec.thresholds['z']:g} µm in z, ≤ {1e6 * spec.thresholds['alpha']:g} µrad in α) "
-        f"with 95 % intervals: {', '.join(parts)}; the robust z error ranges "
+        f"with 95 % intervals: {', '.join(parts)} (thresholds declared in the spec before the "
+        f"draws: {spec.thresholds_source.split(':')[0]}); the robust z error ranges "
         f"{1e6 * rz.min():.3g}–{1e6 * rz.max():.3g} µm over the machines, "
         f"{int((mc['status'] != 'ok').sum())} runs failed.")
     sb = table("sobol_robust")
@@ -253,7 +254,8 @@ def _studies(results: Path) -> list[str]:
         st[o] = s_["ST"]
         order = [int(i) for i in sorted(range(len(spec.vary)), key=lambda i: -s_["ST"][i])][:2]
         txt.append(f"{sym}: " + ", ".join(
-            f"`{list(spec.vary)[i][6:]}` ST {s_['ST'][i]:.2f} ± {s_['ST_conf'][i]:.2f}"
+            f"`{list(spec.vary)[i][6:]}` ST {s_['ST'][i]:.2f} [{s_['ST_low'][i]:.2f}, "
+            f"{s_['ST_high'][i]:.2f}]"
             for i in order))
     out.append(
         f"- **Sobol' sensitivity** of the robust controller (`crusher-pin study sobol_robust`, "

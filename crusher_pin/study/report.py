@@ -26,6 +26,7 @@ from .spec import DOFS, StudySpec
 UNITS = {"x": ("µm", 1e6), "y": ("µm", 1e6), "z": ("µm", 1e6), "alpha": ("µrad", 1e6),
          "beta": ("µrad", 1e6), "gamma": ("µrad", 1e6)}
 SYMBOL = {"x": "x", "y": "y", "z": "z", "alpha": "α", "beta": "β", "gamma": "γ"}
+SOBOL_RESAMPLES = 1000  # bootstrap resamples of a Sobol' index's interval
 COLORS = {"ctc": "tab:red", "robust": "tab:blue"}
 #: units of the names a study varies, for axes
 NAME_UNITS = {"disturbance_amplitude": "× the paper's", "disturbance_frequency": "rad/s",
@@ -398,17 +399,25 @@ def _monte_carlo(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list
     names = [n for n in spec.vary if ok[n].nunique() > 1]
     if names:
         lines += ["## What moves the errors", "",
-                  "Spearman rank correlation of each varied name with each RMS error (|ρ| "
-                  "near 1: the name orders the error; near 0: it does not).", "",
-                  "| controller | name | " + " | ".join(SYMBOL[d] for d in DOFS) + " |",
+                  "Two Spearman rank correlations of each varied name x with each RMS error: "
+                  "ρ(x), which sees an error that grows or falls with x, and ρ(|x − median x|), "
+                  "which sees one that grows away from the middle of x's range either way (a "
+                  "V-shaped effect, which ρ(x) reads as none). |ρ| near 1: the name orders the "
+                  "error; both near 0: it does not, as far as ranks can tell (the Sobol' "
+                  "study gives variance shares).", "",
+                  "| controller | name | " + " | ".join(
+                      f"{SYMBOL[d]}: ρ(x), ρ(abs(x − med))" for d in DOFS) + " |",
                   "|---|---|" + "---|" * len(DOFS)]
         for c in spec.controllers:
             sub = ok[ok["controller"] == c]
-            ranks = sub[names + [f"rms_{d}" for d in DOFS]].rank()
-            corr = ranks.corr()
+            errors = [f"rms_{d}" for d in DOFS]
+            corr = sub[names + errors].rank().corr()
+            away = sub[names].sub(sub[names].median()).abs()
+            corr_away = away.join(sub[errors]).rank().corr()
             for n in names:
                 lines.append(f"| {c} | `{n}` | " + " | ".join(
-                    f"{corr.loc[n, f'rms_{d}']:+.2f}" for d in DOFS) + " |")
+                    f"{corr.loc[n, e]:+.2f}, {corr_away.loc[n, e]:+.2f}" for e in errors)
+                    + " |")
         lines.append("")
     fig = _ecdf(out, spec, frame, ok)
     lines += [f"![ECDF]({fig.name})", ""]
@@ -446,15 +455,31 @@ def _ecdf(out: Path, spec: StudySpec, frame, ok) -> Path:
 
 # -- Sobol ------------------------------------------------------------------------------------
 def sobol_indices(spec: StudySpec, frame, controller: str, output: str) -> dict:
-    """SALib's Sobol' indices (S1, S1_conf, ST, ST_conf per name) of one output of one
-    controller; the rows must be in the spec's sample order and all ok."""
+    """SALib's Sobol' indices (S1, ST per name) of one output of one controller, with 95 %
+    bootstrap-percentile intervals clipped to [0, 1] (S1_low, S1_high, ST_low, ST_high);
+    the rows must be in the spec's sample order and all ok."""
     from SALib.analyze import sobol
 
     sub = frame[frame["controller"] == controller]
     y = sub[output].to_numpy(float)
     res = sobol.analyze(spec.problem(), y, calc_second_order=False, conf_level=0.95,
                         seed=spec.seed)
-    return {k: np.asarray(res[k]) for k in ("S1", "S1_conf", "ST", "ST_conf")}
+    out = {k: np.asarray(res[k]) for k in ("S1", "ST")}
+    # 95 % intervals: percentiles of SOBOL_RESAMPLES bootstrap resamples of the base
+    # samples, clipped to [0, 1] where the indices live (SALib's own are normal ±)
+    D = len(spec.vary)
+    A, B, AB, _ = sobol.separate_output_values(y, D, spec.samples, False)
+    rng = np.random.default_rng(spec.seed)
+    s1, st = np.empty((SOBOL_RESAMPLES, D)), np.empty((SOBOL_RESAMPLES, D))
+    for k in range(SOBOL_RESAMPLES):
+        i = rng.integers(spec.samples, size=spec.samples)
+        for j in range(D):
+            s1[k, j] = sobol.first_order(A[i], AB[i, j], B[i])
+            st[k, j] = sobol.total_order(A[i], AB[i, j], B[i])
+    for key, boot in (("S1", s1), ("ST", st)):
+        lo, hi = np.clip(np.percentile(boot, [2.5, 97.5], axis=0), 0.0, 1.0)
+        out[f"{key}_low"], out[f"{key}_high"] = lo, hi
+    return out
 
 
 def _sobol(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]:
@@ -464,8 +489,9 @@ def _sobol(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]
     lines = ["## Sobol' sensitivity", "",
              f"Saltelli/Sobol' design of SALib, base sample N = {spec.samples}, "
              f"{len(names)} names: {n_points} points per controller. S1 is the share of an "
-             "error's variance a name explains alone, ST with all its interactions; 95 % "
-             "bootstrap confidence intervals.", ""]
+             "error's variance a name explains alone, ST with all its interactions; the "
+             f"brackets are 95 % intervals, the percentiles of {SOBOL_RESAMPLES} bootstrap "
+             "resamples of the base sample, clipped to [0, 1].", ""]
     results = {}
     for c in spec.controllers:
         sub = frame[frame["controller"] == c]
@@ -479,8 +505,9 @@ def _sobol(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]
             s = sobol_indices(spec, frame, c, o)
             results[(c, o)] = s
             lines.append(f"| {_label(o)} | " + " | ".join(
-                f"{s['S1'][i]:.2f} ± {s['S1_conf'][i]:.2f} | {s['ST'][i]:.2f} ± "
-                f"{s['ST_conf'][i]:.2f}" for i in range(len(names))) + " |")
+                f"{s['S1'][i]:.2f} [{s['S1_low'][i]:.2f}, {s['S1_high'][i]:.2f}] | "
+                f"{s['ST'][i]:.2f} [{s['ST_low'][i]:.2f}, {s['ST_high'][i]:.2f}]"
+                for i in range(len(names))) + " |")
         lines.append("")
         top = {o: names[int(np.argmax(results[(c, o)]["ST"]))] for o in outputs}
         lines += ["Largest total-order index: " + ", ".join(
@@ -503,12 +530,14 @@ def _sobol_figure(out: Path, spec: StudySpec, results: dict, names: list, output
         for j, o in enumerate(outputs):
             ax = axes[i, j]
             s = results[(c, o)]
-            ax.bar(x - 0.2, s["S1"], 0.4, yerr=s["S1_conf"], capsize=2, label="S1 (first order)")
-            ax.bar(x + 0.2, s["ST"], 0.4, yerr=s["ST_conf"], capsize=2, label="ST (total)")
+            for dx, key, label in ((-0.2, "S1", "S1 (first order)"), (0.2, "ST", "ST (total)")):
+                err = np.abs(np.vstack([s[key] - s[f"{key}_low"], s[f"{key}_high"] - s[key]]))
+                ax.bar(x + dx, s[key], 0.4, yerr=err, capsize=2, label=label)
             ax.set_xticks(x, [n.replace("plant.", "") for n in names], rotation=60,
                           ha="right", fontsize=7)
             ax.set_title(f"{c.upper()}: {_label(o)}", fontsize=9)
             ax.axhline(0, color="k", lw=0.5)
+            ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3, axis="y")
     axes[0, 0].legend(fontsize=7)
     for ax in axes[:, 0]:
