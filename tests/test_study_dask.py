@@ -233,13 +233,15 @@ def test_a_killed_worker_loses_no_run_and_duplicates_none(scheduler, tmp_path):
 
 def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path, capsys):
     t0 = time.monotonic()
-    code = main(["study", "control_rate", "--out", str(tmp_path),
+    out = tmp_path / "never"
+    code = main(["study", "control_rate", "--out", str(out),
                  "--scheduler", f"tcp://127.0.0.1:{free_port()}", "--quiet"])
     took = time.monotonic() - t0
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
     assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:" in err
     assert took < 10.0, took
+    assert not out.exists()  # no empty folder left behind
 
 
 def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
@@ -249,12 +251,13 @@ def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
     out = tmp_path / "out"
     cmd = [str(DASK.with_name("crusher-pin")), "study", str(spec), "--out", str(out),
            "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     t0 = time.monotonic()
     while not (out / "runs").is_dir() or len(_stored(out)) < 2:
         assert time.monotonic() - t0 < 60 and proc.poll() is None
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)  # as Ctrl-C does
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal does: the whole group
     _, err = proc.communicate(timeout=60)
     kept = len(_stored(out))
     assert proc.returncode == 130 and err.count("\n") == 1, (proc.returncode, err)

@@ -125,7 +125,7 @@ def test_the_shipped_reproduction_holds_every_run_of_the_paper_report():
 # -- bad input ---------------------------------------------------------------------------------
 BAD = [
     ({"study": {"kind": "grid"}, "vary": {"mantel_factor": [1.0]}},
-     "unknown name 'mantel_factor' in [vary]; vary a setting (", "plant.hinge_error"),
+     "unknown name in [vary]: 'mantel_factor' (did you mean mantle_factor", None),
     ({"study": {"kind": "grid"}, "vary": {"mantle_factor": []}}, "empty grid", None),
     ({"study": {"kind": "grid"}, "vary": {}}, "needs names to vary", None),
     ({"study": {"kind": "monte_carlo", "samples": 4}, "vary": {"mantle_factor": {"beta": [1, 2]}}},
@@ -142,7 +142,10 @@ BAD = [
       "vary": {"mantle_factor": {"uniform": [0.8, 1.2]}}}, "samples = -5 must be > 0", None),
     ({"study": {"kind": "cube"}}, "kind = 'cube' must be one of", None),
     ({"study": {"kind": "grid", "controlers": ["ctc"]}, "vary": {"d": [0.4]}},
-     "unknown setting(s) controlers", None),
+     "unknown setting(s) in [study]: 'controlers' (did you mean controllers", None),
+    ({"study": {"kind": "monte_carlo", "sample": 10},  # a typo is named, not read as 0
+      "vary": {"plant.mantle_mass_factor": {"uniform": [0.9, 1.1]}}},
+     "unknown setting(s) in [study]: 'sample' (did you mean samples", None),
     ({"study": {"kind": "grid", "controllers": ["pid"]}, "vary": {"d": [0.4]}},
      "controllers = ['pid']", None),
     ({"study": {"kind": "grid"}, "vary": {"duration": [-1.0]}}, "duration", None),
@@ -161,13 +164,14 @@ def test_bad_specs_are_refused_with_a_message_naming_the_problem(raw, match, als
     assert match in str(exc.value)
     if also:
         assert also in str(exc.value)
+    assert len(str(exc.value)) < 250  # one line a person reads, not the list of every name
 
 
 def test_the_cli_refuses_bad_specs_in_one_line(tmp_path, capsys):
     cases = {
         "missing": (tmp_path / "nope.toml", "study spec not found"),
         "malformed": (tmp_path / "bad.toml", "cannot read study spec"),
-        "unknown name": (tmp_path / "unknown.toml", "unknown name 'masss'"),
+        "unknown name": (tmp_path / "unknown.toml", "unknown name in [vary]: 'masss'"),
         "not shipped": ("no_such_study", "a shipped study: "),
     }
     (tmp_path / "bad.toml").write_text("[study\nkind = ")

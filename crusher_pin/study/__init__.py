@@ -86,6 +86,7 @@ def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | Non
     if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float)) or not (
             0 < worker_timeout <= 86400):
         raise StudyError(f"worker_timeout = {worker_timeout!r} must be a time in (0, 86400] s")
+    existed = Path(out).exists()
     out = io.output_folder(out)
     runs = spec.runs()
     rows = store.stored(out, runs, spec.keep_series)
@@ -98,8 +99,13 @@ def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | Non
               + (f" ({stale} stored by other code or settings are not reused)" if stale else ""),
               file=sys.stderr)
     earlier = engine.computed_by(out, spec)
-    new, tp = engine.execute(spec, out, runs, todo, workers, scheduler, progress,
-                             float(worker_timeout))
+    try:
+        new, tp = engine.execute(spec, out, runs, todo, workers, scheduler, progress,
+                                 float(worker_timeout))
+    except StudyError:
+        if not existed and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # a cluster that could not be reached leaves no empty folder behind
+        raise
     rows.update(new)
     frame = store.table(spec, runs, rows)
     tp.failed = int((frame["status"] != "ok").sum()) if len(frame) else 0

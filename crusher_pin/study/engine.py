@@ -167,8 +167,16 @@ class _WarmUp(WorkerPlugin):
     name = "crusher-pin-warm-up"
 
     def setup(self, worker) -> None:  # noqa: D102
+        import signal
+        import threading
+
         from .task import warm_up
 
+        # Ctrl-C in a terminal reaches the whole process group: the client stops the study
+        # and closes the cluster; a worker that took the signal itself would print a
+        # traceback first
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         warm_up()
 
 
@@ -246,6 +254,8 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
                               worker_timeout=worker_timeout)
     bar, interrupted = None, False
     try:
+        if progress:
+            print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
         client.register_plugin(_WarmUp(), name=_WarmUp.name)
         tp.workers = _connected(client)
         tp.startup = time.perf_counter() - t0

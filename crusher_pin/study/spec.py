@@ -194,6 +194,10 @@ class StudySpec:
         if not isinstance(study, dict):
             raise ConfigurationError(f"{where}: a spec needs a [study] table")
         study = dict(study)
+        unknown = sorted(set(study) - set(STUDY_KEYS) - set(CONFIG_NAMES) - set(PLANT_NAMES))
+        if unknown:  # before anything reads a key: a typo is named, not taken for a default
+            raise ConfigurationError(f"{where}: unknown setting(s) in [study]: "
+                                     + "; ".join(_unknown(n) for n in unknown))
         kind = study.pop("kind", None)
         if kind not in KINDS:
             raise ConfigurationError(f"{where}: kind = {kind!r} must be one of {', '.join(KINDS)}")
@@ -243,12 +247,6 @@ class StudySpec:
         description = study.pop("description", "")
         if not isinstance(label, str) or not isinstance(description, str):
             raise ConfigurationError(f"{where}: name and description must be text")
-        unknown = sorted(set(study) - set(CONFIG_NAMES) - set(PLANT_NAMES))
-        if unknown:
-            raise ConfigurationError(f"{where}: unknown setting(s) {', '.join(unknown)} in [study] "
-                                     f"(settings: {', '.join(CONFIG_NAMES)}; plant: "
-                                     f"{', '.join(PLANT_NAMES)}; study keys: "
-                                     f"{', '.join(STUDY_KEYS)})")
         vary = {n: _variable(n, v, kind, where) for n, v in raw.get("vary", {}).items()}
         if kind in ("grid", "monte_carlo", "sobol") and not vary:
             raise ConfigurationError(f"{where}: kind {kind!r} needs names to vary in [vary]")
@@ -359,6 +357,15 @@ class StudySpec:
         return out
 
 
+def _unknown(name: str) -> str:
+    """``name`` and the known names closest to it (a short message, not the whole list)."""
+    import difflib
+
+    close = difflib.get_close_matches(name, (*STUDY_KEYS, *CONFIG_NAMES, *PLANT_NAMES), n=3)
+    return f"{name!r}" + (f" (did you mean {' or '.join(close)}?)" if close else
+                          " (the study keys, settings and plant names are in README, Studies)")
+
+
 def _show(point: dict) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "(fixed settings)"
 
@@ -382,9 +389,7 @@ def _thresholds(value: object, where: str) -> dict:
 
 def _variable(name: str, value: object, kind: str, where: str) -> Variable:
     if name not in CONFIG_NAMES and name not in PLANT_NAMES:
-        raise ConfigurationError(
-            f"{where}: unknown name {name!r} in [vary]; vary a setting ({', '.join(CONFIG_NAMES)})"
-            f" or the plant ({', '.join(PLANT_NAMES)})")
+        raise ConfigurationError(f"{where}: unknown name in [vary]: {_unknown(name)}")
     if kind == "grid":
         if not isinstance(value, list):
             raise ConfigurationError(f"{where}: {name} = {value!r}: a grid takes a list of values")
