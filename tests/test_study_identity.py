@@ -50,9 +50,31 @@ def test_a_row_from_other_code_is_not_reused(monkeypatch):
         task.execute(job)
 
 
-def test_the_code_digest_covers_the_sources():
-    digest = task.code_digest()
-    assert len(digest) == 12 and task.identity()["code"] == digest
+def test_the_code_digest_covers_what_computes_a_row(tmp_path, monkeypatch):
+    # the digest of a copy of the package moves with the engine's code, not with a report's
+    import shutil
+    from pathlib import Path
+
+    src = Path(task.__file__).resolve().parents[1]
+    copy = tmp_path / "crusher_pin"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+
+    def digest_of(root):
+        monkeypatch.setattr(task, "__file__", str(root / "study" / "task.py"))
+        task.code_digest.cache_clear()
+        try:
+            return task.code_digest()
+        finally:
+            monkeypatch.undo()
+            task.code_digest.cache_clear()
+
+    base = digest_of(copy)
+    assert base == task.code_digest()
+    (copy / "study" / "report.py").write_text("# a new report\n")
+    assert digest_of(copy) == base
+    with open(copy / "closed_loop.py", "a") as fh:
+        fh.write("\n# a change in the engine\n")
+    assert digest_of(copy) != base
 
 
 def test_a_monte_carlo_study_extended_reuses_its_samples():

@@ -37,17 +37,26 @@ def model_digest() -> str:
     return hashlib.sha256(DEFAULT_PARAMETER_FILE.read_bytes()).hexdigest()[:12]
 
 
+#: modules that present or orchestrate and never change a row: not in the code digest (a new
+#: report, CLI option or scheduler tweak does not make every stored run stale)
+NOT_IN_ROWS = ("__main__.py", "cli.py", "viewer.py", "meshcat_backend.py", "reports.py",
+               "mjcf.py", "mujoco_plant.py", "study/__init__.py", "study/engine.py",
+               "study/report.py", "study/spec.py", "study/store.py", "loads/report.py")
+
+
 @lru_cache(maxsize=1)
 def code_digest() -> str:
     """12 hex digits of the SHA-256 of the package's version and of every source file that
-    computes a row (``crusher_pin/**/*.py`` and the compiled twins' C sources): part of every
-    run's identity, so rows computed by other code are not reused."""
+    computes a row (``crusher_pin/**/*.py`` but :data:`NOT_IN_ROWS`, and the compiled twins'
+    C sources): part of every run's identity, so rows computed by other code are not
+    reused."""
     from .. import __version__
 
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256(__version__.encode())
     for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h")
-                       and "__pycache__" not in p.parts):
+                       and "__pycache__" not in p.parts
+                       and p.relative_to(root).as_posix() not in NOT_IN_ROWS):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:12]
