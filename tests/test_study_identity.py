@@ -168,3 +168,10 @@ def test_sobol_intervals_are_bootstrap_percentiles_inside_zero_one():
     for key in ("S1", "ST"):
         assert (0 <= s[f"{key}_low"]).all() and (s[f"{key}_high"] <= 1).all()
         assert (s[f"{key}_low"] <= s[f"{key}_high"]).all()
+
+
+def test_heatmap_cells_fit_their_box():
+    from crusher_pin.study.report import _cell
+
+    assert [_cell(v) for v in (24512.0, 1234.5, 48.52, 0.012345)] == ["25k", "1.2k", "48.5",
+                                                                       "0.0123"]

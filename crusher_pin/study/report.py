@@ -34,7 +34,10 @@ NAME_UNITS = {"disturbance_amplitude": "× the paper's", "disturbance_frequency"
               "omega": "rad/s", "tolerance": "m, rad", "plant.hinge_error": "m",
               "plant.mantle_com_offset": "m", "plant.mantle_mass": "kg",
               "plant.mantle_com_height": "m", "plant.cylinder_mass": "kg", "plant.rod_mass": "kg",
-              "plant.cylinder_com": "m", "plant.rod_com": "m", "plant.gravity": "m/s²"}
+              "plant.cylinder_com": "m", "plant.rod_com": "m", "plant.gravity": "m/s²",
+              "material_scale": "× the parameter file's bed", "encoder_resolution": "m",
+              "encoder_noise": "m", "control_delay": "samples", "actuator_bandwidth": "Hz",
+              "observer_bandwidth": "rad/s", "tolerance_factor": "-"}
 AGREE = 0.10  # "matches the default": every RMS error within 10 % of the default point's
 
 
@@ -160,7 +163,7 @@ def _grid(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]
             lines += _against_default(spec, ok, names[0])
         figs.append(_grid_lines(out, spec, ok, names[0]))
     elif len(names) >= 2:
-        figs.append(_grid_heatmaps(out, spec, ok, names[0], names[1]))
+        figs.append(_grid_heatmaps(out, spec, ok, names[0], names[1], frame))
         if len(names) > 2:
             lines += [f"The heatmaps show `{names[0]}` × `{names[1]}` at the first value of "
                       f"the other names; the table above has every point.", ""]
@@ -302,6 +305,7 @@ def _grid_lines(out: Path, spec: StudySpec, ok, name: str) -> Path:
         ax.set(yscale="log", title=title)
         if (ok[name].dropna() > 0).all():
             ax.set_xscale("log")
+        _plain_log_ticks(ax)
         ax.grid(alpha=0.3, which="both")
     axes[-1, -1].axis("off")
     for ax in axes[-1, :-1]:
@@ -317,7 +321,29 @@ def _grid_lines(out: Path, spec: StudySpec, ok, name: str) -> Path:
     return path
 
 
-def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str) -> Path:
+def _plain_log_ticks(ax) -> None:
+    """Log axes without minor tick labels (on spans under a decade and a half matplotlib
+    labels them, and they overlap) and with major ones in plain numbers."""
+    from matplotlib.ticker import NullFormatter
+
+    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+        if scale == "log":
+            axis.set_minor_formatter(NullFormatter())
+
+
+def _cell(value: float) -> str:
+    """A heatmap cell's value in at most four characters of digits: 3 significant digits,
+    thousands as k (12.3k)."""
+    if value >= 1e4:
+        return f"{value / 1e3:.0f}k"
+    if value >= 1e3:
+        return f"{value / 1e3:.1f}k"
+    return f"{value:.3g}"
+
+
+def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str, frame_all=None) -> Path:
+    """RMS errors over two varied names, a panel per controller and coordinate; a failed run
+    is marked in its cell."""
     from matplotlib.colors import LogNorm
 
     plt = _plt()
@@ -327,6 +353,7 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str) -> Path:
         first = spec.vary[n].values[0]
         sel = sel[sel[n].isna()] if first == "default" else sel[sel[n] == first]
     xs, ys = sorted(sel[b].unique()), sorted(sel[a].unique())
+    lost = frame_all[frame_all["status"] != "ok"] if frame_all is not None else ok.iloc[:0]
     rows = len(spec.controllers)
     fig, axes = plt.subplots(rows, 6, figsize=(17, 2.9 * rows + 0.6), squeeze=False)
     for i, c in enumerate(spec.controllers):
@@ -336,6 +363,9 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str) -> Path:
             grid = np.full((len(ys), len(xs)), np.nan)
             for _, r in sub.iterrows():
                 grid[ys.index(r[a]), xs.index(r[b])] = k * r[f"rms_{d}"]
+            failed = {(ys.index(r[a]), xs.index(r[b])) for _, r in
+                      lost[lost["controller"] == c].iterrows()
+                      if r[a] in ys and r[b] in xs}
             ax = axes[i, j]
             finite = grid[np.isfinite(grid) & (grid > 0)]
             norm = LogNorm(finite.min(), finite.max()) if finite.size and finite.min() < \
@@ -344,10 +374,14 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str) -> Path:
             for (u, v), val in np.ndenumerate(grid):
                 if np.isfinite(val):
                     dark = norm is None or val < math.sqrt(norm.vmin * norm.vmax)
-                    ax.text(v, u, f"{val:.0f}" if val >= 1000 else f"{val:.3g}", ha="center",
-                            va="center", fontsize=7, color="w" if dark else "k")
-            ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=8)
-            ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=8)
+                    ax.text(v, u, _cell(val), ha="center", va="center", fontsize=7,
+                            color="w" if dark else "k")
+                elif (u, v) in failed:
+                    ax.text(v, u, "×\nfailed", ha="center", va="center", fontsize=6,
+                            color="crimson")
+            ax.set_xticks(range(len(xs)), [f"{x:.3g}" for x in xs], fontsize=7,
+                          rotation=45 if len(xs) > 4 else 0)
+            ax.set_yticks(range(len(ys)), [f"{y:.3g}" for y in ys], fontsize=8)
             ax.set_title(f"{c.upper()}: {SYMBOL[d]} RMS [{unit}]", fontsize=9)
             if i == rows - 1:
                 ax.set_xlabel(_axis(b), fontsize=8)
@@ -426,7 +460,7 @@ def _monte_carlo(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list
 
 def _ecdf(out: Path, spec: StudySpec, frame, ok) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5))
+    fig, axes = plt.subplots(2, 3, figsize=(12, 7.6))
     for ax, d in zip(axes.ravel(), DOFS):
         unit, k = UNITS[d]
         thr = spec.thresholds.get(d)
@@ -444,10 +478,14 @@ def _ecdf(out: Path, spec: StudySpec, frame, ok) -> Path:
             ax.axvline(k * thr, color="k", ls="--", lw=0.8)
         ax.set(xscale="log", ylim=(0, 1.02), xlabel=f"{SYMBOL[d]} RMS [{unit}]",
                ylabel="fraction of runs ≤")
+        _plain_log_ticks(ax)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, loc="lower right")
+        if any(line.get_label() and not line.get_label().startswith("_")
+               for line in ax.get_lines()):
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.28),
+                      frameon=False, ncol=1)  # below the panel: it covers no curve
     fig.suptitle(f"{spec.name}: ECDF of the RMS tracking errors ({spec.samples} samples)")
-    fig.tight_layout()
+    fig.tight_layout(h_pad=3.0)
     path = io.savefig(fig, out / "ecdf.png", dpi=110)
     plt.close(fig)
     return path
