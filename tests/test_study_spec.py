@@ -154,7 +154,17 @@ BAD = [
     ({"study": {"kind": "grid"}, "vary": {"d": ["far"]}}, "grid values must be numbers", None),
     ({"study": {"kind": "grid"}, "vary": {"d": [0.4]}, "extra": {}}, "unknown table(s) extra",
      None),
+    ({"study": {"kind": "grid"}, "vary": ["d"]}, "[vary] must be a table of names", None),
 ]
+
+
+@pytest.mark.parametrize("spec", [42, None, 3.5, ["study"]])
+def test_a_spec_that_is_neither_a_path_nor_a_dict_is_refused(spec, tmp_path):
+    from crusher_pin import study
+
+    with pytest.raises(ConfigurationError, match="give a .toml file, a shipped study"):
+        study.run(spec, tmp_path / "never")
+    assert not (tmp_path / "never").exists()
 
 
 @pytest.mark.parametrize("raw, match, also", BAD)

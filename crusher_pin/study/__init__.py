@@ -49,6 +49,9 @@ def load_spec(spec: str | Path | dict | StudySpec) -> StudySpec:
         return spec
     if isinstance(spec, dict):
         return StudySpec.from_dict(spec)
+    if not isinstance(spec, (str, Path)):
+        raise ConfigurationError(f"spec = {spec!r}: give a .toml file, a shipped study's name, "
+                                 f"a dict of its tables or a StudySpec")
     path = Path(spec)
     if path.is_file() or path.suffix == ".toml" or path.parent != Path("."):
         return StudySpec.from_toml(path)

@@ -247,7 +247,11 @@ class StudySpec:
         description = study.pop("description", "")
         if not isinstance(label, str) or not isinstance(description, str):
             raise ConfigurationError(f"{where}: name and description must be text")
-        vary = {n: _variable(n, v, kind, where) for n, v in raw.get("vary", {}).items()}
+        vary_table = raw.get("vary", {})
+        if not isinstance(vary_table, dict):
+            raise ConfigurationError(f"{where}: [vary] must be a table of names, got "
+                                     f"{type(vary_table).__name__} {vary_table!r:.60}")
+        vary = {n: _variable(n, v, kind, where) for n, v in vary_table.items()}
         if kind in ("grid", "monte_carlo", "sobol") and not vary:
             raise ConfigurationError(f"{where}: kind {kind!r} needs names to vary in [vary]")
         clash = sorted(set(vary) & set(study))
