@@ -175,3 +175,12 @@ def test_heatmap_cells_fit_their_box():
 
     assert [_cell(v) for v in (24512.0, 1234.5, 48.52, 0.012345)] == ["25k", "1.2k", "48.5",
                                                                        "0.0123"]
+
+
+def test_a_restarted_worker_is_not_counted_twice():
+    from crusher_pin.study.engine import _concurrent
+
+    # two workers; the second dies at t = 5 and a new process takes over from t = 6
+    timeline = [(1, "h", 0.0, 4.0), (1, "h", 4.0, 10.0), (2, "h", 0.0, 5.0), (3, "h", 6.0, 9.0)]
+    assert _concurrent(timeline) == 2
+    assert _concurrent([]) == 0

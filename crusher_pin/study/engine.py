@@ -292,9 +292,10 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
             fut.release()
         tp.wall = time.perf_counter() - t1
         tp.finished = time.time()
-        # a worker may join a scheduler after the study started (only one is waited for)
-        served = {(host, pid) for pid, host, _, _ in tp.timeline}
-        tp.workers = max(tp.workers, len(served), _connected(client))
+        # a worker may join a scheduler after the study started (only one is waited for);
+        # one that died and was restarted is one worker, not two: count the most that served
+        # at the same time
+        tp.workers = max(tp.workers, _concurrent(tp.timeline), _connected(client))
         try:
             tp.worker_memory = max(client.run(_resident).values(), default=0)
         except Exception:  # noqa: BLE001 - a worker gone by now: no reading
@@ -343,6 +344,21 @@ def _completed(client, futures: list, worker_timeout: float, stored):
         elif time.perf_counter() - alone > worker_timeout:
             raise StudyError(f"the cluster has had no worker for {worker_timeout:g} s: "
                              f"{stored()}; run the same study again when it has workers")
+
+
+def _concurrent(timeline: list) -> int:
+    """The most worker processes serving at once: each process's span from its first run's
+    start to its last run's end, overlapped."""
+    spans: dict = {}
+    for pid, host, start, end in timeline:
+        lo, hi = spans.get((host, pid), (start, end))
+        spans[(host, pid)] = (min(lo, start), max(hi, end))
+    events = sorted([(lo, 1) for lo, _ in spans.values()] + [(hi, -1) for _, hi in spans.values()])
+    best = now = 0
+    for _, step in events:
+        now += step
+        best = max(best, now)
+    return best
 
 
 def _connected(client) -> int:
