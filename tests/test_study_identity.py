@@ -173,8 +173,8 @@ def test_sobol_intervals_are_bootstrap_percentiles_inside_zero_one():
 def test_heatmap_cells_fit_their_box():
     from crusher_pin.study.report import _cell
 
-    assert [_cell(v) for v in (24512.0, 1234.5, 48.52, 0.012345)] == ["25k", "1.2k", "48.5",
-                                                                       "0.0123"]
+    assert [_cell(v) for v in (24512.0, 1234.5, 48.52, 0.342, 0.012345)] == [
+        "25k", "1.2k", "48.5", "0.34", "0.012"]
 
 
 def test_a_restarted_worker_is_not_counted_twice():

@@ -243,7 +243,7 @@ def _studies(results: Path) -> list[str]:
         f"2 controllers holding the nominal model, 3 s runs): P(RMS ≤ "
         f"{1e6 * spec.thresholds['z']:g} µm in z, ≤ {1e6 * spec.thresholds['alpha']:g} µrad in α) "
         f"with 95 % intervals: {', '.join(parts)} (thresholds declared in the spec before the "
-        f"draws: {spec.thresholds_source.split(':')[0]}); the robust z error ranges "
+        f"draws: {spec.thresholds_source.split(' (')[0]}); the robust z error ranges "
         f"{1e6 * rz.min():.3g}–{1e6 * rz.max():.3g} µm over the machines, "
         f"{int((mc['status'] != 'ok').sum())} runs failed.")
     sb = table("sobol_robust")

@@ -332,13 +332,13 @@ def _plain_log_ticks(ax) -> None:
 
 
 def _cell(value: float) -> str:
-    """A heatmap cell's value in at most four characters of digits: 3 significant digits,
-    thousands as k (12.3k)."""
+    """A heatmap cell's value in at most four or five characters: 3 significant digits from 1
+    to 999, 2 below 1, thousands as k (25k, 1.2k)."""
     if value >= 1e4:
         return f"{value / 1e3:.0f}k"
     if value >= 1e3:
         return f"{value / 1e3:.1f}k"
-    return f"{value:.3g}"
+    return f"{value:.3g}" if value >= 1 else f"{value:.2g}"
 
 
 def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str, frame_all=None) -> Path:
@@ -387,7 +387,8 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str, frame_all=Non
                 ax.set_xlabel(_axis(b), fontsize=8)
             if j == 0:
                 ax.set_ylabel(_axis(a), fontsize=8)
-            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+            bar = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+            _plain_log_ticks(bar.ax)  # a colour bar spanning less than a decade: no clutter
     fig.suptitle(f"{spec.name}: RMS tracking error over {a} × {b}")
     fig.tight_layout()
     path = io.savefig(fig, out / "grid_heatmap.png", dpi=100)
