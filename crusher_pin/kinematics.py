@@ -45,7 +45,7 @@ class LegGeometry:
 
 def geometry_from_params(params) -> LegGeometry:
     """The :class:`LegGeometry` a :class:`CrusherParameters` describes (as the URDF does)."""
-    from .urdf import hinge_frames
+    from .model_text import hinge_frames
 
     return LegGeometry(
         base_points=params.base_points, hinge_rotations=hinge_frames(params),

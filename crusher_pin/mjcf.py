@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .model_text import _f, _vec, hinge_frames, meshes, write_model
 from .parameters import CrusherParameters, default_parameters
-from .urdf import _f, _vec, hinge_frames, meshes, write_model
 
 MJCF_NAME = "robotic_crusher.xml"
 #: [s] time step: the closed loop's robust law needs h·|λ| < 2 with |λ| ≈ 5.7e4 1/s

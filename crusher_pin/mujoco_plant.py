@@ -46,7 +46,7 @@ class MujocoPlant:
         mj = self.mj = import_mujoco()
         if path is None:
             from .mjcf import generate_mjcf
-            from .urdf import meshes
+            from .model_text import meshes
 
             assets = {k: v.encode() for k, v in meshes(crusher.params).items()}
             self.model = mj.MjModel.from_xml_string(generate_mjcf(crusher.params), assets)

@@ -37,8 +37,9 @@ def _last_cycle(r: SimulationResult) -> np.ndarray:
     return r.t >= r.t[-1] - T - 1e-9
 
 
-def crushing_report(out: Path, spec, runs: list) -> list[Path]:
-    """``crushing.md``, ``crushing.json`` and the figures from the kept series of ``runs``."""
+def crushing_report(out: Path, spec, runs: list, frame=None) -> list[Path]:
+    """``crushing.md``, ``crushing.json`` and the figures from the kept series of ``runs``
+    (``frame``, the study's table, is not needed here)."""
     from ..study.store import series_path
 
     res = {}

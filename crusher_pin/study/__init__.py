@@ -43,6 +43,22 @@ class StudyResult:
         return int((self.table["status"] != "ok").sum()) if len(self.table) else 0
 
 
+#: the reports beyond the table's a spec's ``report`` may name, as (module, function): found
+#: when a study asks for one, so the study engine does not import the modules built on it
+#: (the paper's figures, the crushing case). A writer takes (out, spec, runs, frame) and
+#: returns the paths it wrote.
+REPORT_WRITERS = {"paper": ("crusher_pin.reports", "paper_report"),
+                  "crushing": ("crusher_pin.loads.report", "crushing_report")}
+
+
+def report_writer(name: str):
+    """The report writer a spec's ``report = name`` asks for (see :data:`REPORT_WRITERS`)."""
+    import importlib
+
+    module, function = REPORT_WRITERS[name]
+    return getattr(importlib.import_module(module), function)
+
+
 def load_spec(spec: str | Path | dict | StudySpec) -> StudySpec:
     """A checked spec from a file, the name of a shipped study, a dict or a spec."""
     if isinstance(spec, StudySpec):
@@ -115,14 +131,8 @@ def run(spec: str | Path | dict | StudySpec, out: str | Path, workers: int | Non
     by = tp if tp.computed or earlier is None else earlier  # the report quotes who computed
     files = [store.write_table(out, frame)]
     files += report.write(out, spec, frame, by, reused_now=not tp.computed)
-    if spec.report == "paper" and not tp.lost:
-        from ..reports import paper_report
-
-        files += paper_report(out, spec, runs, frame)
-    if spec.report == "crushing" and not tp.lost:
-        from ..loads.report import crushing_report
-
-        files += crushing_report(out, spec, runs)
+    if spec.report in REPORT_WRITERS and not tp.lost:
+        files += report_writer(spec.report)(out, spec, runs, frame)
     files.append(engine.write_summary(out, spec, tp, by))
     if tp.lost:
         run_id, message = tp.lost[0]

@@ -45,6 +45,7 @@ import numpy as np
 
 from ..config import CONTROLLERS, SimulationConfig
 from ..errors import ConfigurationError
+from .names import DOFS, PLANT_SCALARS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -53,9 +54,6 @@ else:  # pragma: no cover
 
 KINDS = ("grid", "monte_carlo", "sobol", "list")
 DISTRIBUTIONS = ("uniform", "normal")
-#: plant-side names: scalar parameters of the real machine, and factors and errors of it
-PLANT_SCALARS = ("mantle_mass", "mantle_com_height", "cylinder_mass", "cylinder_com", "rod_mass",
-                 "rod_com", "gravity")
 PLANT_DERIVED = {
     "mantle_mass_factor": "× the nominal mantle mass [-]",
     "mantle_inertia_factor": "× the nominal mantle inertia [-]",
@@ -75,7 +73,6 @@ STUDY_KEYS = ("kind", "name", "description", "controllers", "samples", "seed", "
 REPORTS = ("auto", "paper", "crushing")
 #: a grid value meaning "this setting's default" (e.g. control_rate: the continuous law)
 DEFAULT = "default"
-DOFS = ("x", "y", "z", "alpha", "beta", "gamma")
 MAX_SAMPLES = 100_000  # Monte Carlo samples or Sobol' base samples of one study
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import CrusherError, StudyError
 from ..parameters import DEFAULT_PARAMETER_FILE, CrusherParameters
-from .spec import DOFS
+from .names import DOFS, PLANT_SCALARS
 
 #: the energy figures of a run (SimulationResult.cycle_energy) kept in its row [J, W]
 ENERGY = ("energy_per_cycle", "material_work_per_cycle", "mean_power")
@@ -97,8 +97,6 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherP
     seed is one pattern of offsets, scaled by the error). Raises
     :class:`~crusher_pin.errors.ParameterError` for an impossible machine.
     """
-    from .spec import PLANT_SCALARS
-
     changes: dict = {n: float(plant[n]) for n in PLANT_SCALARS if n in plant}
     if "mantle_mass_factor" in plant:
         changes["mantle_mass"] = float(plant["mantle_mass_factor"]) * changes.get(
