@@ -71,11 +71,20 @@ def _info(args) -> int:
     return 0
 
 
+MAX_STATES = 100_000  # validate: random states to compare
+VIEW_RANGES = {"speed": (0.01, 100.0), "fps": (1.0, 240.0)}  # view: × real time, frames/s
+MAX_HOLD = 86_400.0  # [s] view: the longest timed serving
+MAX_FRAMES = 100_000  # view: frames of one animation
+
+
 def _validate(args) -> int:
     from . import reports
 
-    if args.states < 1:
-        raise ConfigurationError(f"--states {args.states}: compare at least 1 state")
+    if not 1 <= args.states <= MAX_STATES:
+        raise ConfigurationError(f"--states {args.states}: compare 1 … {MAX_STATES:,} states "
+                                 f"(about 2 ms each)")
+    if args.seed < 0:
+        raise ConfigurationError(f"--seed {args.seed}: a seed is an integer >= 0")
     io.output_folder(args.out)
     ok = reports.cross_validation(args.out, args.states, args.seed, passive=not args.no_passive)
     return 0 if ok else 1
@@ -177,10 +186,13 @@ def _view(args) -> int:
     from .result import SimulationResult
     from .viewer import CAMERAS, check_exaggeration
 
-    for name in ("speed", "fps"):  # every argument checked before any work
+    for name, (lo, hi) in VIEW_RANGES.items():  # every argument checked before any work
         value = getattr(args, name)
-        if not (np.isfinite(value) and value > 0):
-            raise ConfigurationError(f"--{name} {value:g} must be finite and > 0")
+        if not (np.isfinite(value) and lo <= value <= hi):
+            raise ConfigurationError(f"--{name} {value:g} must be in [{lo:g}, {hi:g}]")
+    if not (args.hold == -1 or (np.isfinite(args.hold) and 0 <= args.hold <= MAX_HOLD)):
+        raise ConfigurationError(f"--hold {args.hold:g} must be -1 (until Ctrl-C) or a time in "
+                                 f"[0, {MAX_HOLD:g}] s")
     check_exaggeration(args.exaggerate)
     check_host(args.host)
     if args.camera not in CAMERAS:
@@ -190,6 +202,13 @@ def _view(args) -> int:
     if args.html:
         io.output_folder(args.html.parent if str(args.html.parent) else Path("."))
     result = SimulationResult.load(args.result) if args.result else None
+    if result is not None:
+        frames = float(result.t[-1] - result.t[0]) / args.speed * args.fps
+        if frames > MAX_FRAMES:
+            raise ConfigurationError(
+                f"--speed {args.speed:g} and --fps {args.fps:g} would draw {frames:,.0f} frames "
+                f"of this {result.t[-1] - result.t[0]:g} s result (at most {MAX_FRAMES:,}): "
+                f"raise --speed or lower --fps")
     from .viewer import CrusherViewer
 
     if args.html:  # no server: the page is self-contained
@@ -259,8 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_info)
     p = sub.add_parser("validate", help="cross-validate Pinocchio against the Lagrange model")
-    p.add_argument("--states", type=int, default=2000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--states", type=int, default=2000, help="random states (1 … 100000)")
+    p.add_argument("--seed", type=int, default=0, help="an integer >= 0")
     p.add_argument("--no-passive", action="store_true", help="skip the 5 s energy check")
     p.add_argument("--out", type=Path, default=Path("results/validation"))
     p.set_defaults(func=_validate)
@@ -329,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")
     p.add_argument("--html", type=Path, default=None, help="export a self-contained HTML file")
     p.add_argument("--open", action="store_true", help="open the page in a browser")
-    p.add_argument("--speed", type=float, default=1.0, help="× real time")
-    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--speed", type=float, default=1.0, help="× real time (0.01 … 100)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (1 … 240)")
     p.add_argument("--exaggerate", type=float, default=1.0,
                    help="draw every pose as centre + N·(pose − centre) (default 1)")
     p.add_argument("--camera", default="iso", help="iso (default), side or top")
@@ -338,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1",
                    help="address the live server listens on (default 127.0.0.1)")
     p.add_argument("--hold", type=float, default=-1.0,
-                   help="keep serving for this many seconds (-1: until Ctrl-C)")
+                   help="keep serving for this many seconds, up to 86400 (-1: until Ctrl-C)")
     p.set_defaults(func=_view)
     return ap
 
@@ -347,7 +366,15 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a reader that left shows here, not in the interpreter's last flush
+        return code
+    except BrokenPipeError:  # `crusher-pin info | head -1`: the reader left; go quietly
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's last flush does not fail
+        return 0
     except _UsageError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2

@@ -393,11 +393,15 @@ class CrusherViewer:
         return io.write_text(path, page)
 
 
+MAX_EXAGGERATION = 1e4  # beyond, a micrometre error is drawn tens of metres long
+
+
 def check_exaggeration(exaggerate: float) -> float:
-    """The motion magnification: a finite number >= 1."""
+    """The motion magnification: a number in [1, MAX_EXAGGERATION]."""
     if isinstance(exaggerate, bool) or not isinstance(exaggerate, (int, float)) or not (
-            math.isfinite(exaggerate) and exaggerate >= 1):
-        raise ConfigurationError(f"exaggerate = {exaggerate!r} must be a number >= 1")
+            math.isfinite(exaggerate) and 1 <= exaggerate <= MAX_EXAGGERATION):
+        raise ConfigurationError(f"exaggerate = {exaggerate!r} must be a number in [1, "
+                                 f"{MAX_EXAGGERATION:g}]")
     return float(exaggerate)
 
 

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+import crusher_pin as cp
 from crusher_pin.cli import main
 
 
@@ -89,8 +90,10 @@ def _config(tmp_path, text):
          "'rk4' is unstable at dt = 0.005 s"),
         (["bogus"], "invalid choice: 'bogus'"),
         ([], "the following arguments are required: command"),
-        (["validate", "--states", "0"], "--states 0: compare at least 1 state"),
-        (["validate", "--states", "-5"], "--states -5: compare at least 1 state"),
+        (["validate", "--states", "0"], "--states 0: compare 1 … 100,000 states"),
+        (["validate", "--states", "-5"], "--states -5: compare 1 … 100,000 states"),
+        (["validate", "--states", "1000000000"], "--states 1000000000: compare 1 … 100,000"),
+        (["validate", "--seed", "-1"], "--seed -1: a seed is an integer >= 0"),
         (["simulate", "--config", "missing.toml"], "cannot read config missing.toml"),
     ],
 )
@@ -227,9 +230,14 @@ def test_view_exports_html_without_a_server(capsys, tmp_path, saved_run):
 
 
 @pytest.mark.parametrize(("argv", "match"), [
-    (["--speed", "0"], "--speed 0 must be finite and > 0"),
-    (["--fps", "-1"], "--fps -1 must be finite and > 0"),
-    (["--exaggerate", "0.5"], "exaggerate = 0.5 must be a number >= 1"),
+    (["--speed", "0"], "--speed 0 must be in [0.01, 100]"),
+    (["--speed", "1e-12"], "--speed 1e-12 must be in [0.01, 100]"),
+    (["--fps", "-1"], "--fps -1 must be in [1, 240]"),
+    (["--fps", "1e9"], "--fps 1e+09 must be in [1, 240]"),
+    (["--hold", "inf"], "--hold inf must be -1 (until Ctrl-C) or a time in [0, 86400] s"),
+    (["--hold", "nan"], "--hold nan must be -1"),
+    (["--exaggerate", "0.5"], "exaggerate = 0.5 must be a number in [1, 10000]"),
+    (["--exaggerate", "1e300"], "exaggerate = 1e+300 must be a number in [1, 10000]"),
     (["--camera", "front"], "--camera 'front': choose from iso, side, top"),
     (["--host", ""], "--host '' is not a host name or address"),
     (["--html", "x.html"], "--html needs a --result FILE.npz to animate"),
@@ -242,3 +250,27 @@ def test_bad_view_arguments_are_refused_before_any_server(capsys, argv, match):
     code, out, err = run(capsys, "view", *argv)
     assert_one_line_error(code, err, match)
     assert len(_STARTED) == before and "http://" not in out
+
+
+def test_an_animation_of_too_many_frames_is_refused(capsys, tmp_path, crusher):
+    # 5 s at 0.01× real time and 240 frames/s would be 120,000 frames (at most 100,000)
+    path = tmp_path / "r.npz"
+    cp.simulate("ctc", "disturbed", 5.0, crusher=crusher).save(path)
+    code, out, err = run(capsys, "view", "--result", str(path), "--speed", "0.01", "--fps", "240",
+                         "--html", str(tmp_path / "x.html"))
+    assert_one_line_error(code, err, "would draw 120,000 frames")
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_a_reader_that_leaves_the_pipe_early_ends_quietly(monkeypatch, capsys):
+    # `crusher-pin info | head -1`: the reader has gone before the output is written; no
+    # "[Errno 32] Broken pipe", no traceback, status 0
+    read, write = os.pipe()
+    os.close(read)
+    with os.fdopen(write, "w") as gone:
+        with capsys.disabled():
+            monkeypatch.setattr(sys, "stdout", gone)
+            code = main(["info"])
+            monkeypatch.undo()
+    assert code == 0
+    assert capsys.readouterr().err == ""

@@ -138,7 +138,7 @@ def test_show_accepts_a_ghost_and_forces(offline, params):
 
 @pytest.mark.parametrize(("call", "match"), [
     (lambda v, r: v.set_camera("front"), "unknown camera 'front' .choose from iso, side, top"),
-    (lambda v, r: v.prepare(r, 0.5), "exaggerate = 0.5 must be a number >= 1"),
+    (lambda v, r: v.prepare(r, 0.5), "exaggerate = 0.5 must be a number in .1, 10000."),
     (lambda v, r: v._frames(r, fps=0, speed=1.0), "fps = 0 and speed = 1.0 must be > 0"),
 ])
 def test_bad_viewer_settings(offline, short_run, call, match):
