@@ -91,9 +91,8 @@ def _validate(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulation import simulate
+    from .simulation import resolve_config, simulate
 
-    out = io.output_folder(args.out)
     settings = {}
     for name in ("control_rate", "integrator", "tolerance", "control_delay", "sensing",
                  "encoder_resolution", "encoder_noise", "noise_seed", "observer_bandwidth",
@@ -106,8 +105,11 @@ def _simulate(args) -> int:
         settings["actuator_limits"] = True
     if args.material_scale is not None:
         settings["material_scale"] = args.material_scale
-    r = simulate(args.controller, args.scenario, args.duration, args.dt, config=args.config,
-                 progress=not args.quiet, **settings)
+    given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
+                               ("duration", args.duration), ("dt", args.dt)) if v is not None}
+    cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
+    out = io.output_folder(args.out)  # then the folder: a refused run leaves none behind
+    r = simulate(config=cfg, progress=not args.quiet)
     name = f"{r.meta['controller']}_{r.meta['scenario']}"
     paths = r.save(out / name, metrics=True, figure=True)
     m = r.metrics()
@@ -142,6 +144,10 @@ def _reproduce(args) -> int:
     from . import reports
 
     _check_workers(args)
+    from .simulation import resolve_config
+
+    resolve_config(None, **{k: v for k, v in (("duration", args.duration), ("dt", args.dt))
+                            if v is not None})  # the run length checked before the folder
     io.output_folder(args.out)
     ok = reports.reproduce(args.out, args.duration, args.dt, args.workers, args.scheduler,
                            progress=not args.quiet)

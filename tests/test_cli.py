@@ -274,3 +274,17 @@ def test_a_reader_that_leaves_the_pipe_early_ends_quietly(monkeypatch, capsys):
             monkeypatch.undo()
     assert code == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--dt", "-1", "--quiet"],
+    ["simulate", "--tolerance", "1e300", "--quiet"],
+    ["simulate", "--control-rate", "1e12", "--quiet"],
+    ["reproduce", "--duration", "-1"],
+    ["validate", "--states", "0"],
+])
+def test_a_refused_command_leaves_no_output_folder(capsys, tmp_path, argv):
+    out = tmp_path / "results" / "never"
+    code = main([*argv, "--out", str(out)])
+    assert code == 2 and not out.exists() and not out.parent.exists()
+    assert capsys.readouterr().err.count("\n") == 1
