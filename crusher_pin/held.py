@@ -200,7 +200,6 @@ class CompiledHeldForces:
                  tolerance: float) -> None:
         self.loop, self._engine, self._state, self.actuator = loop, engine, state, actuator
         self.g, self.longest, self.tolerance = float(piece), float(longest), float(tolerance)
-        self.nq = loop.nq
         self.steps, self.h_min, self.h_max = 0, float("inf"), 0.0
         self._out = np.zeros(state[0].size)
 

@@ -157,9 +157,6 @@ static void loads(EngineObject *e, double t, const double *X, const double *Xd, 
     }
 }
 
-static void load(EngineObject *e, double t, const double *X, const double *Xd, double *d) {
-    loads(e, t, X, Xd, d, NULL);
-}
 
 /* the mantle's acceleration (6) at (q, v) under tau and the load at (t, X, Xd); with A not
  * NULL also its response to the forces, A = da/dtau (6x6). 0, or -1 with an exception. */
@@ -172,7 +169,7 @@ static int plant(EngineObject *e, double t, const double *q, const double *v, co
     for (int i = 0; i < 6; i++) tt[e->act[i]] = tau[i];
     if (e->has_dist || e->has_bed) {
         double d[6];
-        load(e, t, X, Xd, d);
+        loads(e, t, X, Xd, d, NULL);
         stage_wrench(R, X + 3, d, tt + 18);
     }
     e->evaluations++;
