@@ -66,10 +66,14 @@ int bed_ok(const double *b, Py_ssize_t len) {
           && b[1] == (long)b[1]))
         goto bad;
     if (len != bed_size((long)b[0], (long)b[1])) goto bad;
+    if (!(b[9] == 0.0 || b[9] == 1.0)) goto bad;
+    if (!(b[10] >= 1 && b[10] <= BED_MAX_SECTORS && b[10] == (long)b[10])) goto bad;
+    if ((long)b[0] % (long)b[10] != 0) goto bad;
     return 1;
 bad:
     PyErr_SetString(PyExc_ValueError, "bed: not a packed bed vector (see bed.h): 1 <= n <= 1e7 "
-                                      "elements, 1 <= nseg <= 1e4 pieces, 9 + 8 n + 4 nseg values");
+                                      "elements, 1 <= nseg <= 1e4 pieces, refill 0 or 1, "
+                                      "1 <= sectors <= 1024 dividing n, 11 + 8 n + 4 nseg values");
     return 0;
 }
 

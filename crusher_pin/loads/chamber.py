@@ -20,6 +20,8 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..rotations import rpy_matrix
 
+MAX_SECTORS = 1024  # azimuths of the mantle grid (the compiled bed keeps one ring on its stack)
+
 
 def _profile(name: str, profile) -> np.ndarray:
     """A checked (n, 2) profile: heights strictly increasing, radii >= 0, finite."""
@@ -56,9 +58,12 @@ class Chamber:
                  band: tuple[float, float] | None = None, nodes: int = 2) -> None:
         self.mantle = _profile("mantle_profile", mantle)
         self.concave = _profile("concave_profile", concave)
-        for name, n, least in (("rings", rings, 1), ("sectors", sectors, 8)):
-            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < least:
-                raise ConfigurationError(f"{name} = {n!r} must be an integer >= {least}")
+        for name, n, least, most in (("rings", rings, 1, 10_000),
+                                     ("sectors", sectors, 8, MAX_SECTORS)):
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not (
+                    least <= n <= most):
+                raise ConfigurationError(f"{name} = {n!r} must be an integer in "
+                                         f"[{least}, {most}]")
         lo, hi = band if band is not None else (self.mantle[0, 0], self.mantle[-1, 0])
         # the grid: Gauss-Legendre nodes in height (``nodes`` per ring), sector midpoints in
         # azimuth (the periodic trapezoid rule)

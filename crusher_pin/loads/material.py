@@ -4,9 +4,18 @@ Pressure on a mantle element (see ``docs/crushing.md``)::
 
     p = P(s) · w_close(ġ) · w_fill(z),   P(s) = k1·s + k2·s²,   s = max(0, 1 − g / g_open)
 
-- ``g`` the element's gap along the mantle normal and ``g_open`` the open-side setting of
-  its ring over the nominal gyration, so ``s`` is the bed's compression ratio (the piston-die
-  form of Evertsson's pressure response);
+- ``g`` the element's gap along the mantle normal and ``g_open`` the bed's thickness when it
+  was laid down, so ``s`` is the bed's compression ratio (the piston-die form of Evertsson's
+  pressure response). The chamber is choke fed: material fills the open side of every ring
+  as it opens, so the bed an element compresses was laid down when that element was at the
+  open side, half a gyration earlier. ``g_open`` is that ring's open-side gap *now* (the
+  refilling bed, the default): the largest gap of the ring at the current pose, from the first
+  two Fourier harmonics of its gaps over the sectors (smooth in X; within 5e-5 of the
+  gyration's open-side setting). It equals the gap at the element's last opening whenever the
+  motion changes little over half a gyration (a static sink: exactly), and it follows the
+  machine — a mantle that sinks opens the chamber and the feed fills it. ``refill=False``
+  instead fixes ``g_open`` per ring from a given motion (``open_setting``, e.g. the nominal
+  gyration's open-side settings);
 - ``w_close = ½(1 − tanh(ġ / v_ε))`` with ġ = −v·n the rate at which the element's surface
   approaches the concave along its normal: the bed pushes back while its gap closes and not
   while it opens (the bed is broken, not elastic), with a transition of width ``v_ε`` so the
@@ -40,12 +49,25 @@ except ImportError:  # pragma: no cover - built without a C compiler
     _compiled = None
 
 GYRATION_SAMPLES = 72  # poses of one gyration for the open- and closed-side settings
+OPEN_SIDE_GUARD = 1e-9  # [m] keeps the open-side estimate finite for an untilted mantle
 RATIO_SMOOTHING = 0.01  # [-] the compression ratio's smooth positive part: ½(s + √(s² + ε²))
 
 
 def positive(s: np.ndarray) -> np.ndarray:
     """The smooth positive part of a compression ratio: s for s ≫ ε, ε²/(4|s|) for s ≪ −ε."""
     return 0.5 * (s + np.sqrt(s * s + RATIO_SMOOTHING ** 2))
+
+
+def ring_open_side(gap: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """(rings,) the largest gap of each ring [m] from its first two Fourier harmonics over the
+    sector azimuths ``phi``: a0 + |C1| + Re(C2·conj(C1)²)/|C1|², the two-harmonic series at
+    the first harmonic's crest. Smooth in the gaps (a discrete maximum switches sector)."""
+    e = np.exp(1j * phi)
+    a0 = gap.mean(axis=1)
+    c1 = 2.0 * (gap * e).mean(axis=1)
+    c2 = 2.0 * (gap * e * e).mean(axis=1)
+    m2 = np.abs(c1) ** 2
+    return a0 + np.sqrt(m2) + np.real(c2 * np.conj(c1) ** 2) / (m2 + OPEN_SIDE_GUARD ** 2)
 
 
 @dataclass(frozen=True)
@@ -80,17 +102,26 @@ class Bed:
 class MaterialLoad:
     """The bed's load on the mantle: ``load(t, X, Ẋ)`` -> generalized force on X [N, N·m].
 
-    ``open_setting`` (rings,) [m] is each ring's open-side setting, from
-    :meth:`for_trajectory`. ``scale`` multiplies every pressure (1: the parameter file's bed).
+    ``open_setting`` (rings,) [m]: each ring's fixed open-side setting (from
+    :meth:`for_trajectory`), or None for the refilling bed (the module docstring), which is
+    what :meth:`for_trajectory` gives by default. ``scale`` multiplies every pressure (1: the
+    parameter file's bed).
     """
 
-    def __init__(self, chamber: Chamber, bed: Bed, open_setting: np.ndarray,
+    def __init__(self, chamber: Chamber, bed: Bed, open_setting: np.ndarray | None = None,
                  scale: float = 1.0, backend: str = "auto", ramp: float = 0.0) -> None:
         self.chamber, self.bed, self.scale = chamber, bed, float(scale)
         self.ramp = float(ramp)
         if not (np.isfinite(self.scale) and self.scale >= 0):
             raise ConfigurationError(f"material_scale = {scale!r} must be finite and >= 0")
-        self.open_setting = np.asarray(open_setting, dtype=float)
+        self.refill = open_setting is None
+        if self.refill:
+            self.open_setting = np.zeros(chamber.rings)
+        else:
+            self.open_setting = np.asarray(open_setting, dtype=float)
+            if self.open_setting.shape != (chamber.rings,) or not np.all(self.open_setting > 0):
+                raise ConfigurationError(f"open_setting must be {chamber.rings} gaps > 0 [m], "
+                                         f"got {np.asarray(open_setting).tolist()}")
         lo, hi = chamber.concave[0, 0], chamber.concave[-1, 0]
         if not lo < bed.fill_height <= hi:
             raise ConfigurationError(
@@ -106,20 +137,31 @@ class MaterialLoad:
         ch, bed = self.chamber, self.bed
         n = ch.rings * ch.sectors
         head = [n, len(ch._segments), bed.k1, bed.k2, self._bottom, bed.fill_height,
-                2.0 / bed.fill_transition, bed.closing_speed, self.scale]
+                2.0 / bed.fill_transition, bed.closing_speed, self.scale,
+                float(self.refill), ch.sectors]
         open_e = np.repeat(self.open_setting, ch.sectors)
         return np.concatenate([head, ch.points.ravel(), ch.normals.ravel(), ch.areas.ravel(),
                                open_e, np.ravel(ch._segments)]).astype(float)
 
     @classmethod
     def for_trajectory(cls, chamber: Chamber, bed: Bed, trajectory, scale: float = 1.0,
-                       backend: str = "auto", ramp: float | None = None):
-        """The load of ``bed`` with the settings of one period of ``trajectory``, fed over
-        ``ramp`` [s] (default: half a period)."""
+                       backend: str = "auto", ramp: float | None = None, refill: bool = True):
+        """The load of ``bed`` on a machine running ``trajectory``, fed over ``ramp`` [s]
+        (default: half a period). ``refill=False``: the open-side settings fixed at those of
+        one period of ``trajectory`` (the bed before choke feed was modelled)."""
         period = 2 * np.pi / abs(trajectory.omega)
-        t = np.linspace(0.0, period, GYRATION_SAMPLES, endpoint=False)
-        _, g_open = chamber.settings(trajectory(t)[0])
+        g_open = None
+        if not refill:
+            t = np.linspace(0.0, period, GYRATION_SAMPLES, endpoint=False)
+            _, g_open = chamber.settings(trajectory(t)[0])
         return cls(chamber, bed, g_open, scale, backend, 0.5 * period if ramp is None else ramp)
+
+    def open_gap(self, gap: np.ndarray) -> np.ndarray:
+        """(rings,) [m] each ring's open-side gap at the pose whose element gaps are ``gap``
+        (rings, sectors): the refilling bed's g_open, or the fixed settings."""
+        if not self.refill:
+            return self.open_setting
+        return ring_open_side(gap, self.chamber.phi)
 
     # -- the field ---------------------------------------------------------------------------
     def field(self, X: np.ndarray, Xd: np.ndarray) -> dict:
@@ -132,7 +174,7 @@ class MaterialLoad:
         w = euler_rate_matrix(X[3:]) @ Xd[3:]
         vel = Xd[:3] + np.cross(w, p - X[:3])
         rate = -np.sum(vel * n, axis=-1)  # the surface's approach to the concave along n
-        s = positive(1.0 - g / self.open_setting[:, None])
+        s = positive(1.0 - g / self.open_gap(g)[:, None])
         k = 2.0 / bed.fill_transition
         fill = (0.25 * (1.0 + np.tanh(k * (z_hit - self._bottom)))
                 * (1.0 + np.tanh(k * (bed.fill_height - p[..., 2]))))
