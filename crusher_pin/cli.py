@@ -1,5 +1,5 @@
-"""The ``crusher-pin`` command line: info | validate | simulate | reproduce | study | export |
-view.
+"""The ``crusher-pin`` command line: info | validate | simulate | sizing | reproduce | study |
+export | view.
 
 Every error is one line ``crusher-pin: error: ...`` on stderr with exit status 2;
 results are written atomically.
@@ -105,6 +105,8 @@ def _simulate(args) -> int:
         settings["actuator_limits"] = True
     if args.material_scale is not None:
         settings["material_scale"] = args.material_scale
+    if args.trajectory is not None:
+        settings["trajectory"] = args.trajectory
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
@@ -122,21 +124,57 @@ def _simulate(args) -> int:
             f"{d} {m['estimation'][d]['rms']:.3g}" for d in ("x", "y", "z", "alpha", "beta",
                                                              "gamma"))
             + f"  [m, rad]; {r.meta['control_samples']} samples at {r.meta['control_rate']:g} Hz")
+    lo, hi = m["force_range"]
     print(f"  loop drift per step {m['max_loop_drift']:.2e} m (before projection); "
-          f"{r.meta['steps']} {r.meta['integrator']} steps; peak actuator force "
-          f"{m['max_actuator_force']:.0f} N")
+          f"{r.meta['steps']} {r.meta['integrator']} steps")
+    print(f"  actuator forces: {lo:.0f} … {hi:.0f} N for t >= {m['t_from']:g} s; peak "
+          f"{m['max_actuator_force']:.0f} N over the whole run (the start-up at t = 0 included)")
     e = m.get("energy")
     if e is not None:
-        print(f"  per gyration ({e['cycles']} cycles): actuator work {e['energy_per_cycle']:.4g} J "
-              f"(+{e['positive_work_per_cycle']:.4g} J, regenerated "
-              f"{e['regenerated_work_per_cycle']:.4g} J), on the material "
-              f"{e['material_work_per_cycle']:.4g} J; mean power {e['mean_power']:.4g} W; peak "
-              f"leg force {max(e['peak_force_per_leg']):.0f} N of {e['force_limit']:.0f} N, speed "
+        print(f"  per gyration ({e['cycles']} whole cycles after {m['t_from']:g} s): actuator "
+              f"work {e['energy_per_cycle']:.4g} J net, +{e['positive_work_per_cycle']:.4g} J "
+              f"positive (regenerated {e['regenerated_work_per_cycle']:.4g} J), on the "
+              f"material {e['material_work_per_cycle']:.4g} J; mean power "
+              f"{e['mean_power']:.4g} W; over these cycles peak leg force "
+              f"{max(e['peak_force_per_leg']):.0f} N of {e['force_limit']:.0f} N, speed "
               f"{max(e['peak_speed_per_leg']):.3g} m/s of {e['speed_limit']:.3g} m/s"
               + (f"; saturated {100 * e['saturated_fraction']:.1f} % of the time"
                  if e.get("saturated_fraction") is not None else ""))
     for p in paths:
         print(f"  wrote {p}")
+    return 0
+
+
+def _sizing(args) -> int:
+    from . import sizing
+    from .model import build, load
+    from .parameters import CrusherParameters
+    from .trajectory import preset
+
+    preset(args.trajectory)  # every setting checked before any work or folder
+    if args.material_scale is not None and not (np.isfinite(args.material_scale)
+                                                and args.material_scale >= 0):
+        raise ConfigurationError(f"--material-scale {args.material_scale!r} must be finite "
+                                 f"and >= 0")
+    params = CrusherParameters.from_file(args.params) if args.params else None
+    ratings = {k: v for k, v in (("effort_limit", args.rating_force),
+                                 ("velocity_limit", args.rating_speed)) if v is not None}
+    for name, value in ratings.items():
+        if not (np.isfinite(value) and value > 0):
+            flag = "--rating-force" if name == "effort_limit" else "--rating-speed"
+            raise ConfigurationError(f"{flag} {value!r} must be finite and > 0")
+    if ratings:
+        params = (params or load(with_visuals=False).params).replace(**ratings)
+    crusher = build(params) if params is not None else load(with_visuals=False)
+    out = io.output_folder(args.out)
+    result = sizing.size(crusher, args.trajectory, args.material_scale)
+    series = result.pop("series")
+    print(sizing.table(result))
+    paths = io.write_set(out / "sizing", {
+        "sizing.json": lambda tmp: tmp.write_text(json.dumps(result, indent=2) + "\n"),
+        "sizing.png": lambda tmp: sizing.plot(dict(result, series=series), tmp)})
+    for path in paths:
+        print(f"  wrote {path}")
     return 0
 
 
@@ -293,8 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("ctc", "robust", "adrc"), default=None)
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
+    p.add_argument("--trajectory", default=None,
+                   help="operating point: paper (default, 1 Hz) or production (356 rpm)")
     p.add_argument("--material-scale", type=float, default=None,
-                   help="× the material bed's pressure (crushing: 1)")
+                   help="× the calibrated material bed (crushing: 1/71 at paper, 1 at "
+                        "production)")
     p.add_argument("--actuator-limits", action="store_true",
                    help="saturate the forces at the actuators' effort limit (10 kN)")
     p.add_argument("--duration", type=float, default=None, help="[s] (default 20)")
@@ -322,6 +363,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_simulate)
+    p = sub.add_parser("sizing", help="what each actuator must deliver for perfect tracking "
+                                      "under the material bed (no controller)")
+    p.add_argument("--trajectory", default="production",
+                   help="operating point: production (default, 356 rpm) or paper (1 Hz)")
+    p.add_argument("--material-scale", type=float, default=None,
+                   help="× the calibrated bed (default: 1 at production, 1/71 at paper)")
+    p.add_argument("--params", type=Path, default=None,
+                   help="a parameter file (crusher.toml's form): size another machine")
+    p.add_argument("--rating-force", type=float, default=None,
+                   help="[N] the actuators' force rating (default: the parameter file's)")
+    p.add_argument("--rating-speed", type=float, default=None,
+                   help="[m/s] the actuators' speed rating (default: the parameter file's)")
+    p.add_argument("--out", type=Path, default=Path("results/sizing"))
+    p.set_defaults(func=_sizing)
     p = sub.add_parser("reproduce", help="the paper's figures and tables (about 10 s on two cores)")
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--dt", type=float, default=None, help="output interval [s] (default 0.005)")

@@ -23,6 +23,7 @@ from .closed_loop import BACKENDS
 from .errors import ConfigurationError
 from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from .plant import BAUMGARTE
+from .trajectory import TRAJECTORIES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,6 +39,10 @@ MAX_STEP = 0.01  # [s]
 DEFAULT_TOLERANCE = 1e-7  # [m, quaternion] local error of the mantle's pose per step (imex)
 TOLERANCE_RANGE = (1e-12, 1e-4)  # [m] what error control can honour: below, round-off; above,
 # every step is the longest allowed and the estimate steers nothing
+#: × the parameter file's (calibrated) bed in the ``crushing`` scenario at the paper's 1 Hz:
+#: CHOSEN, the weak bed of 40 / 80 kPa under which the paper's robust law still tracks
+#: (docs/crushing.md); at the production operating point the scenario runs the calibrated bed, 1
+PAPER_MATERIAL_SCALE = 1.0 / 71.0
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
 _COSINE = np.array([False, True, False, True, False, False])  # 15·cos ωt on y and α
 RECORD_BYTES = 62 * 8  # per recorded sample: t, X, Ẋ, X_d, Ẋ_d, τ, legs, leg rates, loads, drift,
@@ -94,8 +99,11 @@ class SimulationConfig:
     ``mantle_factor``/``leg_factor`` scale the controller model's mantle mass
     and inertia and its leg masses; ``disturbance_amplitude`` scales the
     paper's disturbance and ``disturbance_frequency`` [rad/s] is its ω
-    (default: the trajectory's ω). ``material_scale`` scales the material bed's pressure
-    (the ``crushing`` scenario: 1, the others: 0, no bed); ``actuator_limits`` saturates the
+    (default: the trajectory's ω). ``trajectory`` names the operating point whose d, θ and ω
+    the unset ones take ("paper", the default, or "production"). ``material_scale`` scales
+    the material bed's pressure (the ``crushing`` scenario: the weak bed
+    :data:`PAPER_MATERIAL_SCALE` at the paper's operating point, the calibrated bed 1 at
+    "production"; the others: 0, no bed); ``actuator_limits`` saturates the
     controller's forces at the URDF effort limit.
 
     A real controller's signal chain (docs/adrc.md): ``control_rate`` samples the law with a
@@ -123,14 +131,16 @@ class SimulationConfig:
     observer_bandwidth: float | None = None  # [rad/s] ESO of ctc/robust on encoders (adrc:
     # its gain omega_o); None: 1000 rad/s
     actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
-    d: float = 0.40  # [m] trajectory suspension distance
-    theta: float = float(np.deg2rad(2.0))  # [rad] eccentric angle
-    omega: float = float(2.0 * np.pi)  # [rad/s] gyration rate
+    trajectory: str = "paper"  # the operating point (trajectory.TRAJECTORIES): d, theta, omega
+    d: float | None = None  # [m] trajectory suspension distance (None: the operating point's)
+    theta: float | None = None  # [rad] eccentric angle (None: the operating point's)
+    omega: float | None = None  # [rad/s] gyration rate (None: the operating point's)
     mantle_factor: float | None = None  # [-] controller model mantle mass/inertia factor
     leg_factor: float | None = None  # [-] controller model leg mass factor
     disturbance_amplitude: float | None = None  # [-] × paper disturbance
     disturbance_frequency: float | None = None  # [rad/s]
-    material_scale: float | None = None  # [-] × the parameter file's material bed (crushing: 1)
+    material_scale: float | None = None  # [-] × the parameter file's (calibrated) material bed
+    # (crushing: PAPER_MATERIAL_SCALE at the paper's operating point, 1 at "production")
     actuator_limits: bool = False  # saturate the forces at the actuators' effort limit
     gains: dict = field(default_factory=dict)  # controller keyword arguments
     X0: list | None = None  # initial pose [m, rad] (default home)
@@ -159,9 +169,12 @@ class SimulationConfig:
         self.control_rate = _number("control_rate", self.control_rate, "Hz", positive=True,
                                     optional=True)
         self._check_chain()
-        self.d = _number("d", self.d, "m", positive=True)
-        self.theta = _number("theta", self.theta, "rad", nonnegative=True)
-        self.omega = _number("omega", self.omega, "rad/s")
+        self.trajectory = _choice("trajectory", self.trajectory, tuple(TRAJECTORIES))
+        d, theta, omega = TRAJECTORIES[self.trajectory]
+        self.d = _number("d", d if self.d is None else self.d, "m", positive=True)
+        self.theta = _number("theta", theta if self.theta is None else self.theta, "rad",
+                             nonnegative=True)
+        self.omega = _number("omega", omega if self.omega is None else self.omega, "rad/s")
         for name in ("mantle_factor", "leg_factor", "disturbance_amplitude"):
             setattr(self, name, _number(name, getattr(self, name), nonnegative=True,
                                         optional=True))
@@ -186,8 +199,9 @@ class SimulationConfig:
                                      f">= 1")
         self.record_every = int(self.record_every)
         self._check_steps()
+        bed = PAPER_MATERIAL_SCALE if self.trajectory == "paper" else 1.0
         defaults = {"nominal": (1.0, 1.0, 0.0, 0.0), "uncertain": (0.8, 0.0, 0.0, 0.0),
-                    "disturbed": (0.8, 0.0, 1.0, 0.0), "crushing": (0.8, 0.0, 0.0, 1.0)}[
+                    "disturbed": (0.8, 0.0, 1.0, 0.0), "crushing": (0.8, 0.0, 0.0, bed)}[
             self.scenario]
         for name, value in zip(("mantle_factor", "leg_factor", "disturbance_amplitude",
                                 "material_scale"), defaults):

@@ -112,8 +112,9 @@ class SimulationResult:
 
     def metrics(self, t_from: float = 1.0) -> dict:
         """Per-DOF RMS and max |error| for t >= ``t_from`` and the final error, plus the
-        largest per-step loop drift [m], the actuator force range and peak [N] over the same
-        window and the wall time [s].
+        largest per-step loop drift [m], the actuator force range [N] over the same window
+        (``force_range``), the peak |force| [N] over the whole run, start-up at t = 0 included
+        (``max_actuator_force``), and the wall time [s].
 
         The RMS is time-weighted, √(∫e²dt / T) by the trapezoidal rule, so it does not depend
         on how densely the run was recorded; the max is over the recorded samples. ``energy``

@@ -27,6 +27,25 @@ except ImportError:  # pragma: no cover - built without a C compiler
     _compiled = None
 
 
+#: Named operating points (d [m], θ [rad], ω [rad/s]). "paper": the published runs' motion
+#: (the gyration speed is CHOSEN, 1 Hz; the paper gives none). "production": the same throw at
+#: the eccentric speed of a production cone crusher of this head size, 356 rpm (5.93 Hz;
+#: docs/crushing.md, "Operating points").
+TRAJECTORIES = {
+    "paper": (0.40, math.radians(2.0), 2.0 * math.pi),
+    "production": (0.40, math.radians(2.0), 2.0 * math.pi * 356.0 / 60.0),
+}
+
+
+def preset(name: str) -> tuple[float, float, float]:
+    """(d, θ, ω) of a named operating point (:data:`TRAJECTORIES`); an unknown name raises
+    :class:`ConfigurationError` naming the known ones."""
+    if not isinstance(name, str) or name not in TRAJECTORIES:
+        raise ConfigurationError(f"unknown trajectory {name!r} (choose from "
+                                 f"{', '.join(TRAJECTORIES)})")
+    return TRAJECTORIES[name]
+
+
 class PrecessionTrajectory:
     """Desired mantle motion X_d(t), Ẋ_d(t), Ẍ_d(t) [m, rad, s].
 
@@ -71,6 +90,24 @@ class PrecessionTrajectory:
                 raise WorkspaceError(
                     f"trajectory (d = {self.d:g} m, theta = {np.degrees(self.theta):g} deg) "
                     f"leaves the workspace at t = {t:.3f} s: {exc}") from exc
+
+    def peak_leg_speed(self, samples: int = 361) -> float:
+        """The largest leg speed |l̇_i| over one period [m/s] (inverse kinematics)."""
+        geom = kinematics.geometry_from_params(self.params)
+        span = self.period if np.isfinite(self.period) else 1.0
+        X, Xd, _ = self(np.linspace(0.0, span, samples))
+        return float(max(np.max(np.abs(kinematics.jacobian(geom, x) @ v))
+                         for x, v in zip(X, Xd)))
+
+    def check_speed(self, limit: float | None = None) -> float:
+        """The peak leg speed [m/s]; raise :class:`WorkspaceError` when it exceeds ``limit``
+        (default: the actuators' speed rating)."""
+        limit = self.params.velocity_limit if limit is None else float(limit)
+        peak = self.peak_leg_speed()
+        if peak > limit:
+            raise WorkspaceError(f"trajectory (omega = {self.omega:g} rad/s) moves a leg at "
+                                 f"{peak:.3g} m/s, beyond the actuators' {limit:.3g} m/s")
+        return peak
 
     def __call__(self, t):
         """(X_d, Ẋ_d, Ẍ_d) at time(s) t: shape (6,) for a scalar, (N, 6) for an array."""

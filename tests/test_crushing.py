@@ -10,6 +10,7 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.cli import main
+from crusher_pin.config import PAPER_MATERIAL_SCALE
 from crusher_pin.errors import ConfigurationError
 from crusher_pin.loads import Chamber, MaterialLoad
 from crusher_pin.loads import material as material_module
@@ -209,7 +210,13 @@ def test_results_keep_the_new_series_and_read_old_files(crushing_runs, tmp_path)
 def test_the_crushing_scenario_and_its_settings():
     cfg = SimulationConfig(scenario="crushing")
     assert (cfg.mantle_factor, cfg.leg_factor, cfg.disturbance_amplitude,
-            cfg.material_scale) == (0.8, 0.0, 0.0, 1.0)
+            cfg.material_scale) == (0.8, 0.0, 0.0, PAPER_MATERIAL_SCALE)
+    production = SimulationConfig(scenario="crushing", trajectory="production")
+    assert production.material_scale == 1.0 and production.omega == pytest.approx(
+        2 * np.pi * 356 / 60)
+    assert SimulationConfig(trajectory="production", omega=3.0).omega == 3.0  # set wins
+    with pytest.raises(ConfigurationError, match="unknown trajectory 'fast'"):
+        SimulationConfig(trajectory="fast")
     assert SimulationConfig(scenario="disturbed").material_scale == 0.0
     with pytest.raises(ConfigurationError, match="material_scale = -1"):
         SimulationConfig(scenario="crushing", material_scale=-1)
@@ -271,7 +278,8 @@ def test_the_cli_runs_crushing_and_refuses_a_negative_scale(tmp_path, capsys):
     code = main(["simulate", "--scenario", "crushing", "--duration", "2.2", "--out",
                  str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
-    assert code == 0 and "per gyration (1 cycles)" in out and "on the material" in out
+    assert code == 0 and "per gyration (1 whole cycles after 1 s)" in out and "on the material" in out
+    assert "over the whole run (the start-up at t = 0 included)" in out
     code = main(["simulate", "--scenario", "crushing", "--material-scale", "-2", "--out",
                  str(tmp_path), "--quiet"])
     err = capsys.readouterr().err

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
+from crusher_pin.config import PAPER_MATERIAL_SCALE
 from crusher_pin.controllers import ComputedTorqueController, RobustController
 from crusher_pin.errors import ConvergenceError
 from crusher_pin.integrators import make_integrator
@@ -35,11 +36,13 @@ def test_the_papers_disturbance_at_given_times(t):
 
 
 def test_the_bed_pressure_at_given_compression_ratios(params):
-    # the parameter file's bed: P(s) = k1·s + k2·s² with k1 = 40 kPa, k2 = 80 kPa
+    # the parameter file's (calibrated) bed: P(s) = k1·s + k2·s², k1 = 2840 kPa, k2 = 5680 kPa
     bed = params.bed
-    assert (bed.k1, bed.k2) == (40e3, 80e3)
-    for s, p in [(0.0, 0.0), (0.1, 4000.0 + 800.0), (0.25, 10000.0 + 5000.0), (1.0, 120e3)]:
+    assert (bed.k1, bed.k2) == (2840e3, 5680e3)
+    for s, p in [(0.0, 0.0), (0.1, 284e3 + 56.8e3), (0.25, 710e3 + 355e3), (1.0, 8520e3)]:
         assert bed.pressure(np.array(s)) == pytest.approx(p, rel=1e-14)
+    # the paper-speed runs' weak bed is 1/71 of it: the former 40 / 80 kPa
+    assert bed.k1 * PAPER_MATERIAL_SCALE == pytest.approx(40e3, rel=1e-14)
     assert bed.closing_speed == pytest.approx(0.010)
 
 

@@ -246,7 +246,8 @@ def test_an_unreachable_scheduler_is_one_line_within_ten_seconds(tmp_path, capsy
 
 def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
     spec = tmp_path / "spec.toml"
-    spec.write_text('[study]\nkind = "grid"\ncontrollers = ["ctc", "robust"]\nduration = 3.0\n'
+    # runs long enough (~1 s each) that the study cannot end between the poll and the signal
+    spec.write_text('[study]\nkind = "grid"\ncontrollers = ["ctc", "robust"]\nduration = 12.0\n'
                     '[vary]\ndisturbance_amplitude = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]\n')
     out = tmp_path / "out"
     cmd = [str(DASK.with_name("crusher-pin")), "study", str(spec), "--out", str(out),

@@ -12,6 +12,15 @@ step convergence and the loops, for both controllers. Writes results/crushing_ch
    output interval ÷ 2 agree (errors, force range: the engine's criterion; energy per cycle
    to 1 %).
 6. Loops: per-step drift <= 1e-9 m in every run.
+7. The refilling bed: for perfect tracking of the gyration lowered by 20 and 38 mm, the work
+   per gyration of the refilling bed equals (to 1e-3) that of a bed whose open-side settings
+   are computed from the lowered motion's own poses; the bed fixed to the nominal gyration
+   (before refilling was modelled) is shown beside.
+8. The production point (356 rpm, the calibrated bed): the quadrature as in 1; the sizing's
+   power against the calibration target (30 kW); a closed loop that tracks there (ADRC at
+   10 kHz on 1 µm encoders, one sample of delay, omega_c = 2π·160 rad/s, actuators rated 50 kN
+   and saturating; 2 s) with its energy balance (limit 1 % per gyration) and its convergence
+   (tolerance ÷ 10: the engine's criterion).
 """
 
 from __future__ import annotations
@@ -22,19 +31,26 @@ from pathlib import Path
 import numpy as np
 
 import crusher_pin as cp
-from crusher_pin import io
+from crusher_pin import io, sizing
 from crusher_pin.config import DEFAULT_TOLERANCE
 from crusher_pin.loads import Chamber, MaterialLoad
+from crusher_pin.model import build
 from crusher_pin.parameters import CHAMBER_MARGIN
-from crusher_pin.trajectory import PrecessionTrajectory
+from crusher_pin.trajectory import PrecessionTrajectory, preset
 
 RESULTS = Path(__file__).with_name("results")
 QUADRATURE, ENERGY, DRIFT = 1e-3, 0.01, 1e-9
+SINKS = (0.020, 0.038)  # [m] check 7
+CALIBRATION_POWER = 30e3  # [W] the target of the bed's calibration (crusher.toml, docs)
+PRODUCTION_RATING = 50e3  # [N] the actuators of the production runs (sizing + ~15 %)
+PRODUCTION_CHAIN = dict(control_rate=10000.0, sensing="encoders", encoder_resolution=1e-6,
+                        control_delay=1, gains={"omega_c": 2 * np.pi * 160,
+                                                "omega_o": 4 * 2 * np.pi * 160})
 
 
-def quadrature(p) -> dict:
+def quadrature(p, trajectory: str = "paper") -> dict:
     """Check 1: the default grid against one twice as fine."""
-    tr = PrecessionTrajectory(params=p)
+    tr = PrecessionTrajectory(*preset(trajectory), params=p)
     m, c, h = p.mantle_profile, p.concave_profile, p.home_height
     band = (max(m[0][0], c[0][0] - h - CHAMBER_MARGIN),
             min(m[-1][0], p.fill_height - h + CHAMBER_MARGIN))
@@ -42,7 +58,7 @@ def quadrature(p) -> dict:
     fine = MaterialLoad.for_trajectory(
         Chamber(m, c, 2 * p.chamber_rings, 2 * p.chamber_sectors, band=band), p.bed, tr)
     worst = 0.0
-    for t in np.linspace(1.0, 2.0, 24, endpoint=False):
+    for t in 2 * tr.period + tr.period * np.arange(24) / 24:
         X, Xd, _ = tr(t)
         a, b = coarse(t, X, Xd), fine(t, X, Xd)
         worst = max(worst, np.linalg.norm(a[:3] - b[:3]) / np.linalg.norm(b[:3]),
@@ -106,6 +122,92 @@ def runs(c, duration: float) -> dict:
     return out
 
 
+class _Lowered:
+    """The gyration of ``trajectory`` lowered by ``dz`` [m]."""
+
+    def __init__(self, trajectory, dz: float) -> None:
+        self.trajectory, self.dz, self.omega = trajectory, dz, trajectory.omega
+
+    def __call__(self, t):
+        X, Xd, Xdd = self.trajectory(t)
+        X = np.array(X)
+        X[..., 2] -= self.dz
+        return X, Xd, Xdd
+
+
+def _work(load, motion, samples: int = 720) -> float:
+    """−∫ Q·Ẋ dt over one period after the feed [J] (perfect tracking of ``motion``)."""
+    T = 2 * np.pi / motion.omega
+    t = 2 * T + T * np.arange(samples) / samples
+    X, Xd, _ = motion(t)
+    return float(-T * np.mean([load(float(a), x, v) @ v for a, x, v in zip(t, X, Xd)]))
+
+
+def refill(p) -> dict:
+    """Check 7: the static sink."""
+    tr = PrecessionTrajectory(params=p)
+    scale = cp.SimulationConfig(scenario="crushing").material_scale
+    bed = MaterialLoad.for_trajectory(p.chamber, p.bed, tr, scale=scale)
+    fixed = MaterialLoad.for_trajectory(p.chamber, p.bed, tr, scale=scale, refill=False)
+    rows = {"level": {"refilling_j": _work(bed, tr), "nominal_fixed_j": _work(fixed, tr)}}
+    for dz in SINKS:
+        low = _Lowered(tr, dz)
+        own = MaterialLoad.for_trajectory(p.chamber, p.bed, low, scale=scale, refill=False)
+        rows[f"{1e3 * dz:g} mm"] = {"refilling_j": _work(bed, low),
+                                    "own_settings_j": _work(own, low),
+                                    "nominal_fixed_j": _work(fixed, low)}
+    worst = max(abs(r["refilling_j"] - r["own_settings_j"]) / r["own_settings_j"]
+                for r in rows.values() if "own_settings_j" in r)
+    return {"material_scale": scale, "work_per_gyration": rows, "max_relative_difference": worst,
+            "passed": bool(worst <= QUADRATURE)}
+
+
+def production(c) -> dict:
+    """Check 8: the production operating point under the calibrated bed."""
+    size = sizing.size(c, "production")
+    size.pop("series")
+    power = size["machine"]["mean_power_w"]
+    plant = build(c.params.replace(effort_limit=PRODUCTION_RATING))
+    settings = dict(crusher=plant, model_params=c.params, trajectory="production",
+                    actuator_limits=True, dt=1e-3, **PRODUCTION_CHAIN)
+    r = cp.simulate("adrc", "crushing", 2.0, **settings)
+    fine = cp.simulate("adrc", "crushing", 2.0, tolerance=DEFAULT_TOLERANCE / 10, **settings)
+    m, e = r.metrics(), r.metrics()["energy"]
+    dev = r.deviations(fine)
+    continuous = {}  # the paper's controllers in continuous time on the exact state
+    for ctrl in ("ctc", "robust"):
+        try:
+            rc = cp.simulate(ctrl, "crushing", 2.0, crusher=plant, model_params=c.params,
+                             trajectory="production", actuator_limits=True)
+            mc = rc.metrics()
+            continuous[ctrl] = {"failed": None, "rms_z": mc["z"]["rms"],
+                                "rms_alpha": mc["alpha"]["rms"]}
+        except cp.CrusherError as exc:
+            continuous[ctrl] = {"failed": str(exc)}
+    balance = abs(e["balance"]) / abs(e["energy_per_cycle"])
+    return {
+        "quadrature": quadrature(c.params, "production"),
+        "sizing": {"mean_power_w": power, "calibration_target_w": CALIBRATION_POWER,
+                   "peak_force_n": size["machine"]["peak_force_n"],
+                   "energy_per_cycle_j": size["machine"]["energy_per_cycle_j"],
+                   "positive_work_per_cycle_j": size["machine"]["positive_work_per_cycle_j"]},
+        "run": {"controller": "adrc", "settings": {k: v for k, v in PRODUCTION_CHAIN.items()},
+                "rating_n": PRODUCTION_RATING,
+                "rms": {d: m[d]["rms"] for d in ("x", "y", "z", "alpha", "beta", "gamma")},
+                "force_range": m["force_range"], "energy_per_cycle": e["energy_per_cycle"],
+                "positive_work_per_cycle": e["positive_work_per_cycle"],
+                "material_work_per_cycle": e["material_work_per_cycle"],
+                "balance_relative": balance, "deviations_from_fine": dev,
+                "saturated_fraction": e["saturated_fraction"], "wall_s": r.meta["wall_time"]},
+        "continuous": continuous,
+        "passed": bool(abs(power - CALIBRATION_POWER) <= 0.01 * CALIBRATION_POWER
+                       and balance <= ENERGY and not dev)}
+
+
+def _micro(rms: dict, names) -> str:
+    return ", ".join(f"{1e6 * rms[d]:.3g}" for d in names)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run every check; write the report."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -115,9 +217,12 @@ def main(argv: list[str] | None = None) -> int:
     c = cp.load(with_visuals=False)
     res = {"quadrature": quadrature(c.params), "closed_form": closed_form(c.params),
            "static": static(c), "runs": runs(c, args.duration), "duration": args.duration,
+           "refill": refill(c.params), "production": production(c),
            "bed": {"k1_pa": c.params.bed_k1, "k2_pa": c.params.bed_k2,
                    "fill_height_m": c.params.fill_height}}
-    ok = all(v["passed"] for k, v in res.items() if k in ("quadrature", "closed_form", "static"))
+    ok = all(v["passed"] for k, v in res.items()
+             if k in ("quadrature", "closed_form", "static", "refill", "production"))
+    ok = ok and res["production"]["quadrature"]["passed"]
     ok = ok and all(v["passed"] for v in res["runs"].values())
     res["passed"] = ok
     q, cf, st = res["quadrature"], res["closed_form"], res["static"]
@@ -142,7 +247,34 @@ def main(argv: list[str] | None = None) -> int:
                      f"{100 * v['balance_relative']:.3f} % | "
                      f"{'yes' if not v['deviations_from_fine'] else v['deviations_from_fine']} | "
                      f"{v['max_loop_drift']:.1e} | {v['steps']} / {v['fine_steps']} |")
-    lines += ["", f"{'PASSED' if ok else 'FAILED'}.", ""]
+    rf, pr = res["refill"], res["production"]
+    lines += ["", f"7. The refilling bed (bed × {rf['material_scale']:.4g}, perfect tracking), work on "
+              f"the material per gyration [J]:", "",
+              "| motion | refilling bed | bed laid for the motion itself | bed fixed to the "
+              "nominal gyration |", "|---|---|---|---|"]
+    for k, v in rf["work_per_gyration"].items():
+        own = f"{v['own_settings_j']:.4g}" if "own_settings_j" in v else "–"
+        lines.append(f"| {k} | {v['refilling_j']:.4g} | {own} | {v['nominal_fixed_j']:.4g} |")
+    q8, sz, run = pr["quadrature"], pr["sizing"], pr["run"]
+    lines += ["", f"   Largest relative difference refilling / own settings: "
+              f"{rf['max_relative_difference']:.1e} (limit {QUADRATURE:g}).", "",
+              f"8. Production point (356 rpm, calibrated bed): quadrature "
+              f"{q8['max_relative_difference']:.2e} (limit {QUADRATURE:g}); perfect tracking "
+              f"draws {sz['mean_power_w'] / 1e3:.2f} kW (target {sz['calibration_target_w'] / 1e3:g}"
+              f" kW), peak leg force {sz['peak_force_n'] / 1e3:.1f} kN, "
+              f"{sz['energy_per_cycle_j']:.0f} J net / {sz['positive_work_per_cycle_j']:.0f} J "
+              f"positive per gyration. ADRC at 10 kHz (ω_c = 2π·160 rad/s, rated "
+              f"{run['rating_n'] / 1e3:g} kN): RMS x, y, z "
+              f"{_micro(run['rms'], ('x', 'y', 'z'))} µm, α, β, γ "
+              f"{_micro(run['rms'], ('alpha', 'beta', 'gamma'))} µrad;"
+              f" forces {run['force_range'][0] / 1e3:.1f} … {run['force_range'][1] / 1e3:.1f} kN; "
+              f"{run['energy_per_cycle']:.0f} J net, {run['positive_work_per_cycle']:.0f} J "
+              f"positive per gyration; energy balance {100 * run['balance_relative']:.2f} % "
+              f"(limit {100 * ENERGY:g} %); tolerance ÷ 10: "
+              f"{run['deviations_from_fine'] or 'within the criterion'}. In continuous time "
+              f"on the exact state: " + "; ".join(
+                  f"{k} {v['failed'] or 'tracks'}" for k, v in pr["continuous"].items()) + ".",
+              "", f"{'PASSED' if ok else 'FAILED'}.", ""]
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_text(args.out / "crushing_checks.md", "\n".join(lines))
     io.write_json(args.out / "crushing_checks.json", res)

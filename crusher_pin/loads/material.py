@@ -32,6 +32,7 @@ mantle grid, a force at O1 and a moment about O1, returned as the generalized fo
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,7 @@ try:  # the compiled twin (crusher_pin/_ext/bed.c); the NumPy code below is the 
 except ImportError:  # pragma: no cover - built without a C compiler
     _compiled = None
 
+CLOSING_REFERENCE = 1.0  # [s] the period at which the parameter file's closing speed holds
 GYRATION_SAMPLES = 72  # poses of one gyration for the open- and closed-side settings
 OPEN_SIDE_GUARD = 1e-9  # [m] keeps the open-side estimate finite for an untilted mantle
 RATIO_SMOOTHING = 0.01  # [-] the compression ratio's smooth positive part: ½(s + √(s² + ε²))
@@ -73,7 +75,9 @@ def ring_open_side(gap: np.ndarray, phi: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Bed:
     """Coefficients of the material bed (SI): ``k1``, ``k2`` [Pa]; ``fill_height`` [m] (base
-    frame), ``fill_transition`` [m], ``closing_speed`` v_ε [m/s]."""
+    frame), ``fill_transition`` [m], ``closing_speed`` v_ε [m/s] (as used;
+    :meth:`MaterialLoad.for_trajectory` scales the parameter file's 1 Hz value with the
+    gyration rate)."""
 
     k1: float
     k2: float
@@ -148,8 +152,15 @@ class MaterialLoad:
                        backend: str = "auto", ramp: float | None = None, refill: bool = True):
         """The load of ``bed`` on a machine running ``trajectory``, fed over ``ramp`` [s]
         (default: half a period). ``refill=False``: the open-side settings fixed at those of
-        one period of ``trajectory`` (the bed before choke feed was modelled)."""
+        one period of ``trajectory`` (the bed before choke feed was modelled).
+
+        The bed's ``closing_speed`` is its value at a 1 Hz gyration and scales with the
+        gyration rate: the closing/opening switch then spans the same azimuth at any speed
+        (at 356 rpm a fixed 10 mm/s would make it ~1° wide, finer than the grid's 7.5°
+        sectors, and the leg forces ripple by 3 %)."""
         period = 2 * np.pi / abs(trajectory.omega)
+        bed = dataclasses.replace(bed, closing_speed=bed.closing_speed * CLOSING_REFERENCE
+                                  * abs(trajectory.omega) / (2 * np.pi))
         g_open = None
         if not refill:
             t = np.linspace(0.0, period, GYRATION_SAMPLES, endpoint=False)

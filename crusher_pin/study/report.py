@@ -35,7 +35,7 @@ NAME_UNITS = {"disturbance_amplitude": "× the paper's", "disturbance_frequency"
               "plant.mantle_com_offset": "m", "plant.mantle_mass": "kg",
               "plant.mantle_com_height": "m", "plant.cylinder_mass": "kg", "plant.rod_mass": "kg",
               "plant.cylinder_com": "m", "plant.rod_com": "m", "plant.gravity": "m/s²",
-              "material_scale": "× the parameter file's bed", "encoder_resolution": "m",
+              "material_scale": "× the calibrated bed", "encoder_resolution": "m",
               "encoder_noise": "m", "control_delay": "samples", "actuator_bandwidth": "Hz",
               "observer_bandwidth": "rad/s", "tolerance_factor": "-"}
 AGREE = 0.10  # "matches the default": every RMS error within 10 % of the default point's
