@@ -4,7 +4,9 @@ keeps running."""
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from .scripts import ROOT, validation_script
@@ -26,8 +28,8 @@ def test_the_page_quotes_the_computed_numbers():
 
 def test_the_script_runs_and_its_numbers_hang_together(tmp_path):
     rb = _bounds()
-    assert rb.main(["--duration", "1.5", "--poses", "100", "--samples", "40", "--out",
-                    str(tmp_path)]) == 0
+    assert rb.main(["--duration", "1.5", "--poses", "100", "--samples", "40",
+                    "--tube-samples", "20", "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "robust_bounds.json").read_text())
     M, b, g = res["M"], res["bounds"], res["gains"]
     assert 40 < M["trajectory"]["ratio"] < 70 and M["trajectory"]["lambda_min"] > 3
@@ -40,3 +42,38 @@ def test_the_script_runs_and_its_numbers_hang_together(tmp_path):
         assert run["delta_max"] < g["rho"]
         assert run["e_max_after_1s"] < b["e_ultimate"] / 100  # ... far inside its e bound
     assert res["balls"]["s0"]["fraction_over_rho"] > 0.1  # ... which is not global
+    pg, cg = res["paper_gains"], res["certified_gains"]
+    assert pg["certified"] is False and pg["delta_bound_on_omega"] > pg["rho_f"]
+    assert pg["c_ult"] == pytest.approx(
+        g["rho"] * g["eps"] * max(t["lambda_max"] for t in res["tubes"]) / g["alpha1"] / 2)
+    assert cg["certified"] is True and cg["omega"]["delta_bound"] < cg["gains"]["rho_f"]
+    assert len(cg["rms"]) == 6 and cg["force_range"][0] < cg["force_range"][1]
+    assert 0 < cg["ultimate_e_bound"] < cg["omega"]["e_bound"]
+
+
+def test_the_decrease_threshold_is_the_root_of_its_quadratic():
+    rb = _bounds()
+    for D, K, rho, eps in ((500.0, 10.5, 2000.0, 0.01), (1900.0, 200.0, 2000.0, 0.1),
+                           (3000.0, 10.5, 2000.0, 0.01)):
+        s = rb.threshold(D, K, rho, eps)
+        assert s > 0
+        assert K * s * s + (K * eps + rho - D) * s - D * eps == pytest.approx(0.0, abs=1e-9 * D)
+        # beyond it V̇'s bound ‖s‖·(D − K‖s‖ − ρ‖s‖/(‖s‖ + ε)) is negative, before it positive
+        for x, sign in ((1.01 * s, -1), (0.99 * s, 1)):
+            assert np.sign(D - K * x - rho * x / (x + eps)) == sign
+
+
+def test_an_exact_model_is_certified_down_to_the_disturbance_alone():
+    """With no model error the certificate's Δ̄ is 0: every set is invariant and the ultimate
+    bound is the disturbance's, s* = ε·d/(β·ρf − d) to first order (K small)."""
+    rb = _bounds()
+    tube = {"radius": 1.0, "dM": 0.0, "a_s": 0.0, "a_e": 0.0, "dC": 0.0, "dG": 0.0,
+            "lambda_min": 4.0, "lambda_max": 100.0, "q2": 1.0}
+    P = np.diag([100.0, 100.0, 100.0, 4.0, 4.0, 4.0])
+    cert = rb.Certificate([tube], {"xd_dot_max": 0.2, "xdd_max": 1.5},
+                          lambda a: np.full(6, 0.01 * a), P, 0.05, 20.0)
+    out = cert.check(50.0, 1e-6, 2000.0, 0.01)
+    assert out["certified"] and out["delta_bound_on_smallest_omega"] == 0.0
+    s_star = rb.threshold(20.0, 1e-6 + 0.5 + 0.005, 2000.0, 0.01)
+    assert s_star == pytest.approx(0.01 * 20.0 / (2000.0 - 20.0), rel=1e-3)
+    assert out["ultimate_s_bound"] == pytest.approx(math.sqrt(100.0 / 4.0) * s_star, rel=1e-9)

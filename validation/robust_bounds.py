@@ -9,12 +9,20 @@ and what the converged runs measure against them. Writes results/robust_bounds.{
 - ‖Δ(X, Ẋ, Ẋ_r, Ẍ_r)‖ = ‖(M̂ − M)·Ẍ_r + (Ĉ − C)·Ẋ_r + Ĝ − G‖ along converged 20 s runs
   (`uncertain`, `disturbed`) and on states sampled in the balls of the bounds, against ρf;
 - the measured ‖s‖ and ‖e‖ along the runs, against the bounds;
-- the stiffness of the robust term, β·ρf/ε over λmin(M), and h·|λ| at 1 ms.
+- the stiffness of the robust term, β·ρf/ε over λmin(M), and h·|λ| at 1 ms;
+- the certificate (docs/robust_control.md, "What is certified"): bounds on ‖M̂ − M‖, on the
+  Coriolis error per unit velocity squared and on ‖Ĝ − G‖ over tubes of poses around the
+  gyration (sampled, with a Lipschitz margin), the bound Δ̄ on ‖Δ‖ over the candidate sets
+  Ω(c) = {V ≤ c, ‖e‖ ≤ ē(c)}, whether one of them containing the paper's start is invariant
+  (at the paper's gains: no), a search of the gains (α, α1, ρf, ε) for gains where one is,
+  and converged runs of the paper's three scenarios at the best certified gains.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +32,12 @@ from crusher_pin import io
 from crusher_pin.controllers import RobustController
 
 RESULTS = Path(__file__).with_name("results")
+TUBES = (0.02, 0.05, 0.1, 0.2, 0.4)  # radii of the pose tubes bounded, in ‖e‖_P = √(eᵀ·P·e)
+MARGIN_SAFETY = 2.0  # × the largest finite-difference slope: the Lipschitz constant used
+#: the gains searched for a certificate (α [1/s], α1, ρf [N], ε); β = γ = 1, r2 = 0.1 as the
+#: paper's
+SEARCH = {"alpha": (2.0, 5.0, 10.0, 20.0, 50.0), "alpha1": (10.0, 50.0, 200.0),
+          "rho_f": (2e3, 5e3, 1e4, 2e4, 5e4), "eps": (0.01, 0.1, 1.0)}
 #: max over t of ‖d(t)‖² for the paper's disturbance: 400·sin² + 450·cos² -> 450
 D_INF2 = float(np.max(np.sum(cp.SimulationConfig().disturbance(np.linspace(0, 1, 2001)) ** 2,
                              axis=1)))
@@ -70,6 +84,224 @@ def sample_ball(c, traj, ctrl, radius: float, n: int, rng) -> tuple[np.ndarray, 
     return np.array(Xs), np.array(Xds), ref
 
 
+# -- the certificate ---------------------------------------------------------------------------
+def wide_model(params):
+    """The same rigid bodies with the machine's limits relaxed (stroke, hinge cone, condition):
+    the equations of motion do not know the stroke, and a candidate set Ω may reach beyond it;
+    whether it does is reported separately."""
+    return params.replace(stroke_min=0.1 * params.stroke_min, stroke_max=3.0 * params.stroke_max,
+                          cone_limit=math.radians(80.0), condition_limit=1e6)
+
+
+def _errors(true, hat, X, P_inv_half, P) -> np.ndarray:
+    """At pose X: ‖M̂ − M‖₂; a_s = ‖(M̂ − M)·M^(−½)‖₂; a_e = ‖(M̂ − M)·P^(−½)‖₂; the bound c_C
+    of ‖(Ĉ − C)(X, u)·v‖ per ‖u‖·‖v‖; ‖Ĝ − G‖; λmin(M), λmax(M); q² = λmax(M^(−½)·P·M^(−½)).
+
+    (Ĉ − C)(X, u)·v is bilinear in (u, v); its norm is bounded by the Frobenius norm of its
+    6 × 6 × 6 coefficients, taken from the 36 products with unit vectors."""
+    eye = np.eye(6)
+    T = np.array([[hat.coriolis_product(X, eye[j], eye[k]) - true.coriolis_product(X, eye[j],
+                                                                                    eye[k])
+                   for k in range(6)] for j in range(6)])
+    M = true.mass_matrix(X)
+    dM = hat.mass_matrix(X) - M
+    w, U = np.linalg.eigh(M)
+    M_inv_half = U @ np.diag(w ** -0.5) @ U.T
+    return np.array([np.linalg.norm(dM, 2), np.linalg.norm(dM @ M_inv_half, 2),
+                     np.linalg.norm(dM @ P_inv_half, 2), np.sqrt(np.sum(T * T)),
+                     np.linalg.norm(hat.gravity(X) - true.gravity(X)), w[0], w[-1],
+                     np.linalg.norm(M_inv_half @ P @ M_inv_half, 2)])
+
+
+ERROR_NAMES = ("dM", "a_s", "a_e", "dC", "dG", "lambda_min", "lambda_max", "q2")
+LOWER = ("lambda_min",)  # bounded from below; the others from above
+
+
+def _tube(traj, radius: float, n: int, rng, P_inv_half) -> np.ndarray:
+    """n poses X_d(t) + e, t uniform over a period and e uniform in the ellipsoid
+    ‖e‖_P = √(eᵀ·P·e) <= radius."""
+    t = rng.uniform(0.0, traj.period, n)
+    e = rng.normal(size=(n, 6))
+    e *= (rng.uniform(0, 1, n) ** (1 / 6) * radius / np.linalg.norm(e, axis=1))[:, None]
+    return traj(t)[0] + e @ P_inv_half.T
+
+
+def tube_bounds(true, hat, traj, machine, radius: float, n: int, rng, P) -> dict:
+    """Bounds of the model errors and of M's eigenvalues over the tube of P-radius ``radius``:
+    the sample extremes plus a Lipschitz margin L·r, L = MARGIN_SAFETY × the largest
+    finite-difference slope at the samples (one random direction each, step 1e-5) and r the
+    covering radius (the largest distance from n/2 fresh poses of the tube to the nearest
+    sample). A tube where the model refuses a pose (a singular configuration) has no bound."""
+    w, U = np.linalg.eigh(P)
+    P_inv_half = U @ np.diag(w ** -0.5) @ U.T
+    X = _tube(traj, radius, n, rng, P_inv_half)
+    try:
+        f = np.array([_errors(true, hat, x, P_inv_half, P) for x in X])
+        u = rng.normal(size=X.shape)
+        u /= np.linalg.norm(u, axis=1)[:, None]
+        h = 1e-5
+        moved = np.array([_errors(true, hat, x + h * d, P_inv_half, P) for x, d in zip(X, u)])
+    except cp.CrusherError as exc:
+        return {"radius": radius, "samples": n, "unbounded": str(exc)}
+    L = MARGIN_SAFETY * (np.abs(moved - f) / h).max(axis=0)
+    test = _tube(traj, radius, max(n // 2, 1), rng, P_inv_half)
+    cover = float(max(np.linalg.norm(X - y, axis=1).min() for y in test))
+    out = {"radius": radius, "samples": n, "covering_radius": cover,
+           "lipschitz": dict(zip(ERROR_NAMES, L.tolist())),
+           "sample_extreme": {}, "fraction_in_workspace":
+               float(np.mean([machine.in_workspace(x) for x in X]))}
+    for k, name in enumerate(ERROR_NAMES):
+        low = name in LOWER
+        ext = f[:, k].min() if low else f[:, k].max()
+        out["sample_extreme"][name] = float(ext)
+        out[name] = float(ext - L[k] * cover if low else ext + L[k] * cover)
+    return out
+
+
+def threshold(D: float, K: float, rho: float, eps: float) -> float:
+    """The ‖s‖ beyond which V̇ < 0 when ‖Δ + d‖ <= D: the positive root of
+    K·s² + (K·ε + β·ρf − D)·s − D·ε = 0 (from V̇ <= ‖s‖·(D − K‖s‖ − β·ρf·‖s‖/(‖s‖ + ε)))."""
+    b = K * eps + rho - D
+    return (-b + math.sqrt(b * b + 4 * K * D * eps)) / (2 * K)
+
+
+class Certificate:
+    """The invariance argument of docs/robust_control.md ("What is certified") for gains
+    (α, α1, β·ρf, ε), over the tube bounds: Ω(c) = {V <= c, ‖e‖_P <= r_e(c)} with
+    r_e(c) = max(‖e(0)‖_P, q·√(2c)/α), P = M(X(0))."""
+
+    def __init__(self, tubes: list[dict], traj_bounds: dict, s0_of_alpha, P: np.ndarray,
+                 e0_P: float, d_bar: float) -> None:
+        self.tubes = [t for t in tubes if "unbounded" not in t]
+        self.tb, self.s0_of_alpha, self.P, self.e0_P, self.d_bar = (traj_bounds, s0_of_alpha,
+                                                                    P, e0_P, d_bar)
+        self.p_min = float(np.linalg.eigvalsh(P)[0])
+        self.lam_min = min(t["lambda_min"] for t in self.tubes)
+        self.lam_max = max(t["lambda_max"] for t in self.tubes)
+        self.q = math.sqrt(max(t["q2"] for t in self.tubes))
+
+    def _tube(self, r_e: float) -> dict | None:
+        for t in self.tubes:  # the smallest bounded tube holding ‖e‖_P <= r_e (tubes nest)
+            if r_e <= t["radius"]:
+                return t
+        return None
+
+    def delta_bound(self, c: float, alpha: float, e_floor: float) -> tuple[float, float, float]:
+        """(Δ̄, s̄, r_e) on Ω(c): with ‖s‖_M <= √(2c), ‖s‖ <= s̄ = √(2c/λmin),
+        ‖e‖_P <= r_e, ‖e‖ <= r_e/√λmin(P) and v_r = ‖Ẋ_d‖ + α·r_e/√λmin(P) >= ‖Ẋ_r‖,
+        Δ̄ = ‖M̂ − M‖·‖Ẍ_d‖ + α·a_s·√(2c) + α²·a_e·r_e + c_C·(s̄ + v_r)·v_r + ‖Ĝ − G‖."""
+        s_bar = math.sqrt(2 * c / self.lam_min)
+        r_e = max(e_floor, self.q * math.sqrt(2 * c) / alpha)
+        t = self._tube(r_e)
+        if t is None:
+            return math.inf, s_bar, r_e
+        vr = self.tb["xd_dot_max"] + alpha * r_e / math.sqrt(self.p_min)
+        D = (t["dM"] * self.tb["xdd_max"] + alpha * t["a_s"] * math.sqrt(2 * c)
+             + alpha ** 2 * t["a_e"] * r_e + t["dC"] * (s_bar + vr) * vr + t["dG"])
+        return D, s_bar, r_e
+
+    def check(self, alpha: float, alpha1: float, rho: float, eps: float,
+              gamma: float = 1.0, r2: float = 0.1) -> dict:
+        """Whether some Ω(c) holding the start is invariant, and the ultimate bounds then."""
+        K = alpha1 + 0.5 / gamma ** 2 + 0.5 * r2 ** 2
+        s0 = self.s0_of_alpha(alpha)
+        V0 = float(0.5 * s0 @ self.P @ s0)
+        first = self.delta_bound(V0, alpha, self.e0_P)[0]
+        cert = None
+        for c in V0 * np.logspace(0, 6, 600):
+            D, s_bar, r_e = self.delta_bound(float(c), alpha, self.e0_P)
+            if not math.isfinite(D):
+                break
+            if math.sqrt(2 * c / self.lam_max) >= threshold(D + self.d_bar, K, rho, eps):
+                cert = {"c": float(c), "s_bar": s_bar, "e_P_bound": r_e,
+                        "e_bound": r_e / math.sqrt(self.p_min), "delta_bound": D}
+                break
+        out = {"gains": {"alpha": alpha, "alpha1": alpha1, "beta_rho_f": rho, "eps": eps,
+                         "gamma": gamma, "r2": r2, "K": K},
+               "V0": V0, "s0": float(np.linalg.norm(s0)),
+               "delta_bound_on_smallest_omega": first, "certified": cert is not None,
+               "omega": cert}
+        if cert is not None:  # the ultimate set: iterate c <- ½·λmax·s*(Δ̄(c))², r_e = q√(2c)/α
+            c = cert["c"]
+            for _ in range(500):
+                D = self.delta_bound(c, alpha, 0.0)[0]
+                new = 0.5 * self.lam_max * threshold(D + self.d_bar, K, rho, eps) ** 2
+                if new >= c * (1 - 1e-12):
+                    break
+                c = new
+            s_ult = math.sqrt(2 * c / self.lam_min)
+            r_e = self.q * math.sqrt(2 * c) / alpha
+            out.update(c_ultimate=c, ultimate_s_bound=s_ult,
+                       ultimate_e_bound=r_e / math.sqrt(self.p_min),
+                       delta_bound_ultimate=self.delta_bound(c, alpha, 0.0)[0])
+        return out
+
+
+SCENARIOS = ("nominal", "uncertain", "disturbed")
+
+
+def certify(c, traj, X0, ref0, args, rng) -> dict:
+    """The certificate at the paper's gains, the gain search, and runs at the best gains."""
+    wide = wide_model(c.params)
+    true = cp.LagrangeModel(wide, backend="numpy")
+    hat = cp.LagrangeModel(wide.scaled(mantle=0.8, legs=0.0), backend="numpy")
+    wtraj = cp.PrecessionTrajectory(params=wide, check=False)
+    P = true.mass_matrix(X0)  # the weight of the error tube: M at the start
+    tubes = [tube_bounds(true, hat, wtraj, c, r, args.tube_samples, rng, P) for r in TUBES]
+    t = np.linspace(0.0, traj.period, 720, endpoint=False)
+    _, V, A = traj(t)
+    tb = {"xd_dot_max": float(np.linalg.norm(V, axis=1).max()),
+          "xdd_max": float(np.linalg.norm(A, axis=1).max())}
+    e0 = X0 - ref0[0]
+    ed0 = -ref0[1]
+    cert = Certificate(tubes, tb, lambda a: ed0 + a * e0, P, float(np.sqrt(e0 @ P @ e0)),
+                       math.sqrt(D_INF2))
+    paper = RobustController(hat)
+    pg = cert.check(paper.alpha, paper.alpha1, paper.beta * paper.rho_f, paper.eps)
+    lam_max = cert.lam_max
+    pg.update(delta_bound_on_omega=pg["delta_bound_on_smallest_omega"], rho_f=paper.rho_f,
+              c_ult=paper.beta * paper.rho_f * paper.eps * lam_max
+              / (2 * paper.alpha1), c_ult_with_K=paper.beta * paper.rho_f * paper.eps * lam_max
+              / (2 * paper.K))
+    found = []
+    for a, a1, rho, eps in itertools.product(*SEARCH.values()):
+        r = cert.check(a, a1, rho, eps)
+        if r["certified"]:
+            found.append(r)
+    out = {"tubes": tubes, "trajectory_bounds": tb, "d_bar": math.sqrt(D_INF2),
+           "paper_gains": pg,
+           "search": {"grid": {k: list(v) for k, v in SEARCH.items()},
+                      "points": int(np.prod([len(v) for v in SEARCH.values()])),
+                      "certified": len(found),
+                      "certified_points": [[r["gains"][k] for k in (
+                          "alpha", "alpha1", "beta_rho_f", "eps")] for r in found]}}
+    if not found:
+        out["certified_gains"] = {"certified": False}
+        return out
+    best = min(found, key=lambda r: (r["gains"]["beta_rho_f"], r["ultimate_e_bound"]))
+    g = best["gains"]
+    gains = {"alpha": g["alpha"], "alpha1": g["alpha1"], "rho_f": g["beta_rho_f"],
+             "eps": g["eps"]}
+    omega = best["omega"]
+    w, U = np.linalg.eigh(P)
+    inside = float(np.mean([c.in_workspace(x) for x in _tube(
+        traj, omega["e_P_bound"], 1000, rng, U @ np.diag(w ** -0.5) @ U.T)]))
+    runs = {}
+    for scenario in SCENARIOS:
+        for name, kw in (("certified", gains), ("paper", {})):
+            r = cp.simulate("robust", scenario, args.duration, crusher=c, gains=kw)
+            m = r.metrics()
+            runs.setdefault(scenario, {})[name] = {
+                "rms": [m[d]["rms"] for d in ("x", "y", "z", "alpha", "beta", "gamma")],
+                "force_range": m["force_range"], "wall_s": r.meta["wall_time"],
+                "steps": r.meta["steps"]}
+    out["certified_gains"] = dict(
+        best, gains=gains, omega_fraction_in_workspace=inside,
+        rms=runs["disturbed"]["certified"]["rms"],
+        force_range=runs["disturbed"]["certified"]["force_range"], runs=runs)
+    return out
+
+
 def render(res: dict) -> list[str]:
     """The report's lines from the computed numbers (also the block in the doc)."""
     z = res["sizes"]
@@ -80,6 +312,8 @@ def render(res: dict) -> list[str]:
     a1, rho, alpha, D = g["alpha1"], g["rho"], g["alpha"], b["d_inf2"]
     s0, e0 = res["start"]["s0"], res["start"]["e0"]
     stiff = res["stiffness"]["gain_over_lambda_min"]
+    s_bound_w = math.sqrt(hi_w / lo_w * rho * g["eps"] / a1)
+    v0, c_ult = res["paper_gains"]["V0"], res["paper_gains"]["c_ult"]
     former = res["balls"]["former"]["radius"]
     u, d = res["runs"]["uncertain"], res["runs"]["disturbed"]
     return [
@@ -90,27 +324,83 @@ def render(res: dict) -> list[str]:
         f"- M(X): λ ∈ [{lo_w:.3f}, {hi_w:.2f}] over the workspace samples, "
         f"[{lo_t:.3f}, {hi_t:.2f}] along the gyration (λmax/λmin = {kappa:.1f}); "
         f"‖M̂ − M‖ = {dM:.1f} (the `uncertain` model).",
-        f"- Ultimate bound, d = 0: ‖s‖ ≤ √((λmax/λmin)·β·ρf·ε/α1) = {s_bound:.2f}; with the "
-        f"paper's disturbance (‖d‖∞² = {D:g}): ‖s‖ ≤ {s_bound_d:.2f}. Guaranteed rate "
-        f"2α1/λmax = {2 * a1 / hi_t:.3f} 1/s. Implied ‖e‖ ≤ sup‖s‖/α = {s_bound / alpha:.3f} "
-        f"and {s_bound_d / alpha:.3f}.",
+        f"- Ultimate bound (valid inside an invariant set where ‖Δ‖ <= β·ρf; none exists at "
+        f"these gains, below), d = 0: ‖s‖ <= √((λmax/λmin)·β·ρf·ε/α1) = {s_bound:.2f} with "
+        f"λmax/λmin along the gyration, {s_bound_w:.2f} with the workspace's; with the paper's "
+        f"disturbance (‖d‖∞² = {D:g}): ‖s‖ <= {s_bound_d:.2f}. Guaranteed rate 2α1/λmax = "
+        f"{2 * a1 / hi_t:.3f} 1/s. Implied ‖e‖ <= limsup‖s‖/α = {s_bound / alpha:.3f} and "
+        f"{s_bound_d / alpha:.3f} (the limsup bound bounds sup‖s‖ too because V(0) = "
+        f"{v0:.1f} < c_ult = {c_ult:.0f}).",
         f"- Start at rest at home: ‖s(0)‖ = {s0:.3f}, ‖e(0)‖ = {e0:.4f}.",
         f"- ‖Δ‖ along the runs: `uncertain` max {u['delta_max']:.0f} (t ≥ 1 s: "
         f"{u['delta_max_after_1s']:.0f}); `disturbed` max {d['delta_max']:.0f} (t ≥ 1 s: "
         f"{d['delta_max_after_1s']:.0f}), against β·ρf = {rho:.0f}.",
-        f"- ‖Δ‖ on states with ‖s‖ ≤ √(ρf·ε/α1) = {former:.3f} (the ball the page used to "
-        f"claim) and ‖e‖ ≤ that/α: max {res['balls']['former']['delta_max']:.0f} "
-        f"({100 * res['balls']['former']['fraction_over_rho']:.1f} % above β·ρf).",
-        f"- ‖Δ‖ on states with ‖s‖ ≤ ‖s(0)‖ and ‖e‖ ≤ ‖s(0)‖/α: max "
-        f"{res['balls']['s0']['delta_max']:.0f} ({100 * res['balls']['s0']['fraction_over_rho']:.1f} "
-        f"% above β·ρf); with ‖s‖ ≤ {s_bound:.2f}: max {res['balls']['ultimate']['delta_max']:.0f} "
-        f"({100 * res['balls']['ultimate']['fraction_over_rho']:.1f} % above).",
-        f"- Measured (t ≥ 1 s): ‖s‖ ≤ {u['s_max_after_1s']:.2e} (`uncertain`), "
-        f"{d['s_max_after_1s']:.2e} (`disturbed`); ‖e‖ ≤ {u['e_max_after_1s']:.2e} and "
-        f"{d['e_max_after_1s']:.2e}: {s_bound / alpha / d['e_max_after_1s']:.0f} × below the "
-        f"bound on e.",
+        f"- ‖Δ‖ on states sampled with ‖s‖ <= √(β·ρf·ε/α1) = {former:.3f} and ‖e‖ <= that/α: "
+        f"max {res['balls']['former']['delta_max']:.0f}; "
+        f"{100 * res['balls']['former']['fraction_over_rho']:.1f} % of the samples have "
+        f"‖Δ‖ > β·ρf.",
+        f"- The same with ‖s‖ <= ‖s(0)‖ and ‖e‖ <= ‖s(0)‖/α: max "
+        f"{res['balls']['s0']['delta_max']:.0f}, "
+        f"{100 * res['balls']['s0']['fraction_over_rho']:.1f} % of the samples above β·ρf; "
+        f"with ‖s‖ <= {s_bound:.2f}: max {res['balls']['ultimate']['delta_max']:.0f}, "
+        f"{100 * res['balls']['ultimate']['fraction_over_rho']:.1f} % above.",
+        f"- Measured (t ≥ 1 s): ‖s‖ <= {u['s_max_after_1s']:.2e} (`uncertain`), "
+        f"{d['s_max_after_1s']:.2e} (`disturbed`); ‖e‖ <= {u['e_max_after_1s']:.2e} and "
+        f"{d['e_max_after_1s']:.2e}: {s_bound / alpha / u['e_max_after_1s']:.0f} × below the "
+        f"d = 0 bound on e (`uncertain`), {s_bound_d / alpha / d['e_max_after_1s']:.0f} × below "
+        f"the disturbed one (`disturbed`).",
+        *certificate_lines(res),
         f"- Stiffness of the robust term near s = 0: β·ρf/ε / λmin = {stiff:.3g} 1/s, "
         f"h·|λ| = {stiff * 1e-3:.0f} at 1 ms (RK4's limit 2.785).", ""]
+
+
+def _e(x: float) -> str:
+    return f"{x:.2e}"
+
+
+def certificate_lines(res: dict) -> list[str]:
+    """The certificate's lines of the report and of the doc's block."""
+    pg, cg, sr = res["paper_gains"], res["certified_gains"], res["search"]
+    t0, tn = res["tubes"][0], res["tubes"][-1]
+    lines = [
+        f"- Model-error bounds over pose tubes around the gyration (‖e‖_P <= "
+        f"{t0['radius']:g} … {tn['radius']:g}, P = M(X(0)); {t0['samples']} poses each, "
+        f"sample extremes plus a Lipschitz margin of {MARGIN_SAFETY:g} × the largest "
+        f"finite-difference slope times the covering radius): ‖M̂ − M‖ <= "
+        f"{t0['dM']:.1f} … {tn['dM']:.1f}, ‖(M̂ − M)·M^(−½)‖ <= {t0['a_s']:.2f} … "
+        f"{tn['a_s']:.2f}, Coriolis error <= {t0['dC']:.1f} … {tn['dC']:.1f} per unit velocity², "
+        f"‖Ĝ − G‖ <= {t0['dG']:.0f} … {tn['dG']:.0f}; trajectory ‖Ẋ_d‖ <= "
+        f"{res['trajectory_bounds']['xd_dot_max']:.3f}, ‖Ẍ_d‖ <= "
+        f"{res['trajectory_bounds']['xdd_max']:.3f}.",
+        f"- **Paper's gains: not certified.** The smallest candidate set Ω holding the start "
+        f"(V(0) = {pg['V0']:.1f}) has Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = "
+        f"{pg['rho_f']:.0f}, and no larger one is invariant; c_ult = β·ρf·ε·λmax/(2α1) = "
+        f"{pg['c_ult']:.0f} ({pg['c_ult_with_K']:.0f} with K).",
+        f"- Gain search: {sr['certified']} of {sr['points']} grid points (α, α1, ρf, ε) "
+        f"certified, with the paper's d (‖d‖ <= {res['d_bar']:.1f})."]
+    if cg.get("certified"):
+        g, om = cg["gains"], cg["omega"]
+        runs = cg["runs"]
+        lines += [
+            f"- **Certified gains** (smallest ρf, then smallest bound): α = {g['alpha']:g}, "
+            f"α1 = {g['alpha1']:g}, ρf = {g['rho_f']:g}, ε = {g['eps']:g} (β = γ = 1, r2 = "
+            f"0.1): Ω with c = {om['c']:.2f} (V(0)), ‖s‖ <= {om['s_bar']:.2f}, ‖e‖_P <= "
+            f"{om['e_P_bound']:.3f} (‖e‖ <= {om['e_bound']:.3f}), Δ̄ = {om['delta_bound']:.0f} "
+            f"< β·ρf; {100 * cg['omega_fraction_in_workspace']:.1f} % of Ω's sampled poses in the "
+            f"workspace. Ultimately ‖s‖ <= {cg['ultimate_s_bound']:.3g}, ‖e‖ <= "
+            f"{cg['ultimate_e_bound']:.3g} (Δ̄ there {cg['delta_bound_ultimate']:.0f}).",
+            "- Converged runs, RMS over t ≥ 1 s (x, y, z µm; α, β, γ µrad) and force range "
+            "[N], certified gains | paper's gains:"]
+        for sc in SCENARIOS:
+            a, b = runs[sc]["certified"], runs[sc]["paper"]
+            lines.append(
+                f"  `{sc}`: " + ", ".join(f"{1e6 * x:.3g}" for x in a["rms"])
+                + f", [{a['force_range'][0]:.0f}, {a['force_range'][1]:.0f}] | "
+                + ", ".join(f"{1e6 * x:.3g}" for x in b["rms"])
+                + f", [{b['force_range'][0]:.0f}, {b['force_range'][1]:.0f}]")
+    else:
+        lines.append("- No grid point is certified.")
+    return lines
 
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "robust_control.md"
@@ -128,6 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="[s] of the converged runs")
     ap.add_argument("--poses", type=int, default=2000, help="workspace samples for λ(M)")
     ap.add_argument("--samples", type=int, default=2000, help="states per ball for ‖Δ‖")
+    ap.add_argument("--tube-samples", type=int, default=400,
+                    help="poses per tube for the certificate's model-error bounds")
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--write-doc", action="store_true",
                     help="also write the numbers into docs/robust_control.md")
@@ -185,7 +477,9 @@ def main(argv: list[str] | None = None) -> int:
         res["balls"][name] = {"radius": radius, "delta_max": float(dn.max()),
                               "delta_p50": float(np.median(dn)),
                               "fraction_over_rho": float(np.mean(dn > rho))}
-    res["sizes"] = {"duration": args.duration, "poses": args.poses, "samples": args.samples}
+    res["sizes"] = {"duration": args.duration, "poses": args.poses, "samples": args.samples,
+                    "tube_samples": args.tube_samples}
+    res.update(certify(c, traj, X0, ref0, args, rng))
     lines = render(res)
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_text(args.out / "robust_bounds.md", "\n".join(lines))

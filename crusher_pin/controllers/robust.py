@@ -6,10 +6,13 @@ With e = X − X_d, the auxiliary signal s = ė + α·e and the reference rate
     F = M̂·Ẍ_r + Ĉ(X, Ẋ)·Ẋ_r + Ĝ − K·s − β·ρf·s/(‖s‖ + ε),
     K = (α1 + 1/(2γ²) + r2²/2)·I.
 
-With the true plant M·Ṡ + C·s = −K·s − β·ρf·s/(‖s‖ + ε) + Δ + d, where Δ is the
-model error at X_r. V = ½·sᵀ·M·s and the skew-symmetry of Ṁ − 2C give
-V̇ + ½‖z‖² − ½γ²‖d‖² <= −α1·‖s‖² + ρf·ε for ‖Δ‖ <= ρf, β >= 1, and the
-penalty z = r1·e + r2·ė = r2·s (r1 = α·r2): see docs/robust_control.md.
+With the true plant M·ṡ + C·s = −K·s − β·ρf·s/(‖s‖ + ε) + Δ + d, where
+Δ = (M̂ − M)·Ẍ_r + (Ĉ − C)(X, Ẋ)·Ẋ_r + Ĝ − G is the model error at the actual state
+acting on the reference rates. V = ½·sᵀ·M·s and the skew-symmetry of Ṁ − 2C give
+V̇ + ½‖z‖² − ½γ²‖d‖² <= −α1·‖s‖² + β·ρf·ε wherever ‖Δ‖ <= β·ρf, with the
+penalty z = r1·e + r2·ė = r2·s (r1 = α·r2). At the paper's gains no invariant set holding
+the paper's start satisfies that hypothesis, so nothing is certified there; the stability
+seen is measured (docs/robust_control.md, "What is certified").
 """
 
 from __future__ import annotations
