@@ -1,10 +1,33 @@
 """Build the optional compiled twins (loop closure, Lagrange model, control laws, material
-bed); metadata lives in pyproject.toml."""
+bed) and put the machine (urdf/: URDF, MJCF, meshes) into the package; metadata lives in
+pyproject.toml."""
 
+import shutil
 import sys
+from pathlib import Path
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
+
+HERE = Path(__file__).resolve().parent
+MACHINE = ("robotic_crusher.urdf", "robotic_crusher.xml", "README.md", "meshes/mantle.obj",
+           "meshes/concave.obj")  # urdf/ as python -m crusher_pin.urdf writes it
+
+
+class BuildPy(build_py):
+    """The pure-Python build, plus urdf/ copied into crusher_pin/data/urdf/ of the build (the
+    repository keeps one generated copy, tested against the generator; a wheel carries it)."""
+
+    def run(self):
+        super().run()
+        target = Path(self.build_lib) / "crusher_pin" / "data" / "urdf"
+        for rel in MACHINE:
+            src = HERE / "urdf" / rel
+            if not src.is_file():
+                raise SystemExit(f"crusher-pin: {src} is missing: run python -m crusher_pin.urdf")
+            (target / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, target / rel)
 
 
 class BuildExt(build_ext):
@@ -14,13 +37,15 @@ class BuildExt(build_ext):
         try:
             super().build_extension(ext)
         except Exception as exc:  # noqa: BLE001 - any compiler failure leaves the NumPy path
-            print(f"crusher-pin: the compiled twins were NOT built ({exc}); the NumPy path "
-                  f"runs, same numbers, about 45x slower", file=sys.stderr)
+            bar = "=" * 78
+            print(f"{bar}\ncrusher-pin: WARNING: the compiled twins were NOT built ({exc}).\n"
+                  f"The NumPy path runs instead: the same numbers, about 45x slower.\n"
+                  f"`crusher-pin info` names the backend in use.\n{bar}", file=sys.stderr)
             raise
 
 
 setup(
-    cmdclass={"build_ext": BuildExt},
+    cmdclass={"build_ext": BuildExt, "build_py": BuildPy},
     ext_modules=[
         Extension(
             "crusher_pin._compiled",

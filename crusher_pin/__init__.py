@@ -3,6 +3,7 @@
 Public surface::
 
     c = crusher_pin.load()                 # Crusher: URDF tree + loops + parameters
+    r = crusher_pin.robot()                # the same as a pin.RobotWrapper (collision, q0)
     crusher_pin.LagrangeModel(c.params)    # the paper's hand-derived dynamics
     crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
     crusher_pin.simulate(...)              # closed-loop simulation
@@ -18,6 +19,8 @@ warning says so once, at import.
 
 import warnings as _warnings
 
+__version__ = "0.1.0"
+
 try:
     from . import _compiled as _compiled_twins  # noqa: F401
 except ImportError:  # pragma: no cover - built without a C compiler
@@ -32,10 +35,18 @@ from .lagrange import LagrangeModel
 from .model import Crusher, load, load_closed_chain
 from .parameters import CrusherParameters, default_parameters
 from .result import SimulationResult
+from .robot import robot
 from .simulation import SimulationConfig, simulate
 from .trajectory import PrecessionTrajectory
 
-__version__ = "0.1.0"
+
+def backend() -> str:
+    """Which implementation runs: "compiled" (the C twins of crusher_pin/_ext) or "numpy"."""
+    try:
+        from . import _compiled  # noqa: F401
+    except ImportError:  # pragma: no cover - built without a C compiler
+        return "numpy (the compiled twins were not built: same numbers, about 45x slower)"
+    return "compiled (crusher_pin._compiled; the NumPy path is the tested reference)"
 
 __all__ = [
     "ComputedTorqueController",
@@ -48,8 +59,10 @@ __all__ = [
     "SimulationConfig",
     "SimulationResult",
     "__version__",
+    "backend",
     "default_parameters",
     "load",
     "load_closed_chain",
+    "robot",
     "simulate",
 ]

@@ -40,7 +40,11 @@ def _info(args) -> int:
     p = c.params
     X0 = p.home_pose
     tau = c.inverse_dynamics(X0, np.zeros(6), np.zeros(6))
+    from . import __version__, backend
+
     info = {
+        "version": __version__,
+        "backend": backend(),
         "urdf": str(c.chain.path),
         "tree": {"nq": c.model.nq, "nv": c.model.nv, "loops": len(c.chain.loops),
                  "constraints": c.chain.n_constraints},
@@ -55,7 +59,8 @@ def _info(args) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    print(f"crusher-pin: {c.chain.path}")
+    print(f"crusher-pin {__version__}: {c.chain.path}")
+    print(f"  backend: {info['backend']}")
     print(f"  tree: nq = {c.model.nq}, nv = {c.model.nv}; {len(c.chain.loops)} spherical loop "
           f"closures ({c.chain.n_constraints} constraints) -> {info['degrees_of_freedom']} DOF")
     print(f"  mantle: M = {p.mantle_mass:g} kg, I_c = {p.mantle_inertia} kg·m², "
@@ -279,13 +284,13 @@ def _view(args) -> int:
 
 
 def _export(args) -> int:
+    from .machine_files import MJCF_NAME, URDF_NAME
     from .mjcf import export_mjcf
     from .urdf import export_urdf
 
     out = args.out
-    if out.is_dir():
-        raise CrusherError(f"--out {out} is a folder: give the model file's name, e.g. "
-                           f"{out / ('robotic_crusher.' + ('xml' if args.format == 'mjcf' else 'urdf'))}")
+    if out.is_dir() or not out.suffix:  # a folder, existing or not: the model goes inside
+        out = io.output_folder(out) / (MJCF_NAME if args.format == "mjcf" else URDF_NAME)
     written = (export_mjcf if args.format == "mjcf" else export_urdf)(out)
     for path in written:
         print(f"wrote {path}")
@@ -316,7 +321,10 @@ def _shipped() -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
+    from . import __version__
+
     ap = _Parser(prog=PROG, description="The 6-DOF robotic crusher in Pinocchio.")
+    ap.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("info", help="degrees of freedom, parameters, home leg lengths and forces")
     p.add_argument("--json", action="store_true")
@@ -403,7 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo) or URDF")
     p.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf")
     p.add_argument("--out", type=Path, required=True,
-                   help="the model file; its meshes go into meshes/ beside it")
+                   help="the model file (.xml / .urdf), or a folder to write "
+                        "robotic_crusher.xml / .urdf into; the meshes go into meshes/ beside it")
     p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")

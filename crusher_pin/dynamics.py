@@ -4,7 +4,7 @@ Forward dynamics uses ``pin.constraintDynamics`` with the six 3-D loop
 constraints (containers built once); inverse dynamics solves
 ``[S  Jcᵀ]·[τ; λ] = rnea(q, v, a)`` for the actuator forces τ and the loop
 forces λ; the task-space M, C·Ẋ and G are the tree's projected on the
-6-dimensional constraint manifold by v = T(X)·Ẋ (SPEC §4).
+6-dimensional constraint manifold by v = T(X)·Ẋ (docs/integration.md).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from .rotations import (
 if TYPE_CHECKING:
     from .model import Crusher
 
-#: Proximal settings for constraintDynamics: absolute accuracy, mu > 0 (SPEC §4), iterations.
+#: Proximal settings for constraintDynamics: absolute accuracy, mu > 0 (docs/integration.md), iterations.
 PROXIMAL_ACCURACY = 1e-13
 PROXIMAL_MU = 1e-10
 PROXIMAL_MAX_ITER = 10

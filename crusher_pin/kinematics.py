@@ -1,6 +1,6 @@
 """Closed-form kinematics of the crusher's Stewart-Gough platform.
 
-Task coordinates X = (x, y, z, α, β, γ) [m, rad] (SPEC §1). Leg i joins the
+Task coordinates X = (x, y, z, α, β, γ) [m, rad] (docs/lagrange.md, Coordinates). Leg i joins the
 base hinge b_i (base frame) to the mantle hinge a_i (mantle frame); its length
 is l_i = ‖p + R·a_i − b_i‖ and l̇ = J(X)·Ẋ.
 """

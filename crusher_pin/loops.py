@@ -10,7 +10,7 @@ top-level elements. Here we read the ``<loop_joint>`` elements ourselves::
 
 and turn each into Pinocchio constraint models between the two links' parent
 joints: a ``RigidConstraintModel`` (CONTACT_3D, LOCAL) for constrained
-dynamics and a ``PointAnchorConstraintModel`` for kinematics (SPEC §4).
+dynamics and a ``PointAnchorConstraintModel`` for kinematics (docs/integration.md).
 """
 
 from __future__ import annotations

@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .machine_files import MJCF_NAME  # noqa: F401 - re-exported: one name for the twin
 from .model_text import _f, _vec, hinge_frames, meshes, write_model
 from .parameters import CrusherParameters, default_parameters
 
-MJCF_NAME = "robotic_crusher.xml"
 #: [s] time step: the closed loop's robust law needs h·|λ| < 2 with |λ| ≈ 5.7e4 1/s
 TIMESTEP = 2e-5
 #: Equality softness: time constant at MuJoCo's floor of two steps, critical damping, and
@@ -64,7 +64,7 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
     reg, ireg = _f(REGULARISING_MASS), _f(REGULARISING_INERTIA)
     lim = _f(p.cone_limit)
     eff = _f(p.effort_limit)
-    home, lengths = p.home_pose, p.home_leg_lengths  # home is unrotated (SPEC §2)
+    home, lengths = p.home_pose, p.home_leg_lengths  # home is unrotated (docs/lagrange.md, Coordinates)
     ix, iy, iz = p.mantle_inertia
     cam_pos, cam_xy = _camera(np.array([1.1, -1.1, 0.85]), np.array([0.0, 0.0, 0.19]))
     out = [

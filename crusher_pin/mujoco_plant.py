@@ -1,13 +1,14 @@
 """The generated MJCF as a plant: set a task state, read the mantle's motion (needs ``mujoco``).
 
-:class:`MujocoPlant` maps between our task coordinates X = (x, y, z, α, β, γ) (SPEC §2) and
-MuJoCo's state, so that the same controllers, poses and forces drive either engine:
+:class:`MujocoPlant` maps between our task coordinates X = (x, y, z, α, β, γ)
+(docs/lagrange.md, Coordinates) and MuJoCo's state, so that the same controllers, poses and
+forces drive either engine:
 
 - qpos: the mantle's free joint is (position, quaternion w-x-y-z) in base axes, the legs'
   joints are the URDF's (hinge angles [rad], leg length [m]), looked up by name;
 - qvel: MuJoCo's free joint takes the linear velocity in base axes and the angular
   velocity in the mantle's axes (Pinocchio's free flyer: both in the mantle's axes);
-- a generalized force d on X (the paper's disturbance, SPEC §8) is the force d[:3] at
+- a generalized force d on X (the paper's disturbance, docs/robust_control.md, Plant) is the force d[:3] at
   the mantle frame's origin O1 and the moment E⁻ᵀ·d[3:] (base axes), applied with
   ``mj_applyFT``.
 """

@@ -37,7 +37,7 @@ class CrusherParameters:
 
     Frames: base frame O-XYZ at the centre of the base hinge circle, Z up;
     mantle frame O1-X1Y1Z1 at the centre of the mantle hinge circle, Z1 along
-    the mantle axis (SPEC §1).
+    the mantle axis (docs/lagrange.md, Coordinates).
     """
 
     mantle_mass: float  # [kg] M, mantle assembly
@@ -255,7 +255,7 @@ class CrusherParameters:
     def scaled(self, mantle: float = 1.0, legs: float = 1.0) -> CrusherParameters:
         """A copy with the mantle's mass and inertia × ``mantle`` and the leg masses × ``legs``.
 
-        This is how the controllers' deliberately wrong models are made (SPEC §8).
+        This is how the controllers' deliberately wrong models are made (docs/robust_control.md, Plant).
         """
         return self.replace(
             mantle_mass=self.mantle_mass * mantle,

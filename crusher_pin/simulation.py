@@ -1,4 +1,4 @@
-"""Closed-loop simulation: Pinocchio plant, Lagrange-model controller (SPEC §8).
+"""Closed-loop simulation: Pinocchio plant, Lagrange-model controller (docs/robust_control.md, Plant).
 
 The plant is :class:`~crusher_pin.plant.Plant` (constrained dynamics of the
 whole tree with the true parameters; the role ADAMS plays in the paper); the

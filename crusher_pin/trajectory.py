@@ -1,4 +1,4 @@
-"""The cone-crusher mantle motion: precession about a fixed suspension point (SPEC §6).
+"""The cone-crusher mantle motion: precession about a fixed suspension point (docs/lagrange.md).
 
 The mantle axis is tilted by the eccentric angle θ and the tilt direction turns
 at ω, with no spin: R(t) = Rz(ωt)·Rx(θ)·Rz(−ωt), p(t) = P − R(t)·(0, 0, d) with

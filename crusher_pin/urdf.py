@@ -1,6 +1,6 @@
 """Generate the crusher's closed-chain URDF (its meshes and MJCF twin) from the parameters.
 
-The URDF holds the spanning tree of SPEC §3 plus six top-level
+The URDF holds the spanning tree of urdf/README.md plus six top-level
 ``<loop_joint type="spherical">`` elements that close each leg on the mantle.
 Run ``python -m crusher_pin.urdf`` to rewrite ``urdf/`` and
 ``python -m crusher_pin.urdf --check`` to verify the checked-in copy.
@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .machine_files import REPO_DIR as REPO_URDF_DIR  # the checkout's urdf/
+from .machine_files import URDF_NAME, is_checkout, machine_dir
 from .model_text import (  # noqa: F401 - re-exported: the writers' shared pieces live there
     N_SEGMENTS,
     _f,
@@ -24,9 +26,6 @@ from .model_text import (  # noqa: F401 - re-exported: the writers' shared piece
     write_model,
 )
 from .parameters import CrusherParameters, default_parameters
-
-REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-URDF_NAME = "robotic_crusher.urdf"  # model.DEFAULT_URDF is REPO_URDF_DIR / URDF_NAME
 
 
 def _rpy(R: np.ndarray) -> np.ndarray:
@@ -53,8 +52,17 @@ def _visual(geometry: str, xyz: np.ndarray, material: str) -> str:
     )
 
 
+def _collision(geometry: str, xyz: np.ndarray) -> str:
+    """A <collision> of the same primitive or mesh as the visual beside it (what
+    pin.buildGeomFromUrdf(..., COLLISION) and crusher_pin.robot() read)."""
+    return (
+        f'    <collision>\n      <origin xyz="{_vec(xyz)}" rpy="0 0 0"/>\n'
+        f"      <geometry>{geometry}</geometry>\n    </collision>\n"
+    )
+
+
 def generate_urdf(params: CrusherParameters) -> str:
-    """The URDF text of the crusher (SPEC §3) for the given parameters."""
+    """The URDF text of the crusher (urdf/README.md) for the given parameters."""
     p = params
     out = [
         '<?xml version="1.0"?>',
@@ -73,12 +81,14 @@ def generate_urdf(params: CrusherParameters) -> str:
         _visual(f'<cylinder radius="{_f(p.base_ring_radius)}" length="0.04"/>',
                 np.array([0.0, 0.0, -0.02]), "steel").rstrip("\n"),
         _visual('<mesh filename="meshes/concave.obj"/>', np.zeros(3), "concave").rstrip("\n"),
+        _collision('<mesh filename="meshes/concave.obj"/>', np.zeros(3)).rstrip("\n"),
         "  </link>",
         "",
         '  <link name="mantle">',
         _inertial(p.mantle_mass, np.array([0.0, 0.0, p.mantle_com_height]),
                   p.mantle_inertia).rstrip("\n"),
         _visual('<mesh filename="meshes/mantle.obj"/>', np.zeros(3), "manganese").rstrip("\n"),
+        _collision('<mesh filename="meshes/mantle.obj"/>', np.zeros(3)).rstrip("\n"),
         "  </link>",
         '  <joint name="mantle_joint" type="floating">',
         '    <parent link="base"/>\n    <child link="mantle"/>',
@@ -104,6 +114,8 @@ def generate_urdf(params: CrusherParameters) -> str:
                       (0.0, 0.0, 0.0)).rstrip("\n"),
             _visual('<cylinder radius="0.03" length="0.22"/>', np.array([0.0, 0.0, 0.11]),
                     "cylinder").rstrip("\n"),
+            _collision('<cylinder radius="0.03" length="0.22"/>',
+                       np.array([0.0, 0.0, 0.11])).rstrip("\n"),
             "  </link>",
             f'  <joint name="leg{i}_hinge_y" type="revolute">',
             f'    <parent link="leg{i}_cross"/>\n    <child link="leg{i}_cylinder"/>',
@@ -115,6 +127,8 @@ def generate_urdf(params: CrusherParameters) -> str:
             _inertial(p.rod_mass, np.array([0.0, 0.0, -p.rod_com]), (0.0, 0.0, 0.0)).rstrip("\n"),
             _visual('<cylinder radius="0.016" length="0.2"/>', np.array([0.0, 0.0, -0.1]),
                     "rod").rstrip("\n"),
+            _collision('<cylinder radius="0.016" length="0.2"/>',
+                       np.array([0.0, 0.0, -0.1])).rstrip("\n"),
             "  </link>",
             f'  <joint name="leg{i}_actuator" type="prismatic">',
             f'    <parent link="leg{i}_cylinder"/>\n    <child link="leg{i}_rod"/>',
@@ -179,9 +193,22 @@ def stale_files(directory: Path, params: CrusherParameters | None = None) -> lis
 def main(argv: list[str] | None = None) -> int:
     """Command line: write ``urdf/`` or, with ``--check``, verify it."""
     ap = argparse.ArgumentParser(prog="python -m crusher_pin.urdf", description=__doc__)
-    ap.add_argument("--check", action="store_true", help="exit 1 if urdf/ is out of date")
-    ap.add_argument("--dir", type=Path, default=REPO_URDF_DIR, help="output folder")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if the machine's files (default: the checkout's urdf/, or the "
+                         "installed package's) differ from what the generator writes")
+    ap.add_argument("--dir", type=Path, default=None,
+                    help="folder to write into (default: the checkout's urdf/; an installed "
+                         "package writes only where it is told)")
     args = ap.parse_args(argv)
+    if args.dir is None:
+        if args.check:
+            args.dir = machine_dir()
+        elif is_checkout():
+            args.dir = REPO_URDF_DIR
+        else:
+            print("python -m crusher_pin.urdf: not in a checkout: pass --dir DIR to write the "
+                  "URDF, MJCF and meshes there", file=sys.stderr)
+            return 2
     if args.check:
         stale = stale_files(args.dir)
         for rel in stale:

@@ -157,9 +157,16 @@ def test_export_without_mujoco_still_writes_and_says_what_checking_needs(capsys,
     assert 'pip install -e ".[mujoco]"' in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("fmt, name", [("mjcf", "robotic_crusher.xml"),
+                                       ("urdf", "robotic_crusher.urdf")])
+def test_export_into_a_folder_existing_or_not(tmp_path, fmt, name):
+    for folder in (tmp_path, tmp_path / "new" / "dir"):
+        assert main(["export", "--format", fmt, "--out", str(folder)]) == 0
+        assert (folder / name).is_file() and (folder / "meshes" / "mantle.obj").is_file()
+
+
 @pytest.mark.parametrize("argv, match", [
     (["--format", "sdf", "--out", "x.sdf"], "invalid choice: 'sdf'"),
-    (["--out", "{tmp}"], "is a folder"),
     (["--out", "{tmp}/file.txt/crusher.xml"], "is a file, not a folder"),
     (["--out", "/proc/crusher.xml"], "cannot write /proc/"),  # its meshes, written first
 ])

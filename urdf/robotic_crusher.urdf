@@ -25,6 +25,10 @@
       <geometry><mesh filename="meshes/concave.obj"/></geometry>
       <material name="concave"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <geometry><mesh filename="meshes/concave.obj"/></geometry>
+    </collision>
   </link>
 
   <link name="mantle">
@@ -38,6 +42,10 @@
       <geometry><mesh filename="meshes/mantle.obj"/></geometry>
       <material name="manganese"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <geometry><mesh filename="meshes/mantle.obj"/></geometry>
+    </collision>
   </link>
   <joint name="mantle_joint" type="floating">
     <parent link="base"/>
@@ -65,6 +73,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg1_hinge_y" type="revolute">
     <parent link="leg1_cross"/>
@@ -84,6 +96,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg1_actuator" type="prismatic">
     <parent link="leg1_cylinder"/>
@@ -113,6 +129,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg2_hinge_y" type="revolute">
     <parent link="leg2_cross"/>
@@ -132,6 +152,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg2_actuator" type="prismatic">
     <parent link="leg2_cylinder"/>
@@ -161,6 +185,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg3_hinge_y" type="revolute">
     <parent link="leg3_cross"/>
@@ -180,6 +208,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg3_actuator" type="prismatic">
     <parent link="leg3_cylinder"/>
@@ -209,6 +241,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg4_hinge_y" type="revolute">
     <parent link="leg4_cross"/>
@@ -228,6 +264,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg4_actuator" type="prismatic">
     <parent link="leg4_cylinder"/>
@@ -257,6 +297,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg5_hinge_y" type="revolute">
     <parent link="leg5_cross"/>
@@ -276,6 +320,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg5_actuator" type="prismatic">
     <parent link="leg5_cylinder"/>
@@ -305,6 +353,10 @@
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.22"/></geometry>
+    </collision>
   </link>
   <joint name="leg6_hinge_y" type="revolute">
     <parent link="leg6_cross"/>
@@ -324,6 +376,10 @@
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.2"/></geometry>
+    </collision>
   </link>
   <joint name="leg6_actuator" type="prismatic">
     <parent link="leg6_cylinder"/>

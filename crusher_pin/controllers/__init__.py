@@ -1,4 +1,4 @@
-"""Task-space trajectory-tracking controllers (SPEC §7).
+"""Task-space trajectory-tracking controllers (docs/robust_control.md).
 
 Every controller is called as ``controller(t, X, Xd, reference) -> tau``:
 time t [s], measured pose X and rate Ẋ (6,) [m, rad, m/s, rad/s], the

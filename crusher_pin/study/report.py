@@ -21,6 +21,7 @@ import numpy as np
 
 from .. import io
 from .engine import Throughput
+from .names import salib
 from .spec import DOFS, StudySpec
 
 UNITS = {"x": ("µm", 1e6), "y": ("µm", 1e6), "z": ("µm", 1e6), "alpha": ("µrad", 1e6),
@@ -497,8 +498,7 @@ def sobol_indices(spec: StudySpec, frame, controller: str, output: str) -> dict:
     """SALib's Sobol' indices (S1, ST per name) of one output of one controller, with 95 %
     bootstrap-percentile intervals clipped to [0, 1] (S1_low, S1_high, ST_low, ST_high);
     the rows must be in the spec's sample order and all ok."""
-    from SALib.analyze import sobol
-
+    sobol = salib("analyze.sobol")
     sub = frame[frame["controller"] == controller]
     y = sub[output].to_numpy(float)
     res = sobol.analyze(spec.problem(), y, calc_second_order=False, conf_level=0.95,

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..config import CONTROLLERS, SimulationConfig
 from ..errors import ConfigurationError
-from .names import DOFS, PLANT_SCALARS
+from .names import DOFS, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -296,9 +296,7 @@ class StudySpec:
                 out.append({n: float(self.vary[n].sample(rng, 1)[0]) for n in names})
             return out
         if self.kind == "sobol":
-            from SALib.sample import sobol as sobol_sample
-
-            X = sobol_sample.sample(self.problem(), self.samples, calc_second_order=False,
+            X = salib("sample.sobol").sample(self.problem(), self.samples, calc_second_order=False,
                                     seed=self.seed)
             return [{n: float(x) for n, x in zip(names, row)} for row in X]
         return [{k: v for k, v in r.items() if k not in ("name", "controller")}
