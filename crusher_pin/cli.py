@@ -233,7 +233,7 @@ def _study(args) -> int:
 def _view(args) -> int:
     from .meshcat_backend import check_host, stop_on_signals
     from .result import SimulationResult
-    from .viewer import CAMERAS, check_exaggeration
+    from .viewer import ABOUT, CAMERAS, check_exaggeration
 
     for name, (lo, hi) in VIEW_RANGES.items():  # every argument checked before any work
         value = getattr(args, name)
@@ -243,6 +243,8 @@ def _view(args) -> int:
         raise ConfigurationError(f"--hold {args.hold:g} must be -1 (until Ctrl-C) or a time in "
                                  f"[0, {MAX_HOLD:g}] s")
     check_exaggeration(args.exaggerate)
+    if args.about not in ABOUT:
+        raise ConfigurationError(f"--about {args.about!r}: choose from {', '.join(ABOUT)}")
     check_host(args.host)
     if args.camera not in CAMERAS:
         raise ConfigurationError(f"--camera {args.camera!r}: choose from {', '.join(CAMERAS)}")
@@ -263,17 +265,21 @@ def _view(args) -> int:
     if args.html:  # no server: the page is self-contained
         viewer = CrusherViewer(server=False, camera=args.camera)
         path = viewer.export_html(result, args.html, speed=args.speed, fps=args.fps,
-                                  ghost=not args.no_ghost, exaggerate=args.exaggerate)
+                                  ghost=not args.no_ghost, exaggerate=args.exaggerate,
+                                  about=args.about)
+        _view_warning(viewer)
         print(f"wrote {path} (open it in a browser; no server needed)")
         return 0
     stop_on_signals()  # SIGTERM and SIGINT end the server too
     with CrusherViewer(host=args.host, camera=args.camera, open=args.open) as viewer:
         print(f"Meshcat: {viewer.url}", flush=True)
         if result is not None:
-            print(f"animating {args.result} at {args.speed:g}x, motion x {args.exaggerate:g} ...",
-                  flush=True)
             viewer.animate(result, speed=args.speed, fps=args.fps, ghost=not args.no_ghost,
-                           exaggerate=args.exaggerate)
+                           exaggerate=args.exaggerate, about=args.about)
+            what = "error" if viewer.about == "error" else "motion"
+            print(f"looping {args.result} at {args.speed:g}x, {what} x {args.exaggerate:g}; "
+                  f"with its side panel: {viewer.server.page_url}", flush=True)
+            _view_warning(viewer)
         if args.hold != 0:
             import time
 
@@ -281,6 +287,11 @@ def _view(args) -> int:
                   f"serving for {args.hold:g} s", flush=True)
             time.sleep(args.hold if args.hold > 0 else 1e9)
     return 0
+
+
+def _view_warning(viewer) -> None:
+    if viewer.warning:
+        print(f"{PROG}: warning: {viewer.warning}", file=sys.stderr, flush=True)
 
 
 def _export(args) -> int:
@@ -421,7 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=1.0, help="× real time (0.01 … 100)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (1 … 240)")
     p.add_argument("--exaggerate", type=float, default=1.0,
-                   help="draw every pose as centre + N·(pose − centre) (default 1)")
+                   help="magnify by N (1 … 1e4, default 1): the tracking error or the motion")
+    p.add_argument("--about", default="auto",
+                   help="error: draw X_d + N·(X − X_d), the gyration true to scale; centre: "
+                        "centre + N·(X − centre); auto (default): error when every position "
+                        "error is below 1 mm")
     p.add_argument("--camera", default="iso", help="iso (default), side or top")
     p.add_argument("--no-ghost", action="store_true", help="hide the desired pose")
     p.add_argument("--host", default="127.0.0.1",

@@ -129,9 +129,16 @@ def write_set(stem: str | Path, writers: dict[str, Callable[[Path], None]]) -> l
     man = manifest_path(stem)
     if man.exists():
         man.unlink()
-    paths = [write_with(stem.parent / name, writer) for name, writer in writers.items()]
-    entries = {p.name: {"bytes": p.stat().st_size, "sha256": _digest(p)} for p in paths}
-    write_json(man, {"files": entries})
+    paths: list[Path] = []
+    try:  # a set is written whole or not at all: on failure (a full disk) its members go
+        for name, writer in writers.items():
+            paths.append(write_with(stem.parent / name, writer))
+        entries = {p.name: {"bytes": p.stat().st_size, "sha256": _digest(p)} for p in paths}
+        write_json(man, {"files": entries})
+    except BaseException:
+        for p in paths:
+            p.unlink(missing_ok=True)
+        raise
     return paths + [man]
 
 
@@ -145,7 +152,16 @@ def check_set(member: str | Path, stem: str | Path) -> None:
         files = json.loads(man.read_text())["files"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ResultError(f"{man} is not a result-set manifest: {exc}") from None
+    if not isinstance(files, dict) or member.name not in files:
+        what = (f"does not list {member.name}" if isinstance(files, dict)
+                else f"has 'files' = {type(files).__name__}, not a table of members")
+        raise ResultError(f"{man} is not the manifest of {member}: it {what}")
     for name, entry in files.items():
+        if not (isinstance(name, str) and isinstance(entry, dict)
+                and isinstance(entry.get("bytes"), int) and isinstance(entry.get("sha256"), str)
+                and "/" not in name and name not in ("", ".", "..")):
+            raise ResultError(f"{man}: member {name!r} is not {{bytes: int, sha256: str}} of a "
+                              f"file beside it")
         p = man.parent / name
         if not p.is_file() or p.stat().st_size != entry.get("bytes") or _digest(p) != entry.get(
                 "sha256"):

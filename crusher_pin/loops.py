@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ConvergenceError, URDFError
+from .urdf_values import check_urdf_values
 
 SUPPORTED_LOOP_TYPES = ("spherical",)
 
@@ -124,6 +125,7 @@ class ClosedChainModel:
                 text = path.read_text()
             except (OSError, UnicodeDecodeError) as exc:
                 raise URDFError(f"cannot read {path} as a URDF (XML text): {exc}") from None
+        check_urdf_values(text, str(path))  # what a parser would drop or take silently
         try:
             self.model = pin.buildModelFromXML(text)
         except (RuntimeError, ValueError) as exc:

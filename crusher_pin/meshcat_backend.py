@@ -31,7 +31,13 @@ class LocalServer:
     """A Meshcat server child process bound to ``host`` [default 127.0.0.1]."""
 
     def __init__(self, host: str = "127.0.0.1", timeout: float = 30.0) -> None:
-        args = [sys.executable, "-u", "-m", "crusher_pin.meshcat_backend", "--host", host]
+        import tempfile
+
+        #: the page /crusher serves (the 3-D view with the side panel), written by the viewer
+        self.page_dir = Path(tempfile.mkdtemp(prefix="crusher_pin_view_"))
+        self.page = self.page_dir / "crusher.html"
+        args = [sys.executable, "-u", "-m", "crusher_pin.meshcat_backend", "--host", host,
+                "--page", str(self.page)]
         self.host = host
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      start_new_session=True)
@@ -55,12 +61,27 @@ class LocalServer:
         _STARTED.append(self)
 
     @property
+    def page_url(self) -> str:
+        """The page with the 3-D view and the run's side panel (``/crusher``)."""
+        return self.web_url.split("/static")[0].rstrip("/") + "/crusher"
+
+    def write_page(self, side: str, script: str) -> None:
+        """Set what ``/crusher`` shows beside the live view: ``side`` (HTML) and ``script``
+        (run with ``viewer`` bound to the live viewer)."""
+        tmp = self.page.with_suffix(".tmp")
+        tmp.write_text(live_page(side, script))
+        tmp.replace(self.page)
+
+    @property
     def port(self) -> int:
         """The web server's port (Meshcat takes the first free one from 7000)."""
         return int(self.web_url.rstrip("/").split(":")[-1].split("/")[0])
 
     def close(self) -> None:
-        """End the server (and anything it started); idempotent."""
+        """End the server (and anything it started) and remove its page folder; idempotent."""
+        import shutil
+
+        shutil.rmtree(self.page_dir, ignore_errors=True)
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGTERM)
@@ -186,15 +207,25 @@ def main(argv: list[str] | None = None) -> int:
     """Serve Meshcat with its web server on --host only; print zmq_url= and web_url=."""
     import argparse
 
+    import tornado.web
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--page", default=None, help="the HTML file /crusher serves")
     args = ap.parse_args(argv)
+
+    class Page(tornado.web.RequestHandler):
+        def get(self):  # noqa: D102 - read at every request: the viewer rewrites it
+            path = Path(args.page) if args.page else None
+            self.set_header("Cache-Control", "no-store")
+            self.write(path.read_text() if path and path.is_file()
+                       else live_page("<p>no run is being shown</p>", ""))
 
     class Bridge(ZMQWebSocketBridge):
         def make_app(self):
             app = super().make_app()
+            app.add_handlers(r".*", [(r"/crusher", Page)])
             listen = app.listen
             app.listen = lambda port, **kw: listen(port, address=self.host, **kw)
             return app
@@ -207,6 +238,33 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     return 0
+
+
+def live_page(side: str, script: str) -> str:
+    """The live page: Meshcat's own page (``/static/``) in a frame on the left, ``side`` on
+    the right, ``script`` run once the frame's viewer exists (as ``viewer``)."""
+    return f"""<!DOCTYPE html>
+<html>
+<head><meta charset="utf-8"><title>crusher-pin (live)</title>
+<style>
+body {{ margin: 0; font-family: sans-serif; display: flex; }}
+#view {{ width: calc(100vw - 420px); height: 100vh; border: 0; }}
+#side {{ width: 420px; height: 100vh; overflow-y: auto; padding: 8px; box-sizing: border-box; }}
+</style></head>
+<body>
+<iframe id="view" src="/static/"></iframe>
+<div id="side">{side}</div>
+<script>
+(function wait() {{
+  const w = document.getElementById("view").contentWindow;
+  if (!w || !w.viewer) {{ setTimeout(wait, 100); return; }}
+  const viewer = w.viewer;
+  {script}
+}})();
+</script>
+</body>
+</html>
+"""
 
 
 def check_host(host: str) -> str:

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import dynamics, kinematics
-from .errors import URDFError
+from .errors import ConfigurationError, URDFError
 from .kinematics import LegGeometry, as_vector
 from .loops import ClosedChainModel
 from .machine_files import URDF_NAME, machine_dir
@@ -339,6 +339,9 @@ def load(path: str | Path | None = None, params: CrusherParameters | None = None
     ``urdf/robotic_crusher.urdf``, or the installed package's copy). ``params`` default to the
     parameter file and must agree with the URDF.
     """
+    if params is not None and not isinstance(params, CrusherParameters):
+        raise ConfigurationError(f"params must be CrusherParameters (e.g. "
+                                 f"CrusherParameters.from_file(path)), got {type(params).__name__}")
     params = params or default_parameters()
     if path is None:
         path = DEFAULT_URDF

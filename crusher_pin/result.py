@@ -56,6 +56,40 @@ _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual",
 _OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured")
 
 
+#: metadata every result carries (what metrics, the viewer and the reports read)
+REQUIRED_META = {"controller": str, "scenario": str, "d": float, "theta": float, "omega": float}
+POSE_REACH = 1.0  # [m, rad] a loaded pose this far from home is not the crusher's
+
+
+def _check_loaded(path: Path, arrays: dict, meta: dict) -> None:
+    """A loaded result is checked like a fresh one: finite arrays, time strictly increasing,
+    poses near the machine (within POSE_REACH of home), metadata complete and typed.
+    :class:`ResultError` names the array or key and what is wrong."""
+    for k, v in arrays.items():
+        if not np.all(np.isfinite(v)):
+            bad = np.argwhere(~np.isfinite(v))[0]
+            raise ResultError(f"{path}: array {k} is not finite (at index {bad.tolist()})")
+    t = arrays["t"]
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise ResultError(f"{path}: time does not increase at sample {k + 1} ({t[k]:.6g} s -> "
+                          f"{t[k + 1]:.6g} s)")
+    for k in ("X", "X_d"):
+        off = float(np.abs(arrays[k] - arrays[k][:1]).max())
+        if off > POSE_REACH or np.abs(arrays[k][:, :2]).max() > POSE_REACH:
+            raise ResultError(f"{path}: array {k} holds poses {off:.3g} m/rad apart or off the "
+                              f"machine's axis by more than {POSE_REACH:g}: not a run of this "
+                              f"machine")
+    for key, kind in REQUIRED_META.items():
+        value = meta.get(key)
+        ok = isinstance(value, str) if kind is str else (
+            isinstance(value, (int, float)) and not isinstance(value, bool)
+            and np.isfinite(value))
+        if not ok:
+            raise ResultError(f"{path}: its metadata has no valid {key!r} (got {value!r}); a "
+                              f"result written by SimulationResult.save has one")
+
+
 @dataclass
 class SimulationResult:
     """A closed-loop run, sampled at ``t`` [s].
@@ -315,6 +349,7 @@ class SimulationResult:
         if not isinstance(meta, dict):
             raise ResultError(f"{path}: its metadata is not a table")
         io.check_set(path, path.with_suffix(""))
+        _check_loaded(path, arrays, meta)
         return cls(**arrays, meta=meta)
 
     # -- plotting -------------------------------------------------------------------------

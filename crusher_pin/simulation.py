@@ -45,7 +45,7 @@ from .controllers import (
     Controller,
     RobustController,
 )
-from .errors import ConfigurationError, CrusherError, WorkspaceError
+from .errors import ConfigurationError, ConvergenceError, CrusherError, WorkspaceError
 from .held import CompiledHeldForces, HeldForces
 from .integrators import DEFAULT_INTEGRATOR, DenseOutput, make_integrator
 from .lagrange import LagrangeModel
@@ -119,7 +119,16 @@ def simulate(controller: str | None = None, scenario: str | None = None,
     traj, ctrl = reference_and_controller(cfg, c, model_params)
     digital = (None if cfg.control_rate is None
                else make_digital_controller(cfg, c, traj, ctrl, model_params))
-    return _run(c, cfg, traj, ctrl, progress, digital)
+    try:
+        return _run(c, cfg, traj, ctrl, progress, digital)
+    except ConvergenceError as exc:  # name the settings that set the run's time scales
+        tol = cfg.step_tolerance
+        raise ConvergenceError(
+            f"{exc}; the run's time scales come from omega = {cfg.omega:g} rad/s (the "
+            f"gyration; trajectory {cfg.trajectory!r}), dt = {cfg.dt:g} s"
+            + (f", tolerance = {tol:g} m" if tol is not None else "")
+            + (f", control_rate = {cfg.control_rate:g} Hz" if cfg.control_rate else "")
+            + ": a motion this fast or a tolerance this tight cannot be followed") from None
 
 
 def resolve_config(config: str | Path | SimulationConfig | None = None,

@@ -5,9 +5,12 @@ browser. The closed chain is shown by re-closing every leg on each mantle pose,
 so the legs stay attached in every frame. What it adds for a person:
 
 - a camera framed on the machine, with presets (:data:`CAMERAS`);
-- ``exaggerate = N``: every pose is shown as centre + N·(pose − centre) (the centre is
-  the reference's mean pose), legs re-closed, so the ±14 mm / ±2° gyration and N × the
-  tracking error become visible; the page says "motion × N";
+- ``exaggerate = N`` with ``about = "error"``: every pose is drawn as X_d + N·(X − X_d), the
+  gyration true to scale and the tracking error magnified (the page says "error × N"); with
+  ``about = "centre"``: centre + N·(X − centre) (the centre is the reference's mean pose), the
+  whole motion magnified ("motion × N"). ``about = "auto"`` (the default) takes "error" when
+  the run's position errors stay below a millimetre after the start-up, else "centre". Legs are re-closed on the
+  drawn pose; a drawn pose outside the workspace is reported (:attr:`CrusherViewer.warning`);
 - a translucent green ghost of the desired pose and the mantle apex's desired (green)
   and actual (red) paths, drawn in front of the translucent concave;
 - each actuator cylinder coloured by its force, with a legend;
@@ -23,7 +26,6 @@ import base64
 import contextlib
 import io as _io
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +103,9 @@ class CrusherViewer:
         self.set_camera(camera)
         self.centre = c.params.home_pose.copy()
         self.exaggerate = 1.0
+        self.about = "centre"  # what the exaggeration magnifies (prepare sets it)
+        self.warning: str | None = None  # drawn poses outside the workspace (prepare)
+        self.side = self.script = ""  # the live page's side panel (animate)
         if open and self.url:
             import webbrowser
 
@@ -172,18 +177,28 @@ class CrusherViewer:
             "position", [float(d[0]), float(d[2]), float(-d[1])])
         self.camera = preset
 
-    def _shown(self, X: np.ndarray) -> np.ndarray:
-        """The pose drawn for X: centre + N·(X − centre)."""
-        return self.centre + self.exaggerate * (np.asarray(X, dtype=float) - self.centre)
+    def _shown(self, X: np.ndarray, X_d: np.ndarray | None = None) -> np.ndarray:
+        """The pose drawn for X (and its desired pose X_d): X_d + N·(X − X_d) about the error,
+        centre + N·(X − centre) about the centre (the error mode without X_d draws X)."""
+        X = np.asarray(X, dtype=float)
+        if self.about == "error":
+            return X if X_d is None else X_d + self.exaggerate * (X - np.asarray(X_d, float))
+        return self.centre + self.exaggerate * (X - self.centre)
 
-    def node_transforms(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        """Homogeneous transforms of every visual node for mantle pose X as drawn (legs
-        re-closed on the exaggerated pose; no workspace limits apply to a picture)."""
+    def _shown_desired(self, X_d: np.ndarray) -> np.ndarray:
+        """The desired pose as drawn: true to scale about the error, magnified about the
+        centre."""
+        return np.asarray(X_d, dtype=float) if self.about == "error" else self._shown(X_d)
+
+    def node_transforms(self, X: np.ndarray, X_d: np.ndarray | None = None
+                        ) -> dict[str, np.ndarray]:
+        """Homogeneous transforms of every visual node for mantle pose X (desired X_d) as
+        drawn (legs re-closed on the drawn pose; no workspace limits apply to a picture)."""
         import pinocchio as pin
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
         c, viz = self.crusher, self.viz
-        Xs = self._shown(X)
+        Xs = self._shown(X, X_d)
         q = c.tree_state(Xs[:3], rpy_matrix(Xs[3:]))[0]
         pin.forwardKinematics(c.model, viz.data, q)
         pin.updateGeometryPlacements(c.model, viz.data, c.visual_model, viz.visual_data)
@@ -208,11 +223,11 @@ class CrusherViewer:
         the ghost at X_desired; the cylinders coloured by ``forces`` [N] over ``force_range``."""
         X = np.asarray(X, dtype=float)
         self.crusher.check_workspace(X)
-        for node, T in self.node_transforms(X).items():
+        for node, T in self.node_transforms(X, X_desired).items():
             self.viewer[node].set_transform(T)
         if X_desired is not None:
             self.viewer[GHOST].set_property("visible", True)
-            self.viewer[GHOST].set_transform(_pose_matrix(self._shown(X_desired)))
+            self.viewer[GHOST].set_transform(_pose_matrix(self._shown_desired(X_desired)))
         if forces is not None:
             lo, hi = force_range or (float(np.min(forces)), float(np.max(forces)))
             for i, rgb in enumerate(self._force_colors(forces, lo, hi)):
@@ -278,9 +293,8 @@ class CrusherViewer:
         for k, rgb in enumerate(self._pressure_colors(sectors, top)):
             self.viewer[f"{PRESSURE}/s{k}"].set_property("color", [*map(float, rgb), 0.85])
 
-    def _apex(self, X: np.ndarray) -> np.ndarray:
-        """(N, 3) positions of the mantle apex for poses X, as drawn."""
-        Xs = self._shown(X)
+    def _apex(self, Xs: np.ndarray) -> np.ndarray:
+        """(N, 3) positions of the mantle apex for drawn poses Xs."""
         top = np.array([0.0, 0.0, self.crusher.params.mantle_profile[-1][0]])
         return Xs[:, :3] + (rpy_matrix(Xs[:, 3:]) @ top)
 
@@ -288,9 +302,9 @@ class CrusherViewer:
         """Draw the mantle apex's actual (red) and desired (green) paths, always in front."""
         import meshcat.geometry as g
 
-        for name, X, color in ((PATH_ACTUAL, result.X, ACTUAL_COLOR),
-                               (PATH_DESIRED, result.X_d, DESIRED_COLOR)):
-            pts = np.ascontiguousarray(self._apex(X).T, dtype=np.float32)
+        for name, Xs, color in ((PATH_ACTUAL, self._shown(result.X, result.X_d), ACTUAL_COLOR),
+                                (PATH_DESIRED, self._shown_desired(result.X_d), DESIRED_COLOR)):
+            pts = np.ascontiguousarray(self._apex(Xs).T, dtype=np.float32)
             self.viewer[name].set_object(g.Line(g.PointsGeometry(pts),
                                                 g.LineBasicMaterial(color=color, linewidth=2,
                                                                     depthTest=False)))
@@ -311,14 +325,24 @@ class CrusherViewer:
         self.viewer[LEGEND].set_transform(T)
 
     def prepare(self, result: SimulationResult, exaggerate: float = 1.0,
-                legend: bool = True) -> tuple[float, float]:
-        """Set the centre (the reference's mean pose), the exaggeration, the traces and (in
+                legend: bool = True, about: str = "auto") -> tuple[float, float]:
+        """Set the centre (the reference's mean pose), the exaggeration and what it is about
+        (``about``: "error", "centre" or "auto", see the module docstring), the traces and (in
         the scene) the force legend; return the force range of the colours [N] (1st to 99th
-        percentile, so the start-up transient does not wash out the rest)."""
+        percentile, so the start-up transient does not wash out the rest — the side panel
+        says so). Sets :attr:`warning` when drawn poses leave the workspace."""
         check_exaggeration(exaggerate)
         self.centre = result.X_d.mean(axis=0)
         self.exaggerate = float(exaggerate)
+        self.about = resolve_about(about, result, self.exaggerate)
         self.trace(result)
+        drawn = self._shown(result.X, result.X_d)[:: max(1, len(result.t) // 400)]
+        outside = sum(not self.crusher.in_workspace(x) for x in drawn)
+        self.warning = None if not outside else (
+            f"{outside} of {len(drawn)} sampled poses as drawn (× {self.exaggerate:g} about "
+            f"the {self.about}) lie outside the workspace: the picture is not a pose the "
+            f"machine can take" + (" (try --about error)" if self.about == "centre" else
+                                   " (try a smaller --exaggerate)"))
         lo, hi = (float(x) for x in np.percentile(result.tau, [1, 99]))
         if legend:
             self._legend(lo, hi)
@@ -331,46 +355,26 @@ class CrusherViewer:
         times = result.t[0] + np.arange(n) * speed / fps
         return np.searchsorted(result.t, times - 1e-12).clip(0, len(result.t) - 1)
 
-    def animate(self, result: SimulationResult, speed: float = 1.0, fps: float = 30.0,
-                ghost: bool = True, exaggerate: float = 1.0) -> None:
-        """Play a result in the live page at ``speed`` × real time."""
-        rng = self.prepare(result, exaggerate)
-        frames = self._frames(result, fps, speed)
-        pressure = self.pressure_field(result)
-        if pressure is not None:
-            self._pressure_sectors()
-            top = float(np.percentile(pressure, 99.5))
-        start = time.perf_counter()
-        for k, i in enumerate(frames):
-            self.show(result.X[i], result.X_d[i] if ghost else None, result.tau[i], rng)
-            if pressure is not None:
-                self.show_pressure(pressure[i], top)
-            delay = start + k / fps - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-
-    def export_html(self, result: SimulationResult, path: str | Path, speed: float = 1.0,
-                    fps: float = 30.0, ghost: bool = True, exaggerate: float = 1.0,
-                    legs: bool = True) -> Path:
-        """Write a self-contained HTML page: the looping animation (controls open, the time
-        shown, "motion × N"), the force legend and the run's tracking-error plot. Needs no
-        server. ``legs=False`` hides the legs (a negative control for tests)."""
+    def _animation(self, result: SimulationResult, speed: float, fps: float, ghost: bool,
+                   lo: float, hi: float):
+        """The looping Meshcat animation of a prepared result and the top of its pressure
+        scale (None without a bed): one frame per 1/fps s of the page at ``speed``."""
         import meshcat.animation
 
-        lo, hi = self.prepare(result, exaggerate, legend=False)  # the page has its own legend
         frames = self._frames(result, fps, speed)
         anim = meshcat.animation.Animation(default_framerate=fps)
         self.viewer[GHOST].set_property("visible", bool(ghost))
         pressure = self.pressure_field(result)
+        top = None
         if pressure is not None:
             self._pressure_sectors()
             top = float(np.percentile(pressure, 99.5))
         for k, i in enumerate(frames):
             with anim.at_frame(self.viewer, k) as frame:
-                for node, T in self.node_transforms(result.X[i]).items():
+                for node, T in self.node_transforms(result.X[i], result.X_d[i]).items():
                     frame[node].set_transform(T)
                 if ghost:
-                    frame[GHOST].set_transform(_pose_matrix(self._shown(result.X_d[i])))
+                    frame[GHOST].set_transform(_pose_matrix(self._shown_desired(result.X_d[i])))
                 for j, rgb in enumerate(self._force_colors(result.tau[i], lo, hi)):
                     # the mesh is the node's "<object>" child (Meshcat keeps the node a group)
                     frame[self._nodes[f"leg{j + 1}_cylinder_0"] + "/<object>"].set_property(
@@ -379,6 +383,29 @@ class CrusherViewer:
                     for j, rgb in enumerate(self._pressure_colors(pressure[i], top)):
                         frame[f"{PRESSURE}/s{j}/<object>"].set_property(
                             "material.color", "color", [*map(float, rgb)])
+        return anim, top
+
+    def animate(self, result: SimulationResult, speed: float = 1.0, fps: float = 30.0,
+                ghost: bool = True, exaggerate: float = 1.0, about: str = "auto") -> None:
+        """Play a result in the live page at ``speed`` × real time, looping: the animation is
+        handed to the Meshcat server, which plays it in every page, also ones opened later,
+        and :meth:`page` (``/crusher`` of the live server) shows it with the side panel."""
+        lo, hi = self.prepare(result, exaggerate, about=about)
+        anim, top = self._animation(result, speed, fps, ghost, lo, hi)
+        self.viewer.set_animation(anim, play=True, repetitions=1e9)
+        self.side = _side_panel(result, self.exaggerate, lo, hi, top, self.about)
+        self.script = _page_script(float(result.t[0]), speed)
+        if self.server is not None:
+            self.server.write_page(self.side, self.script)
+
+    def export_html(self, result: SimulationResult, path: str | Path, speed: float = 1.0,
+                    fps: float = 30.0, ghost: bool = True, exaggerate: float = 1.0,
+                    legs: bool = True, about: str = "auto") -> Path:
+        """Write a self-contained HTML page: the looping animation (controls closed, the time
+        shown, "error × N" or "motion × N"), the force legend and the run's tracking-error
+        plot. Needs no server. ``legs=False`` hides the legs (a negative control for tests)."""
+        lo, hi = self.prepare(result, exaggerate, legend=False, about=about)
+        anim, top = self._animation(result, speed, fps, ghost, lo, hi)
         if not legs:
             for name, node in self._nodes.items():
                 if name.startswith("leg"):
@@ -387,10 +414,27 @@ class CrusherViewer:
         window = self.viewer.window
         if not isinstance(window, RecordingWindow):  # a live viewer: record the same scene
             raise ConfigurationError("export_html needs a viewer made with server=False")
-        page = window.html(side=_side_panel(result, exaggerate, lo, hi,
-                                            None if pressure is None else top),
+        page = window.html(side=_side_panel(result, self.exaggerate, lo, hi, top, self.about),
                            script=_page_script(float(result.t[0]), speed))
         return io.write_text(path, page)
+
+
+ABOUT = ("auto", "error", "centre")
+ERROR_MODE_LIMIT = 1e-3  # [m] "auto" magnifies the error when every position error is below
+
+
+def resolve_about(about: str, result: SimulationResult, exaggerate: float) -> str:
+    """What an exaggeration magnifies: "error" or "centre" ("auto": the error when the run's
+    position errors stay below ERROR_MODE_LIMIT after the start-up, t >= 1 s or the second
+    half of a shorter run, else the whole motion)."""
+    if about not in ABOUT:
+        raise ConfigurationError(f"about = {about!r}: choose from {', '.join(ABOUT)}")
+    if about != "auto":
+        return about
+    t = result.t
+    late = t >= min(t[0] + 1.0, 0.5 * (t[0] + t[-1]))
+    small = float(np.abs(result.error[late, :3]).max()) < ERROR_MODE_LIMIT
+    return "error" if small and exaggerate > 1 else "centre"
 
 
 MAX_EXAGGERATION = 1e4  # beyond, a micrometre error is drawn tens of metres long
@@ -430,7 +474,7 @@ def _png_data(png: bytes) -> str:
 
 
 def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: float,
-                pressure_top: float | None = None) -> str:
+                pressure_top: float | None = None, about: str = "centre") -> str:
     """The HTML beside the 3-D view: what is shown, the legends and the tracking errors."""
     import matplotlib
 
@@ -456,13 +500,16 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
     m = result.metrics()
     return (f"<h3 style='margin:4px 0'>{meta.get('controller', '')} / "
             f"{meta.get('scenario', '')}</h3>"
-            f"<div id='motion' style='font-size:20px;color:#c22'>motion × {exaggerate:g}</div>"
+            f"<div id='motion' style='font-size:20px;color:#c22'>"
+            + (f"error × {exaggerate:g} (the gyration true to scale)" if about == "error"
+               else f"motion × {exaggerate:g}") + "</div>"
             "<div id='time' style='font-size:18px'>t = 0.00 s</div>"
             "<p style='font-size:12px'>mantle orange, desired pose green wireframe; apex paths: "
             "actual <span style='color:#c22'>red</span>, desired "
             "<span style='color:#2a4'>green</span>; cylinders coloured by force</p>"
             "<div style='font-size:12px'>actuator force [N], cylinder colours "
-            f"({lo:.0f} … {hi:.0f} N):</div>"
+            f"({lo:.0f} … {hi:.0f} N, the run's 1st–99th percentile: the start-up forces, "
+            f"{result.tau.min():.0f} … {result.tau.max():.0f} N, are clipped):</div>"
             f"<img alt='force legend' src='{_png_data(legend_png(lo, hi))}' width='320'>"
             + ("" if pressure_top is None else
                "<p id='pressure' style='font-size:12px'>chamber sectors coloured by the material "
@@ -473,8 +520,9 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
 
 
 def _page_script(t0: float, speed: float) -> str:
-    """Open the animation controls, show the simulated time, and honour ?t=SECONDS (seek and
-    pause there: for screenshots)."""
+    """Start Meshcat's control panel closed (open, it covers the right of the scene), show the
+    simulated time, and honour ?t=SECONDS (seek and pause there, the slider with it: for
+    screenshots)."""
     return f"""
 (function () {{
   const t0 = {t0!r}, speed = {speed!r};
@@ -493,14 +541,13 @@ def _page_script(t0: float, speed: float) -> str:
   function settle() {{
     const a = action();
     if (!a) {{ setTimeout(settle, 50); return; }}
-    if (viewer.gui) {{
-      viewer.gui.open();
-      const scene = viewer.gui.__folders["Scene"];
-      if (scene) {{ scene.close(); }}
+    if (viewer.gui) {{ viewer.gui.close(); }}  // closed: it would cover the concave
+    if (want !== null) {{
+      viewer.animator.seek((parseFloat(want) - t0) / speed);
+      viewer.animator.pause();
+      const f = viewer.animator.folder;  // the slider's time box follows the seek
+      if (f && f.__controllers) {{ f.__controllers.forEach(c => c.updateDisplay()); }}
     }}
-    if (viewer.animator.folder) {{ viewer.animator.folder.open(); }}
-    if (want !== null) {{ viewer.animator.seek((parseFloat(want) - t0) / speed);
-                          viewer.animator.pause(); }}
   }}
   settle();
   tick();

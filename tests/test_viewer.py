@@ -204,3 +204,65 @@ def test_the_live_server_is_local_reported_once_and_ended_by_a_signal(sig):
     assert not os.path.exists(f"/proc/{servers[0]}"), "the Meshcat server was left running"
     assert _listening(port) == []
     assert p.returncode == 128 + sig
+
+
+@pytest.fixture(scope="module")
+def robust_run(crusher):
+    return cp.simulate("robust", "disturbed", duration=1.5, crusher=crusher)
+
+
+def test_the_error_mode_draws_the_reference_plus_n_times_the_error(offline, robust_run):
+    """about="error": the mantle at X_d + N·(X − X_d), the ghost at X_d itself; "auto" picks it
+    for a run whose errors stay below a millimetre and not for CTC's millimetres."""
+    from crusher_pin.viewer import resolve_about
+
+    k = len(robust_run.t) - 1
+    X, X_d = robust_run.X[k], robust_run.X_d[k]
+    offline.prepare(robust_run, 1.0, about="error")
+    key = next(n for n in offline.node_transforms(X, X_d) if n.endswith("mantle_0"))
+    a = offline.node_transforms(X, X_d)[key]
+    offline.prepare(robust_run, 100.0, about="error")
+    b = offline.node_transforms(X, X_d)[key]
+    np.testing.assert_allclose(b[:3, 3] - a[:3, 3], 99 * (X - X_d)[:3], atol=1e-6)
+    np.testing.assert_allclose(offline._shown_desired(X_d), X_d)
+    assert resolve_about("auto", robust_run, 100.0) == "error"
+    ctc = cp.simulate("ctc", "disturbed", duration=1.5)
+    assert resolve_about("auto", ctc, 100.0) == "centre"
+    with pytest.raises(cp.CrusherError, match="about = 'sideways'"):
+        resolve_about("sideways", robust_run, 10.0)
+
+
+def test_a_drawn_pose_outside_the_workspace_is_reported(offline, robust_run):
+    offline.prepare(robust_run, 1.0, about="centre")
+    assert offline.warning is None
+    offline.prepare(robust_run, 100.0, about="centre")  # ±14 mm × 100: through the base
+    assert offline.warning and "outside the workspace" in offline.warning
+    assert "--about error" in offline.warning
+
+
+def test_the_live_page_loops_the_run_with_its_side_panel(tmp_path, robust_run):
+    """`view --result` hands the animation to the server (it loops, also in pages opened
+    later) and serves /crusher: the live view beside the same side panel as the HTML page."""
+    import urllib.request
+
+    import tempfile
+    from pathlib import Path
+
+    pages = set(Path(tempfile.gettempdir()).glob("crusher_pin_view_*"))
+    robust_run.save(tmp_path / "run")
+    p = subprocess.Popen([sys.executable, "-m", "crusher_pin", "view", "--result",
+                          str(tmp_path / "run.npz"), "--exaggerate", "10", "--hold", "-1"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().startswith("Meshcat: http://127.0.0.1:")
+        line = p.stdout.readline()  # printed once the animation is with the server
+        assert line.startswith("looping ") and "error x 10" in line, line
+        url = line.rsplit(" ", 1)[-1].strip()
+        page = urllib.request.urlopen(url, timeout=30).read().decode()
+        assert 'src="/static/"' in page and "error × 10" in page and "RMS error" in page
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=20)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert set(Path(tempfile.gettempdir()).glob("crusher_pin_view_*")) == pages  # none left

@@ -20,6 +20,8 @@ BEGIN, END = "<!-- checks:begin (validation/readme_numbers.py) -->", "<!-- check
 MJ_BEGIN, MJ_END = "<!-- mujoco:begin (validation/readme_numbers.py) -->", "<!-- mujoco:end -->"
 AD_BEGIN, AD_END = "<!-- adrc:begin (validation/readme_numbers.py) -->", "<!-- adrc:end -->"
 ADRC_DOC = README.parent / "docs" / "adrc.md"
+CR_BEGIN, CR_END = "<!-- crushing:begin (validation/readme_numbers.py) -->", "<!-- crushing:end -->"
+CRUSHING_DOC = README.parent / "docs" / "crushing.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -122,21 +124,33 @@ def render(results: Path = RESULTS) -> str:
 
 
 def _bounds(results: Path) -> str:
-    """What the robust controller's proof guarantees, sized (docs/robust_control.md)."""
+    """What the robust controller's proof certifies (docs/robust_control.md)."""
     rb = _load(results, "robust_bounds")
-    b, runs, balls = rb["bounds"], rb["runs"], rb["balls"]
+    runs = rb["runs"]
     dmax = max(r["delta_max"] for r in runs.values())
     emax = max(r["e_max_after_1s"] for r in runs.values())
-    return (f"- **The robust controller's proof, sized** (`python validation/robust_bounds.py`, "
-            f"docs/robust_control.md): a local uniform ultimate bound, not asymptotic stability — "
-            f"‖s‖ ≤ {b['s_ultimate']:.3g} ({b['s_ultimate_disturbed']:.3g} with the paper's "
-            f"disturbance), reached at ≥ {b['rate']:.3g} 1/s, so ‖e‖ ≤ {b['e_ultimate']:.2g} "
-            f"({b['e_ultimate_disturbed']:.2g}) in mixed m/rad, against a measured ‖e‖ ≤ "
-            f"{emax:.2g} after 1 s. Its hypothesis ‖Δ‖ ≤ ρf = {rb['gains']['rho']:.0f} holds along "
-            f"the converged runs (‖Δ‖ ≤ {dmax:.0f}) but not globally: "
-            f"{100 * balls['s0']['fraction_over_rho']:.0f} % of states with ‖s‖ ≤ ‖s(0)‖ = "
-            f"{rb['start']['s0']:.3g} exceed it.")
-
+    pg, cg = rb["paper_gains"], rb["certified_gains"]
+    line = (f"- **What the robust controller's proof certifies** (`python "
+            f"validation/robust_bounds.py`, docs/robust_control.md): **at the paper's gains, "
+            f"nothing** — the smallest invariant-set candidate holding the start bounds the model "
+            f"error by Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = {pg['rho_f']:.0f}; the "
+            f"stability seen with them is measured (‖Δ‖ ≤ {dmax:.0f} along the converged runs, "
+            f"‖e‖ ≤ {emax:.2g} after 1 s), not proved. ")
+    if cg.get("certified"):
+        g, dist = cg["gains"], cg["runs"]["disturbed"]
+        c_rms, p_rms = dist["certified"]["rms"], dist["paper"]["rms"]
+        line += (f"{rb['search']['certified']} of {rb['search']['points']} searched gain sets "
+                 f"are certified; the one with the smallest robust force, α = {g['alpha']:g}, "
+                 f"α1 = {g['alpha1']:g} (ρf, ε as the paper's), has an invariant set holding the "
+                 f"start and ultimately ‖e‖ ≤ {cg['ultimate_e_bound']:.2g} (mixed m/rad); its "
+                 f"converged disturbed run: RMS z {1e6 * c_rms[2]:.3g} µm, α "
+                 f"{1e6 * c_rms[3]:.3g} µrad, forces {cg['force_range'][0]:.0f} … "
+                 f"{cg['force_range'][1]:.0f} N, against z {1e6 * p_rms[2]:.3g} µm, α "
+                 f"{1e6 * p_rms[3]:.3g} µrad at the paper's gains: certainty costs "
+                 f"{c_rms[2] / p_rms[2]:.1f}× the error.")
+    else:
+        line += "No searched gain set is certified."
+    return line
 
 def _failures(g) -> str:
     """The failed runs of the disturbance grid, in words."""
@@ -161,15 +175,23 @@ def _crushing(results: Path, table) -> list[str]:
     re_, ce = rob["energy"], ctc["energy"]
     bal = max(v["balance_relative"] for v in ck["runs"].values())
     conv = max(v["energy_convergence"] for v in ck["runs"].values())
-    rs = sc[sc["controller"] == "robust"].set_index("material_scale")
-    lo, hi = float(rs.index.min()), float(rs.index.max())
+    ok = sc[sc["status"] == "ok"]
+    rs = ok[ok["controller"] == "robust"].set_index("material_scale")
+    lo, hi = float(sc["material_scale"].min()), float(sc["material_scale"].max())
+    weak = float(sorted(sc["material_scale"].unique())[2])  # the grid is 0.25 … 16 × the weak bed
+    top = float(rs.index.max())
+    failed = sc[sc["status"] != "ok"]
+    fails = ("; " + ", ".join(
+        f"{r['controller'].upper()} at {r['material_scale'] / weak:g} × ({r['message'].split(':')[0]})"
+        for _, r in failed.iterrows()) + " failed") if len(failed) else ""
     return [
-        f"- **The crushing case** (`crusher-pin study crushing`, 20 s runs; checks by `python "
-        f"validation/crushing_checks.py`): with the material bed of the parameter file the robust "
-        f"controller tracks to {1e6 * rob['rms']['z']:.3g} µm in z and "
-        f"{1e6 * rob['rms']['alpha']:.3g} µrad in α and its actuators do "
-        f"{re_['energy_per_cycle']:.3g} J per gyration ({re_['positive_work_per_cycle']:.3g} J "
-        f"out, {re_['regenerated_work_per_cycle']:.3g} J regenerated; "
+        f"- **The crushing case at 1 Hz** (`crusher-pin study crushing`, 20 s runs; checks by "
+        f"`python validation/crushing_checks.py`): with the weak bed of the paper-speed runs "
+        f"(1/71 of the calibrated one) the robust controller tracks to "
+        f"{1e6 * rob['rms']['z']:.3g} µm in z and {1e6 * rob['rms']['alpha']:.3g} µrad in α and "
+        f"its actuators do {re_['energy_per_cycle']:.3g} J per gyration net "
+        f"({re_['positive_work_per_cycle']:.3g} J positive, "
+        f"{re_['regenerated_work_per_cycle']:.3g} J regenerated; "
         f"{re_['material_work_per_cycle']:.3g} J into the material), peak leg force "
         f"{max(re_['peak_force_per_leg']):.0f} N of the {re_['force_limit']:.0f} N rating; CTC "
         f"yields {1e3 * ctc['rms']['z']:.3g} mm in z and crushes {ce['material_work_per_cycle']:.3g} "
@@ -177,11 +199,12 @@ def _crushing(results: Path, table) -> list[str]:
         f"cycle converged to {100 * conv:.2g} % (tolerance ÷ 4, output ÷ 2), wrench converged "
         f"on the grid to {ck['quadrature']['max_relative_difference']:.1e}, the closed-form "
         f"axial force to {ck['closed_form']['relative_error']:.0e}, the static balance to "
-        f"{ck['static']['max_acceleration']:.0e}. Over the bed's strength × {lo:g} … × {hi:g} "
-        f"(`crusher-pin study crushing_scale`) the robust z error grows "
-        f"{1e6 * rs.loc[lo, 'rms_z']:.3g} µm → {1e3 * rs.loc[hi, 'rms_z']:.3g} mm while the peak "
-        f"actuator force stays ≤ {sc['peak_force'].max():.0f} N: the controllers yield before "
-        f"the actuators' rating binds (docs/crushing.md)."]
+        f"{ck['static']['max_acceleration']:.0e}, the refilling bed to "
+        f"{ck['refill']['max_relative_difference']:.0e} of a bed laid for a sunk mantle's own "
+        f"motion. Over the weak bed × {lo / weak:g} … × {hi / weak:g} (`crusher-pin study "
+        f"crushing_scale`, 5 s) the robust z error grows {1e6 * rs.loc[lo, 'rms_z']:.3g} µm → "
+        f"{1e3 * rs.loc[top, 'rms_z']:.3g} mm (at × {top / weak:g}) and its peak actuator force "
+        f"{rs.loc[lo, 'peak_force']:.0f} → {rs.loc[top, 'peak_force']:.0f} N{fails}."]
 
 
 def _studies(results: Path) -> list[str]:
@@ -415,9 +438,70 @@ def render_adrc(results: Path = RESULTS) -> str:
     return "\n".join(lines)
 
 
-BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc))
+def render_crushing(results: Path = RESULTS) -> str:
+    """The real operating point's block (README and docs/crushing.md): the sizing and the
+    production checks from crushing_checks.json, who tracks from the crushing_production
+    study's runs.parquet."""
+    import pandas as pd
+
+    pr = _load(results, "crushing_checks")["production"]
+    sz, run, cont = pr["sizing"], pr["run"], pr["continuous"]
+    f = pd.read_parquet(results / "studies" / "crushing_production" / "runs.parquet")
+    weak = float(f["material_scale"].min())
+
+    def errs(row) -> str:
+        return (f"x {1e6 * row['rms_x']:.2g} µm, z {1e6 * row['rms_z']:.2g} µm, α "
+                f"{1e6 * row['rms_alpha']:.2g} µrad, peak force {row['peak_force'] / 1e3:.3g} kN")
+
+    def scale(v: float) -> str:
+        return "the weak bed" if v == weak else f"× {v:g}"
+
+    parts = []
+    for ctrl, g in f.groupby("controller", sort=False):
+        g = g.sort_values("material_scale")
+        ok, bad = g[g["status"] == "ok"], g[g["status"] != "ok"]
+        if not len(ok):
+            parts.append(f"**{ctrl}** fails at every scale, from the weak bed on ("
+                         f"{bad.iloc[0]['message'].split(':')[0]})")
+            continue
+        top = scale(float(ok.iloc[-1]["material_scale"]))
+        text = f"**{ctrl}** tracks up to {top}"
+        if len(ok) > 1:
+            text += f" (at the weak bed {errs(ok.iloc[0])}; at {top}: {errs(ok.iloc[-1])})"
+        else:
+            text += f" ({errs(ok.iloc[0])})"
+        if len(bad):
+            text += (f" and leaves the stroke from {scale(float(bad['material_scale'].min()))} on")
+        parts.append(text)
+    failed = "; ".join(f"{k} {v['failed'].split(':')[0]}" if v["failed"] else f"{k} tracks"
+                       for k, v in cont.items())
+    return "\n".join([
+        CR_BEGIN,
+        f"- **Sizing** (`crusher-pin sizing`, perfect tracking, 356 rpm, the calibrated bed): "
+        f"{sz['mean_power_w'] / 1e3:.1f} kW into the bed (the calibration target "
+        f"{sz['calibration_target_w'] / 1e3:g} kW), {sz['energy_per_cycle_j'] / 1e3:.2f} kJ net "
+        f"and {sz['positive_work_per_cycle_j'] / 1e3:.2f} kJ positive work per gyration, peak leg "
+        f"force {sz['peak_force_n'] / 1e3:.1f} kN against the 10 kN rating (`python "
+        f"validation/crushing_checks.py`).",
+        f"- **Who tracks at 356 rpm** (`crusher-pin study crushing_production`: 2 kHz, 1 µm "
+        f"encoders, one sample of delay, actuators rated 50 kN and saturating, 3 s runs, RMS over "
+        f"t ≥ 1 s; the bed from the weak one, × {weak:.3g}, to the calibrated one, × 1): "
+        + "; ".join(parts) + f". In continuous time on the exact state at × 1: {failed}.",
+        f"- **What tracking the real load takes**: ADRC at 10 kHz with ω_c = 2π·160 rad/s "
+        f"(ω_o = 4ω_c) tracks the calibrated bed to x {1e6 * run['rms']['x']:.2g} µm, z "
+        f"{1e6 * run['rms']['z']:.2g} µm, α {1e6 * run['rms']['alpha']:.3g} µrad with forces "
+        f"{run['force_range'][0] / 1e3:.1f} … {run['force_range'][1] / 1e3:.1f} kN, "
+        f"{run['energy_per_cycle'] / 1e3:.2f} kJ per gyration; energy balance "
+        f"{100 * run['balance_relative']:.2f} % (limit 1 %), unchanged within the engine's "
+        f"criterion with the tolerance ÷ 10 (`python validation/crushing_checks.py`).",
+        CR_END])
+
+
+BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
+          (CR_BEGIN, CR_END, render_crushing))
 #: blocks of other pages: (file, begin, end, renderer)
-DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),)
+DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
+              (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

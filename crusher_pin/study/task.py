@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CrusherError, StudyError
+from ..errors import CrusherError, ParameterError, StudyError
 from ..parameters import DEFAULT_PARAMETER_FILE, CrusherParameters
 from .names import DOFS, PLANT_SCALARS
 
@@ -92,7 +92,7 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherP
     Scalars replace the nominal value (SI); ``mantle_mass_factor`` and
     ``mantle_inertia_factor`` scale the mantle's mass and inertia, ``mantle_com_offset`` [m] is
     added to its CoM height, ``leg_mass_factor`` scales the cylinder and rod masses;
-    ``hinge_error`` [m] adds to every base and mantle hinge point an offset |hinge_error|·n,
+    ``hinge_error`` [m] adds to every base and mantle hinge point an offset hinge_error·n (hinge_error >= 0),
     n drawn from N(0, 1) per coordinate by the generator seeded by ``plant["seed"]`` (so one
     seed is one pattern of offsets, scaled by the error). Raises
     :class:`~crusher_pin.errors.ParameterError` for an impossible machine.
@@ -111,9 +111,12 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherP
         f = float(plant["leg_mass_factor"])
         changes["cylinder_mass"] = f * changes.get("cylinder_mass", nominal_params.cylinder_mass)
         changes["rod_mass"] = f * changes.get("rod_mass", nominal_params.rod_mass)
+    if float(plant.get("hinge_error", 0.0)) < 0:
+        raise ParameterError(f"hinge_error = {plant['hinge_error']!r} m is a standard deviation: "
+                             f"it must be >= 0 (a negative value would silently be its size)")
     if plant.get("hinge_error"):
         rng = np.random.default_rng(int(plant["seed"]))
-        sigma = abs(float(plant["hinge_error"]))
+        sigma = float(plant["hinge_error"])
         changes["base_offsets"] = sigma * rng.standard_normal((6, 3))
         changes["mantle_offsets"] = sigma * rng.standard_normal((6, 3))
     return nominal_params.replace(**changes) if changes else nominal_params
