@@ -57,10 +57,24 @@ def _camera(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.nd
     return position, np.round(np.concatenate([x, np.cross(x, f)]), 12)
 
 
-def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshes") -> str:
+FEEDBACK_SITE = "mantle_frame"  # the implicit feedback's actuators act on the mantle here
+
+
+def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshes",
+                  timestep: float = TIMESTEP, feedback: bool = False) -> str:
     """The MJCF text of the crusher for the given parameters (meshes under ``meshdir``,
-    relative to the file)."""
+    relative to the file), integrated at ``timestep`` [s] (the loops' and the joint limits'
+    time constant is two steps, MuJoCo's floor). ``feedback=True`` adds six velocity
+    actuators ``fb1`` … ``fb6`` on the site ``mantle_frame`` (the mantle frame's origin):
+    :func:`crusher_pin.mujoco_plant.simulate_mujoco` with ``feedback="implicit"`` sets their
+    directions and gains every step so that MuJoCo's implicit integrator carries the
+    controller's stiff feedback."""
     p = params or default_parameters()
+    if not (np.isfinite(timestep) and 1e-6 <= timestep <= 1e-2):
+        from .errors import ConfigurationError
+
+        raise ConfigurationError(f"timestep = {timestep!r} s must be in [1e-6, 0.01] s")
+    solref = (2 * timestep, 1.0)
     reg, ireg = _f(REGULARISING_MASS), _f(REGULARISING_INERTIA)
     lim = _f(p.cone_limit)
     eff = _f(p.effort_limit)
@@ -74,16 +88,19 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
         '<mujoco model="robotic_crusher">',
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true" '
         f'meshdir="{meshdir}"/>',
-        f'  <option timestep="{_f(TIMESTEP)}" gravity="0 0 {_f(-p.gravity)}" '
+        f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-p.gravity)}" '
         'integrator="implicitfast" solver="Newton" jacobian="dense" iterations="100" '
         'tolerance="1e-12" ls_tolerance="1e-6"/>',
         '  <size memory="4M"/>',
         '  <statistic center="0 0 0.25" extent="0.9"/>',
         '  <visual><global azimuth="135" elevation="-20"/></visual>',
         "  <default>",
-        '    <joint damping="0" armature="0" frictionloss="0"/>',
+        # joint limits as stiff as the loops (MuJoCo's default 0.02 s let a falling leg
+        # overrun its stroke by 41 mm)
+        f'    <joint damping="0" armature="0" frictionloss="0" solreflimit="{_vec(solref)}" '
+        f'solimplimit="{_vec(SOLIMP)}"/>',
         '    <geom contype="0" conaffinity="0" group="1"/>',
-        f'    <equality solref="{_vec(SOLREF)}" solimp="{_vec(SOLIMP)}"/>',
+        f'    <equality solref="{_vec(solref)}" solimp="{_vec(SOLIMP)}"/>',
         "  </default>",
         "  <asset>",
         '    <mesh name="mantle" file="mantle.obj"/>',
@@ -149,8 +166,17 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
     for i in range(1, 7):
         out.append(f'    <motor name="leg{i}" joint="leg{i}_actuator" gear="1" '
                    f'ctrlrange="-{eff} {eff}" forcerange="-{eff} {eff}"/>')
+    if feedback:
+        for i, gear in enumerate(np.eye(6), start=1):
+            out.append(f'    <general name="fb{i}" site="{FEEDBACK_SITE}" gear="{_vec(gear)}" '
+                       'gaintype="fixed" gainprm="0" biastype="affine" biasprm="0 0 0"/>')
     out += ["  </actuator>", "</mujoco>"]
-    return "\n".join(out) + "\n"
+    text = "\n".join(out) + "\n"
+    if feedback:
+        anchor = '      <site name="leg1_anchor"'
+        text = text.replace(anchor, f'      <site name="{FEEDBACK_SITE}" size="0.005"/>\n'
+                            + anchor, 1)
+    return text
 
 
 def export_mjcf(path: str | Path, params: CrusherParameters | None = None) -> list[Path]:

@@ -40,17 +40,25 @@ class MujocoPlant:
 
     ``crusher`` supplies the closed-form leg closure (:meth:`Crusher.tree_state`) used to
     put MuJoCo into a state consistent with the loops; ``path`` is an MJCF file (default:
-    generated from ``crusher.params`` in memory, meshes included).
+    generated from ``crusher.params`` in memory, meshes included) — or, with ``timestep``
+    [s] or ``feedback=True``, the generated model at that step and with the six feedback
+    actuators of ``simulate_mujoco(..., feedback="implicit")``.
     """
 
-    def __init__(self, crusher, path: str | Path | None = None) -> None:
+    def __init__(self, crusher, path: str | Path | None = None, timestep: float | None = None,
+                 feedback: bool = False) -> None:
         mj = self.mj = import_mujoco()
+        if path is not None and (timestep is not None or feedback):
+            raise CrusherError("MujocoPlant: timestep and feedback make the model from the "
+                               "parameters; they do not apply to a given MJCF path")
         if path is None:
-            from .mjcf import generate_mjcf
+            from .mjcf import TIMESTEP, generate_mjcf
             from .model_text import meshes
 
             assets = {k: v.encode() for k, v in meshes(crusher.params).items()}
-            self.model = mj.MjModel.from_xml_string(generate_mjcf(crusher.params), assets)
+            text = generate_mjcf(crusher.params, timestep=timestep or TIMESTEP,
+                                 feedback=feedback)
+            self.model = mj.MjModel.from_xml_string(text, assets)
         else:
             self.model = mj.MjModel.from_xml_path(str(path))
         self.data = mj.MjData(self.model)
@@ -75,6 +83,34 @@ class MujocoPlant:
         self._R9 = np.empty(9)
         self.actuators = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"leg{i}")
                           for i in range(1, 7)]
+        fb = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"fb{i}") for i in range(1, 7)]
+        self.feedback = fb if all(k >= 0 for k in fb) else None
+
+    def set_feedback(self, X: np.ndarray, Xd: np.ndarray, dF_dXd: np.ndarray) -> np.ndarray:
+        """Hand the feedback's velocity tangent to MuJoCo's implicit integrator: with
+        twist = T·Ẋ in the mantle frame (T = diag(Rᵀ, Rᵀ·E)), the wrench tangent
+        W = T⁻ᵀ·(∂F/∂Ẋ)·T⁻¹ is symmetrised and its damping part −W = Σ λ_i·e_i·e_iᵀ (λ_i > 0)
+        becomes six velocity actuators along e_i with gain λ_i and target e_iᵀ·twist (no force
+        at the current state). Returns the generalized force on X they add at the current
+        state (zero) — the caller's legs supply the law's force itself."""
+        from .rotations import euler_rate_matrix
+
+        R = rpy_matrix(np.asarray(X[3:], dtype=float))
+        T = np.zeros((6, 6))
+        T[:3, :3] = R.T
+        T[3:, 3:] = R.T @ euler_rate_matrix(np.asarray(X[3:], dtype=float))
+        Ti = np.linalg.inv(T)
+        W = Ti.T @ dF_dXd @ Ti
+        lam, vec = np.linalg.eigh(-0.5 * (W + W.T))
+        twist = T @ np.asarray(Xd, dtype=float)
+        m, d = self.model, self.data
+        for k, i in enumerate(self.feedback):
+            gain = max(float(lam[k]), 0.0)
+            m.actuator_gear[i] = vec[:, k]
+            m.actuator_gainprm[i, 0] = gain
+            m.actuator_biasprm[i, 2] = -gain
+            d.ctrl[i] = float(vec[:, k] @ twist)
+        return lam
 
     @property
     def timestep(self) -> float:
@@ -167,12 +203,20 @@ class MujocoPlant:
             m.eq_solref[:, 0] = timeconst
 
 
-def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **settings):
+FEEDBACK = ("explicit", "implicit")
+
+
+def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False,
+                    feedback: str = "explicit", **settings):
     """The closed loop of :func:`crusher_pin.simulate` with MuJoCo as the plant.
 
     Same controller (and its believed model), reference, disturbance and material load
     as :func:`crusher_pin.simulate` for ``config``/``settings``; the controller is
-    evaluated at every MuJoCo step and its forces held over it (the loads too). The
+    evaluated at every MuJoCo step and its forces held over it (the loads too).
+    ``feedback="implicit"`` (a plant made with ``feedback=True``) also hands the law's
+    velocity tangent to MuJoCo's implicit integrator through six velocity actuators on the
+    mantle (:meth:`MujocoPlant.set_feedback`): the stiff feedback is then integrated
+    implicitly and far longer steps stay free of chatter. The
     recording interval ``dt`` must be a whole number of MuJoCo steps. Returns a
     :class:`SimulationResult` (``loop_drift`` and ``loop_residual``: the equalities'
     violation [m]; ``energy``: MuJoCo's kinetic + potential energy [J]).
@@ -184,6 +228,12 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
     from .simulation import material_load, plant_load, reference_and_controller, resolve_config
 
     cfg = resolve_config(config, **settings)
+    if feedback not in FEEDBACK:
+        raise CrusherError(f"feedback = {feedback!r}: choose from {', '.join(FEEDBACK)}")
+    implicit = feedback == "implicit"
+    if implicit and plant.feedback is None:
+        raise CrusherError("feedback = 'implicit' needs the feedback actuators: make the plant "
+                           "with MujocoPlant(crusher, feedback=True)")
     if cfg.control_rate is not None:
         raise CrusherError("simulate_mujoco evaluates the controller at every MuJoCo step: "
                            f"control_rate = {cfg.control_rate:g} Hz is not supported")
@@ -209,7 +259,11 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
         for k in range(per if j else 0):
             t = ((j - 1) * per + k) * h
             X, Xd = plant.task_state()
-            tau = ctrl(t, X, Xd, traj(t))
+            if implicit:
+                tau, _, dtau_dXd = ctrl.linearize(t, X, Xd, traj(t))
+                plant.set_feedback(X, Xd, c.jacobian(X).T @ dtau_dXd)
+            else:
+                tau = ctrl(t, X, Xd, traj(t))
             plant.step(tau, None if load is None else load(t, X, Xd), X)
         t = j * per * h
         X, Xd = plant.task_state()
@@ -228,7 +282,7 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False, **s
     wall = time.perf_counter() - t0
     Xr, Xdr, _ = traj(t_rec)
     meta = dataclasses.asdict(cfg)
-    meta.update(engine="mujoco", timestep=h, wall_time=wall, steps=n * per)
+    meta.update(engine="mujoco", timestep=h, wall_time=wall, steps=n * per, feedback=feedback)
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr, tau=rec["tau"],
                             leg_lengths=rec["legs"], loop_residual=viol, loop_drift=viol,
                             energy=energy, leg_rates=rec["rates"], external_load=rec["load"],

@@ -9,8 +9,9 @@ so the legs stay attached in every frame. What it adds for a person:
   gyration true to scale and the tracking error magnified (the page says "error × N"); with
   ``about = "centre"``: centre + N·(X − centre) (the centre is the reference's mean pose), the
   whole motion magnified ("motion × N"). ``about = "auto"`` (the default) takes "error" when
-  the run's position errors stay below a millimetre after the start-up, else "centre". Legs are re-closed on the
-  drawn pose; a drawn pose outside the workspace is reported (:attr:`CrusherViewer.warning`);
+  the run's position errors stay below a millimetre after the start-up, else "centre". Legs
+  are re-closed on the drawn pose; a drawn pose outside the workspace is reported
+  (:attr:`CrusherViewer.warning`);
 - a translucent green ghost of the desired pose and the mantle apex's desired (green)
   and actual (red) paths, drawn in front of the translucent concave;
 - each actuator cylinder coloured by its force, with a legend;

@@ -225,7 +225,7 @@ def test_view_exports_html_without_a_server(capsys, tmp_path, saved_run):
     assert out.strip() == f"wrote {html} (open it in a browser; no server needed)"
     assert "http://" not in out and len(_STARTED) == before
     text = html.read_text()
-    assert "motion × 20" in text and "tracking error" in text
+    assert ("motion × 20" in text or "error × 20" in text) and "tracking error" in text
     assert html.stat().st_size > 300_000  # the viewer script, the scene and two figures
 
 

@@ -115,3 +115,7 @@ def test_signs_and_types_are_not_dropped_silently(tmp_path):
         load_spec(spec).runs()
     with pytest.raises(ConfigurationError, match="params must be CrusherParameters"):
         cp.load(params={"mantle_mass": 182.0})
+    spec.write_text('[study]\nkind = "monte_carlo"\ncontrollers = ["robust"]\nsamples = 2\n'
+                    'duration = 1.0\n[vary]\n"plant.hinge_error" = { normal = [0.0, 1e-4] }\n')
+    with pytest.raises(ConfigurationError, match="a standard deviation is >= 0"):
+        load_spec(spec)

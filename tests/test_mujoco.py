@@ -178,3 +178,46 @@ def test_export_bad_input_is_one_line(capsys, tmp_path, argv, match):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("crusher-pin: error: ") and match in err, err
     assert not list(tmp_path.glob("**/.*tmp*"))
+
+
+def test_the_robust_law_runs_at_a_millisecond_step_with_its_feedback_in_mujoco(crusher):
+    """feedback="implicit": the law's velocity tangent is handed to MuJoCo's implicit
+    integrator, so a 1 ms step (50 × the explicit limit) stays free of chatter; the same
+    step with the feedback outside MuJoCo does not."""
+    from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco
+
+    plant = MujocoPlant(crusher, timestep=1e-3, feedback=True)
+    r = simulate_mujoco(plant, controller="robust", scenario="disturbed", duration=1.2,
+                        dt=1e-3, feedback="implicit")
+    m = r.metrics(0.6)
+    assert m["x"]["rms"] < 2e-5 and m["alpha"]["rms"] < 5e-5  # tracks, to micrometres
+    lo, hi = m["force_range"]
+    assert -100 < lo and hi < 1200  # the steady forces, not a chattering ±kN
+    plain = MujocoPlant(crusher, timestep=1e-3)
+    try:
+        bad = simulate_mujoco(plain, controller="robust", scenario="disturbed", duration=1.2,
+                              dt=1e-3)
+        chatter = np.ptp(bad.tau[bad.t >= 0.6]) > 5 * (hi - lo)
+    except cp.CrusherError:  # diverged
+        chatter = True
+    assert chatter
+    with pytest.raises(cp.CrusherError, match="needs the feedback actuators"):
+        simulate_mujoco(plain, controller="robust", duration=0.01, dt=1e-3, feedback="implicit")
+    with pytest.raises(cp.CrusherError, match="feedback = 'sideways'"):
+        simulate_mujoco(plant, controller="robust", duration=0.01, dt=1e-3, feedback="sideways")
+
+
+def test_the_stroke_limits_are_as_stiff_as_the_loops(crusher):
+    """An unpowered mantle falls onto the legs' stroke limits: they hold within a millimetre
+    (MuJoCo's default limit softness let a leg overrun by 41 mm)."""
+    from crusher_pin.mujoco_plant import MujocoPlant
+
+    plant = MujocoPlant(crusher, timestep=1e-4)
+    plant.set_state(crusher.params.home_pose, np.zeros(6))
+    lq = [plant._mj_q[3 * i + 2] for i in range(6)]
+    low = np.inf
+    for _ in range(5000):
+        plant.step(np.zeros(6))
+        low = min(low, float(plant.data.qpos[lq].min()))
+    assert low > crusher.params.stroke_min - 1e-3
+    assert low < crusher.params.stroke_min + 1e-3  # it did reach the limit

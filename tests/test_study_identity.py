@@ -81,7 +81,7 @@ def test_a_monte_carlo_study_extended_reuses_its_samples():
     def mc(n):
         raw = {"study": {"kind": "monte_carlo", "samples": n, "seed": 3, "duration": 2.0},
                "vary": {"plant.mantle_mass_factor": {"uniform": [0.9, 1.1]},
-                        "plant.hinge_error": {"normal": [0.0, 1e-4]}}}
+                        "plant.hinge_error": {"uniform": [0.0, 2e-4]}}}
         return [r.run_id for r in StudySpec.from_dict(raw).runs()]
 
     small, large = mc(5), mc(10)

@@ -243,9 +243,8 @@ def test_a_drawn_pose_outside_the_workspace_is_reported(offline, robust_run):
 def test_the_live_page_loops_the_run_with_its_side_panel(tmp_path, robust_run):
     """`view --result` hands the animation to the server (it loops, also in pages opened
     later) and serves /crusher: the live view beside the same side panel as the HTML page."""
-    import urllib.request
-
     import tempfile
+    import urllib.request
     from pathlib import Path
 
     pages = set(Path(tempfile.gettempdir()).glob("crusher_pin_view_*"))

@@ -8,7 +8,7 @@
   <statistic center="0 0 0.25" extent="0.9"/>
   <visual><global azimuth="135" elevation="-20"/></visual>
   <default>
-    <joint damping="0" armature="0" frictionloss="0"/>
+    <joint damping="0" armature="0" frictionloss="0" solreflimit="4e-05 1.0" solimplimit="0.9999 0.9999 0.001 0.5 2.0"/>
     <geom contype="0" conaffinity="0" group="1"/>
     <equality solref="4e-05 1.0" solimp="0.9999 0.9999 0.001 0.5 2.0"/>
   </default>

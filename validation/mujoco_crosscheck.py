@@ -38,7 +38,8 @@ from crusher_pin.result import DOF, ENGINE_AGREEMENT
 RESULTS = Path(__file__).with_name("results")
 IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
 #: [s] longer MuJoCo steps tried: CTC is not stiff; the robust law at h·|λ| ≈ 2.9 (unstable)
-COARSE_STEPS = {"ctc": 1e-4, "robust": 5e-5}
+COARSE_STEPS = {"ctc": (1e-4,), "robust": (4e-5, 5e-5)}
+IMPLICIT_STEPS = (1e-4, 2e-4, 5e-4, 1e-3)  # [s] the robust law's feedback in MuJoCo's integrator
 STATIC_DRIFT, LIMIT_AGREEMENT, REGULARISATION = 1e-6, 1e-6, 1e-6  # pass marks (see the md)
 
 
@@ -150,15 +151,30 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
             "mujoco_timestep_s": h,
         }
         runs[ctrl] = (pin_run, mj_runs[0])
-    for ctrl, step in COARSE_STEPS.items():  # is the MJCF's step needed?
-        plant = MujocoPlant(c)
-        plant.model.opt.timestep = step
-        plant.set_softness(timeconst=2 * step)
-        coarse = simulate_mujoco(plant, controller=ctrl, scenario="disturbed", duration=duration)
-        out[ctrl]["coarse_step_s"] = step
-        out[ctrl]["coarse_vs_pinocchio"] = coarse.deviations(runs[ctrl][0], out[ctrl]["t_from"],
-                                                          ENGINE_AGREEMENT)
-        out[ctrl]["coarse_force_range"] = coarse.metrics(out[ctrl]["t_from"])["force_range"]
+    for ctrl, steps in COARSE_STEPS.items():  # is the MJCF's step needed?
+        out[ctrl]["coarse"] = []
+        for step in steps:
+            plant = MujocoPlant(c)
+            plant.model.opt.timestep = step
+            plant.set_softness(timeconst=2 * step)
+            coarse = simulate_mujoco(plant, controller=ctrl, scenario="disturbed",
+                                     duration=duration)
+            out[ctrl]["coarse"].append({
+                "step_s": step, "vs_pinocchio": coarse.deviations(
+                    runs[ctrl][0], out[ctrl]["t_from"], ENGINE_AGREEMENT),
+                "force_range": coarse.metrics(out[ctrl]["t_from"])["force_range"]})
+    # the stiff feedback handed to MuJoCo's implicit integrator (six velocity actuators)
+    out["robust"]["implicit"] = []
+    for step in IMPLICIT_STEPS:
+        plant = MujocoPlant(c, timestep=step, feedback=True)
+        r = simulate_mujoco(plant, controller="robust", scenario="disturbed", duration=duration,
+                            dt=1e-3, feedback="implicit")
+        m = r.metrics(out["robust"]["t_from"])
+        out["robust"]["implicit"].append({
+            "step_s": step, "rms": {d: m[d]["rms"] for d in DOF},
+            "force_range": m["force_range"], "wall_s": r.meta["wall_time"],
+            "vs_pinocchio": r.deviations(runs["robust"][0], out["robust"]["t_from"],
+                                         ENGINE_AGREEMENT)})
     return out, runs
 
 
@@ -307,11 +323,22 @@ def report(res: dict) -> str:
                      + ("yes" if not conv else "no: " + "; ".join(conv))
                      + f"; largest loop gap {row['mujoco']['max_loop_gap_m']:.2g} m.")
     for ctrl, row in res["closed_loop"].items():
-        dev, fr = row["coarse_vs_pinocchio"], row["coarse_force_range"]
-        lines.append(f"- {ctrl} at a {1e6 * row['coarse_step_s']:g} µs MuJoCo step: within the "
-                     "criterion of the Pinocchio plant: " + ("**yes**" if not dev else
-                                                             "no: " + "; ".join(dev))
-                     + f" (force range {fr[0]:.0f} … {fr[1]:.0f} N).")
+        for co in row["coarse"]:
+            dev, fr = co["vs_pinocchio"], co["force_range"]
+            lines.append(f"- {ctrl} at a {1e6 * co['step_s']:g} µs MuJoCo step: within the "
+                         "criterion of the Pinocchio plant: " + ("**yes**" if not dev else
+                                                                 "no: " + "; ".join(dev))
+                         + f" (force range {fr[0]:.0f} … {fr[1]:.0f} N).")
+    imp = res["closed_loop"]["robust"]["implicit"]
+    ok = [r["step_s"] for r in imp if not r["vs_pinocchio"]]
+    lines.append("- robust with its feedback in MuJoCo's implicit integrator (`simulate_mujoco(..., "
+                 "feedback=\"implicit\")`): " + "; ".join(
+                     f"{1e6 * r['step_s']:g} µs: x {1e6 * r['rms']['x']:.2g} µm, α "
+                     f"{1e6 * r['rms']['alpha']:.3g} µrad, forces {r['force_range'][0]:.0f} … "
+                     f"{r['force_range'][1]:.0f} N" + ("" if r["vs_pinocchio"] else " (within)")
+                     for r in imp)
+                 + ". Largest step within the criterion: "
+                 + (f"{1e6 * max(ok):g} µs." if ok else "none of these."))
     lines += [
         "", "## Speed (this run, this machine)", "",
         f"- One `mj_step`: {sp['mj_step_us']:.1f} µs; one evaluation of our plant: "
@@ -363,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
         and res["dynamic"]["hard_limit"]["max_relative"] <= LIMIT_AGREEMENT
         and all(not r["mujoco_vs_pinocchio"] and not r["mujoco_step_convergence"]
                 for r in res["closed_loop"].values())
-        and not res["closed_loop"]["ctc"]["coarse_vs_pinocchio"])
+        and not res["closed_loop"]["ctc"]["coarse"][0]["vs_pinocchio"])
     figure(runs, res["dynamic"], out / "mujoco_crosscheck.png")
     io.write_text(out / "mujoco_crosscheck.md", report(res))
     io.write_json(out / "mujoco_crosscheck.json", res)

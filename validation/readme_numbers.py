@@ -338,14 +338,27 @@ def render_mujoco(results: Path = RESULTS) -> str:
         f"to {off('ctc', False):.2g} µm "
         f"/ {off('ctc', True):.2g} µrad, the robust law's micrometre errors to "
         f"{off('robust', False):.2g} µm / {off('robust', True):.2g} µrad); loops closed to "
-        f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m. At a longer MuJoCo "
-        f"step CTC is {'still within it' if not cl['ctc']['coarse_vs_pinocchio'] else 'NOT within it'}"
-        f" ({1e3 * cl['ctc']['coarse_step_s']:g} ms) and the robust law "
-        f"{'is still within it' if not cl['robust']['coarse_vs_pinocchio'] else 'is not'} "
-        f"({1e6 * cl['robust']['coarse_step_s']:g} µs: forces "
-        f"{cl['robust']['coarse_force_range'][0]:.0f} … {cl['robust']['coarse_force_range'][1]:.0f}"
-        f" N against {cl['robust']['pinocchio']['force_range'][0]:.0f} … "
-        f"{cl['robust']['pinocchio']['force_range'][1]:.0f} N).",
+        f"{max(r['mujoco']['max_loop_gap_m'] for r in cl.values()):.1g} m. At longer MuJoCo "
+        f"steps, the feedback still computed outside MuJoCo: " + "; ".join(
+            f"{ctrl.upper()} at {1e6 * co['step_s']:g} µs "
+            + ("within it" if not co["vs_pinocchio"] else
+               f"not (forces {co['force_range'][0]:.0f} … {co['force_range'][1]:.0f} N)")
+            for ctrl in ("ctc", "robust") for co in cl[ctrl]["coarse"]) + ".",
+        "- **The robust law at MuJoCo's usual steps** (`simulate_mujoco(plant, ..., "
+        "feedback=\"implicit\")` on `MujocoPlant(crusher, timestep=h, feedback=True)`: the law's "
+        "velocity tangent handed to MuJoCo's implicitfast integrator as six velocity actuators "
+        "on the mantle, the legs supplying the law's force): free of chatter at every step "
+        "tried, " + "; ".join(
+            f"{1e6 * r['step_s']:g} µs: x {1e6 * r['rms']['x']:.2g} µm, α "
+            f"{1e6 * r['rms']['alpha']:.3g} µrad, forces {r['force_range'][0]:.0f} … "
+            f"{r['force_range'][1]:.0f} N" for r in cl["robust"]["implicit"])
+        + f" (Pinocchio: x {1e6 * cl['robust']['pinocchio']['x']:.2g} µm, α "
+        f"{1e6 * cl['robust']['pinocchio']['alpha']:.3g} µrad); within the agreement criterion "
+        + (f"up to {1e6 * max(r['step_s'] for r in cl['robust']['implicit'] if not r['vs_pinocchio']):g} µs."
+           if any(not r["vs_pinocchio"] for r in cl["robust"]["implicit"]) else
+           "at none of them: a first-order step through a stiff loop blurs the micrometres.")
+        + " Accelerations above are over the sampled states; near-static states, whose loop "
+        "forces are larger, differ more.",
         f"- **Model**: the regularising mass and inertia ({reg['mass_kg']:g} kg, "
         f"{reg['inertia_kg_m2']:g} kg·m², MuJoCo's floor) change the task-space mass matrix by "
         f"{reg['max_relative_change']:.1g} (relative).",

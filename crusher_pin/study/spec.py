@@ -428,5 +428,9 @@ def _variable(name: str, value: object, kind: str, where: str) -> Variable:
         if dist == "normal" and not b > 0:
             raise ConfigurationError(f"{where}: {name}: normal standard deviation {b:g} must "
                                      f"be > 0")
+        if name == "plant.hinge_error" and (dist == "normal" or a < 0):
+            raise ConfigurationError(f"{where}: {name}: a standard deviation is >= 0, so its "
+                                     f"draws must be: use uniform = [a, b] with a >= 0 (got "
+                                     f"{dist} = [{a:g}, {b:g}])")
         return Variable(name, distribution=dist, parameters=(a, b))
     raise ConfigurationError(f"{where}: kind \"list\" takes no [vary] table")
