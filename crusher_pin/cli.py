@@ -250,8 +250,6 @@ def _view(args) -> int:
         raise ConfigurationError(f"--camera {args.camera!r}: choose from {', '.join(CAMERAS)}")
     if args.html and args.result is None:
         raise ConfigurationError("--html needs a --result FILE.npz to animate")
-    if args.html:
-        io.output_folder(args.html.parent if str(args.html.parent) else Path("."))
     result = SimulationResult.load(args.result) if args.result else None
     if result is not None:
         frames = float(result.t[-1] - result.t[0]) / args.speed * args.fps
@@ -263,6 +261,7 @@ def _view(args) -> int:
     from .viewer import CrusherViewer
 
     if args.html:  # no server: the page is self-contained
+        io.output_folder(args.html.parent if str(args.html.parent) else Path("."))  # checked
         viewer = CrusherViewer(server=False, camera=args.camera)
         path = viewer.export_html(result, args.html, speed=args.speed, fps=args.fps,
                                   ghost=not args.no_ghost, exaggerate=args.exaggerate,

@@ -490,9 +490,10 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
             ax.semilogy(result.t, np.maximum(e[:, k], 1e-6), lw=0.8, label=f"|e_{name}|")
         ax.set_ylabel(f"[{unit}]")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, ncol=3, loc="upper right")
+        ax.legend(fontsize=7, ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+                  frameon=False)  # above the axes: it covers no curve
     axes[-1].set_xlabel("t [s]")
-    axes[0].set_title("tracking error |X − X_d|", fontsize=10)
+    fig.suptitle("tracking error |X − X_d|", fontsize=10)
     fig.tight_layout()
     buf = _io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
@@ -515,9 +516,20 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
             + ("" if pressure_top is None else
                "<p id='pressure' style='font-size:12px'>chamber sectors coloured by the material "
                f"bed's pressure: white none, dark red {pressure_top / 1e3:.3g} kPa</p>")
-            + f"<p style='font-size:12px'>RMS error for t ≥ 1 s: z {1e6 * m['z']['rms']:.3g} µm, "
-            f"α {1e6 * m['alpha']['rms']:.3g} µrad</p>"
+            + f"<p style='font-size:12px'>RMS error for t ≥ 1 s: z {_length(m['z']['rms'])}, "
+            f"α {_angle(m['alpha']['rms'])}</p>"
             f"<img alt='tracking error' src='{_png_data(buf.getvalue())}' width='400'>")
+
+
+def _length(v: float) -> str:
+    """A length [m] in the unit that reads: µm below a millimetre, mm below a metre."""
+    a = abs(v)
+    return f"{1e6 * v:.3g} µm" if a < 1e-3 else f"{1e3 * v:.3g} mm" if a < 1 else f"{v:.3g} m"
+
+
+def _angle(v: float) -> str:
+    """An angle [rad] in µrad below a milliradian, else mrad."""
+    return f"{1e6 * v:.3g} µrad" if abs(v) < 1e-3 else f"{1e3 * v:.3g} mrad"
 
 
 def _page_script(t0: float, speed: float) -> str:

@@ -119,3 +119,24 @@ def test_signs_and_types_are_not_dropped_silently(tmp_path):
                     'duration = 1.0\n[vary]\n"plant.hinge_error" = { normal = [0.0, 1e-4] }\n')
     with pytest.raises(ConfigurationError, match="a standard deviation is >= 0"):
         load_spec(spec)
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--tolerance", "1e300"], ["simulate", "--control-rate", "1e12"],
+    ["simulate", "--trajectory", "fast"], ["sizing", "--material-scale", "-1"],
+    ["validate", "--states", "1000000000"], ["reproduce", "--duration", "-1"],
+    ["export", "--format", "sdf"],
+])
+def test_a_refused_command_leaves_no_output_folder(tmp_path, argv, capsys):
+    out = tmp_path / "new" / "folder"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("crusher-pin: error: ") and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "new").exists()
+
+
+def test_view_of_a_bad_result_leaves_no_html_folder(tmp_path, capsys):
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    assert main(["view", "--result", str(tmp_path / "bad.npz"), "--html",
+                 str(tmp_path / "new" / "page.html")]) == 2
+    assert not (tmp_path / "new").exists()
