@@ -56,7 +56,10 @@ void bed_load(const double *bed, const double *X, const double *Xd, double *Q,
     const double *P = bed + BED_HEADER, *N = P + 3 * n, *A = N + 3 * n, *G = A + n;
     const double *S = G + n;
     double R[9], E[9], w[3], F[3] = {0, 0, 0}, M[3] = {0, 0, 0};
-    double gap[BED_MAX_SECTORS], cs[BED_MAX_SECTORS], sn[BED_MAX_SECTORS];
+    /* one ring at a time: its elements' arms, normals and gaps first (the refilling bed
+     * needs the ring's open side before any pressure), then their pressures */
+    double arm[BED_MAX_SECTORS][3], nn[BED_MAX_SECTORS][3], gap[BED_MAX_SECTORS];
+    double cs[BED_MAX_SECTORS], sn[BED_MAX_SECTORS];
     if (refill) {  /* the sector azimuths' cosines and sines by rotation: two trig calls */
         double h = 2.0 * M_PI / sectors, ch = cos(h), sh = sin(h);
         cs[0] = cos(0.5 * h); sn[0] = sin(0.5 * h);
@@ -72,10 +75,10 @@ void bed_load(const double *bed, const double *X, const double *Xd, double *Q,
     E[6] = -sb;     E[7] = 0.0; E[8] = 1.0;
     for (int i = 0; i < 3; i++) w[i] = E[3 * i] * Xd[3] + E[3 * i + 1] * Xd[4] + E[3 * i + 2] * Xd[5];
     for (long r0 = 0; r0 < n; r0 += sectors) {
-        double arm[3], nn[3], p[3], g_open = 0.0;
-        for (long j = 0; j < sectors; j++) {  /* the ring's gaps */
-            place(R, X, P, N, r0 + j, arm, nn, p);
-            gap[j] = ray(S, nseg, p, nn);
+        double g_open = 0.0, p[3];
+        for (long j = 0; j < sectors; j++) {
+            place(R, X, P, N, r0 + j, arm[j], nn[j], p);
+            gap[j] = ray(S, nseg, p, nn[j]);
         }
         if (refill) {  /* the ring's largest gap now: two Fourier harmonics (material.py) */
             double a0 = 0, c1r = 0, c1i = 0, c2r = 0, c2i = 0;
@@ -94,25 +97,26 @@ void bed_load(const double *bed, const double *X, const double *Xd, double *Q,
         }
         for (long j = 0; j < sectors; j++) {
             long e = r0 + j;
-            place(R, X, P, N, e, arm, nn, p);
+            const double *a = arm[j], *u = nn[j];
             double t = gap[j];
-            double zh = p[2] + t * nn[2];
-            double vel[3] = {Xd[0] + w[1] * arm[2] - w[2] * arm[1],
-                             Xd[1] + w[2] * arm[0] - w[0] * arm[2],
-                             Xd[2] + w[0] * arm[1] - w[1] * arm[0]};
-            double rate = -(vel[0] * nn[0] + vel[1] * nn[1] + vel[2] * nn[2]);
+            double pz = X[2] + a[2];
+            double zh = pz + t * u[2];
+            double vel[3] = {Xd[0] + w[1] * a[2] - w[2] * a[1],
+                             Xd[1] + w[2] * a[0] - w[0] * a[2],
+                             Xd[2] + w[0] * a[1] - w[1] * a[0]};
+            double rate = -(vel[0] * u[0] + vel[1] * u[1] + vel[2] * u[2]);
             double s0 = 1.0 - t / (refill ? g_open : G[e]);
             double s = 0.5 * (s0 + sqrt(s0 * s0 + BED_RATIO_SMOOTHING * BED_RATIO_SMOOTHING));
-            double wf = half_up(fill_k * (zh - bottom)) * half_up(fill_k * (fill - p[2]));
+            double wf = half_up(fill_k * (zh - bottom)) * half_up(fill_k * (fill - pz));
             double wc = half_up(-rate / vcl);
             double pr = scale * s * (k1 + k2 * s) * wc * wf;
             if (pressure) pressure[e] = pr;
             double f = -pr * A[e];
-            double dF[3] = {f * nn[0], f * nn[1], f * nn[2]};
+            double dF[3] = {f * u[0], f * u[1], f * u[2]};
             for (int i = 0; i < 3; i++) F[i] += dF[i];
-            M[0] += arm[1] * dF[2] - arm[2] * dF[1];
-            M[1] += arm[2] * dF[0] - arm[0] * dF[2];
-            M[2] += arm[0] * dF[1] - arm[1] * dF[0];
+            M[0] += a[1] * dF[2] - a[2] * dF[1];
+            M[1] += a[2] * dF[0] - a[0] * dF[2];
+            M[2] += a[0] * dF[1] - a[1] * dF[0];
         }
     }
     for (int i = 0; i < 3; i++) {

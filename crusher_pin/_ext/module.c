@@ -73,7 +73,7 @@ int bed_ok(const double *b, Py_ssize_t len) {
 bad:
     PyErr_SetString(PyExc_ValueError, "bed: not a packed bed vector (see bed.h): 1 <= n <= 1e7 "
                                       "elements, 1 <= nseg <= 1e4 pieces, refill 0 or 1, "
-                                      "1 <= sectors <= 1024 dividing n, 11 + 8 n + 4 nseg values");
+                                      "1 <= sectors <= 512 dividing n, 11 + 8 n + 4 nseg values");
     return 0;
 }
 

@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import ConfigurationError
 from ..rotations import rpy_matrix
 
-MAX_SECTORS = 1024  # azimuths of the mantle grid (the compiled bed keeps one ring on its stack)
+MAX_SECTORS = 512  # azimuths of the mantle grid (the compiled bed keeps one ring on its stack)
 
 
 def _profile(name: str, profile) -> np.ndarray:

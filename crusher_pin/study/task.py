@@ -40,8 +40,9 @@ def model_digest() -> str:
 #: modules that present or orchestrate and never change a row: not in the code digest (a new
 #: report, CLI option or scheduler tweak does not make every stored run stale)
 NOT_IN_ROWS = ("__main__.py", "cli.py", "viewer.py", "meshcat_backend.py", "reports.py",
-               "mjcf.py", "mujoco_plant.py", "study/__init__.py", "study/engine.py",
-               "study/report.py", "study/spec.py", "study/store.py", "loads/report.py")
+               "mjcf.py", "mujoco_plant.py", "robot.py", "sizing.py", "study/__init__.py",
+               "study/engine.py", "study/report.py", "study/spec.py", "study/store.py",
+               "loads/report.py")
 
 
 @lru_cache(maxsize=1)
