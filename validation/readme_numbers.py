@@ -462,9 +462,15 @@ def render_crushing(results: Path = RESULTS) -> str:
     f = pd.read_parquet(results / "studies" / "crushing_production" / "runs.parquet")
     weak = float(f["material_scale"].min())
 
+    def length(v: float) -> str:
+        return f"{1e6 * v:.3g} µm" if v < 1e-3 else f"{1e3 * v:.3g} mm"
+
+    def angle(v: float) -> str:
+        return f"{1e6 * v:.3g} µrad" if v < 1e-3 else f"{1e3 * v:.3g} mrad"
+
     def errs(row) -> str:
-        return (f"x {1e6 * row['rms_x']:.2g} µm, z {1e6 * row['rms_z']:.2g} µm, α "
-                f"{1e6 * row['rms_alpha']:.2g} µrad, peak force {row['peak_force'] / 1e3:.3g} kN")
+        return (f"x {length(row['rms_x'])}, z {length(row['rms_z'])}, α "
+                f"{angle(row['rms_alpha'])}, peak force {row['peak_force'] / 1e3:.3g} kN")
 
     def scale(v: float) -> str:
         return "the weak bed" if v == weak else f"× {v:g}"
@@ -474,17 +480,18 @@ def render_crushing(results: Path = RESULTS) -> str:
         g = g.sort_values("material_scale")
         ok, bad = g[g["status"] == "ok"], g[g["status"] != "ok"]
         if not len(ok):
-            parts.append(f"**{ctrl}** fails at every scale, from the weak bed on ("
-                         f"{bad.iloc[0]['message'].split(':')[0]})")
+            parts.append(f"**{ctrl}** leaves the stroke at every scale, the weak bed included "
+                         f"({bad.iloc[0]['message'].split(':')[0]})")
             continue
         top = scale(float(ok.iloc[-1]["material_scale"]))
-        text = f"**{ctrl}** tracks up to {top}"
+        text = (f"**{ctrl}** stays in the stroke at every scale" if not len(bad)
+                else f"**{ctrl}** stays in the stroke up to {top}")
         if len(ok) > 1:
             text += f" (at the weak bed {errs(ok.iloc[0])}; at {top}: {errs(ok.iloc[-1])})"
         else:
             text += f" ({errs(ok.iloc[0])})"
         if len(bad):
-            text += (f" and leaves the stroke from {scale(float(bad['material_scale'].min()))} on")
+            text += f" and leaves it from {scale(float(bad['material_scale'].min()))} on"
         parts.append(text)
     failed = "; ".join(f"{k} {v['failed'].split(':')[0]}" if v["failed"] else f"{k} tracks"
                        for k, v in cont.items())
