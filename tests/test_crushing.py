@@ -19,6 +19,8 @@ from crusher_pin.parameters import CHAMBER_MARGIN, CrusherParameters
 from crusher_pin.simulation import SimulationConfig
 from crusher_pin.trajectory import PrecessionTrajectory
 
+from .scripts import validation_script
+
 
 @pytest.fixture(scope="module")
 def trajectory(params):
@@ -101,42 +103,23 @@ def test_the_compiled_fixed_setting_bed_equals_the_numpy_one(params, trajectory,
         assert np.abs(fixed(2.0, X, Xd) - ref(2.0, X, Xd)).max() <= 1e-12 * scale
 
 
-class _Lowered:
-    """The gyration lowered by dz [m]: perfect tracking of a mantle that has sunk."""
-
-    def __init__(self, trajectory, dz):
-        self.trajectory, self.dz, self.omega = trajectory, dz, trajectory.omega
-
-    def __call__(self, t):
-        X, Xd, Xdd = self.trajectory(t)
-        X = np.array(X)
-        X[..., 2] -= self.dz
-        return X, Xd, Xdd
-
-
-def _work_per_gyration(load, motion, samples=240):
-    """−∫ Q·Ẋ dt over one period [J] (the periodic trapezoid rule), after the feed ramp."""
-    period = 2 * np.pi / motion.omega
-    t = 2 * period + period * np.arange(samples) / samples
-    X, Xd, _ = motion(t)
-    return -period * np.mean([load(float(ti), x, v) @ v for ti, x, v in zip(t, X, Xd)])
-
-
 @pytest.mark.parametrize("sink", [0.020, 0.038])
 def test_the_refilling_bed_follows_a_sunk_mantle(params, trajectory, sink):
     """Choke feed refills the chamber: a bed whose compression is measured against the
     chamber's open side now does the work of a bed laid down for the lowered motion itself
     (its open-side settings computed from that motion's poses), not the falling work of a
-    bed fixed to the nominal gyration."""
-    lowered = _Lowered(trajectory, sink)
+    bed fixed to the nominal gyration. (The lowered motion and the work integral are those of
+    validation/crushing_checks.py, check 7.)"""
+    cc = validation_script("crushing_checks")
+    lowered = cc._Lowered(trajectory, sink)
     refill = MaterialLoad.for_trajectory(params.chamber, params.bed, trajectory)
     own = MaterialLoad.for_trajectory(params.chamber, params.bed, lowered, refill=False)
     nominal = MaterialLoad.for_trajectory(params.chamber, params.bed, trajectory, refill=False)
-    w_refill, w_own = _work_per_gyration(refill, lowered), _work_per_gyration(own, lowered)
-    w_level = _work_per_gyration(refill, trajectory)
+    w_refill, w_own = cc._work(refill, lowered, 240), cc._work(own, lowered, 240)
+    w_level = cc._work(refill, trajectory, 240)
     assert w_refill == pytest.approx(w_own, rel=1e-3)
     assert w_refill < w_level  # a lower mantle leaves a wider chamber: less compression
-    assert _work_per_gyration(nominal, lowered) < 0.7 * w_refill  # the bed that never refills
+    assert cc._work(nominal, lowered, 240) < 0.7 * w_refill  # the bed that never refills
 
 
 def test_the_bed_pushes_only_while_the_gap_closes(params, trajectory, load):
