@@ -27,7 +27,7 @@ MUTATIONS = [
      "np.array([sn, cs, sn, cs, sn,\n", "np.array([cs, cs, sn, cs, sn,\n",
      ["tests/test_physics_pins.py"]),
     ("the bed's coefficient in the shipped parameter file", "crusher_pin/data/crusher.toml",
-     "k1_kpa = 40.0", "k1_kpa = 41.0", ["tests/test_physics_pins.py"]),
+     "k1_kpa = 2840.0", "k1_kpa = 2841.0", ["tests/test_physics_pins.py"]),
     ("the CTC law's dF/dXd in C computed with Kp", "crusher_pin/_ext/laws.c",
      "dXd[6 * i + j] = -M[6 * i + j] * Kd[j];", "dXd[6 * i + j] = -M[6 * i + j] * Kp[j];",
      ["tests/test_physics_pins.py"]),
@@ -42,9 +42,9 @@ MUTATIONS = [
      "np.array([1 / 4, 0, 3 / 4, 0, 0]),", "np.array([1 / 4, 1 / 4, 1 / 2, 0, 0]),",
      ["tests/test_physics_pins.py"]),
     ("the viewer's exaggeration applied to positions only", "crusher_pin/viewer.py",
-     "return self.centre + self.exaggerate * (np.asarray(X, dtype=float) - self.centre)",
-     "X = np.asarray(X, dtype=float); return np.concatenate([self.centre[:3] + self.exaggerate"
-     " * (X[:3] - self.centre[:3]), X[3:]])",
+     "return self.centre + self.exaggerate * (X - self.centre)",
+     "return np.concatenate([self.centre[:3] + self.exaggerate * (X[:3] - self.centre[:3]), "
+     "X[3:]])",
      ["tests/test_viewer.py"]),
 ]
 
