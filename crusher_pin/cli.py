@@ -157,10 +157,6 @@ def _sizing(args) -> int:
     from .trajectory import preset
 
     preset(args.trajectory)  # every setting checked before any work or folder
-    if args.material_scale is not None and not (np.isfinite(args.material_scale)
-                                                and args.material_scale >= 0):
-        raise ConfigurationError(f"--material-scale {args.material_scale!r} must be finite "
-                                 f"and >= 0")
     params = CrusherParameters.from_file(args.params) if args.params else None
     ratings = {k: v for k, v in (("effort_limit", args.rating_force),
                                  ("velocity_limit", args.rating_speed)) if v is not None}
@@ -171,8 +167,8 @@ def _sizing(args) -> int:
     if ratings:
         params = (params or load(with_visuals=False).params).replace(**ratings)
     crusher = build(params) if params is not None else load(with_visuals=False)
-    out = io.output_folder(args.out)
-    result = sizing.size(crusher, args.trajectory, args.material_scale)
+    result = sizing.size(crusher, args.trajectory, args.material_scale)  # checks the scale
+    out = io.output_folder(args.out)  # only then the folder
     series = result.pop("series")
     print(sizing.table(result))
     paths = io.write_set(out / "sizing", {

@@ -20,7 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CrusherError
-from .rotations import euler_moment, euler_rate_matrix_dot, euler_rates, matrix_rpy, rpy_matrix
+from .rotations import (
+    euler_moment,
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    euler_rates,
+    matrix_rpy,
+    rpy_matrix,
+)
 
 MUJOCO_MISSING = ("MuJoCo is not installed: checking or simulating the MJCF needs the extra "
                   "(pip install -e \".[mujoco]\")")
@@ -91,10 +98,8 @@ class MujocoPlant:
         twist = T·Ẋ in the mantle frame (T = diag(Rᵀ, Rᵀ·E)), the wrench tangent
         W = T⁻ᵀ·(∂F/∂Ẋ)·T⁻¹ is symmetrised and its damping part −W = Σ λ_i·e_i·e_iᵀ (λ_i > 0)
         becomes six velocity actuators along e_i with gain λ_i and target e_iᵀ·twist (no force
-        at the current state). Returns the generalized force on X they add at the current
-        state (zero) — the caller's legs supply the law's force itself."""
-        from .rotations import euler_rate_matrix
-
+        at the current state: the caller's legs supply the law's force itself). Returns the
+        eigenvalues λ (the negative ones, a non-damping part, are left to the legs)."""
         R = rpy_matrix(np.asarray(X[3:], dtype=float))
         T = np.zeros((6, 6))
         T[:3, :3] = R.T

@@ -81,7 +81,7 @@ def test_the_command_writes_the_sizing_and_refuses_bad_ratings(tmp_path, capsys)
     assert "paper: 60 rpm" in capsys.readouterr().out
     for argv, message in ((["--rating-force", "-1"], "--rating-force -1.0 must be finite"),
                           (["--rating-speed", "inf"], "--rating-speed inf must be finite"),
-                          (["--material-scale", "-2"], "--material-scale -2.0 must be"),
+                          (["--material-scale", "-2"], "material_scale = -2.0 must be"),
                           (["--trajectory", "fast"], "unknown trajectory 'fast'")):
         assert main(["sizing", *argv, "--out", str(tmp_path / "bad")]) == 2
         err = capsys.readouterr().err

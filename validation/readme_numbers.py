@@ -12,6 +12,7 @@ import json
 import math
 from pathlib import Path
 
+from crusher_pin.config import PAPER_MATERIAL_SCALE
 from crusher_pin.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
 
 RESULTS = Path(__file__).with_name("results")
@@ -178,7 +179,7 @@ def _crushing(results: Path, table) -> list[str]:
     ok = sc[sc["status"] == "ok"]
     rs = ok[ok["controller"] == "robust"].set_index("material_scale")
     lo, hi = float(sc["material_scale"].min()), float(sc["material_scale"].max())
-    weak = float(sorted(sc["material_scale"].unique())[2])  # the grid is 0.25 … 16 × the weak bed
+    weak = PAPER_MATERIAL_SCALE  # the grid is 0.25 … 16 × the weak bed of the 1 Hz runs
     top = float(rs.index.max())
     failed = sc[sc["status"] != "ok"]
     fails = ("; " + ", ".join(
