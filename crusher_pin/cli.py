@@ -131,13 +131,19 @@ def _simulate(args) -> int:
             + f"  [m, rad]; {r.meta['control_samples']} samples at {r.meta['control_rate']:g} Hz")
     lo, hi = m["force_range"]
     print(f"  loop drift per step {m['max_loop_drift']:.2e} m (before projection); "
-          f"{r.meta['steps']} {r.meta['integrator']} steps")
+          + _integrated(r.meta))
+    rating, peak = r.meta["effort_limit"], m["max_actuator_force"]
     print(f"  actuator forces: {lo:.0f} … {hi:.0f} N for t >= {m['t_from']:g} s; peak "
-          f"{m['max_actuator_force']:.0f} N over the whole run (the start-up at t = 0 included)")
+          f"{peak:.0f} N over the whole run (the start-up at t = 0 included)"
+          + (f" — ABOVE the {rating:.0f} N rating ({peak / rating:.1f}×)" if peak > rating
+             else f", within the {rating:.0f} N rating"))
     e = m.get("energy")
     if e is not None:
+        net = e["energy_per_cycle"]
+        why = (" (negative: the external load does net work on the mantle over a cycle, and "
+               "the actuators absorb it)" if net < 0 else "")
         print(f"  per gyration ({e['cycles']} whole cycles after {m['t_from']:g} s): actuator "
-              f"work {e['energy_per_cycle']:.4g} J net, +{e['positive_work_per_cycle']:.4g} J "
+              f"work {net:.4g} J net{why}, +{e['positive_work_per_cycle']:.4g} J "
               f"positive (regenerated {e['regenerated_work_per_cycle']:.4g} J), on the "
               f"material {e['material_work_per_cycle']:.4g} J; mean power "
               f"{e['mean_power']:.4g} W; over these cycles peak leg force "
@@ -148,6 +154,15 @@ def _simulate(args) -> int:
     for p in paths:
         print(f"  wrote {p}")
     return 0
+
+
+def _integrated(meta: dict) -> str:
+    """What a run integrated: the continuous engine's steps, or a sampled run's control
+    samples and the plant's steps under each held force."""
+    if meta.get("control_samples") is not None:
+        return (f"{meta['control_samples']} control samples at {meta['control_rate']:g} Hz, "
+                f"{meta['held_steps']} plant steps under the held forces")
+    return f"{meta['steps']} {meta['integrator']} steps"
 
 
 def _sizing(args) -> int:
@@ -229,7 +244,7 @@ def _study(args) -> int:
 def _view(args) -> int:
     from .meshcat_backend import check_host, stop_on_signals
     from .result import SimulationResult
-    from .viewer import ABOUT, CAMERAS, check_exaggeration
+    from .viewer import ABOUT, CAMERAS, check_exaggeration, check_t_from
 
     for name, (lo, hi) in VIEW_RANGES.items():  # every argument checked before any work
         value = getattr(args, name)
@@ -247,7 +262,11 @@ def _view(args) -> int:
     if args.html and args.result is None:
         raise ConfigurationError("--html needs a --result FILE.npz to animate")
     result = SimulationResult.load(args.result) if args.result else None
+    if args.t_from is not None and result is None:
+        raise ConfigurationError("--from needs a --result FILE.npz")
     if result is not None:
+        if args.t_from is not None:
+            check_t_from(args.t_from, result)
         frames = float(result.t[-1] - result.t[0]) / args.speed * args.fps
         if frames > MAX_FRAMES:
             raise ConfigurationError(
@@ -261,7 +280,7 @@ def _view(args) -> int:
         viewer = CrusherViewer(server=False, camera=args.camera)
         path = viewer.export_html(result, args.html, speed=args.speed, fps=args.fps,
                                   ghost=not args.no_ghost, exaggerate=args.exaggerate,
-                                  about=args.about)
+                                  about=args.about, t_from=args.t_from)
         _view_warning(viewer)
         print(f"wrote {path} (open it in a browser; no server needed)")
         return 0
@@ -270,7 +289,7 @@ def _view(args) -> int:
         print(f"Meshcat: {viewer.url}", flush=True)
         if result is not None:
             viewer.animate(result, speed=args.speed, fps=args.fps, ghost=not args.no_ghost,
-                           exaggerate=args.exaggerate, about=args.about)
+                           exaggerate=args.exaggerate, about=args.about, t_from=args.t_from)
             what = "error" if viewer.about == "error" else "motion"
             print(f"looping {args.result} at {args.speed:g}x, {what} x {args.exaggerate:g}; "
                   f"with its side panel: {viewer.server.page_url}", flush=True)
@@ -431,7 +450,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--about", default="auto",
                    help="error: draw X_d + N·(X − X_d), the gyration true to scale; centre: "
                         "centre + N·(X − centre); auto (default): error when every position "
-                        "error is below 1 mm")
+                        "error after the start-up is below 1 mm and N > 1, else centre")
+    p.add_argument("--from", dest="t_from", type=float, default=None, metavar="SECONDS",
+                   help="draw the run from this time on (default: in error mode after the "
+                        "start-up, t >= 1 s, so the steady error shows; about the centre the "
+                        "whole run)")
     p.add_argument("--camera", default="iso", help="iso (default), side or top")
     p.add_argument("--no-ghost", action="store_true", help="hide the desired pose")
     p.add_argument("--host", default="127.0.0.1",

@@ -114,6 +114,26 @@ def stop_on_signals() -> None:
     signal.signal(signal.SIGINT, handler)
 
 
+def scene_commands(tree) -> list[bytes]:
+    """A Meshcat scene tree as packed commands: every object, property and transform in tree
+    order, then the animations. Meshcat's own server replays an animation where it hangs in the
+    tree (at the root), before the objects below it exist, and a browser then drops the tracks
+    bound to their materials: the legs' force colours. Both the live server
+    (:func:`main`) and the HTML export send this order."""
+    from meshcat.servers.tree import walk
+
+    out, animations = [], []
+    for node in walk(tree):
+        if node.object is not None:
+            out.append(node.object)
+        out.extend(node.properties)
+        if node.transform is not None:
+            out.append(node.transform)
+        if node.animation is not None:
+            animations.append(node.animation)
+    return out + animations
+
+
 class RecordingWindow:
     """A Meshcat window with no server: it keeps the scene tree the commands build and
     writes it as a static HTML page (:meth:`html`)."""
@@ -151,21 +171,8 @@ class RecordingWindow:
                 self.tree = SceneTree()
 
     def commands(self) -> list[bytes]:
-        """The recorded scene as packed commands: every object, property and transform in tree
-        order, then the animations (Meshcat's server replays an animation before the objects
-        below it exist, which loses tracks bound to their materials)."""
-        from meshcat.servers.tree import walk
-
-        out, animations = [], []
-        for node in walk(self.tree):
-            if node.object is not None:
-                out.append(node.object)
-            out.extend(node.properties)
-            if node.transform is not None:
-                out.append(node.transform)
-            if node.animation is not None:
-                animations.append(node.animation)
-        return out + animations
+        """The recorded scene as packed commands, in :func:`scene_commands` order."""
+        return scene_commands(self.tree)
 
     def html(self, head: str = "", side: str = "", script: str = "") -> str:
         """A self-contained page: the 3-D view, an optional ``side`` panel (HTML) to its right,
@@ -229,6 +236,10 @@ def main(argv: list[str] | None = None) -> int:
             listen = app.listen
             app.listen = lambda port, **kw: listen(port, address=self.host, **kw)
             return app
+
+        def send_scene(self, websocket):  # noqa: D102 - animations last (scene_commands)
+            for command in scene_commands(self.tree):
+                websocket.write_message(command, binary=True)
 
     bridge = Bridge(host=args.host)
     print(f"zmq_url={bridge.zmq_url}", flush=True)

@@ -27,10 +27,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from .machine_files import MJCF_NAME  # noqa: F401 - re-exported: one name for the twin
-from .model_text import _f, _vec, hinge_frames, meshes, write_model
+from .model_text import _f, _vec, hinge_angles, meshes, write_model
 from .parameters import CrusherParameters, default_parameters
 
 #: [s] time step: the closed loop's robust law needs h·|λ| < 2 with |λ| ≈ 5.7e4 1/s
@@ -41,12 +40,6 @@ SOLREF = (2 * TIMESTEP, 1.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 REGULARISING_MASS = 1e-15  # [kg] on the massless cross bodies: mjMINVAL, the least accepted
 REGULARISING_INERTIA = 1e-15  # [kg·m²] each principal moment of bodies without one
-
-
-def _wxyz(R: np.ndarray) -> np.ndarray:
-    """MuJoCo's (w, x, y, z) quaternion of a rotation matrix."""
-    x, y, z, w = pin.Quaternion(R).coeffs()
-    return np.array([w, x, y, z])
 
 
 def _camera(position: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +79,8 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
         "     crusher_pin/data/crusher.toml (`crusher-pin export --format mjcf`). Do not edit by",
         "     hand. Units: SI. Loops: <equality><connect>; see crusher_pin/mjcf.py. -->",
         '<mujoco model="robotic_crusher">',
-        '  <compiler angle="radian" inertiafromgeom="false" autolimits="true" '
+        # eulerseq XYZ (fixed axes) is URDF's rpy: the hinge frames are the URDF's own angles
+        '  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="true" '
         f'meshdir="{meshdir}"/>',
         f'  <option timestep="{_f(timestep)}" gravity="0 0 {_f(-p.gravity)}" '
         'integrator="implicitfast" solver="Newton" jacobian="dense" iterations="100" '
@@ -133,10 +127,10 @@ def generate_mjcf(params: CrusherParameters | None = None, meshdir: str = "meshe
         '      <geom name="concave" type="mesh" mesh="concave" material="concave"/>',
     ]
     for i in range(1, 7):
-        b, R, l0 = p.base_points[i - 1], hinge_frames(p)[i - 1], lengths[i - 1]
+        b, rpy, l0 = p.base_points[i - 1], hinge_angles(p)[i - 1], lengths[i - 1]
         out += [
             f"      <!-- leg {i}: universal hinge at b_{i}, cylinder, actuator, rod -->",
-            f'      <body name="leg{i}_cross" pos="{_vec(b)}" quat="{_vec(_wxyz(R))}">',
+            f'      <body name="leg{i}_cross" pos="{_vec(b)}" euler="{_vec(rpy)}">',
             f'        <inertial pos="0 0 0" mass="{reg}" diaginertia="{ireg} {ireg} {ireg}"/>',
             f'        <joint name="leg{i}_hinge_x" type="hinge" axis="1 0 0" '
             f'range="-{lim} {lim}"/>',

@@ -5,6 +5,7 @@ writer of a model file with its meshes. Below both, so neither imports the other
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +15,29 @@ from .errors import ResultError
 from .parameters import CrusherParameters
 
 N_SEGMENTS = 48  # facets around the axis of revolved meshes
+#: significant digits of every number the model files write: 5e-13 relative, below the
+#: model's 1e-12 tolerances, and far above the last-bit noise (~1e-16) that another CPU,
+#: BLAS or Eigen build leaves in a computed value, so that noise changes no written digit
+SIGNIFICANT = 12
+#: [m] mesh vertices are written to the nanometre (fixed point): they are drawings, and a
+#: computed zero (cos 90° = 6e-17) must come out as 0 on every machine
+MESH_DECIMALS = 9
 
 
-def _f(x: float) -> str:
-    """A float written with enough digits to round-trip."""
-    return repr(float(x))
+def _f(x: float, digits: int = SIGNIFICANT) -> str:
+    """A number in canonical text: ``digits`` significant digits, shortest form, no "-0"
+    (``../shared/STYLE.md`` item 18: a generated file is a function of its inputs)."""
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"cannot write {x!r} into a model file")
+    text = f"{x:.{digits}g}"
+    return "0" if float(text) == 0.0 else text
+
+
+def _fixed(x: float, decimals: int = MESH_DECIMALS) -> str:
+    """A coordinate rounded to ``decimals`` decimals, trailing zeros dropped, no "-0"."""
+    text = f"{float(x):.{decimals}f}".rstrip("0").rstrip(".")
+    return "0" if text in ("", "-0") or float(text) == 0.0 else text
 
 
 def _vec(v: np.ndarray) -> str:
@@ -38,6 +57,17 @@ def hinge_frames(params: CrusherParameters) -> np.ndarray:
     return frames
 
 
+def hinge_angles(params: CrusherParameters) -> np.ndarray:
+    """(6, 3) roll-pitch-yaw (R = Rz(y)·Ry(p)·Rx(r), URDF's convention and MJCF's
+    ``eulerseq="XYZ"``) of the base-hinge frames [rad]. Both writers write these same angles
+    (12 digits), so Pinocchio and MuJoCo build the same hinge frames from the same text."""
+    out = np.empty((6, 3))
+    for i, R in enumerate(hinge_frames(params)):
+        pitch = np.arcsin(-np.clip(R[2, 0], -1.0, 1.0))
+        out[i] = np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])
+    return out
+
+
 def lathe_obj(profile: list[tuple[float, float]], name: str, n: int = N_SEGMENTS) -> str:
     """A Wavefront OBJ surface of revolution about z of a closed (r, z) profile [m].
 
@@ -49,14 +79,14 @@ def lathe_obj(profile: list[tuple[float, float]], name: str, n: int = N_SEGMENTS
     count = 0
     for r, z in profile:
         if r == 0.0:
-            lines.append(f"v 0 0 {_f(z)}")
+            lines.append(f"v 0 0 {_fixed(z)}")
             count += 1
             index.append([count] * n)
         else:
             ring = []
             for k in range(n):
                 t = 2.0 * np.pi * k / n
-                lines.append(f"v {_f(r * np.cos(t))} {_f(r * np.sin(t))} {_f(z)}")
+                lines.append(f"v {_fixed(r * np.cos(t))} {_fixed(r * np.sin(t))} {_fixed(z)}")
                 count += 1
                 ring.append(count)
             index.append(ring)

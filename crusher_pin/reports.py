@@ -56,15 +56,17 @@ def cross_validation(out: Path, n: int = 2000, seed: int = 0, passive: bool = Tr
     quantities = crossval.crusher_quantities(c, lm)
     results: dict = {}
     chunk = max(1, n // 20)
+    tty = sys.stderr.isatty()
     for k in range(0, n, chunk):
         part = crossval.compare(quantities, states[k:k + chunk])
         for name, r in part.items():
             prev = results.get(name)
             errs = r.errors if prev is None else np.concatenate([prev.errors, r.errors])
             results[name] = crossval.Comparison(name, errs)
-        if progress:
-            print(f"\r  compared {min(k + chunk, n)}/{n} states", end="", file=sys.stderr)
-    if progress:
+        if progress:  # a terminal redraws one line; a file or pipe gets whole lines
+            text = f"  compared {min(k + chunk, n)}/{n} states"
+            print("\r" + text if tty else text, end="" if tty else "\n", file=sys.stderr)
+    if progress and tty:
         print(file=sys.stderr)
     skew = [crossval.skew_residual(lm, X, Xd) for X, Xd, _ in states[:200]]
     report = {
@@ -244,8 +246,9 @@ def paper_report(out: Path, spec, runs: list, frame) -> list[Path]:
              f"Written by `crusher-pin reproduce` (the study `{spec.name}`, `{spec.source}`). "
              f"{duration:g} s per run, integrator "
              f"{first['integrator']} with error control (tolerance {tol:g}, "
-             f"recorded every {first['dt']:g} s; step-converged: validation/results/"
-             "step_convergence.md), Pinocchio plant, Lagrange-model controllers. RMS (time-"
+             f"recorded every {first['dt']:g} s; step-converged, as the source repository's "
+             "validation/step_convergence.py measures), Pinocchio plant, Lagrange-model "
+             "controllers. RMS (time-"
              f"weighted) of X − X_d for t >= {spec.t_from:g} s; x, y, z in µm, α, β, γ in µrad. The time "
              "series are in `series/` (file names in `runs.parquet` and below).", "",
              "| run | " + " | ".join(f"{d} rms" for d in dofs) + " | loop drift per step [m] | "

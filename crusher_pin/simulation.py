@@ -71,7 +71,7 @@ def make_controller(config: SimulationConfig, params) -> Controller:
 
 
 class _Progress:
-    """A one-line progress bar on stderr."""
+    """A progress bar on stderr: one redrawn line on a terminal, ten whole lines elsewhere."""
 
     def __init__(self, total: int, label: str, enabled: bool) -> None:
         self.total, self.label, self.enabled = total, label, enabled
@@ -86,14 +86,16 @@ class _Progress:
             bar = "#" * int(30 * frac)
             el = time.perf_counter() - self.t0
             eta = el / frac - el if frac > 0 else 0.0
-            print(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:5.1f}s",
-                  end="" if self.tty else "\n", file=sys.stderr, flush=True)
+            text = f"{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:5.1f}s"
+            # a terminal redraws one line; a file or pipe gets whole lines
+            print("\r" + text if self.tty else text, end="" if self.tty else "\n",
+                  file=sys.stderr, flush=True)
             self.next = k + self.every
 
     def close(self) -> None:
         if self.enabled:
-            print(f"\r{self.label} done in {time.perf_counter() - self.t0:.1f}s" + " " * 40,
-                  file=sys.stderr)
+            text = f"{self.label} done in {time.perf_counter() - self.t0:.1f}s"
+            print("\r" + text + " " * 40 if self.tty else text, file=sys.stderr)
 
 
 def simulate(controller: str | None = None, scenario: str | None = None,

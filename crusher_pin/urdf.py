@@ -20,18 +20,13 @@ from .model_text import (  # noqa: F401 - re-exported: the writers' shared piece
     N_SEGMENTS,
     _f,
     _vec,
+    hinge_angles,
     hinge_frames,
     lathe_obj,
     meshes,
     write_model,
 )
 from .parameters import CrusherParameters, default_parameters
-
-
-def _rpy(R: np.ndarray) -> np.ndarray:
-    """Roll-pitch-yaw (URDF: R = Rz(y)·Ry(p)·Rx(r)) of a rotation matrix."""
-    pitch = np.arcsin(-np.clip(R[2, 0], -1.0, 1.0))
-    return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
 
 
 def _inertial(mass: float, com: np.ndarray, inertia: tuple[float, float, float]) -> str:
@@ -95,17 +90,17 @@ def generate_urdf(params: CrusherParameters) -> str:
         '    <origin xyz="0 0 0" rpy="0 0 0"/>',
         "  </joint>",
     ]
-    frames = hinge_frames(p)
+    angles = hinge_angles(p)
     lim = _f(p.cone_limit)
     for i in range(1, 7):
-        b, R = p.base_points[i - 1], frames[i - 1]
+        b, rpy = p.base_points[i - 1], angles[i - 1]
         out += [
             "",
             f"  <!-- leg {i}: universal hinge at b_{i}, cylinder, actuator, rod -->",
             f'  <link name="leg{i}_cross"/>',
             f'  <joint name="leg{i}_hinge_x" type="revolute">',
             f'    <parent link="base"/>\n    <child link="leg{i}_cross"/>',
-            f'    <origin xyz="{_vec(b)}" rpy="{_vec(_rpy(R))}"/>',
+            f'    <origin xyz="{_vec(b)}" rpy="{_vec(rpy)}"/>',
             '    <axis xyz="1 0 0"/>',
             f'    <limit lower="-{lim}" upper="{lim}" effort="0" velocity="10"/>',
             "  </joint>",

@@ -14,7 +14,9 @@ so the legs stay attached in every frame. What it adds for a person:
   (:attr:`CrusherViewer.warning`);
 - a translucent green ghost of the desired pose and the mantle apex's desired (green)
   and actual (red) paths, drawn in front of the translucent concave;
-- each actuator cylinder coloured by its force, with a legend;
+- each actuator cylinder coloured by its force (the legend is in the side panel);
+- in error mode, the run drawn from the end of its start-up on (:func:`start_up_end`, or
+  ``t_from``), so that the steady error is what one sees; about the centre, the whole run;
 - for a run with the material bed (``crushing``), the chamber in sectors coloured by the
   bed's pressure (white: none, dark red: the run's highest);
 - animations that loop with their controls open, showing the time; the HTML export
@@ -41,7 +43,6 @@ from .rotations import rpy_matrix
 GHOST = "crusher/ghost_mantle"
 PATH_ACTUAL = "crusher/path/actual"
 PATH_DESIRED = "crusher/path/desired"
-LEGEND = "crusher/legend"
 PRESSURE = "crusher/pressure"  # the chamber's sectors, coloured by the bed's pressure
 PRESSURE_SECTORS = 24
 PRESSURE_MAP = "Reds"
@@ -105,6 +106,7 @@ class CrusherViewer:
         self.centre = c.params.home_pose.copy()
         self.exaggerate = 1.0
         self.about = "centre"  # what the exaggeration magnifies (prepare sets it)
+        self.t_from = 0.0  # [s] the run is drawn from this time on (prepare sets it)
         self.warning: str | None = None  # drawn poses outside the workspace (prepare)
         self.side = self.script = ""  # the live page's side panel (animate)
         if open and self.url:
@@ -140,7 +142,7 @@ class CrusherViewer:
     # -- the scene ------------------------------------------------------------------------
     def _style(self) -> None:
         """Colours a person can tell apart on a white background, the concave not hiding what
-        is inside it, the ghost, the paths and the force legend."""
+        is inside it, the ghost and the paths."""
         import meshcat.geometry as g
 
         v = self.viewer
@@ -300,60 +302,49 @@ class CrusherViewer:
         return Xs[:, :3] + (rpy_matrix(Xs[:, 3:]) @ top)
 
     def trace(self, result: SimulationResult) -> None:
-        """Draw the mantle apex's actual (red) and desired (green) paths, always in front."""
+        """Draw the mantle apex's actual (red) and desired (green) paths from :attr:`t_from`
+        on, always in front."""
         import meshcat.geometry as g
 
-        for name, Xs, color in ((PATH_ACTUAL, self._shown(result.X, result.X_d), ACTUAL_COLOR),
-                                (PATH_DESIRED, self._shown_desired(result.X_d), DESIRED_COLOR)):
+        late = result.t >= self.t_from
+        X, X_d = result.X[late], result.X_d[late]
+        for name, Xs, color in ((PATH_ACTUAL, self._shown(X, X_d), ACTUAL_COLOR),
+                                (PATH_DESIRED, self._shown_desired(X_d), DESIRED_COLOR)):
             pts = np.ascontiguousarray(self._apex(Xs).T, dtype=np.float32)
             self.viewer[name].set_object(g.Line(g.PointsGeometry(pts),
                                                 g.LineBasicMaterial(color=color, linewidth=2,
                                                                     depthTest=False)))
 
-    def _legend(self, lo: float, hi: float) -> None:
-        """A force colour bar in the scene, beside the machine (readable live and offline)."""
-        import meshcat.geometry as g
-        import meshcat.transformations as tf
-
-        png = legend_png(lo, hi)
-        tex = g.ImageTexture(image=g.PngImage(png))
-        self.viewer[LEGEND].set_object(g.Box([0.42, 0.002, 0.105]),
-                                       g.MeshBasicMaterial(map=tex, transparent=True))
-        # upright in front of the machine, left of the iso view, its face towards the camera
-        T = (tf.translation_matrix([0.05, -0.62, 0.02])
-             @ tf.rotation_matrix(math.radians(48), [0, 0, 1])
-             @ tf.rotation_matrix(math.radians(-30), [1, 0, 0]))
-        self.viewer[LEGEND].set_transform(T)
-
-    def prepare(self, result: SimulationResult, exaggerate: float = 1.0,
-                legend: bool = True, about: str = "auto") -> tuple[float, float]:
-        """Set the centre (the reference's mean pose), the exaggeration and what it is about
-        (``about``: "error", "centre" or "auto", see the module docstring), the traces and (in
-        the scene) the force legend; return the force range of the colours [N] (1st to 99th
-        percentile, so the start-up transient does not wash out the rest — the side panel
-        says so). Sets :attr:`warning` when drawn poses leave the workspace."""
+    def prepare(self, result: SimulationResult, exaggerate: float = 1.0, about: str = "auto",
+                t_from: float | None = None) -> tuple[float, float]:
+        """Set the centre (the reference's mean pose), the exaggeration, what it is about
+        (``about``: "error", "centre" or "auto", see the module docstring), the time the
+        drawing starts (``t_from`` [s]; None: :func:`start_up_end` in error mode, the start
+        about the centre) and the traces; return the force range of the colours [N] (1st to
+        99th percentile of the drawn span, so a transient does not wash out the rest — the
+        side panel says so). Sets :attr:`warning` when drawn poses leave the workspace."""
         check_exaggeration(exaggerate)
         self.centre = result.X_d.mean(axis=0)
         self.exaggerate = float(exaggerate)
         self.about = resolve_about(about, result, self.exaggerate)
+        self.t_from = check_t_from(t_from, result) if t_from is not None else (
+            start_up_end(result) if self.about == "error" else float(result.t[0]))
         self.trace(result)
-        drawn = self._shown(result.X, result.X_d)[:: max(1, len(result.t) // 400)]
+        late = result.t >= self.t_from
+        drawn = self._shown(result.X[late], result.X_d[late])[:: max(1, int(late.sum()) // 400)]
         outside = sum(not self.crusher.in_workspace(x) for x in drawn)
         self.warning = None if not outside else (
             f"{outside} of {len(drawn)} sampled poses as drawn (× {self.exaggerate:g} about "
             f"the {self.about}) lie outside the workspace: the picture is not a pose the "
             f"machine can take" + (" (try --about error)" if self.about == "centre" else
                                    " (try a smaller --exaggerate)"))
-        lo, hi = (float(x) for x in np.percentile(result.tau, [1, 99]))
-        if legend:
-            self._legend(lo, hi)
-        return lo, hi
+        return tuple(float(x) for x in np.percentile(result.tau[late], [1, 99]))
 
     def _frames(self, result: SimulationResult, fps: float, speed: float) -> np.ndarray:
         if not (np.isfinite(fps) and fps > 0 and np.isfinite(speed) and speed > 0):
             raise ConfigurationError(f"fps = {fps!r} and speed = {speed!r} must be > 0")
-        n = int(np.floor((result.t[-1] - result.t[0]) * fps / speed)) + 1
-        times = result.t[0] + np.arange(n) * speed / fps
+        n = int(np.floor((result.t[-1] - self.t_from) * fps / speed)) + 1
+        times = self.t_from + np.arange(n) * speed / fps
         return np.searchsorted(result.t, times - 1e-12).clip(0, len(result.t) - 1)
 
     def _animation(self, result: SimulationResult, speed: float, fps: float, ghost: bool,
@@ -387,25 +378,26 @@ class CrusherViewer:
         return anim, top
 
     def animate(self, result: SimulationResult, speed: float = 1.0, fps: float = 30.0,
-                ghost: bool = True, exaggerate: float = 1.0, about: str = "auto") -> None:
+                ghost: bool = True, exaggerate: float = 1.0, about: str = "auto",
+                t_from: float | None = None) -> None:
         """Play a result in the live page at ``speed`` × real time, looping: the animation is
         handed to the Meshcat server, which plays it in every page, also ones opened later,
         and :meth:`page` (``/crusher`` of the live server) shows it with the side panel."""
-        lo, hi = self.prepare(result, exaggerate, about=about)
+        lo, hi = self.prepare(result, exaggerate, about=about, t_from=t_from)
         anim, top = self._animation(result, speed, fps, ghost, lo, hi)
         self.viewer.set_animation(anim, play=True, repetitions=1e9)
-        self.side = _side_panel(result, self.exaggerate, lo, hi, top, self.about)
-        self.script = _page_script(float(result.t[0]), speed)
+        self.side = _side_panel(result, self.exaggerate, lo, hi, top, self.about, self.t_from)
+        self.script = _page_script(self.t_from, speed)
         if self.server is not None:
             self.server.write_page(self.side, self.script)
 
     def export_html(self, result: SimulationResult, path: str | Path, speed: float = 1.0,
                     fps: float = 30.0, ghost: bool = True, exaggerate: float = 1.0,
-                    legs: bool = True, about: str = "auto") -> Path:
+                    legs: bool = True, about: str = "auto", t_from: float | None = None) -> Path:
         """Write a self-contained HTML page: the looping animation (controls closed, the time
         shown, "error × N" or "motion × N"), the force legend and the run's tracking-error
         plot. Needs no server. ``legs=False`` hides the legs (a negative control for tests)."""
-        lo, hi = self.prepare(result, exaggerate, legend=False, about=about)
+        lo, hi = self.prepare(result, exaggerate, about=about, t_from=t_from)
         anim, top = self._animation(result, speed, fps, ghost, lo, hi)
         if not legs:
             for name, node in self._nodes.items():
@@ -415,8 +407,9 @@ class CrusherViewer:
         window = self.viewer.window
         if not isinstance(window, RecordingWindow):  # a live viewer: record the same scene
             raise ConfigurationError("export_html needs a viewer made with server=False")
-        page = window.html(side=_side_panel(result, self.exaggerate, lo, hi, top, self.about),
-                           script=_page_script(float(result.t[0]), speed))
+        page = window.html(side=_side_panel(result, self.exaggerate, lo, hi, top, self.about,
+                                            self.t_from),
+                           script=_page_script(self.t_from, speed))
         return io.write_text(path, page)
 
 
@@ -432,10 +425,26 @@ def resolve_about(about: str, result: SimulationResult, exaggerate: float) -> st
         raise ConfigurationError(f"about = {about!r}: choose from {', '.join(ABOUT)}")
     if about != "auto":
         return about
-    t = result.t
-    late = t >= min(t[0] + 1.0, 0.5 * (t[0] + t[-1]))
+    late = result.t >= start_up_end(result)
     small = float(np.abs(result.error[late, :3]).max()) < ERROR_MODE_LIMIT
     return "error" if small and exaggerate > 1 else "centre"
+
+
+def start_up_end(result: SimulationResult) -> float:
+    """[s] where a run's start-up is taken to end: 1 s after its start (the paper's metrics
+    start there), or the middle of a shorter run."""
+    t = result.t
+    return float(min(t[0] + 1.0, 0.5 * (t[0] + t[-1])))
+
+
+def check_t_from(t_from: float, result: SimulationResult) -> float:
+    """[s] a time to draw from: a number inside the run, before its last sample."""
+    t = result.t
+    if isinstance(t_from, bool) or not isinstance(t_from, (int, float)) or not (
+            math.isfinite(t_from) and t[0] <= t_from < t[-1]):
+        raise ConfigurationError(f"t_from = {t_from!r} s must lie in the run, [{t[0]:g}, "
+                                 f"{t[-1]:g}) s")
+    return float(t_from)
 
 
 MAX_EXAGGERATION = 1e4  # beyond, a micrometre error is drawn tens of metres long
@@ -475,7 +484,8 @@ def _png_data(png: bytes) -> str:
 
 
 def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: float,
-                pressure_top: float | None = None, about: str = "centre") -> str:
+                pressure_top: float | None = None, about: str = "centre",
+                t_from: float | None = None) -> str:
     """The HTML beside the 3-D view: what is shown, the legends and the tracking errors."""
     import matplotlib
 
@@ -506,12 +516,16 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
             + (f"error × {exaggerate:g} (the gyration true to scale)" if about == "error"
                else f"motion × {exaggerate:g}") + "</div>"
             "<div id='time' style='font-size:18px'>t = 0.00 s</div>"
+            + ("" if t_from is None or t_from <= result.t[0] else
+               f"<div id='from' style='font-size:12px'>drawn from t = {t_from:.2f} s on (after "
+               f"the start-up; <code>--from</code> to change)</div>")
+            +
             "<p style='font-size:12px'>mantle orange, desired pose green wireframe; apex paths: "
             "actual <span style='color:#c22'>red</span>, desired "
             "<span style='color:#2a4'>green</span>; cylinders coloured by force</p>"
             "<div style='font-size:12px'>actuator force [N], cylinder colours "
-            f"({lo:.0f} … {hi:.0f} N, the run's 1st–99th percentile: the start-up forces, "
-            f"{result.tau.min():.0f} … {result.tau.max():.0f} N, are clipped):</div>"
+            f"({lo:.0f} … {hi:.0f} N, the drawn span's 1st–99th percentile; the whole run's "
+            f"forces, {result.tau.min():.0f} … {result.tau.max():.0f} N, are clipped):</div>"
             f"<img alt='force legend' src='{_png_data(legend_png(lo, hi))}' width='320'>"
             + ("" if pressure_top is None else
                "<p id='pressure' style='font-size:12px'>chamber sectors coloured by the material "

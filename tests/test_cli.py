@@ -288,3 +288,22 @@ def test_a_refused_command_leaves_no_output_folder(capsys, tmp_path, argv):
     code = main([*argv, "--out", str(out)])
     assert code == 2 and not out.exists() and not out.parent.exists()
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_simulate_says_what_it_integrated_and_flags_what_exceeds_a_rating(capsys, tmp_path):
+    """A sampled run counts its control samples and held-force steps (not '0 imex3 steps');
+    a peak force above the rating is flagged where it is printed; a negative net work per
+    gyration says why; progress into a file is whole lines, no carriage returns."""
+    code, out, err = run(capsys, "simulate", "--controller", "adrc", "--sensing", "encoders",
+                         "--control-rate", "2000", "--control-delay", "1", "--duration", "1.2",
+                         "--out", str(tmp_path))
+    assert code == 0, err
+    assert "2401 control samples at 2000 Hz" in out and "plant steps under the held forces" in out
+    assert " imex3 steps" not in out
+    assert "ABOVE the 10000 N rating" in out  # the paper's start-up asks ~51 kN
+    code, out, err = run(capsys, "simulate", "--controller", "ctc", "--scenario", "disturbed",
+                         "--duration", "2", "--out", str(tmp_path))
+    assert code == 0, err
+    assert "within the 10000 N rating" in out
+    assert "J net (negative: the external load does net work on the mantle" in out
+    assert "\r" not in err and err.count("ctc/disturbed") >= 5  # whole lines, not a tty

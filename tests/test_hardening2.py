@@ -85,9 +85,9 @@ def test_a_result_set_is_written_whole_or_not_at_all(tmp_path):
 
 
 @pytest.mark.parametrize("edit, match", [
-    (lambda s: s.replace('<mass value="1000.0"/>', '<mass value="-5"/>', 1),
+    (lambda s: s.replace('<mass value="1000"/>', '<mass value="-5"/>', 1),
      r"link 'base' <inertial><mass value=\"-5\">: a mass must be >= 0"),
-    (lambda s: s.replace('<origin xyz="0.0 0.0 -0.02" rpy="0 0 0"/>',
+    (lambda s: s.replace('<origin xyz="0 0 -0.02" rpy="0 0 0"/>',
                          '<origin xyz="0 nan -0.02"/>', 1),
      r"link 'base' <visual> #1 <origin>: xyz='0 nan -0.02' must be 3"),
     (lambda s: s.replace('ixx="3.45"', 'ixx="30"', 1), "triangle inequality"),

@@ -129,9 +129,9 @@ def _edited_urdf(tmp_path, old, new):
      "leg1_cylinder mass differs from the parameter file by 0.03 kg"),
     ('<inertia ixx="3.45" ixy="0" ixz="0" iyy="3.45"', '<inertia ixx="3.5" ixy="0" ixz="0" '
      'iyy="3.45"', "mantle inertia differs from the parameter file by 0.05 kg·m²"),
-    ('<origin xyz="0.0 0.0 0.1039"', '<origin xyz="0.0 0.0 0.11"',
+    ('<origin xyz="0 0 0.1039"', '<origin xyz="0 0 0.11"',
      "mantle centre of mass differs from the parameter file by 0.0061 m"),
-    ('effort="10000.0"', 'effort="5000.0"', "leg 1 effort limit differs from the parameter file "
+    ('effort="10000"', 'effort="5000"', "leg 1 effort limit differs from the parameter file "
                                             "by 5e\\+03 N"),
 ])
 def test_a_urdf_inconsistent_with_the_parameters_is_refused(tmp_path, old, new, match):

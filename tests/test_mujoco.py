@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin import mjcf
+from crusher_pin import mjcf, model_text
 from crusher_pin.cli import main
 from crusher_pin.result import ENGINE_AGREEMENT
 from crusher_pin.urdf import REPO_URDF_DIR, URDF_NAME
@@ -57,8 +57,10 @@ def test_the_checked_in_mjcf_loads_with_the_urdfs_tree(crusher):
                                              crusher.params.effort_limit]] * 6)
     assert np.all(m.actuator_gear[:, 0] == 1.0)
     d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)  # qpos0 is the closed home configuration
-    assert np.abs(d.efc_pos[:18]).max() < 1e-14
+    mujoco.mj_forward(m, d)  # qpos0 is the closed home configuration, to the file's digits:
+    # b_i, a_i, l0 and the hinge angles are written to 12 significant digits (each within
+    # 5e-13 of the exact value on this sub-metre machine), so the chain closes to 4 × 5e-13
+    assert np.abs(d.efc_pos[:18]).max() < 4 * 0.5 * 10.0 ** (1 - model_text.SIGNIFICANT)
     assert m.cam(0).name == "machine"
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -20,9 +22,31 @@ def test_check_mode_detects_a_stale_file(tmp_path):
     gen.write(tmp_path)
     assert gen.main(["--check", "--dir", str(tmp_path)]) == 0
     path = tmp_path / gen.URDF_NAME
-    path.write_text(path.read_text().replace('value="182.0"', 'value="181.0"'))
+    path.write_text(path.read_text().replace('value="182"', 'value="181"'))
     assert gen.stale_files(tmp_path) == [gen.URDF_NAME]
     assert gen.main(["--check", "--dir", str(tmp_path)]) == 1
+
+
+def _nudged(value, rng: np.random.Generator, ulps: int):
+    """``value`` (a float or nested tuples of floats) moved by up to ``ulps`` units in the last
+    place each: the noise another CPU's or BLAS's arithmetic leaves in what it computes."""
+    if isinstance(value, float) and value != 0.0:  # a zero parameter stays exact
+        return float(value + rng.integers(-ulps, ulps + 1) * np.spacing(value))
+    if isinstance(value, tuple):
+        return tuple(_nudged(v, rng, ulps) for v in value)
+    return value
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_last_bit_noise_in_the_inputs_changes_no_written_digit(params, seed):
+    """Every input nudged by a few ulps: the URDF, the MJCF and the meshes are the same bytes
+    (so another machine's arithmetic writes the checked-in files; STYLE item 18)."""
+    rng = np.random.default_rng(seed)
+    nudged = dataclasses.replace(params, **{f.name: _nudged(getattr(params, f.name), rng, 4)
+                                            for f in dataclasses.fields(params)})
+    assert nudged != params  # the inputs did move
+    ours, theirs = gen.generated_files(params), gen.generated_files(nudged)
+    assert [k for k in ours if ours[k] != theirs[k]] == []
 
 
 def test_loads_in_pinocchio_with_visuals():

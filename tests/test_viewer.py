@@ -265,3 +265,23 @@ def test_the_live_page_loops_the_run_with_its_side_panel(tmp_path, robust_run):
         if p.poll() is None:
             p.kill()
     assert set(Path(tempfile.gettempdir()).glob("crusher_pin_view_*")) == pages  # none left
+
+
+def test_the_error_mode_draws_from_the_end_of_the_start_up(offline, robust_run, tmp_path):
+    """In error mode the drawing (paths, frames, force range) starts after the start-up, so
+    the steady error is what one sees, and the panel says from when; about the centre the
+    whole run is drawn; ``t_from`` outside the run is refused naming the range."""
+    from crusher_pin.viewer import start_up_end
+
+    offline.prepare(robust_run, 100.0, about="error")
+    assert offline.t_from == start_up_end(robust_run) == 0.75  # half of a 1.5 s run
+    frames = offline._frames(robust_run, 20.0, 1.0)
+    assert robust_run.t[frames[0]] >= 0.75 - 1e-12
+    page = offline.export_html(robust_run, tmp_path / "e.html", exaggerate=100, fps=10)
+    assert "drawn from t = 0.75 s on" in page.read_text()
+    offline.prepare(robust_run, 2.0, about="centre")
+    assert offline.t_from == robust_run.t[0]
+    offline.prepare(robust_run, 100.0, about="error", t_from=0.2)
+    assert offline.t_from == 0.2
+    with pytest.raises(cp.CrusherError, match=r"t_from = 9 s must lie in the run, \[0, 1.5\)"):
+        offline.prepare(robust_run, 10.0, t_from=9)

@@ -11,39 +11,39 @@
 
   <link name="base">
     <inertial>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
-      <mass value="1000.0"/>
-      <inertia ixx="100.0" ixy="0" ixz="0" iyy="100.0" iyz="0" izz="100.0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="1000"/>
+      <inertia ixx="100" ixy="0" ixz="0" iyy="100" iyz="0" izz="100"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.02" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
       <geometry><cylinder radius="0.4" length="0.04"/></geometry>
       <material name="steel"/>
     </visual>
     <visual>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/concave.obj"/></geometry>
       <material name="concave"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/concave.obj"/></geometry>
     </collision>
   </link>
 
   <link name="mantle">
     <inertial>
-      <origin xyz="0.0 0.0 0.1039" rpy="0 0 0"/>
-      <mass value="182.0"/>
+      <origin xyz="0 0 0.1039" rpy="0 0 0"/>
+      <mass value="182"/>
       <inertia ixx="3.45" ixy="0" ixz="0" iyy="3.45" iyz="0" izz="5.09"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/mantle.obj"/></geometry>
       <material name="manganese"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/mantle.obj"/></geometry>
     </collision>
   </link>
@@ -58,23 +58,23 @@
   <joint name="leg1_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg1_cross"/>
-    <origin xyz="0.34468271355427277 -0.06077686218342561 0.0" rpy="0.6882713068630543 -0.0 -0.8198882120171274"/>
+    <origin xyz="0.344682713554 -0.0607768621834 0" rpy="0.688271306863 0 -0.819888212017"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg1_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -83,21 +83,21 @@
     <child link="leg1_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg1_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -106,7 +106,7 @@
     <child link="leg1_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- leg 2: universal hinge at b_2, cylinder, actuator, rod -->
@@ -114,23 +114,23 @@
   <joint name="leg2_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg2_cross"/>
-    <origin xyz="0.34468271355427277 0.06077686218342561 0.0" rpy="0.6882713068630543 -0.0 -2.321704441572666"/>
+    <origin xyz="0.344682713554 0.0607768621834 0" rpy="0.688271306863 0 -2.32170444157"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg2_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -139,21 +139,21 @@
     <child link="leg2_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg2_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -162,7 +162,7 @@
     <child link="leg2_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- leg 3: universal hinge at b_3, cylinder, actuator, rod -->
@@ -170,23 +170,23 @@
   <joint name="leg3_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg3_cross"/>
-    <origin xyz="-0.11970705016398404 0.3288924172750679 0.0" rpy="0.6882713068630544 0.0 1.2745068903760681"/>
+    <origin xyz="-0.119707050164 0.328892417275 0" rpy="0.688271306863 0 1.27450689038"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg3_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -195,21 +195,21 @@
     <child link="leg3_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg3_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -218,7 +218,7 @@
     <child link="leg3_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- leg 4: universal hinge at b_4, cylinder, actuator, rod -->
@@ -226,23 +226,23 @@
   <joint name="leg4_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg4_cross"/>
-    <origin xyz="-0.22497566339028877 0.2681155550916423 0.0" rpy="0.6882713068630544 -0.0 -0.22730933917947013"/>
+    <origin xyz="-0.22497566339 0.268115555092 0" rpy="0.688271306863 0 -0.227309339179"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg4_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -251,21 +251,21 @@
     <child link="leg4_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg4_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -274,7 +274,7 @@
     <child link="leg4_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- leg 5: universal hinge at b_5, cylinder, actuator, rod -->
@@ -282,23 +282,23 @@
   <joint name="leg5_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg5_cross"/>
-    <origin xyz="-0.2249756633902888 -0.26811555509164225 0.0" rpy="0.6882713068630542 -0.0 -2.9142833144103233"/>
+    <origin xyz="-0.22497566339 -0.268115555092 0" rpy="0.688271306863 0 -2.91428331441"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg5_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -307,21 +307,21 @@
     <child link="leg5_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg5_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -330,7 +330,7 @@
     <child link="leg5_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- leg 6: universal hinge at b_6, cylinder, actuator, rod -->
@@ -338,23 +338,23 @@
   <joint name="leg6_hinge_x" type="revolute">
     <parent link="base"/>
     <child link="leg6_cross"/>
-    <origin xyz="-0.11970705016398399 -0.3288924172750679 0.0" rpy="0.6882713068630543 -0.0 1.8670857632137252"/>
+    <origin xyz="-0.119707050164 -0.328892417275 0" rpy="0.688271306863 0 1.86708576321"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg6_cylinder">
     <inertial>
-      <origin xyz="0.0 0.0 0.12113" rpy="0 0 0"/>
+      <origin xyz="0 0 0.12113" rpy="0 0 0"/>
       <mass value="1.87"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
       <material name="cylinder"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 0.11" rpy="0 0 0"/>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.22"/></geometry>
     </collision>
   </link>
@@ -363,21 +363,21 @@
     <child link="leg6_cylinder"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5235987755982988" upper="0.5235987755982988" effort="0" velocity="10"/>
+    <limit lower="-0.523598775598" upper="0.523598775598" effort="0" velocity="10"/>
   </joint>
   <link name="leg6_rod">
     <inertial>
-      <origin xyz="0.0 0.0 -0.11248000000000001" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.11248" rpy="0 0 0"/>
       <mass value="0.35"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"/>
+      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
       <material name="rod"/>
     </visual>
     <collision>
-      <origin xyz="0.0 0.0 -0.1" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.016" length="0.2"/></geometry>
     </collision>
   </link>
@@ -386,14 +386,14 @@
     <child link="leg6_rod"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.305" upper="0.405" effort="10000.0" velocity="0.5"/>
+    <limit lower="0.305" upper="0.405" effort="10000" velocity="0.5"/>
   </joint>
 
   <!-- loop closures: spherical joints at the mantle hinges (read by crusher_pin) -->
-  <loop_joint name="leg1_top" type="spherical"><link1 link="leg1_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.17998053071223105 -0.21449244407331386 0.0" rpy="0 0 0"/></loop_joint>
-  <loop_joint name="leg2_top" type="spherical"><link1 link="leg2_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.17998053071223105 0.21449244407331386 0.0" rpy="0 0 0"/></loop_joint>
-  <loop_joint name="leg3_top" type="spherical"><link1 link="leg3_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.09576564013118728 0.2631139338200544 0.0" rpy="0 0 0"/></loop_joint>
-  <loop_joint name="leg4_top" type="spherical"><link1 link="leg4_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="-0.2757461708434183 0.04862148974674048 0.0" rpy="0 0 0"/></loop_joint>
-  <loop_joint name="leg5_top" type="spherical"><link1 link="leg5_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="-0.2757461708434183 -0.048621489746740534 0.0" rpy="0 0 0"/></loop_joint>
-  <loop_joint name="leg6_top" type="spherical"><link1 link="leg6_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.09576564013118732 -0.2631139338200544 0.0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg1_top" type="spherical"><link1 link="leg1_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.179980530712 -0.214492444073 0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg2_top" type="spherical"><link1 link="leg2_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.179980530712 0.214492444073 0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg3_top" type="spherical"><link1 link="leg3_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.0957656401312 0.26311393382 0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg4_top" type="spherical"><link1 link="leg4_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="-0.275746170843 0.0486214897467 0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg5_top" type="spherical"><link1 link="leg5_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="-0.275746170843 -0.0486214897467 0" rpy="0 0 0"/></loop_joint>
+  <loop_joint name="leg6_top" type="spherical"><link1 link="leg6_rod" xyz="0 0 0" rpy="0 0 0"/><link2 link="mantle" xyz="0.0957656401312 -0.26311393382 0" rpy="0 0 0"/></loop_joint>
 </robot>

@@ -2,15 +2,15 @@
      crusher_pin/data/crusher.toml (`crusher-pin export --format mjcf`). Do not edit by
      hand. Units: SI. Loops: <equality><connect>; see crusher_pin/mjcf.py. -->
 <mujoco model="robotic_crusher">
-  <compiler angle="radian" inertiafromgeom="false" autolimits="true" meshdir="meshes"/>
+  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="true" meshdir="meshes"/>
   <option timestep="2e-05" gravity="0 0 -9.81" integrator="implicitfast" solver="Newton" jacobian="dense" iterations="100" tolerance="1e-12" ls_tolerance="1e-6"/>
   <size memory="4M"/>
   <statistic center="0 0 0.25" extent="0.9"/>
   <visual><global azimuth="135" elevation="-20"/></visual>
   <default>
-    <joint damping="0" armature="0" frictionloss="0" solreflimit="4e-05 1.0" solimplimit="0.9999 0.9999 0.001 0.5 2.0"/>
+    <joint damping="0" armature="0" frictionloss="0" solreflimit="4e-05 1" solimplimit="0.9999 0.9999 0.001 0.5 2"/>
     <geom contype="0" conaffinity="0" group="1"/>
-    <equality solref="4e-05 1.0" solimp="0.9999 0.9999 0.001 0.5 2.0"/>
+    <equality solref="4e-05 1" solimp="0.9999 0.9999 0.001 0.5 2"/>
   </default>
   <asset>
     <mesh name="mantle" file="mantle.obj"/>
@@ -23,114 +23,114 @@
   </asset>
   <worldbody>
     <light name="key" pos="1.5 -1.5 2.5" dir="-0.5 0.5 -1" directional="true"/>
-    <camera name="machine" pos="1.1 -1.1 0.85" xyaxes="0.707106781187 0.707106781187 -0.0 -0.276172385369 0.276172385369 0.920574617898" fovy="40"/>
+    <camera name="machine" pos="1.1 -1.1 0.85" xyaxes="0.707106781187 0.707106781187 0 -0.276172385369 0.276172385369 0.920574617898" fovy="40"/>
 
-    <body name="mantle" pos="0.0 0.0 0.27393">
+    <body name="mantle" pos="0 0 0.27393">
       <freejoint name="mantle_joint"/>
-      <inertial pos="0 0 0.1039" mass="182.0" diaginertia="3.45 3.45 5.09"/>
+      <inertial pos="0 0 0.1039" mass="182" diaginertia="3.45 3.45 5.09"/>
       <geom name="mantle" type="mesh" mesh="mantle" material="manganese"/>
-      <site name="leg1_anchor" pos="0.17998053071223105 -0.21449244407331386 0.0" size="0.012"/>
-      <site name="leg2_anchor" pos="0.17998053071223105 0.21449244407331386 0.0" size="0.012"/>
-      <site name="leg3_anchor" pos="0.09576564013118728 0.2631139338200544 0.0" size="0.012"/>
-      <site name="leg4_anchor" pos="-0.2757461708434183 0.04862148974674048 0.0" size="0.012"/>
-      <site name="leg5_anchor" pos="-0.2757461708434183 -0.048621489746740534 0.0" size="0.012"/>
-      <site name="leg6_anchor" pos="0.09576564013118732 -0.2631139338200544 0.0" size="0.012"/>
+      <site name="leg1_anchor" pos="0.179980530712 -0.214492444073 0" size="0.012"/>
+      <site name="leg2_anchor" pos="0.179980530712 0.214492444073 0" size="0.012"/>
+      <site name="leg3_anchor" pos="0.0957656401312 0.26311393382 0" size="0.012"/>
+      <site name="leg4_anchor" pos="-0.275746170843 0.0486214897467 0" size="0.012"/>
+      <site name="leg5_anchor" pos="-0.275746170843 -0.0486214897467 0" size="0.012"/>
+      <site name="leg6_anchor" pos="0.0957656401312 -0.26311393382 0" size="0.012"/>
     </body>
 
     <body name="base">
       <geom name="base_ring" type="cylinder" size="0.4 0.02" pos="0 0 -0.02" material="steel"/>
       <geom name="concave" type="mesh" mesh="concave" material="concave"/>
       <!-- leg 1: universal hinge at b_1, cylinder, actuator, rod -->
-      <body name="leg1_cross" pos="0.34468271355427277 -0.06077686218342561 0.0" quat="0.8633686351518637 0.30942861536568 -0.13446676999573276 -0.375189578207872">
+      <body name="leg1_cross" pos="0.344682713554 -0.0607768621834 0" euler="0.688271306863 0 -0.819888212017">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg1_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg1_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg1_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg1_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg1_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg1_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg1_rod" pos="0 0 0.35467299593947144">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg1_actuator" type="slide" axis="0 0 1" ref="0.35467299593947144" range="0.305 0.405"/>
+          <body name="leg1_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg1_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg1_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg1_top" size="0.01"/>
           </body>
         </body>
       </body>
       <!-- leg 2: universal hinge at b_2, cylinder, actuator, rod -->
-      <body name="leg2_cross" pos="0.34468271355427277 0.06077686218342561 0.0" quat="-0.375189578207872 -0.13446676999573276 0.30942861536568 0.8633686351518637">
+      <body name="leg2_cross" pos="0.344682713554 0.0607768621834 0" euler="0.688271306863 0 -2.32170444157">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg2_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg2_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg2_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg2_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg2_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg2_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg2_rod" pos="0 0 0.35467299593947144">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg2_actuator" type="slide" axis="0 0 1" ref="0.35467299593947144" range="0.305 0.405"/>
+          <body name="leg2_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg2_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg2_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg2_top" size="0.01"/>
           </body>
         </body>
       </body>
       <!-- leg 3: universal hinge at b_3, cylinder, actuator, rod -->
-      <body name="leg3_cross" pos="-0.11970705016398404 0.3288924172750679 0.0" quat="0.7566080235391175 0.27116594646398373 0.2007396565666564 0.5601043817682764">
+      <body name="leg3_cross" pos="-0.119707050164 0.328892417275 0" euler="0.688271306863 0 1.27450689038">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg3_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg3_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg3_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg3_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg3_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg3_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg3_rod" pos="0 0 0.35467299593947144">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg3_actuator" type="slide" axis="0 0 1" ref="0.35467299593947144" range="0.305 0.405"/>
+          <body name="leg3_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg3_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg3_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg3_top" size="0.01"/>
           </body>
         </body>
       </body>
       <!-- leg 4: universal hinge at b_4, cylinder, actuator, rod -->
-      <body name="leg4_cross" pos="-0.22497566339028877 0.2681155550916423 0.0" quat="0.9352939599761484 0.3352064265623893 -0.03826266890169625 -0.10676061161274603">
+      <body name="leg4_cross" pos="-0.22497566339 0.268115555092 0" euler="0.688271306863 0 -0.227309339179">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg4_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg4_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg4_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg4_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg4_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg4_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg4_rod" pos="0 0 0.35467299593947144">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg4_actuator" type="slide" axis="0 0 1" ref="0.35467299593947144" range="0.305 0.405"/>
+          <body name="leg4_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg4_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg4_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg4_top" size="0.01"/>
           </body>
         </body>
       </body>
       <!-- leg 5: universal hinge at b_5, cylinder, actuator, rod -->
-      <body name="leg5_cross" pos="-0.2249756633902888 -0.26811555509164225 0.0" quat="-0.106760611612746 -0.03826266890169623 0.3352064265623891 0.9352939599761485">
+      <body name="leg5_cross" pos="-0.22497566339 -0.268115555092 0" euler="0.688271306863 0 -2.91428331441">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg5_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg5_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg5_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg5_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg5_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg5_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg5_rod" pos="0 0 0.3546729959394714">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg5_actuator" type="slide" axis="0 0 1" ref="0.3546729959394714" range="0.305 0.405"/>
+          <body name="leg5_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg5_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg5_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg5_top" size="0.01"/>
           </body>
         </body>
       </body>
       <!-- leg 6: universal hinge at b_6, cylinder, actuator, rod -->
-      <body name="leg6_cross" pos="-0.11970705016398399 -0.3288924172750679 0.0" quat="0.5601043817682763 0.20073965656665635 0.27116594646398373 0.7566080235391175">
+      <body name="leg6_cross" pos="-0.119707050164 -0.328892417275 0" euler="0.688271306863 0 1.86708576321">
         <inertial pos="0 0 0" mass="1e-15" diaginertia="1e-15 1e-15 1e-15"/>
-        <joint name="leg6_hinge_x" type="hinge" axis="1 0 0" range="-0.5235987755982988 0.5235987755982988"/>
+        <joint name="leg6_hinge_x" type="hinge" axis="1 0 0" range="-0.523598775598 0.523598775598"/>
         <body name="leg6_cylinder">
           <inertial pos="0 0 0.12113" mass="1.87" diaginertia="1e-15 1e-15 1e-15"/>
-          <joint name="leg6_hinge_y" type="hinge" axis="0 1 0" range="-0.5235987755982988 0.5235987755982988"/>
+          <joint name="leg6_hinge_y" type="hinge" axis="0 1 0" range="-0.523598775598 0.523598775598"/>
           <geom name="leg6_cylinder" type="cylinder" size="0.03 0.11" pos="0 0 0.11" material="cylinder"/>
-          <body name="leg6_rod" pos="0 0 0.35467299593947144">
-            <inertial pos="0 0 -0.11248000000000001" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
-            <joint name="leg6_actuator" type="slide" axis="0 0 1" ref="0.35467299593947144" range="0.305 0.405"/>
+          <body name="leg6_rod" pos="0 0 0.354672995939">
+            <inertial pos="0 0 -0.11248" mass="0.35" diaginertia="1e-15 1e-15 1e-15"/>
+            <joint name="leg6_actuator" type="slide" axis="0 0 1" ref="0.354672995939" range="0.305 0.405"/>
             <geom name="leg6_rod" type="cylinder" size="0.016 0.1" pos="0 0 -0.1" material="rod"/>
             <site name="leg6_top" size="0.01"/>
           </body>
@@ -149,11 +149,11 @@
   </equality>
 
   <actuator>
-    <motor name="leg1" joint="leg1_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
-    <motor name="leg2" joint="leg2_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
-    <motor name="leg3" joint="leg3_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
-    <motor name="leg4" joint="leg4_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
-    <motor name="leg5" joint="leg5_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
-    <motor name="leg6" joint="leg6_actuator" gear="1" ctrlrange="-10000.0 10000.0" forcerange="-10000.0 10000.0"/>
+    <motor name="leg1" joint="leg1_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
+    <motor name="leg2" joint="leg2_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
+    <motor name="leg3" joint="leg3_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
+    <motor name="leg4" joint="leg4_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
+    <motor name="leg5" joint="leg5_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
+    <motor name="leg6" joint="leg6_actuator" gear="1" ctrlrange="-10000 10000" forcerange="-10000 10000"/>
   </actuator>
 </mujoco>

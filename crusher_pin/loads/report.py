@@ -74,7 +74,7 @@ def crushing_report(out: Path, spec, runs: list, frame=None) -> list[Path]:
         "∫Στ·l̇ dt, its positive and regenerated parts, the work done on the material bed, the "
         "change of the plant's mechanical energy, the mean power; peak force and speed over "
         f"the legs against the URDF limits ({limit:g} N, {vlim:g} m/s). The material model and "
-        "its coefficients: docs/crushing.md.", "",
+        "its coefficients: the source repository's docs/crushing.md.", "",
         "| controller | scenario | " + " | ".join(f"{d} rms" for d in DOFS)
         + " | net work [J] | positive [J] | regenerated [J] | on the material [J] | ΔE [J] | "
           "mean power [W] | peak force [N] | peak speed [m/s] | loop drift [m] |",
