@@ -1,25 +1,41 @@
 """crusher-pin: the 6-DOF robotic crusher as a closed-chain Pinocchio model.
 
+The one public face; the layers below it (each a sub-package, importing only the ones
+beneath it)::
+
+    machine   parameters, rotations, the URDF/MJCF writers, kinematics, dynamics, the
+              Pinocchio model (Crusher), the Lagrange model, the chamber's liners
+    control   the reference (PrecessionTrajectory), the laws, the digital signal chain
+    loads     the material bed's load on the mantle
+    sim       configuration, integrators, the closed loop, plants, simulate, results
+    study     many runs on Dask          view     Meshcat          reports  the paper, checks
+
 Public surface::
 
     c = crusher_pin.load()                 # Crusher: URDF tree + loops + parameters
     r = crusher_pin.robot()                # the same as a pin.RobotWrapper (collision, q0)
+    crusher_pin.build(params)              # a Crusher of other parameters, in memory
+    crusher_pin.plant_parameters(p, {...}) # a real machine: masses, hinge errors, ...
     crusher_pin.LagrangeModel(c.params)    # the paper's hand-derived dynamics
     crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
-    crusher_pin.simulate(...)              # closed-loop simulation
-    crusher_pin.study.run(spec, out)       # many runs on Dask (import crusher_pin.study)
-    crusher_pin.mjcf.export_mjcf(path)     # the same machine for MuJoCo (import crusher_pin.mjcf)
+    crusher_pin.simulate(...)              # closed-loop simulation -> SimulationResult
+    crusher_pin.Controller                 # the base class of every control law
+    crusher_pin.MujocoPlant, simulate_mujoco   # the same machine in MuJoCo (needs mujoco)
+    crusher_pin.CrusherViewer              # Meshcat (needs meshcat)
+    crusher_pin.study.run(spec, out)       # many runs on Dask
 
-Units are SI throughout (m, kg, kg·m², N, s, rad).
+Units are SI throughout (m, kg, kg·m², N, s, rad). MuJoCo, Meshcat and Dask are imported
+only when a name that needs them is first used.
 
 Without the compiled twins (``crusher_pin._compiled``, built by ``pip install`` when a C
 compiler is there) everything runs in NumPy with the same numbers, about 45× slower; a
 warning says so once, at import.
 """
 
+import importlib as _importlib
 import warnings as _warnings
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 try:
     from . import _compiled as _compiled_twins  # noqa: F401
@@ -29,15 +45,36 @@ except ImportError:  # pragma: no cover - built without a C compiler
                    "45x slower. Install a C compiler and reinstall to build them.",
                    RuntimeWarning, stacklevel=2)
 
-from .controllers import ComputedTorqueController, RobustController
+from .control.laws import ADRCController, ComputedTorqueController, Controller, RobustController
+from .control.trajectory import PrecessionTrajectory
 from .errors import CrusherError
-from .lagrange import LagrangeModel
-from .model import Crusher, load, load_closed_chain
-from .parameters import CrusherParameters, default_parameters
-from .result import SimulationResult
-from .robot import robot
-from .simulation import SimulationConfig, simulate
-from .trajectory import PrecessionTrajectory
+from .machine.as_built import plant_parameters
+from .machine.lagrange import LagrangeModel
+from .machine.model import Crusher, build, load, load_closed_chain
+from .machine.parameters import CrusherParameters, default_parameters
+from .machine.robot import robot
+from .sim.result import SimulationResult
+from .sim.simulation import SimulationConfig, simulate
+
+#: names whose modules need an optional dependency: imported on first use
+_LAZY = {"MujocoPlant": "crusher_pin.sim.mujoco_plant",
+         "simulate_mujoco": "crusher_pin.sim.mujoco_plant",
+         "CrusherViewer": "crusher_pin.view.viewer",
+         "study": "crusher_pin.study"}
+
+
+def __getattr__(name: str):
+    """The lazily imported names of :data:`_LAZY` (MuJoCo, Meshcat, Dask)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'crusher_pin' has no attribute {name!r}")
+    module = _importlib.import_module(_LAZY[name])
+    value = module if name == "study" else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def backend() -> str:
@@ -48,8 +85,13 @@ def backend() -> str:
         return "numpy (the compiled twins were not built: same numbers, about 45x slower)"
     return "compiled (crusher_pin._compiled; the NumPy path is the tested reference)"
 
+
+# the lazy names (_LAZY) are public too, but left out of __all__: `import *` must not need
+# MuJoCo, Meshcat or Dask
 __all__ = [
+    "ADRCController",
     "ComputedTorqueController",
+    "Controller",
     "Crusher",
     "CrusherError",
     "CrusherParameters",
@@ -60,9 +102,11 @@ __all__ = [
     "SimulationResult",
     "__version__",
     "backend",
+    "build",
     "default_parameters",
     "load",
     "load_closed_chain",
+    "plant_parameters",
     "robot",
     "simulate",
 ]

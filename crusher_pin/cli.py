@@ -33,8 +33,8 @@ class _UsageError(Exception):
 
 
 def _info(args) -> int:
-    from . import known_answers
-    from .model import load
+    from .machine import known_answers
+    from .machine.model import load
 
     c = load(with_visuals=False)
     p = c.params
@@ -83,7 +83,7 @@ MAX_FRAMES = 100_000  # view: frames of one animation
 
 
 def _validate(args) -> int:
-    from . import reports
+    from .reports import paper as reports
 
     if not 1 <= args.states <= MAX_STATES:
         raise ConfigurationError(f"--states {args.states}: compare 1 … {MAX_STATES:,} states "
@@ -96,7 +96,7 @@ def _validate(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulation import resolve_config, simulate
+    from .sim.simulation import resolve_config, simulate
 
     settings = {}
     for name in ("control_rate", "integrator", "tolerance", "control_delay", "sensing",
@@ -166,10 +166,10 @@ def _integrated(meta: dict) -> str:
 
 
 def _sizing(args) -> int:
-    from . import sizing
-    from .model import build, load
-    from .parameters import CrusherParameters
-    from .trajectory import preset
+    from .control.trajectory import preset
+    from .machine.model import build, load
+    from .machine.parameters import CrusherParameters
+    from .reports import sizing
 
     preset(args.trajectory)  # every setting checked before any work or folder
     params = CrusherParameters.from_file(args.params) if args.params else None
@@ -195,10 +195,10 @@ def _sizing(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from . import reports
+    from .reports import paper as reports
 
     _check_workers(args)
-    from .simulation import resolve_config
+    from .sim.simulation import resolve_config
 
     resolve_config(None, **{k: v for k, v in (("duration", args.duration), ("dt", args.dt))
                             if v is not None})  # the run length checked before the folder
@@ -242,9 +242,9 @@ def _study(args) -> int:
 
 
 def _view(args) -> int:
-    from .meshcat_backend import check_host, stop_on_signals
-    from .result import SimulationResult
-    from .viewer import ABOUT, CAMERAS, check_exaggeration, check_t_from
+    from .sim.result import SimulationResult
+    from .view.meshcat_backend import check_host, stop_on_signals
+    from .view.viewer import ABOUT, CAMERAS, check_exaggeration, check_t_from
 
     for name, (lo, hi) in VIEW_RANGES.items():  # every argument checked before any work
         value = getattr(args, name)
@@ -273,7 +273,7 @@ def _view(args) -> int:
                 f"--speed {args.speed:g} and --fps {args.fps:g} would draw {frames:,.0f} frames "
                 f"of this {result.t[-1] - result.t[0]:g} s result (at most {MAX_FRAMES:,}): "
                 f"raise --speed or lower --fps")
-    from .viewer import CrusherViewer
+    from .view.viewer import CrusherViewer
 
     if args.html:  # no server: the page is self-contained
         io.output_folder(args.html.parent if str(args.html.parent) else Path("."))  # checked
@@ -309,9 +309,9 @@ def _view_warning(viewer) -> None:
 
 
 def _export(args) -> int:
-    from .machine_files import MJCF_NAME, URDF_NAME
-    from .mjcf import export_mjcf
-    from .urdf import export_urdf
+    from .machine.files import MJCF_NAME, URDF_NAME
+    from .machine.mjcf import export_mjcf
+    from .machine.urdf import export_urdf
 
     out = args.out
     if out.is_dir() or not out.suffix:  # a folder, existing or not: the model goes inside

@@ -11,7 +11,7 @@ import textwrap
 
 import pytest
 
-from crusher_pin.plant import _compiled
+from crusher_pin.sim.plant import _compiled
 
 pytestmark = pytest.mark.skipif(_compiled is None, reason="built without the C twins")
 
@@ -21,7 +21,7 @@ SCRIPT = textwrap.dedent(r'''
     import crusher_pin as cp
     from crusher_pin import _compiled as C
     from crusher_pin.loads import MaterialLoad
-    from crusher_pin.simulation import reference_and_controller, resolve_config
+    from crusher_pin.sim.simulation import reference_and_controller, resolve_config
 
     c = cp.load(with_visuals=False)
     cfg = resolve_config(None)
@@ -35,8 +35,8 @@ SCRIPT = textwrap.dedent(r'''
     y = np.concatenate([c.configuration(X), np.zeros(6)])
     z = np.zeros
     kernel = C.Kernel(geom, par, law_r, tr)
-    from crusher_pin.closed_loop import ClosedLoop
-    from crusher_pin.integrators import TABLEAUX
+    from crusher_pin.sim.closed_loop import ClosedLoop
+    from crusher_pin.sim.integrators import TABLEAUX
     loop = ClosedLoop(c, robust, traj)
     tab = TABLEAUX["imex3"]
     state = tuple(z(n) for n in (31, 31, 31, 36, 6, 6))

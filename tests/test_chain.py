@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin.chain import (
+from crusher_pin.control.chain import (
     DelayLine,
     EncoderSensor,
     ExtendedStateObserver,

@@ -215,7 +215,7 @@ def saved_run(tmp_path_factory):
 
 
 def test_view_exports_html_without_a_server(capsys, tmp_path, saved_run):
-    from crusher_pin.meshcat_backend import _STARTED
+    from crusher_pin.view.meshcat_backend import _STARTED
 
     html = tmp_path / "anim.html"
     before = len(_STARTED)
@@ -244,7 +244,7 @@ def test_view_exports_html_without_a_server(capsys, tmp_path, saved_run):
     (["--result", "missing.npz", "--hold", "0"], "result file not found: missing.npz"),
 ])
 def test_bad_view_arguments_are_refused_before_any_server(capsys, argv, match):
-    from crusher_pin.meshcat_backend import _STARTED
+    from crusher_pin.view.meshcat_backend import _STARTED
 
     before = len(_STARTED)
     code, out, err = run(capsys, "view", *argv)

@@ -10,14 +10,15 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.cli import main
-from crusher_pin.config import PAPER_MATERIAL_SCALE
+from crusher_pin.control.trajectory import PrecessionTrajectory
 from crusher_pin.errors import ConfigurationError
-from crusher_pin.loads import Chamber, MaterialLoad
+from crusher_pin.loads import MaterialLoad
 from crusher_pin.loads import material as material_module
-from crusher_pin.model import build
-from crusher_pin.parameters import CHAMBER_MARGIN, CrusherParameters
-from crusher_pin.simulation import SimulationConfig
-from crusher_pin.trajectory import PrecessionTrajectory
+from crusher_pin.machine.chamber import Chamber
+from crusher_pin.machine.model import build
+from crusher_pin.machine.parameters import CHAMBER_MARGIN, CrusherParameters
+from crusher_pin.sim.config import PAPER_MATERIAL_SCALE
+from crusher_pin.sim.simulation import SimulationConfig
 
 from .scripts import validation_script
 
@@ -246,7 +247,7 @@ def test_impossible_chambers_are_refused(params, change, match):
 
 
 def test_a_parameter_file_with_crossing_liners_is_refused(tmp_path):
-    from crusher_pin.parameters import DEFAULT_PARAMETER_FILE
+    from crusher_pin.machine.parameters import DEFAULT_PARAMETER_FILE
 
     text = DEFAULT_PARAMETER_FILE.read_text().replace(
         "concave_profile_mm = [[293.93, 370.0], [553.93, 300.0]]",

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 import crusher_pin as cp
-from crusher_pin import crossval
-from crusher_pin import known_answers as ka
 from crusher_pin.errors import InvalidInputError, StrokeLimitError
+from crusher_pin.machine import known_answers as ka
+from crusher_pin.reports import crossval
 
 from .test_loops import robot_file
 

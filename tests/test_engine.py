@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin import closed_loop
 from crusher_pin.cli import main
 from crusher_pin.errors import ConfigurationError
-from crusher_pin.integrators import DenseOutput, make_integrator
+from crusher_pin.sim import closed_loop
+from crusher_pin.sim.integrators import DenseOutput, make_integrator
 from tests.test_integrators import Oscillator
 
 
@@ -115,7 +115,7 @@ def test_held_steps_follow_the_error_estimate_and_end_on_sample_instants(crusher
 def test_a_force_changing_inside_a_plant_step_moves_the_positions_at_once(crusher):
     # 10 kHz: ten samples share one plant evaluation; the forces of every sample act on the
     # positions inside the step. The result matches plant steps of one sample.
-    from crusher_pin import simulation
+    from crusher_pin.sim import simulation
 
     kw = dict(control_rate=10000.0, crusher=crusher)
     coarse = cp.simulate("adrc", "disturbed", 0.3, **kw)
@@ -145,7 +145,7 @@ def test_the_cli_refuses_an_unusable_tolerance_in_one_line(capsys):
 
 
 def _sampled(crusher, controller, compiled_held: bool, compiled_chain: bool, **settings):
-    from crusher_pin import held
+    from crusher_pin.sim import held
 
     make, attach = held.CompiledHeldForces.make, held.CompiledHeldForces.attach
     if not compiled_held:
@@ -220,9 +220,9 @@ def test_the_engine_refuses_what_would_crash_or_hang_it():
 
 
 def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
-    from crusher_pin.closed_loop import ClosedLoop
-    from crusher_pin.integrators import TABLEAUX
-    from crusher_pin.simulation import reference_and_controller, resolve_config
+    from crusher_pin.sim.closed_loop import ClosedLoop
+    from crusher_pin.sim.integrators import TABLEAUX
+    from crusher_pin.sim.simulation import reference_and_controller, resolve_config
 
     cfg = resolve_config(None)
     traj, ctrl = reference_and_controller(cfg, crusher)

@@ -12,7 +12,7 @@ import crusher_pin as cp
 from crusher_pin import io
 from crusher_pin.cli import main
 from crusher_pin.errors import ConfigurationError, ResultError, URDFError
-from crusher_pin.model import DEFAULT_URDF
+from crusher_pin.machine.model import DEFAULT_URDF
 
 
 @pytest.fixture(scope="module")

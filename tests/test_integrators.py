@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crusher_pin.errors import ConfigurationError, ConvergenceError
-from crusher_pin.integrators import INTEGRATORS, TABLEAUX, StageFailure, make_integrator
+from crusher_pin.sim.integrators import INTEGRATORS, TABLEAUX, StageFailure, make_integrator
 
 
 class Oscillator:

@@ -8,8 +8,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from crusher_pin import kinematics
-from crusher_pin import known_answers as ka
 from crusher_pin.errors import (
     ConvergenceError,
     CrusherError,
@@ -18,6 +16,8 @@ from crusher_pin.errors import (
     SingularityError,
     StrokeLimitError,
 )
+from crusher_pin.machine import kinematics
+from crusher_pin.machine import known_answers as ka
 
 
 def test_home_leg_lengths_and_tilt(crusher, params):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin import crossval
-from crusher_pin import known_answers as ka
 from crusher_pin.errors import CrusherError, InvalidInputError
+from crusher_pin.machine import known_answers as ka
+from crusher_pin.reports import crossval
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_inverse_inverts_forward_with_disturbance(lm, poses, rng):
 
 
 def test_lagrange_module_does_not_use_pinocchio():
-    import crusher_pin.lagrange as mod
+    import crusher_pin.machine.lagrange as mod
 
     source = open(mod.__file__).read()
     assert "pinocchio" not in source.replace("No Pinocchio", "").replace(

@@ -1,5 +1,6 @@
-"""The package's import graph is acyclic, function-level imports counted (STYLE: every shared
-piece has one home below its users)."""
+"""The package's import graph is acyclic and runs only downward between its layers,
+function-level imports counted (STYLE items 13, 15, 17: every shared piece has one home below
+its users; a sub-package imports only the ones below it)."""
 
 from __future__ import annotations
 
@@ -89,6 +90,66 @@ def _cycles(g: dict[str, set[str]]) -> list[list[str]]:
         if v not in index:
             visit(v)
     return out
+
+
+#: the layers, bottom up, and what each may import besides itself ("base": errors, io, the
+#: version and the compiled twins; "face": crusher_pin/__init__.py; "cli": the commands)
+BELOW = {
+    "base": set(),
+    "machine": {"base"},
+    "control": {"base", "machine"},
+    "loads": {"base", "machine"},
+    "sim": {"base", "machine", "control", "loads"},
+    "study": {"base", "machine", "control", "loads", "sim"},
+    "view": {"base", "machine", "control", "loads", "sim"},
+    "reports": {"base", "machine", "control", "loads", "sim", "study"},
+    "face": {"base", "machine", "control", "loads", "sim", "study", "view"},
+    "cli": {"base", "machine", "control", "loads", "sim", "study", "view", "reports", "face"},
+}
+BASE = {"errors", "io", "_version", "_compiled"}
+COMMANDS = {"cli", "urdf", "__main__"}
+
+
+def layer(module: str) -> str:
+    """The layer of a package module (its sub-package, or base / face / cli at the top)."""
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "face"
+    top = parts[1]
+    if top in BASE:
+        return "base"
+    if top in COMMANDS:
+        return "cli"
+    if top not in BELOW:
+        raise AssertionError(f"{module}: sub-package {top!r} has no place in the layer table")
+    return top
+
+
+def violations(g: dict[str, set[str]]) -> list[str]:
+    """Every import that climbs: "a -> b (layer x may not import layer y)"."""
+    out = []
+    for a, targets in sorted(g.items()):
+        for b in sorted(targets):
+            la, lb = layer(a), layer(b)
+            if la != lb and lb not in BELOW[la]:
+                out.append(f"{a} -> {b} (layer {la} may not import layer {lb})")
+    return out
+
+
+def test_imports_run_only_downward_between_the_layers():
+    assert violations(graph()) == []
+
+
+def test_the_check_sees_an_upward_import_inside_a_function(tmp_path):
+    """A machine module reaching up to the simulation inside a function is caught."""
+    mod = tmp_path / "crusher_pin" / "machine" / "x.py"
+    mod.parent.mkdir(parents=True)
+    mod.write_text("def f():\n    from ..sim import simulation\n    return simulation\n")
+    found = _imports(mod, "crusher_pin.machine.x", {"crusher_pin.sim.simulation"})
+    assert violations({"crusher_pin.machine.x": found}) == [
+        "crusher_pin.machine.x -> crusher_pin.sim.simulation (layer machine may not import "
+        "layer sim)"]
+    assert violations({"crusher_pin.sim.y": {"crusher_pin.machine.model"}}) == []
 
 
 def test_the_package_has_no_import_cycle():

@@ -12,7 +12,7 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.errors import URDFError
-from crusher_pin.model import DEFAULT_URDF
+from crusher_pin.machine.model import DEFAULT_URDF
 
 DATA = Path(__file__).with_name("data")
 

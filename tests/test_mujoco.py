@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin import mjcf, model_text
 from crusher_pin.cli import main
-from crusher_pin.result import ENGINE_AGREEMENT
-from crusher_pin.urdf import REPO_URDF_DIR, URDF_NAME
+from crusher_pin.machine import mjcf, model_text
+from crusher_pin.machine.files import REPO_DIR as REPO_URDF_DIR
+from crusher_pin.machine.files import URDF_NAME
+from crusher_pin.sim.result import ENGINE_AGREEMENT
 
 from .scripts import validation_script
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is the [mujoco] extra (in [test])")
-from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco  # noqa: E402
+from crusher_pin.sim.mujoco_plant import MujocoPlant, simulate_mujoco  # noqa: E402
 
 
 def _crosscheck():
@@ -186,7 +187,7 @@ def test_the_robust_law_runs_at_a_millisecond_step_with_its_feedback_in_mujoco(c
     """feedback="implicit": the law's velocity tangent is handed to MuJoCo's implicit
     integrator, so a 1 ms step (50 × the explicit limit) stays free of chatter; the same
     step with the feedback outside MuJoCo does not."""
-    from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco
+    from crusher_pin.sim.mujoco_plant import MujocoPlant, simulate_mujoco
 
     plant = MujocoPlant(crusher, timestep=1e-3, feedback=True)
     r = simulate_mujoco(plant, controller="robust", scenario="disturbed", duration=1.2,
@@ -212,7 +213,7 @@ def test_the_robust_law_runs_at_a_millisecond_step_with_its_feedback_in_mujoco(c
 def test_the_stroke_limits_are_as_stiff_as_the_loops(crusher):
     """An unpowered mantle falls onto the legs' stroke limits: they hold within a millimetre
     (MuJoCo's default limit softness let a leg overrun by 41 mm)."""
-    from crusher_pin.mujoco_plant import MujocoPlant
+    from crusher_pin.sim.mujoco_plant import MujocoPlant
 
     plant = MujocoPlant(crusher, timestep=1e-4)
     plant.set_state(crusher.params.home_pose, np.zeros(6))

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin.config import PAPER_MATERIAL_SCALE
-from crusher_pin.controllers import ComputedTorqueController, RobustController
+from crusher_pin.control.laws import ComputedTorqueController, RobustController
 from crusher_pin.errors import ConvergenceError
-from crusher_pin.integrators import make_integrator
-from crusher_pin.lagrange import LagrangeModel
+from crusher_pin.machine.lagrange import LagrangeModel
+from crusher_pin.sim.config import PAPER_MATERIAL_SCALE
+from crusher_pin.sim.integrators import make_integrator
 from tests.test_integrators import Oscillator
 
 OMEGA = 2 * math.pi  # [rad/s] the gyration of the paper's runs (1 Hz), the disturbance's ω

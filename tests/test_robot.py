@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import crusher_pin as cp
-from crusher_pin.machine_files import MJCF_NAME, URDF_NAME, machine_dir
+from crusher_pin.machine.files import MJCF_NAME, URDF_NAME, machine_dir
 
 from .scripts import ROOT
 
@@ -67,4 +67,6 @@ def test_the_build_puts_the_machine_into_the_package(tmp_path):
         assert (data / rel).read_bytes() == (machine_dir() / rel).read_bytes()
     assert (tmp_path / "crusher_pin" / "py.typed").is_file()
     assert (tmp_path / "crusher_pin" / "data" / "studies" / "crushing_production.toml").is_file()
-    assert (tmp_path / "crusher_pin" / "chain").is_dir()  # every subpackage, none forgotten
+    # every sub-package, none forgotten: each source folder is in the build
+    src = [d.relative_to(ROOT) for d in (ROOT / "crusher_pin").rglob("__init__.py")]
+    assert len(src) >= 10 and all((tmp_path / d).is_file() for d in src), src

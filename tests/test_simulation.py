@@ -7,7 +7,7 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.errors import ConfigurationError, CrusherError
-from crusher_pin.result import DOF
+from crusher_pin.sim.result import DOF
 
 CASES = [(c, s) for c in ("ctc", "robust") for s in ("nominal", "uncertain", "disturbed")]
 SHORT = 1.2  # [s]: metrics over t in [1.0, 1.2]

@@ -1,4 +1,4 @@
-"""Actuator sizing (crusher_pin.sizing, `crusher-pin sizing`): perfect tracking of an
+"""Actuator sizing (crusher_pin.reports.sizing, `crusher-pin sizing`): perfect tracking of an
 operating point under the calibrated bed, checked against an independent evaluation."""
 
 from __future__ import annotations
@@ -8,12 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from crusher_pin import sizing
 from crusher_pin.cli import main
+from crusher_pin.control.trajectory import PrecessionTrajectory, preset
 from crusher_pin.errors import ConfigurationError
-from crusher_pin.lagrange import LagrangeModel
 from crusher_pin.loads import MaterialLoad
-from crusher_pin.trajectory import PrecessionTrajectory, preset
+from crusher_pin.machine.lagrange import LagrangeModel
+from crusher_pin.reports import sizing
 
 LEG_KEYS = {"peak_force_n", "rms_force_n", "peak_speed_m_s", "peak_power_w", "mean_power_w",
             "positive_work_per_cycle_j", "energy_per_cycle_j"}

@@ -18,10 +18,10 @@ import pytest
 
 from crusher_pin import study
 from crusher_pin.cli import main
-from crusher_pin.model import build, load
-from crusher_pin.simulation import simulate
+from crusher_pin.machine.as_built import plant_parameters
+from crusher_pin.machine.model import build, load
+from crusher_pin.sim.simulation import simulate
 from crusher_pin.study.spec import DOFS
-from crusher_pin.study.task import plant_parameters
 
 DASK = Path(sys.executable).with_name("dask")
 GRID = {"study": {"kind": "grid", "name": "small_grid", "controllers": ["ctc", "robust"],
@@ -121,7 +121,7 @@ def test_kept_series_are_whole_result_sets(cluster, tmp_path):
     spec = {"study": {"kind": "list", "keep_series": True, "duration": 0.2, "t_from": 0.1},
             "run": [{"name": "a", "controller": "ctc"}, {"name": "b", "scenario": "nominal"}]}
     res = study.run(spec, tmp_path, scheduler=cluster, progress=False)
-    from crusher_pin.result import SimulationResult
+    from crusher_pin.sim.result import SimulationResult
 
     for _, row in res.table.iterrows():
         r = SimulationResult.load(tmp_path / row["series"])

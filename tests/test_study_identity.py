@@ -72,7 +72,9 @@ def test_the_code_digest_covers_what_computes_a_row(tmp_path, monkeypatch):
     assert base == task.code_digest()
     (copy / "study" / "report.py").write_text("# a new report\n")
     assert digest_of(copy) == base
-    with open(copy / "closed_loop.py", "a") as fh:
+    (copy / "reports" / "paper.py").write_text("# the paper's report rewritten\n")
+    assert digest_of(copy) == base
+    with open(copy / "sim" / "closed_loop.py", "a") as fh:
         fh.write("\n# a change in the engine\n")
     assert digest_of(copy) != base
 

@@ -8,9 +8,9 @@ import pytest
 from crusher_pin import study
 from crusher_pin.cli import main
 from crusher_pin.errors import ConfigurationError, StudyError
-from crusher_pin.model import build
+from crusher_pin.machine.as_built import plant_parameters
+from crusher_pin.machine.model import build
 from crusher_pin.study import SHIPPED, StudySpec, load_spec
-from crusher_pin.study.task import plant_parameters
 
 
 def grid(**vary):

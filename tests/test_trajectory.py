@@ -7,7 +7,7 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.errors import ConfigurationError, WorkspaceError
-from crusher_pin.rotations import rpy_matrix
+from crusher_pin.machine.rotations import rpy_matrix
 
 
 @pytest.fixture(scope="module")

@@ -9,22 +9,24 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from crusher_pin import urdf as gen
-from crusher_pin.model import DEFAULT_URDF
+from crusher_pin import urdf as command
+from crusher_pin.machine import urdf as gen
+from crusher_pin.machine.files import REPO_DIR, URDF_NAME
+from crusher_pin.machine.model import DEFAULT_URDF
 
 
 def test_checked_in_urdf_matches_generator():
-    assert gen.stale_files(gen.REPO_URDF_DIR) == [], "run `python -m crusher_pin.urdf`"
-    assert gen.main(["--check"]) == 0
+    assert gen.stale_files(REPO_DIR) == [], "run `python -m crusher_pin.urdf`"
+    assert command.main(["--check"]) == 0
 
 
 def test_check_mode_detects_a_stale_file(tmp_path):
     gen.write(tmp_path)
-    assert gen.main(["--check", "--dir", str(tmp_path)]) == 0
-    path = tmp_path / gen.URDF_NAME
+    assert command.main(["--check", "--dir", str(tmp_path)]) == 0
+    path = tmp_path / URDF_NAME
     path.write_text(path.read_text().replace('value="182"', 'value="181"'))
-    assert gen.stale_files(tmp_path) == [gen.URDF_NAME]
-    assert gen.main(["--check", "--dir", str(tmp_path)]) == 1
+    assert gen.stale_files(tmp_path) == [URDF_NAME]
+    assert command.main(["--check", "--dir", str(tmp_path)]) == 1
 
 
 def _nudged(value, rng: np.random.Generator, ulps: int):

@@ -33,13 +33,13 @@ def short_run(crusher):
 
 @pytest.fixture()
 def offline(crusher):
-    from crusher_pin.viewer import CrusherViewer
+    from crusher_pin.view.viewer import CrusherViewer
 
     return CrusherViewer(crusher, server=False)
 
 
 def test_html_export_contains_scene_and_animation(offline, short_run, tmp_path):
-    from crusher_pin.meshcat_backend import _STARTED
+    from crusher_pin.view.meshcat_backend import _STARTED
 
     before = len(_STARTED)
     path = offline.export_html(short_run, tmp_path / "anim.html", fps=20, exaggerate=10)
@@ -67,7 +67,7 @@ def test_html_export_contains_scene_and_animation(offline, short_run, tmp_path):
 
 
 def test_a_crushing_run_colours_the_chamber_by_pressure(offline, crusher, tmp_path):
-    from crusher_pin.viewer import PRESSURE, PRESSURE_SECTORS
+    from crusher_pin.view.viewer import PRESSURE, PRESSURE_SECTORS
 
     run = cp.simulate("robust", "crushing", duration=1.2, crusher=crusher)
     field = offline.pressure_field(run)
@@ -112,7 +112,7 @@ def test_exaggeration_magnifies_the_motion_about_the_reference_centre(offline, s
 
 def test_exaggeration_magnifies_every_coordinate_of_the_drawn_pose(offline, short_run):
     # the drawn mantle is at centre + 10·(X − centre) in position and in orientation
-    from crusher_pin.rotations import rpy_matrix
+    from crusher_pin.machine.rotations import rpy_matrix
 
     X = short_run.X[-1]
     centre = short_run.X_d.mean(axis=0)
@@ -153,7 +153,7 @@ def test_frames_follow_speed(offline, short_run):
 
 def test_viewer_is_not_imported_by_the_library():
     code = ("import crusher_pin, sys; "
-            "sys.exit('crusher_pin.viewer' in sys.modules or 'meshcat' in sys.modules)")
+            "sys.exit('crusher_pin.view.viewer' in sys.modules or 'meshcat' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
@@ -214,7 +214,7 @@ def robust_run(crusher):
 def test_the_error_mode_draws_the_reference_plus_n_times_the_error(offline, robust_run):
     """about="error": the mantle at X_d + N·(X − X_d), the ghost at X_d itself; "auto" picks it
     for a run whose errors stay below a millimetre and not for CTC's millimetres."""
-    from crusher_pin.viewer import resolve_about
+    from crusher_pin.view.viewer import resolve_about
 
     k = len(robust_run.t) - 1
     X, X_d = robust_run.X[k], robust_run.X_d[k]
@@ -271,7 +271,7 @@ def test_the_error_mode_draws_from_the_end_of_the_start_up(offline, robust_run, 
     """In error mode the drawing (paths, frames, force range) starts after the start-up, so
     the steady error is what one sees, and the panel says from when; about the centre the
     whole run is drawn; ``t_from`` outside the run is refused naming the range."""
-    from crusher_pin.viewer import start_up_end
+    from crusher_pin.view.viewer import start_up_end
 
     offline.prepare(robust_run, 100.0, about="error")
     assert offline.t_from == start_up_end(robust_run) == 0.75  # half of a 1.5 s run

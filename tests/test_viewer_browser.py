@@ -79,7 +79,7 @@ def view(img: np.ndarray, side: bool) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def pages(crusher, tmp_path_factory):
-    from crusher_pin.viewer import CrusherViewer
+    from crusher_pin.view.viewer import CrusherViewer
 
     out = tmp_path_factory.mktemp("pages")
     run = cp.simulate("ctc", "disturbed", duration=2.0, crusher=crusher)
@@ -115,7 +115,7 @@ def test_the_check_finds_no_legs_where_there_are_none(pages):
 
 
 def test_live_page_renders_the_crusher(crusher, tmp_path):
-    from crusher_pin.viewer import CrusherViewer
+    from crusher_pin.view.viewer import CrusherViewer
 
     with CrusherViewer(crusher) as viewer:
         plain = view(screenshot(viewer.url, tmp_path / "plain.png"), side=False)
@@ -135,7 +135,7 @@ def test_the_live_animation_colours_the_legs_as_the_exported_page_does(crusher, 
     """`crusher-pin view --result` live: the page it prints (/crusher) shows the run with the
     legs on the force map, as the HTML export of the same run does (Meshcat's server replays
     an animation before the objects it colours unless the animations go last)."""
-    from crusher_pin.viewer import CrusherViewer
+    from crusher_pin.view.viewer import CrusherViewer
 
     html, _, out = pages
     run = cp.simulate("ctc", "disturbed", duration=2.0, crusher=crusher)

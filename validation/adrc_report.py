@@ -23,8 +23,8 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.chain import current_gains, transition
-from crusher_pin.controllers.adrc import OMEGA_C, OMEGA_O
+from crusher_pin.control.chain import current_gains, transition
+from crusher_pin.control.laws.adrc import OMEGA_C, OMEGA_O
 
 RESULTS = Path(__file__).with_name("results")
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")

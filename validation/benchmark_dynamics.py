@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 
 import crusher_pin as cp
-from crusher_pin import crossval, io
+from crusher_pin import io
+from crusher_pin.reports import crossval
 
 RESULTS = Path(__file__).with_name("results")
 

@@ -10,7 +10,7 @@ import pinocchio as pin
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.config import DEFAULT_TOLERANCE
+from crusher_pin.sim.config import DEFAULT_TOLERANCE
 
 RESULTS = Path(__file__).with_name("results")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from crusher_pin import reports
+from crusher_pin.reports import paper as reports
 
 RESULTS = Path(__file__).with_name("results")
 

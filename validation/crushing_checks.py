@@ -31,12 +31,14 @@ from pathlib import Path
 import numpy as np
 
 import crusher_pin as cp
-from crusher_pin import io, sizing
-from crusher_pin.config import DEFAULT_TOLERANCE
-from crusher_pin.loads import Chamber, MaterialLoad
-from crusher_pin.model import build
-from crusher_pin.parameters import CHAMBER_MARGIN
-from crusher_pin.trajectory import PrecessionTrajectory, preset
+from crusher_pin import io
+from crusher_pin.control.trajectory import PrecessionTrajectory, preset
+from crusher_pin.loads import MaterialLoad
+from crusher_pin.machine.chamber import Chamber
+from crusher_pin.machine.model import build
+from crusher_pin.machine.parameters import CHAMBER_MARGIN
+from crusher_pin.reports import sizing
+from crusher_pin.sim.config import DEFAULT_TOLERANCE
 
 RESULTS = Path(__file__).with_name("results")
 QUADRATURE, ENERGY, DRIFT = 1e-3, 0.01, 1e-9

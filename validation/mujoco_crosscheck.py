@@ -1,6 +1,6 @@
 """Cross-check the crusher's closed-chain dynamics against MuJoCo, a peer engine.
 
-MuJoCo runs the generated MJCF (``crusher_pin.mjcf``: the URDF's tree, the loops as soft
+MuJoCo runs the generated MJCF (``crusher_pin.machine.mjcf``: the URDF's tree, the loops as soft
 ``<connect>`` equalities); Pinocchio runs ours. Writes results/mujoco_crosscheck.{json,md,png}.
 
 1. Model: MuJoCo's loop gap at its reference configuration, and what the regularising mass
@@ -31,9 +31,10 @@ import numpy as np
 import pinocchio as pin
 
 import crusher_pin as cp
-from crusher_pin import io, mjcf
-from crusher_pin.mujoco_plant import MujocoPlant, simulate_mujoco
-from crusher_pin.result import DOF, ENGINE_AGREEMENT
+from crusher_pin import io
+from crusher_pin.machine import mjcf
+from crusher_pin.sim.mujoco_plant import MujocoPlant, simulate_mujoco
+from crusher_pin.sim.result import DOF, ENGINE_AGREEMENT
 
 RESULTS = Path(__file__).with_name("results")
 IMPEDANCES = (0.9, 0.99, 0.999, 0.9999)
@@ -180,7 +181,7 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
 
 def speed(c: cp.Crusher, duration: float, progress: bool) -> dict:
     """Check 5: one step against one plant evaluation, and a 20 s robust run on each."""
-    from crusher_pin.plant import Plant
+    from crusher_pin.sim.plant import Plant
 
     plant = MujocoPlant(c)
     X = c.params.home_pose + np.array([0.01, -0.01, 0.005, 0.02, -0.01, 0.01])

@@ -12,8 +12,8 @@ import json
 import math
 from pathlib import Path
 
-from crusher_pin.config import PAPER_MATERIAL_SCALE
-from crusher_pin.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
+from crusher_pin.sim.config import PAPER_MATERIAL_SCALE
+from crusher_pin.sim.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
 
 RESULTS = Path(__file__).with_name("results")
 README = Path(__file__).resolve().parent.parent / "README.md"

@@ -29,7 +29,7 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.controllers import RobustController
+from crusher_pin.control.laws import RobustController
 
 RESULTS = Path(__file__).with_name("results")
 TUBES = (0.02, 0.05, 0.1, 0.2, 0.4)  # radii of the pose tubes bounded, in ‖e‖_P = √(eᵀ·P·e)

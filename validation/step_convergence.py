@@ -12,8 +12,8 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.config import DEFAULT_TOLERANCE
-from crusher_pin.result import CONVERGENCE_TOLERANCE, DOF
+from crusher_pin.sim.config import DEFAULT_TOLERANCE
+from crusher_pin.sim.result import CONVERGENCE_TOLERANCE, DOF
 
 RESULTS = Path(__file__).with_name("results")
 GRID = 5e-3  # [s] every run is compared on the default recording grid

@@ -16,7 +16,7 @@
 #define CRUSHER_BED_H
 
 #define BED_HEADER 11
-#define BED_MAX_SECTORS 512 /* as crusher_pin.loads.chamber.MAX_SECTORS */
+#define BED_MAX_SECTORS 512 /* as crusher_pin.machine.chamber.MAX_SECTORS */
 #define BED_OPEN_SIDE_GUARD 1e-9 /* as crusher_pin.loads.material.OPEN_SIDE_GUARD */
 #define BED_RATIO_SMOOTHING 0.01 /* as crusher_pin.loads.material.RATIO_SMOOTHING */
 

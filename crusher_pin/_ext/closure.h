@@ -1,5 +1,5 @@
 /* Closed-form loop closure of the crusher's legs: the same algorithm as
- * crusher_pin.model.Crusher.tree_state and Crusher.loop_drift.
+ * crusher_pin.machine.model.Crusher.tree_state and Crusher.loop_drift.
  *
  * Geometry: CLOSURE_NGEOM doubles: base hinge points b_i (6x3, base frame), base hinge
  * frames H_i (6x3x3 row major, hinge axes -> base axes), mantle hinge points a_i (6x3,

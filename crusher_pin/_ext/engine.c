@@ -1,7 +1,7 @@
 /* crusher_pin._compiled.Engine: whole steps of the closed loop in one call (see engine.h).
  *
- * The same algorithm, stage for stage, as crusher_pin.integrators.DenseOutput driving
- * crusher_pin.closed_loop.ClosedLoop (its compiled-kernel path), which stays the reference:
+ * The same algorithm, stage for stage, as crusher_pin.sim.integrators.DenseOutput driving
+ * crusher_pin.sim.closed_loop.ClosedLoop (its compiled-kernel path), which stays the reference:
  * an additive Runge-Kutta step of the tableau given (the explicit first stage from the last
  * step's end, implicit stages by stage_implicit with A frozen over the step), the error
  * estimate of the embedded weights on the positions, the step-size rule, the loop projection
@@ -27,7 +27,7 @@
 #define NY STAGE_NY
 #define MAX_STAGES 8
 
-/* The plant under held forces between control samples (crusher_pin.held.HeldForces) */
+/* The plant under held forces between control samples (crusher_pin.sim.held.HeldForces) */
 typedef struct {
     double g, longest, tol, H, t;
     int open, has_last;
@@ -41,9 +41,9 @@ typedef struct {
     double h_min, h_max, drift_max;
 } Held;
 
-/* A digital controller on the exact state (crusher_pin.chain.DigitalController with an ideal
+/* A digital controller on the exact state (crusher_pin.control.chain.DigitalController with an ideal
  * sensor and no observer): the law at every sample, a delay line, the actuators' lag and
- * saturation (crusher_pin.chain.actuators) */
+ * saturation (crusher_pin.control.chain.actuators) */
 #define DIGITAL_MAX_DELAY 64
 typedef struct {
     int every, pieces, d, head;              /* pieces a sample; pieces since the last */

@@ -1,5 +1,5 @@
 /* Whole steps of the closed loop, compiled (crusher_pin._compiled.Engine): the adaptive
- * IMEX step of crusher_pin.integrators.DenseOutput on crusher_pin.closed_loop.ClosedLoop,
+ * IMEX step of crusher_pin.sim.integrators.DenseOutput on crusher_pin.sim.closed_loop.ClosedLoop,
  * the plant's constrained dynamics called through Pinocchio's Python binding. */
 #ifndef CRUSHER_ENGINE_H
 #define CRUSHER_ENGINE_H

@@ -1,4 +1,4 @@
-/* The crusher's Lagrange model, compiled: the same algorithm as crusher_pin/lagrange.py
+/* The crusher's Lagrange model, compiled: the same algorithm as crusher_pin/machine/lagrange.py
  * (docs/lagrange.md), one state at a time, for the controllers' hot loop.
  * Outputs: M (6x6, row major), cw = C(X, Xd) w (or C(X, Xd) Xd), G (6), J (6x6).
  * No Pinocchio; tested against the NumPy implementation to ~1e-15.

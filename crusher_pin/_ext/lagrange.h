@@ -1,4 +1,4 @@
-/* The crusher's Lagrange model in C: the same algorithm as crusher_pin/lagrange.py
+/* The crusher's Lagrange model in C: the same algorithm as crusher_pin/machine/lagrange.py
  * (docs/lagrange.md), one state at a time. No Python, no Pinocchio.
  *
  * Parameters come as LAGRANGE_NPARAM doubles: b (6x3, base hinges), pts (7x3: mantle hinges

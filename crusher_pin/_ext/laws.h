@@ -1,5 +1,5 @@
 /* The controllers' laws in C, and the implicit feedback solve of a stage: the same
- * algorithms as crusher_pin/controllers/ and crusher_pin.closed_loop.solve_feedback.
+ * algorithms as crusher_pin/controllers/ and crusher_pin.sim.closed_loop.solve_feedback.
  *
  * A law is a vector of doubles: {0, Kp[6], Kd[6], limit} for computed torque, and
  * {1, alpha, K, rho = beta*rho_f, eps, limit} for the robust law; limit > 0 saturates every

@@ -2,8 +2,8 @@
  * stage.c, bed.c; engine.c adds its own type).
  *
  * Every function takes float64 buffers (NumPy arrays) and fills the output buffers it is
- * given; shapes are checked by size. The Python code in crusher_pin.model (closure),
- * crusher_pin.lagrange, crusher_pin.controllers, crusher_pin.plant and crusher_pin.closed_loop
+ * given; shapes are checked by size. The Python code in crusher_pin.machine.model (closure),
+ * crusher_pin.machine.lagrange, crusher_pin.control.laws, crusher_pin.sim.plant and crusher_pin.sim.closed_loop
  * is the reference implementation.
  */
 #define PY_SSIZE_T_CLEAN

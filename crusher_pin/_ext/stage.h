@@ -1,5 +1,5 @@
 /* One stage of the closed loop, compiled: the same algorithm as the NumPy path of
- * crusher_pin.closed_loop.ClosedLoop (readout of the task state, the implicit feedback
+ * crusher_pin.sim.closed_loop.ClosedLoop (readout of the task state, the implicit feedback
  * solve, the legs' rates from the loop closure and dq/dt).
  *
  * The state y = (q, v_m): q (STAGE_NQ) holds the 18 leg joints first (leg 1 hinge x,
@@ -42,7 +42,7 @@ int stage_implicit(const Stage *s, const double *ref, const double *r, double c,
 void stage_twist_rates(const Stage *s, const double *q, const double *R, const double *w,
                        double *qdot);
 
-/* The precession reference (crusher_pin.trajectory.PrecessionTrajectory) at time t:
+/* The precession reference (crusher_pin.control.trajectory.PrecessionTrajectory) at time t:
  * traj = {d, theta, omega, z of the suspension point}; fills ref = {X_d, Xd_d, Xdd_d} (18). */
 void stage_precession(const double *traj, double t, double *ref);
 

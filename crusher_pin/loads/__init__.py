@@ -1,7 +1,7 @@
-"""Loads on the mantle beyond the paper's disturbance: the crushing chamber and its material
-bed (the ``crushing`` scenario). See ``docs/crushing.md``."""
+"""Loads on the mantle beyond the paper's disturbance: the material bed in the crushing
+chamber (the ``crushing`` scenario). The chamber's liners and the bed's coefficients are the
+machine's (:mod:`crusher_pin.machine.chamber`). See ``docs/crushing.md``."""
 
-from .chamber import Chamber
-from .material import Bed, MaterialLoad
+from .material import MaterialLoad
 
-__all__ = ["Bed", "Chamber", "MaterialLoad"]
+__all__ = ["MaterialLoad"]

@@ -33,13 +33,12 @@ mantle grid, a force at O1 and a moment about O1, returned as the generalized fo
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..rotations import euler_rate_matrix
-from .chamber import Chamber
+from ..machine.chamber import Bed, Chamber
+from ..machine.rotations import euler_rate_matrix
 
 try:  # the compiled twin (crusher_pin/_ext/bed.c); the NumPy code below is the reference
     from .. import _compiled
@@ -70,37 +69,6 @@ def ring_open_side(gap: np.ndarray, phi: np.ndarray) -> np.ndarray:
     c2 = 2.0 * (gap * e * e).mean(axis=1)
     m2 = np.abs(c1) ** 2
     return a0 + np.sqrt(m2) + np.real(c2 * np.conj(c1) ** 2) / (m2 + OPEN_SIDE_GUARD ** 2)
-
-
-@dataclass(frozen=True)
-class Bed:
-    """Coefficients of the material bed (SI): ``k1``, ``k2`` [Pa]; ``fill_height`` [m] (base
-    frame), ``fill_transition`` [m], ``closing_speed`` v_ε [m/s] (as used;
-    :meth:`MaterialLoad.for_trajectory` scales the parameter file's 1 Hz value with the
-    gyration rate)."""
-
-    k1: float
-    k2: float
-    fill_height: float
-    fill_transition: float
-    closing_speed: float
-
-    def __post_init__(self) -> None:
-        for name in ("k1", "k2"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ConfigurationError(f"material {name} = {v!r} Pa must be finite and >= 0")
-        for name in ("fill_transition", "closing_speed"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ConfigurationError(f"material {name} = {v!r} must be finite and > 0")
-        if not np.isfinite(self.fill_height):
-            raise ConfigurationError(f"material fill_height = {self.fill_height!r} m must be "
-                                     f"finite")
-
-    def pressure(self, s: np.ndarray) -> np.ndarray:
-        """P(s) [Pa] of compression ratios s >= 0."""
-        return s * (self.k1 + self.k2 * s)
 
 
 class MaterialLoad:

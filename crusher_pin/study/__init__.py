@@ -47,8 +47,8 @@ class StudyResult:
 #: when a study asks for one, so the study engine does not import the modules built on it
 #: (the paper's figures, the crushing case). A writer takes (out, spec, runs, frame) and
 #: returns the paths it wrote.
-REPORT_WRITERS = {"paper": ("crusher_pin.reports", "paper_report"),
-                  "crushing": ("crusher_pin.loads.report", "crushing_report")}
+REPORT_WRITERS = {"paper": ("crusher_pin.reports.paper", "paper_report"),
+                  "crushing": ("crusher_pin.reports.crushing", "crushing_report")}
 
 
 def report_writer(name: str):

@@ -43,8 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import CONTROLLERS, SimulationConfig
 from ..errors import ConfigurationError
+from ..sim.config import CONTROLLERS, SimulationConfig
 from .names import DOFS, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
@@ -312,8 +312,9 @@ class StudySpec:
     def runs(self) -> list[Run]:
         """Every run of the study, checked (each controller at each point)."""
         from ..errors import ParameterError
-        from ..parameters import default_parameters
-        from .task import hinge_seed, plant_parameters
+        from ..machine.as_built import plant_parameters
+        from ..machine.parameters import default_parameters
+        from .task import hinge_seed
 
         nominal = default_parameters()
         out, seen = [], set()

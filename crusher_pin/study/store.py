@@ -19,8 +19,8 @@ import json
 from pathlib import Path
 
 from .. import io
-from ..config import SimulationConfig
 from ..errors import ResultError
+from ..sim.config import SimulationConfig
 from .spec import DOFS, Run, StudySpec
 
 #: the table's metric columns, after the run's identity and varied names
@@ -42,7 +42,7 @@ def series_path(out: Path, run_id: str) -> Path:
 def stored(out: Path, runs: list[Run], keep_series: bool) -> dict[str, dict]:
     """The rows of ``runs`` already in ``out`` (run_id -> row). A row whose file cannot be read,
     or, when series are kept, whose series set is not whole, counts as missing."""
-    from ..result import SimulationResult
+    from ..sim.result import SimulationResult
 
     done = {}
     for r in runs:

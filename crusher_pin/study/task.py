@@ -17,11 +17,11 @@ from collections import OrderedDict
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-
-from ..errors import CrusherError, ParameterError, StudyError
-from ..parameters import DEFAULT_PARAMETER_FILE, CrusherParameters
-from .names import DOFS, PLANT_SCALARS
+from .._version import __version__
+from ..errors import CrusherError, StudyError
+from ..machine.as_built import plant_parameters
+from ..machine.parameters import DEFAULT_PARAMETER_FILE
+from .names import DOFS
 
 #: the energy figures of a run (SimulationResult.cycle_energy) kept in its row [J, W]
 ENERGY = ("energy_per_cycle", "material_work_per_cycle", "mean_power")
@@ -39,10 +39,16 @@ def model_digest() -> str:
 
 #: modules that present or orchestrate and never change a row: not in the code digest (a new
 #: report, CLI option or scheduler tweak does not make every stored run stale)
-NOT_IN_ROWS = ("__main__.py", "cli.py", "viewer.py", "meshcat_backend.py", "reports.py",
-               "mjcf.py", "mujoco_plant.py", "robot.py", "sizing.py", "study/__init__.py",
-               "study/engine.py", "study/report.py", "study/spec.py", "study/store.py",
-               "loads/report.py")
+#: (paths below crusher_pin/; a trailing "/" is a whole sub-package)
+NOT_IN_ROWS = ("__init__.py", "__main__.py", "cli.py", "urdf.py", "view/", "reports/",
+               "machine/mjcf.py", "machine/robot.py", "sim/mujoco_plant.py", "study/__init__.py",
+               "study/engine.py", "study/report.py", "study/spec.py", "study/store.py")
+
+
+def _in_rows(rel: str) -> bool:
+    """Whether the source file at ``rel`` (below crusher_pin/) can change a row."""
+    return rel not in NOT_IN_ROWS and not rel.startswith(
+        tuple(n for n in NOT_IN_ROWS if n.endswith("/")))
 
 
 @lru_cache(maxsize=1)
@@ -51,13 +57,11 @@ def code_digest() -> str:
     computes a row (``crusher_pin/**/*.py`` but :data:`NOT_IN_ROWS`, and the compiled twins'
     C sources): part of every run's identity, so rows computed by other code are not
     reused."""
-    from .. import __version__
-
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256(__version__.encode())
     for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h")
                        and "__pycache__" not in p.parts
-                       and p.relative_to(root).as_posix() not in NOT_IN_ROWS):
+                       and _in_rows(p.relative_to(root).as_posix())):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:12]
@@ -66,15 +70,13 @@ def code_digest() -> str:
 def identity() -> dict:
     """What a row depends on besides its settings: the package version, the code and the
     parameter file (digests)."""
-    from .. import __version__
-
     return {"version": __version__, "code": code_digest(), "model": model_digest()}
 
 
 @lru_cache(maxsize=1)
 def nominal():
     """The repository's crusher, loaded once per process (no visuals)."""
-    from ..model import load
+    from ..machine.model import load
 
     return load(with_visuals=False)
 
@@ -87,42 +89,6 @@ def hinge_seed(study_seed: int, what: object) -> int:
     return int.from_bytes(digest[:8], "little")
 
 
-def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherParameters:
-    """The real machine's parameters: the nominal ones with the ``plant.`` settings applied.
-
-    Scalars replace the nominal value (SI); ``mantle_mass_factor`` and
-    ``mantle_inertia_factor`` scale the mantle's mass and inertia, ``mantle_com_offset`` [m] is
-    added to its CoM height, ``leg_mass_factor`` scales the cylinder and rod masses;
-    ``hinge_error`` [m] adds to every base and mantle hinge point an offset hinge_error·n (hinge_error >= 0),
-    n drawn from N(0, 1) per coordinate by the generator seeded by ``plant["seed"]`` (so one
-    seed is one pattern of offsets, scaled by the error). Raises
-    :class:`~crusher_pin.errors.ParameterError` for an impossible machine.
-    """
-    changes: dict = {n: float(plant[n]) for n in PLANT_SCALARS if n in plant}
-    if "mantle_mass_factor" in plant:
-        changes["mantle_mass"] = float(plant["mantle_mass_factor"]) * changes.get(
-            "mantle_mass", nominal_params.mantle_mass)
-    if "mantle_com_offset" in plant:
-        changes["mantle_com_height"] = float(plant["mantle_com_offset"]) + changes.get(
-            "mantle_com_height", nominal_params.mantle_com_height)
-    if "mantle_inertia_factor" in plant:
-        f = float(plant["mantle_inertia_factor"])
-        changes["mantle_inertia"] = tuple(f * i for i in nominal_params.mantle_inertia)
-    if "leg_mass_factor" in plant:
-        f = float(plant["leg_mass_factor"])
-        changes["cylinder_mass"] = f * changes.get("cylinder_mass", nominal_params.cylinder_mass)
-        changes["rod_mass"] = f * changes.get("rod_mass", nominal_params.rod_mass)
-    if float(plant.get("hinge_error", 0.0)) < 0:
-        raise ParameterError(f"hinge_error = {plant['hinge_error']!r} m is a standard deviation: "
-                             f"it must be >= 0 (a negative value would silently be its size)")
-    if plant.get("hinge_error"):
-        rng = np.random.default_rng(int(plant["seed"]))
-        sigma = float(plant["hinge_error"])
-        changes["base_offsets"] = sigma * rng.standard_normal((6, 3))
-        changes["mantle_offsets"] = sigma * rng.standard_normal((6, 3))
-    return nominal_params.replace(**changes) if changes else nominal_params
-
-
 def plant(settings: dict):
     """The crusher of a run's ``plant`` settings: the cached nominal one, or one built in
     memory (the last few kept)."""
@@ -131,7 +97,7 @@ def plant(settings: dict):
         return c
     key = repr(sorted(settings.items()))
     if key not in _PLANTS:
-        from ..model import build
+        from ..machine.model import build
 
         _PLANTS[key] = build(plant_parameters(c.params, settings))
         while len(_PLANTS) > _PLANT_CACHE:
@@ -149,7 +115,7 @@ def execute(job: dict) -> dict:
     back with ``status = "failed"`` and the one-line message; anything else is a bug and is
     raised.
     """
-    from ..simulation import simulate
+    from ..sim.simulation import simulate
 
     wanted, mine = job.get("identity"), identity()
     if wanted is not None and wanted != mine:  # a worker on other code: refuse, do not guess
@@ -193,7 +159,7 @@ def execute(job: dict) -> dict:
 
 def warm_up() -> str:
     """Import and load everything a run needs (called once per worker when it starts)."""
-    import crusher_pin.simulation  # noqa: F401
+    import crusher_pin.sim.simulation  # noqa: F401
 
     nominal()
     return code_digest()

@@ -1,0 +1,151 @@
+"""The controllers' shared interface and gain handling."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ...errors import ConfigurationError, SingularityError
+from ...machine.lagrange import LagrangeModel
+from ...machine.parameters import CrusherParameters
+
+try:  # the compiled twin of the laws (crusher_pin/_ext/laws.c)
+    from ... import _compiled
+except ImportError:  # pragma: no cover - no C compiler at install time
+    _compiled = None
+
+Reference = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def task_gain(value: object, name: str) -> np.ndarray:
+    """A task-space gain as a (6,) array: a scalar or six positive values."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigurationError(
+            f"gain {name} must be a number or six numbers, got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(6, float(arr))
+    if arr.shape != (6,):
+        raise ConfigurationError(f"gain {name} must be a scalar or have shape (6,), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ConfigurationError(f"gain {name} must be finite and > 0, got {arr.tolist()}")
+    return arr
+
+
+def positive(value: object, name: str) -> float:
+    """A finite, strictly positive scalar setting."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{name} must be a number, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
+    return x
+
+
+class Controller(ABC):
+    """A task-space controller: ``controller(t, X, Xd, reference) -> tau`` [N].
+
+    Every controller also gives its force's derivative with respect to the
+    measured state (:meth:`linearize`), so a stiff-aware integrator can treat
+    its feedback implicitly without knowing which law it is.
+    """
+
+    name = "controller"
+
+    def __init__(self, model: LagrangeModel | CrusherParameters) -> None:
+        self.model = model if isinstance(model, LagrangeModel) else LagrangeModel(model)
+        self._tau = np.empty(6)
+        self._dX, self._dXd = np.empty((6, 6)), np.empty((6, 6))
+        self.force_limit: float | None = None
+
+    def limit_forces(self, limit: float | None) -> None:
+        """Saturate every force at ±``limit`` [N] (the actuators' rating), or not (None).
+
+        A saturated force is the limit and no longer moves with the state: its derivatives
+        in :meth:`linearize` are zero.
+        """
+        if limit is not None and not (np.isfinite(limit) and limit > 0):
+            raise ConfigurationError(f"force limit = {limit!r} N must be finite and > 0")
+        self.force_limit = None if limit is None else float(limit)
+        law = self.law_vector()
+        if law is not None:
+            law[-1] = 0.0 if limit is None else float(limit)
+
+    def _saturate(self, tau: np.ndarray, *derivatives: np.ndarray) -> np.ndarray:
+        if self.force_limit is not None:
+            held = np.abs(tau) > self.force_limit
+            if held.any():
+                tau = np.clip(tau, -self.force_limit, self.force_limit)
+                for d in derivatives:
+                    d[held] = 0.0
+        return tau
+
+    def law_vector(self) -> np.ndarray | None:
+        """The law's gains for the compiled twin (crusher_pin/_ext/laws.h), or None."""
+        return None
+
+    @property
+    def compiled(self) -> bool:
+        """True when forces and derivatives come from the compiled twin of this law."""
+        return self.model.backend == "c" and self.law_vector() is not None
+
+    def _compiled_linearize(self, X, Xd, ref, dX, dXd) -> np.ndarray:
+        law = self._law
+        refv = np.concatenate(ref)
+        if not _compiled.linearize(self.model.compiled_parameters, law, X, Xd, refv, self._tau,
+                                   dX, dXd):
+            raise SingularityError(float("inf"), self.model.params.condition_limit)
+        return self._tau.copy()
+
+    @abstractmethod
+    def task_force(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
+        """(F, J): the task-space force F [N, N·m] and the model's leg Jacobian at X."""
+
+    @abstractmethod
+    def task_linearization(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
+        """(F, J, ∂F/∂X, ∂F/∂Ẋ) with the derivatives of the feedback terms (6, 6).
+
+        The model terms M̂, Ĉ, Ĝ and J are held at their values: their own
+        dependence on the state is slow next to the feedback gains, and leaving
+        it out only slows an iterative solver down, never changes its answer.
+        """
+
+    def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference) -> np.ndarray:
+        """Actuator forces τ = J⁻ᵀ·F [N]."""
+        if self.compiled:
+            return self._compiled_linearize(X, Xd, ref, None, None)
+        F, J = self.task_force(t, X, Xd, ref)
+        return self._saturate(np.linalg.solve(J.T, F))
+
+    def linearize(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
+        """(τ [N], ∂τ/∂X, ∂τ/∂Ẋ): the forces and their derivatives (J held, see above)."""
+        if self.compiled:
+            tau = self._compiled_linearize(X, Xd, ref, self._dX, self._dXd)
+            return tau, self._dX.copy(), self._dXd.copy()
+        F, J, dX, dXd = self.task_linearization(t, X, Xd, ref)
+        out = np.linalg.solve(J.T, np.column_stack([F, dX, dXd]))
+        dtau_dX, dtau_dXd = out[:, 1:7].copy(), out[:, 7:].copy()
+        return self._saturate(out[:, 0], dtau_dX, dtau_dXd), dtau_dX, dtau_dXd
+
+
+class ConstantForces:
+    """Open loop: the same actuator forces τ [N] whatever the state (a passive test case)."""
+
+    name = "constant"
+
+    def __init__(self, tau: np.ndarray) -> None:
+        self.tau = np.array(tau, dtype=float)
+        if self.tau.shape != (6,) or not np.all(np.isfinite(self.tau)):
+            raise ConfigurationError(f"constant forces must be six finite values, got {tau!r}")
+        self._zero = np.zeros((6, 6))
+
+    def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference) -> np.ndarray:
+        """The constant forces [N]."""
+        return self.tau
+
+    def linearize(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
+        """(τ, 0, 0): the forces do not depend on the state."""
+        return self.tau, self._zero, self._zero

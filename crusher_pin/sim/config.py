@@ -1,0 +1,356 @@
+"""The settings of a closed-loop run: :class:`SimulationConfig`, checked field by field.
+
+Every field is type-checked when the config is made (from keyword arguments or a
+TOML file): numbers are real numbers — NumPy scalars included, booleans not —
+switches are booleans, poses are six finite numbers. A wrong value raises
+:class:`~crusher_pin.errors.ConfigurationError` naming the setting, the value
+and what it must be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..control.trajectory import TRAJECTORIES
+from ..errors import ConfigurationError
+from .closed_loop import BACKENDS
+from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
+from .plant import BAUMGARTE
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+SCENARIOS = ("nominal", "uncertain", "disturbed", "crushing")
+CONTROLLERS = ("ctc", "robust", "adrc")
+SENSING = ("ideal", "encoders")
+MAX_CONTROL_RATE = 1e5  # [Hz] the fastest sampled controller a run may ask for
+DEFAULT_OBSERVER_BANDWIDTH = 1000.0  # [rad/s] the ESO that gives CTC and the robust law rates
+MAX_STEP = 0.01  # [s]
+DEFAULT_TOLERANCE = 1e-7  # [m, quaternion] local error of the mantle's pose per step (imex)
+TOLERANCE_RANGE = (1e-12, 1e-4)  # [m] what error control can honour: below, round-off; above,
+# every step is the longest allowed and the estimate steers nothing
+#: × the parameter file's (calibrated) bed in the ``crushing`` scenario at the paper's 1 Hz:
+#: CHOSEN, the weak bed of 40 / 80 kPa under which the paper's robust law still tracks
+#: (docs/crushing.md); at the production operating point the scenario runs the calibrated bed, 1
+PAPER_MATERIAL_SCALE = 1.0 / 71.0
+PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
+_COSINE = np.array([False, True, False, True, False, False])  # 15·cos ωt on y and α
+RECORD_BYTES = 62 * 8  # per recorded sample: t, X, Ẋ, X_d, Ẋ_d, τ, legs, leg rates, loads, drift,
+# residual, energy
+
+
+def _number(name: str, value: object, unit: str = "", *, positive: bool = False,
+            nonnegative: bool = False, optional: bool = False) -> float | None:
+    """A finite real number (NumPy scalars included, booleans not) as a float."""
+    if value is None and optional:
+        return None
+    suffix = f" {unit}" if unit else ""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ConfigurationError(f"{name} = {value!r} must be a number"
+                                 + (f" [{unit}]" if unit else ""))
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigurationError(f"{name} = {value!r}{suffix} must be finite")
+    if positive and v <= 0:
+        raise ConfigurationError(f"{name} = {value!r}{suffix} must be finite and > 0")
+    if nonnegative and v < 0:
+        raise ConfigurationError(f"{name} = {value!r}{suffix} must be finite and >= 0")
+    return v
+
+
+def _boolean(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigurationError(f"{name} = {value!r} must be true or false")
+    return bool(value)
+
+
+def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigurationError(f"unknown {name} {value!r} (choose from {', '.join(choices)})")
+    return value
+
+
+def _vector(name: str, value: object, n: int, unit: str, optional: bool = True):
+    """n finite numbers as a list of floats (None allowed when optional)."""
+    if value is None and optional:
+        return None
+    items = list(value) if isinstance(value, (list, tuple, np.ndarray)) else None
+    if items is None or len(items) != n or any(
+            isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real)
+            or not math.isfinite(float(x)) for x in items):
+        raise ConfigurationError(f"{name} = {value!r} must be {n} finite numbers [{unit}]")
+    return [float(x) for x in items]
+
+
+@dataclass
+class SimulationConfig:
+    """Every setting of a closed-loop run (SI units). Unset fields follow the scenario.
+
+    ``mantle_factor``/``leg_factor`` scale the controller model's mantle mass
+    and inertia and its leg masses; ``disturbance_amplitude`` scales the
+    paper's disturbance and ``disturbance_frequency`` [rad/s] is its ω
+    (default: the trajectory's ω). ``trajectory`` names the operating point whose d, θ and ω
+    the unset ones take ("paper", the default, or "production"). ``material_scale`` scales
+    the material bed's pressure (the ``crushing`` scenario: the weak bed
+    :data:`PAPER_MATERIAL_SCALE` at the paper's operating point, the calibrated bed 1 at
+    "production"; the others: 0, no bed); ``actuator_limits`` saturates the
+    controller's forces at the URDF effort limit.
+
+    A real controller's signal chain (docs/adrc.md): ``control_rate`` samples the law with a
+    zero-order hold, ``control_delay`` [samples] delays its forces, ``sensing = "encoders"``
+    shows it only the leg lengths (quantised to ``encoder_resolution``, plus white noise
+    ``encoder_noise`` seeded by ``noise_seed``; the pose by forward kinematics, the rates from
+    an extended state observer of bandwidth ``observer_bandwidth``) and ``actuator_bandwidth``
+    puts a first-order force loop in each leg. Encoders, a delay, a force lag and the
+    ``adrc`` controller need a control rate.
+    """
+
+    controller: str = "robust"
+    scenario: str = "disturbed"
+    duration: float = 20.0  # [s]
+    dt: float = 5e-3  # [s] output interval; the longest (or, fixed, the only) step
+    integrator: str = DEFAULT_INTEGRATOR  # one of integrators.INTEGRATORS
+    tolerance: float | None = None  # [m, rad] local position error per step (None: the default)
+    fixed_step: bool = False  # imex schemes: no error control, every step is dt
+    control_rate: float | None = None  # [Hz] zero-order hold; None = continuous
+    control_delay: int = 0  # [samples] forces computed at t_k act from t_(k+d)
+    sensing: str = "ideal"  # "ideal": the exact state; "encoders": leg-length readings only
+    encoder_resolution: float = 1e-6  # [m] quantum of a leg reading
+    encoder_noise: float = 0.0  # [m] standard deviation of the readings' white noise
+    noise_seed: int = 0  # seed of the encoder noise
+    observer_bandwidth: float | None = None  # [rad/s] ESO of ctc/robust on encoders (adrc:
+    # its gain omega_o); None: 1000 rad/s
+    actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
+    trajectory: str = "paper"  # the operating point (trajectory.TRAJECTORIES): d, theta, omega
+    d: float | None = None  # [m] trajectory suspension distance (None: the operating point's)
+    theta: float | None = None  # [rad] eccentric angle (None: the operating point's)
+    omega: float | None = None  # [rad/s] gyration rate (None: the operating point's)
+    mantle_factor: float | None = None  # [-] controller model mantle mass/inertia factor
+    leg_factor: float | None = None  # [-] controller model leg mass factor
+    disturbance_amplitude: float | None = None  # [-] × paper disturbance
+    disturbance_frequency: float | None = None  # [rad/s]
+    material_scale: float | None = None  # [-] × the parameter file's (calibrated) material bed
+    # (crushing: PAPER_MATERIAL_SCALE at the paper's operating point, 1 at "production")
+    actuator_limits: bool = False  # saturate the forces at the actuators' effort limit
+    gains: dict = field(default_factory=dict)  # controller keyword arguments
+    X0: list | None = None  # initial pose [m, rad] (default home)
+    Xd0: list | None = None  # initial rate [m/s, rad/s] (default at rest)
+    baumgarte: tuple[float, float] | None = BAUMGARTE  # (Kp [1/s²], Kd [1/s]); None: off
+    project: bool = True
+    record_every: int = 1  # keep every n-th output step
+    backend: str = "auto"  # "numpy": the pure-Python path (controller model, law, stage kernel)
+
+    def __post_init__(self) -> None:
+        self.controller = _choice("controller", self.controller, CONTROLLERS)
+        self.scenario = _choice("scenario", self.scenario, SCENARIOS)
+        self.integrator = _choice("integrator", self.integrator, INTEGRATORS)
+        self.backend = _choice("backend", self.backend, BACKENDS)
+        self.duration = _number("duration", self.duration, "s", positive=True)
+        self.dt = _number("dt", self.dt, "s", positive=True)
+        self.tolerance = _number("tolerance", self.tolerance, positive=True, optional=True)
+        if self.tolerance is not None and not (
+                TOLERANCE_RANGE[0] <= self.tolerance <= TOLERANCE_RANGE[1]):
+            raise ConfigurationError(
+                f"tolerance = {self.tolerance:g} m is outside [{TOLERANCE_RANGE[0]:g}, "
+                f"{TOLERANCE_RANGE[1]:g}] m: below, round-off in the positions swamps the "
+                f"error estimate; above, it no longer controls the step")
+        self.fixed_step = _boolean("fixed_step", self.fixed_step)
+        self.project = _boolean("project", self.project)
+        self.control_rate = _number("control_rate", self.control_rate, "Hz", positive=True,
+                                    optional=True)
+        self._check_chain()
+        self.trajectory = _choice("trajectory", self.trajectory, tuple(TRAJECTORIES))
+        d, theta, omega = TRAJECTORIES[self.trajectory]
+        self.d = _number("d", d if self.d is None else self.d, "m", positive=True)
+        self.theta = _number("theta", theta if self.theta is None else self.theta, "rad",
+                             nonnegative=True)
+        self.omega = _number("omega", omega if self.omega is None else self.omega, "rad/s")
+        for name in ("mantle_factor", "leg_factor", "disturbance_amplitude"):
+            setattr(self, name, _number(name, getattr(self, name), nonnegative=True,
+                                        optional=True))
+        self.material_scale = _number("material_scale", self.material_scale, nonnegative=True,
+                                      optional=True)
+        self.actuator_limits = _boolean("actuator_limits", self.actuator_limits)
+        self.disturbance_frequency = _number("disturbance_frequency", self.disturbance_frequency,
+                                             "rad/s", optional=True)
+        self.X0 = _vector("X0", self.X0, 6, "m, rad")
+        self.Xd0 = _vector("Xd0", self.Xd0, 6, "m/s, rad/s")
+        if self.baumgarte is not None:
+            gains = _vector("baumgarte", self.baumgarte, 2, "1/s², 1/s", optional=False)
+            if min(gains) < 0:
+                raise ConfigurationError(f"baumgarte = {self.baumgarte!r} must be two gains >= 0")
+            self.baumgarte = tuple(gains)
+        if not isinstance(self.gains, dict) or not all(isinstance(k, str) for k in self.gains):
+            raise ConfigurationError(f"gains must be a table of controller settings, got "
+                                     f"{self.gains!r}")
+        if isinstance(self.record_every, (bool, np.bool_)) or not isinstance(
+                self.record_every, numbers.Integral) or self.record_every < 1:
+            raise ConfigurationError(f"record_every = {self.record_every!r} must be an integer "
+                                     f">= 1")
+        self.record_every = int(self.record_every)
+        self._check_steps()
+        bed = PAPER_MATERIAL_SCALE if self.trajectory == "paper" else 1.0
+        defaults = {"nominal": (1.0, 1.0, 0.0, 0.0), "uncertain": (0.8, 0.0, 0.0, 0.0),
+                    "disturbed": (0.8, 0.0, 1.0, 0.0), "crushing": (0.8, 0.0, 0.0, bed)}[
+            self.scenario]
+        for name, value in zip(("mantle_factor", "leg_factor", "disturbance_amplitude",
+                                "material_scale"), defaults):
+            if getattr(self, name) is None:
+                setattr(self, name, value)
+        if self.mantle_factor <= 0:
+            raise ConfigurationError(f"mantle_factor = {self.mantle_factor!r} must be > 0")
+        if self.disturbance_frequency is None:
+            self.disturbance_frequency = self.omega
+
+    def _check_chain(self) -> None:
+        """The signal chain's settings (the controller issue's rules)."""
+        self.sensing = _choice("sensing", self.sensing, SENSING)
+        self.encoder_resolution = _number("encoder_resolution", self.encoder_resolution, "m",
+                                          positive=True)
+        self.encoder_noise = _number("encoder_noise", self.encoder_noise, "m", nonnegative=True)
+        for name in ("control_delay", "noise_seed"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
+                    or value < 0:
+                raise ConfigurationError(f"{name} = {value!r} must be a whole number >= 0"
+                                         + (" [samples]" if name == "control_delay" else ""))
+            setattr(self, name, int(value))
+        self.observer_bandwidth = _number("observer_bandwidth", self.observer_bandwidth, "rad/s",
+                                          positive=True, optional=True)
+        self.actuator_bandwidth = _number("actuator_bandwidth", self.actuator_bandwidth, "Hz",
+                                          positive=True, optional=True)
+        rate = self.control_rate
+        if rate is not None and rate > MAX_CONTROL_RATE:
+            raise ConfigurationError(f"control_rate = {rate:g} Hz is above the "
+                                     f"{MAX_CONTROL_RATE:g} Hz a run may sample at")
+        if rate is None:
+            needs = [what for what, on in (
+                ("sensing = 'encoders'", self.sensing == "encoders"),
+                (f"control_delay = {self.control_delay}", self.control_delay > 0),
+                (f"actuator_bandwidth = {self.actuator_bandwidth}",
+                 self.actuator_bandwidth is not None),
+                ("controller 'adrc' (its observer is discrete)", self.controller == "adrc"),
+                (f"observer_bandwidth = {self.observer_bandwidth}",
+                 self.observer_bandwidth is not None)) if on]
+            if needs:
+                raise ConfigurationError(f"{needs[0]} needs a control_rate [Hz]: the signal "
+                                         f"chain runs at the sample instants")
+        if self.controller == "adrc" and self.observer_bandwidth is not None:
+            raise ConfigurationError(f"observer_bandwidth = {self.observer_bandwidth:g} rad/s: "
+                                     f"the adrc controller's observer is its gain omega_o "
+                                     f"(set it under [gains])")
+
+    def _check_steps(self) -> None:
+        if self.dt > self.duration:
+            raise ConfigurationError(f"dt = {self.dt:g} s is longer than duration = "
+                                     f"{self.duration:g} s")
+        if self.dt > MAX_STEP:
+            raise ConfigurationError(f"dt = {self.dt:g} s is longer than the {MAX_STEP:g} s the "
+                                     f"schemes are checked for (the explicit part's accuracy)")
+        steps = self.duration / self.dt
+        if abs(steps - round(steps)) > 1e-6 * steps:  # float32 inputs round to ~6e-8
+            raise ConfigurationError(f"duration = {self.duration:g} s is not a whole number of "
+                                     f"steps dt = {self.dt:g} s ({steps:.6g} steps)")
+        self.duration = round(steps) * self.dt
+        need = (round(steps) // self.record_every + 1) * RECORD_BYTES
+        limit = memory_limit()
+        if need > limit:
+            raise ConfigurationError(
+                f"recording {self.duration:g} s every {self.dt * self.record_every:g} s would "
+                f"need {need / 2**30:.3g} GiB (limit {limit / 2**30:.3g} GiB, a quarter of this "
+                f"machine's memory): shorten the run or raise record_every")
+        if self.tolerance is not None and (self.integrator == "rk4" or self.fixed_step):
+            raise ConfigurationError(f"tolerance = {self.tolerance:g} needs error control: "
+                                     f"not with integrator 'rk4' or fixed_step = true")
+        if self.control_rate is not None:
+            k = self.dt * self.control_rate  # control samples per output step
+            if not (abs(k - round(k)) < 1e-9 * max(k, 1.0) and round(k) >= 1
+                    or abs(1 / k - round(1 / k)) < 1e-9 / k):
+                raise ConfigurationError(
+                    f"control_rate = {self.control_rate:g} Hz and dt = {self.dt:g} s must be "
+                    f"commensurate: the sample period a whole multiple of dt, or dt of the "
+                    f"sample period")
+
+    # -- derived -----------------------------------------------------------------------
+    @property
+    def steps(self) -> int:
+        """Output intervals of the run."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def step_tolerance(self) -> float | None:
+        """The error tolerance the integrator gets (None: fixed steps)."""
+        if self.integrator == "rk4" or self.fixed_step:
+            return None
+        return DEFAULT_TOLERANCE if self.tolerance is None else float(self.tolerance)
+
+    @property
+    def samples_per_step(self) -> int:
+        """Control samples inside one output interval (1 when the period is longer)."""
+        return max(1, int(round(self.dt * self.control_rate)))
+
+    @property
+    def steps_per_sample(self) -> int:
+        """Output sub-intervals per control sample (1 when the period is shorter than dt)."""
+        return max(1, int(round(1.0 / (self.dt * self.control_rate))))
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides) -> SimulationConfig:
+        """Read a config file: a ``[simulation]`` table and an optional ``[gains]`` table, or
+        the settings at the top level. Anything else in the file is refused."""
+        path = Path(path)
+        try:
+            raw = tomllib.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigurationError(f"cannot read config {path}: {exc}") from exc
+        names = {f.name for f in dataclasses.fields(cls)}
+        if "simulation" in raw:
+            if not isinstance(raw["simulation"], dict):
+                raise ConfigurationError(f"{path}: 'simulation' must be a table of settings")
+            extra = sorted(set(raw) - {"simulation", "gains"})
+            if extra:
+                what = ", ".join(f"[{k}]" if isinstance(raw[k], dict) else k for k in extra)
+                raise ConfigurationError(f"{path}: unknown {what} beside [simulation] (settings "
+                                         f"go under [simulation], gains under [gains])")
+            table = dict(raw["simulation"])
+        else:
+            table = dict(raw)
+        if "gains" in raw:
+            table["gains"] = raw["gains"]
+        unknown = sorted(set(table) - names)
+        if unknown:
+            raise ConfigurationError(f"{path}: unknown settings {', '.join(unknown)} (known: "
+                                     f"{', '.join(sorted(names))})")
+        table.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**table)
+
+    def disturbance(self, t) -> np.ndarray:
+        """d(t) [N, N·m], the paper's generalized force on X: (6,) for a scalar t, (N, 6)
+        for an array of times (zero without disturbance)."""
+        if isinstance(t, float):
+            wt = self.disturbance_frequency * t
+            sn, cs = math.sin(wt), math.cos(wt)
+            return self.disturbance_amplitude * PAPER_DISTURBANCE * np.array([sn, cs, sn, cs, sn,
+                                                                               sn])
+        wt = self.disturbance_frequency * np.asarray(t, dtype=float)[..., None]
+        return self.disturbance_amplitude * PAPER_DISTURBANCE * np.where(
+            _COSINE, np.cos(wt), np.sin(wt))
+
+
+def memory_limit() -> int:
+    """The most a run may record [bytes]: a quarter of the machine's memory (8 GiB when it
+    cannot be read)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 4
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 8 * 2**30
