@@ -115,8 +115,20 @@ def _simulate(args) -> int:
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
+    believed = None
+    if args.controller_params is not None:  # the controller's own machine (e.g. calibrated)
+        from .machine.parameters import CrusherParameters
+
+        believed = CrusherParameters.from_file(args.controller_params)
+    crusher = None
+    if args.plant_params is not None:  # the real machine; the controller keeps the drawing
+        from .machine.model import build
+        from .machine.parameters import CrusherParameters, default_parameters
+
+        crusher = build(CrusherParameters.from_file(args.plant_params))
+        believed = believed or default_parameters()
     out = io.output_folder(args.out)  # then the folder: a refused run leaves none behind
-    r = simulate(config=cfg, progress=not args.quiet)
+    r = simulate(config=cfg, progress=not args.quiet, crusher=crusher, model_params=believed)
     name = f"{r.meta['controller']}_{r.meta['scenario']}"
     paths = r.save(out / name, metrics=True, figure=True)
     m = r.metrics()
@@ -163,6 +175,68 @@ def _integrated(meta: dict) -> str:
         return (f"{meta['control_samples']} control samples at {meta['control_rate']:g} Hz, "
                 f"{meta['held_steps']} plant steps under the held forces")
     return f"{meta['steps']} {meta['integrator']} steps"
+
+
+def _calibrate(args) -> int:
+    from . import calibration
+    from .machine.as_built import plant_parameters
+    from .machine.parameters import DEFAULT_PARAMETER_FILE, CrusherParameters, default_parameters
+
+    nominal = CrusherParameters.from_file(args.params) if args.params else default_parameters()
+    noise = calibration.campaign.check_noise(args.pose_noise or calibration.POSE_NOISE)
+    if args.encoder_resolution is not None and not (np.isfinite(args.encoder_resolution)
+                                                    and args.encoder_resolution > 0):
+        raise ConfigurationError(f"--encoder-resolution {args.encoder_resolution!r} m must be "
+                                 f"finite and > 0")
+    resolution = args.encoder_resolution or 1e-6
+    machine = None
+    if args.measurements is not None:  # a real campaign: the machine is not known
+        if args.hinge_error or args.encoder_offset:
+            raise ConfigurationError("--measurements reads a real campaign: --hinge-error and "
+                                     "--encoder-offset describe a simulated machine, not both")
+        campaign = calibration.read_csv(args.measurements, noise, resolution / np.sqrt(12.0))
+        result = calibration.identify(campaign, nominal)
+    else:
+        for flag, value in (("--hinge-error", args.hinge_error),
+                            ("--encoder-offset", args.encoder_offset)):
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigurationError(f"{flag} {value!r} m is a standard deviation: it must "
+                                         f"be finite and >= 0")
+        if args.machine_seed < 0:
+            raise ConfigurationError(f"--machine-seed {args.machine_seed} must be >= 0")
+        machine = plant_parameters(nominal, {"hinge_error": args.hinge_error,
+                                             "encoder_offset": args.encoder_offset,
+                                             "seed": args.machine_seed})
+        run = calibration.calibrate(machine, nominal, poses=args.poses, rule=args.design,
+                                    pose_noise=noise, encoder_resolution=resolution,
+                                    seed=args.machine_seed)
+        result, campaign = run.calibration, run.campaign
+    report = calibration.report(result, nominal, machine, resolution)
+    report.update(design=None if args.measurements else args.design,
+                  pose_noise=list(noise), encoder_resolution_m=resolution,
+                  machine={"hinge_error_m": args.hinge_error, "encoder_offset_m":
+                           args.encoder_offset, "seed": args.machine_seed}
+                  if machine is not None else None)
+    out = io.output_folder(args.out)  # every input checked and the fit done: only now
+    paths = [calibration.write_parameter_file(out / "calibrated.toml", result.params,
+                                              args.params or DEFAULT_PARAMETER_FILE),
+             io.write_json(out / "calibration.json", report),
+             calibration.write_csv(out / "campaign.csv", campaign)]
+    if machine is not None:  # the simulated machine itself, for simulate --plant-params
+        paths.append(calibration.write_parameter_file(out / "machine.toml", machine,
+                                                      args.params or DEFAULT_PARAMETER_FILE))
+    print(f"calibrated from {result.poses} poses: condition number "
+          f"{result.condition_number:.0f}; residual RMS {1e6 * result.residual_rms_before:.1f} "
+          f"µm -> {1e6 * result.residual_rms_after:.2f} µm")
+    if report["pose_error_rms"] is not None:
+        print("  pose error along the gyration (RMS): calibrated "
+              + ", ".join(f"{1e6 * v:.2g}" for v in report["pose_error_rms"])
+              + "; the drawing " + ", ".join(f"{1e6 * v:.3g}"
+                                              for v in report["nominal_pose_error_rms"])
+              + "  [µm, µrad]")
+    for p in paths:
+        print(f"  wrote {p}")
+    return 0
 
 
 def _sizing(args) -> int:
@@ -361,6 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/validation"))
     p.set_defaults(func=_validate)
     p = sub.add_parser("simulate", help="one closed-loop run: results and figures into --out")
+    p.add_argument("--controller-params", type=Path, default=None,
+                   help="the parameter file the controller believes (e.g. calibrate's "
+                        "calibrated.toml): its geometry, encoder offsets and model")
+    p.add_argument("--plant-params", type=Path, default=None,
+                   help="the parameter file of the real machine (default: the published "
+                        "design); the controller then believes the published design unless "
+                        "--controller-params says otherwise")
     p.add_argument("--controller", choices=("ctc", "robust", "adrc"), default=None)
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
@@ -396,6 +477,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_simulate)
+    p = sub.add_parser("calibrate", help="identify a machine's hinge points and encoder "
+                                         "offsets from a campaign of measured poses")
+    p.add_argument("--hinge-error", type=float, default=5e-4,
+                   help="[m] σ of every hinge coordinate's error of the simulated machine")
+    p.add_argument("--encoder-offset", type=float, default=5e-4,
+                   help="[m] σ of each encoder's zero offset of the simulated machine")
+    p.add_argument("--machine-seed", type=int, default=7, help="which simulated machine")
+    p.add_argument("--poses", type=int, default=60, help="poses of the campaign (>= 7)")
+    p.add_argument("--design", default="greedy", choices=("greedy", "random"),
+                   help="how the poses are chosen (docs/calibration.md)")
+    p.add_argument("--pose-noise", type=float, nargs=2, default=None,
+                   metavar=("M", "RAD"), help="the instrument's σ per position coordinate and "
+                   "per angle (default 10 µm, 20 µrad: a laser tracker)")
+    p.add_argument("--encoder-resolution", type=float, default=None, help="[m] (default 1 µm)")
+    p.add_argument("--measurements", type=Path, default=None,
+                   help="a real campaign: CSV with the header "
+                        "x_m,y_m,z_m,alpha_rad,beta_rad,gamma_rad,l1_m,...,l6_m")
+    p.add_argument("--params", type=Path, default=None,
+                   help="the nominal parameter file (default: the published design)")
+    p.add_argument("--out", type=Path, default=Path("results/calibration"))
+    p.set_defaults(func=_calibrate)
     p = sub.add_parser("sizing", help="what each actuator must deliver for perfect tracking "
                                       "under the material bed (no controller)")
     p.add_argument("--trajectory", default="production",

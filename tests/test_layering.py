@@ -99,12 +99,14 @@ BELOW = {
     "machine": {"base"},
     "control": {"base", "machine"},
     "loads": {"base", "machine"},
+    "calibration": {"base", "machine", "control"},
     "sim": {"base", "machine", "control", "loads"},
-    "study": {"base", "machine", "control", "loads", "sim"},
+    "study": {"base", "machine", "control", "loads", "calibration", "sim"},
     "view": {"base", "machine", "control", "loads", "sim"},
-    "reports": {"base", "machine", "control", "loads", "sim", "study"},
-    "face": {"base", "machine", "control", "loads", "sim", "study", "view"},
-    "cli": {"base", "machine", "control", "loads", "sim", "study", "view", "reports", "face"},
+    "reports": {"base", "machine", "control", "loads", "calibration", "sim", "study"},
+    "face": {"base", "machine", "control", "loads", "calibration", "sim", "study", "view"},
+    "cli": {"base", "machine", "control", "loads", "calibration", "sim", "study", "view",
+            "reports", "face"},
 }
 BASE = {"errors", "io", "_version", "_compiled"}
 COMMANDS = {"cli", "urdf", "__main__"}

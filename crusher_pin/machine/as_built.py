@@ -21,7 +21,9 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherP
     added to its CoM height, ``leg_mass_factor`` scales the cylinder and rod masses;
     ``hinge_error`` [m] adds to every base and mantle hinge point an offset hinge_error·n (hinge_error >= 0),
     n drawn from N(0, 1) per coordinate by the generator seeded by ``plant["seed"]`` (so one
-    seed is one pattern of offsets, scaled by the error). Raises
+    seed is one pattern of offsets, scaled by the error); ``encoder_offset`` [m] (>= 0) is the
+    σ of each encoder's constant zero offset (an incremental encoder homed against a reference),
+    drawn from the seed's own second stream. Raises
     :class:`~crusher_pin.errors.ParameterError` for an impossible machine.
     """
     changes: dict = {n: float(plant[n]) for n in PLANT_SCALARS if n in plant}
@@ -46,4 +48,11 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict) -> CrusherP
         sigma = float(plant["hinge_error"])
         changes["base_offsets"] = sigma * rng.standard_normal((6, 3))
         changes["mantle_offsets"] = sigma * rng.standard_normal((6, 3))
+    if float(plant.get("encoder_offset", 0.0)) < 0:
+        raise ParameterError(f"encoder_offset = {plant['encoder_offset']!r} m is a standard "
+                             f"deviation: it must be >= 0")
+    if plant.get("encoder_offset"):  # its own stream: the hinge pattern of a seed is kept
+        rng = np.random.default_rng((int(plant["seed"]), 1))
+        changes["encoder_offsets"] = tuple(float(plant["encoder_offset"])
+                                           * rng.standard_normal(6))
     return nominal_params.replace(**changes) if changes else nominal_params

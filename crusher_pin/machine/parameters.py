@@ -77,6 +77,8 @@ class CrusherParameters:
     base_offsets: tuple[tuple[float, float, float], ...] | None = None
     #: [m] (6, 3) manufacturing errors added to the mantle hinge points a_i (mantle frame)
     mantle_offsets: tuple[tuple[float, float, float], ...] | None = None
+    #: [m] (6,) the encoders' zero offsets: leg i's encoder reads l_i + encoder_offsets[i]
+    encoder_offsets: tuple[float, ...] = (0.0,) * 6
 
     def __post_init__(self) -> None:
         for name in (
@@ -110,6 +112,11 @@ class CrusherParameters:
                     raise ParameterError(f"{name} must be six finite (x, y, z) offsets [m], got "
                                          f"shape {arr.shape}")
                 object.__setattr__(self, name, tuple(tuple(float(x) for x in row) for row in arr))
+        enc = np.asarray(self.encoder_offsets, dtype=float)
+        if enc.shape != (6,) or not np.all(np.isfinite(enc)):
+            raise ParameterError(f"encoder_offsets must be six finite offsets [m], got "
+                                 f"{np.asarray(self.encoder_offsets).tolist()}")
+        object.__setattr__(self, "encoder_offsets", tuple(float(x) for x in enc))
         for name, pts in (("base", self.base_points), ("mantle", self.mantle_points)):
             dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
             np.fill_diagonal(dist, np.inf)
@@ -214,6 +221,17 @@ class CrusherParameters:
                     concave_profile=_profile_mm(ch["concave_profile_mm"], "concave_profile_mm"),
                     concave_wall=ch["concave_wall_mm"] / MM, chamber_rings=ch["rings"],
                     chamber_sectors=ch["sectors"])
+            cal = raw.get("calibration", {})
+            for key, field, shape in (("base_offsets_mm", "base_offsets", (6, 3)),
+                                      ("mantle_offsets_mm", "mantle_offsets", (6, 3)),
+                                      ("encoder_offsets_mm", "encoder_offsets", (6,))):
+                if key in cal:
+                    arr = np.asarray(cal[key], dtype=float)
+                    if arr.shape != shape:
+                        raise ParameterError(f"parameter file {path}: [calibration] {key} must "
+                                             f"have shape {shape}, got {arr.shape}")
+                    visual[field] = (tuple(map(tuple, arr / MM)) if arr.ndim == 2
+                                     else tuple(arr / MM))
             if mat:
                 visual.update(bed_k1=mat["k1_kpa"] * 1e3, bed_k2=mat["k2_kpa"] * 1e3,
                               fill_height=mat["fill_height_mm"] / MM,
@@ -241,7 +259,7 @@ class CrusherParameters:
                 gravity=float(env["gravity_m_s2"]),
                 **visual,
             )
-        except (KeyError, IndexError, TypeError) as exc:
+        except (KeyError, IndexError, TypeError, ValueError) as exc:
             raise ParameterError(f"parameter file {path}: missing or malformed entry {exc}") from exc
 
     def replace(self, **changes: object) -> CrusherParameters:

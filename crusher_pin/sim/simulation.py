@@ -167,7 +167,8 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
     observer unless the law gets the exact state), delay line and actuators."""
     believed = crusher.params if model_params is None else model_params
     if cfg.sensing == "encoders":
-        sensor = EncoderSensor(cfg.encoder_resolution, cfg.encoder_noise, cfg.noise_seed)
+        sensor = EncoderSensor(cfg.encoder_resolution, cfg.encoder_noise, cfg.noise_seed,
+                               offsets=crusher.params.encoder_offsets)  # the machine's
     else:
         sensor = IdealSensor()
     omega_o = getattr(controller, "omega_o", None) or cfg.observer_bandwidth \
@@ -178,7 +179,8 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              kinematics.geometry_from_params(believed),
                              DelayLine(cfg.control_delay),
-                             ForceActuator(cfg.actuator_bandwidth, limit))
+                             ForceActuator(cfg.actuator_bandwidth, limit),
+                             offsets=believed.encoder_offsets)  # what the controller believes
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):

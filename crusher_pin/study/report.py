@@ -86,7 +86,7 @@ def write(out: Path, spec: StudySpec, frame, tp: Throughput, reused_now: bool = 
         lines += [spec.description.strip(), ""]
     settings = ", ".join(f"{k} = {v!r}" for k, v in spec.fixed.items()) or "defaults"
     lines += [f"Kind **{spec.kind}** from `{spec.source}`; controllers "
-              f"{', '.join(spec.controllers)}; fixed settings: {settings}. "
+              f"{', '.join(spec.arms)}; fixed settings: {settings}. "
               f"{len(frame)} runs: {len(ok)} ok, {len(failed)} failed. Errors are RMS (time-"
               f"weighted) and max of X − X_d over t ≥ {spec.t_from:g} s; x, y, z in µm, α, β, γ "
               f"in µrad. Every row is in `runs.parquet`.", ""]
@@ -150,7 +150,7 @@ def _grid(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]
                   "own power), one that ignores it b near 0.", "",
                   "| controller | error | " + " | ".join(f"b(`{n}`)" for n in positive)
                   + " | fit residual (log) |", "|---|---|" + "---|" * (len(positive) + 1)]
-        for c in spec.controllers:
+        for c in spec.arms:
             for d in DOFS:
                 got = power_law(fit, positive, c, f"rms_{d}")
                 if got is None:
@@ -275,7 +275,7 @@ def _against_default(spec: StudySpec, ok, name: str) -> list[str]:
              "| controller | " + f"`{name}` | largest relative RMS difference | peak force / "
              "default's |", "|---|---|---|---|"]
     reading = []
-    for c in spec.controllers:
+    for c in spec.arms:
         got = default_agreement(ok, name, c)
         if got is None:
             continue
@@ -296,7 +296,7 @@ def _grid_lines(out: Path, spec: StudySpec, ok, name: str) -> Path:
     panels = [(f"rms_{d}", f"{SYMBOL[d]} RMS [{UNITS[d][0]}]", UNITS[d][1]) for d in DOFS]
     panels.append(("peak_force", "peak actuator force [N]", 1.0))
     for ax, (col, title, k) in zip(axes.ravel(), panels):
-        for c in spec.controllers:
+        for c in spec.arms:
             sub = ok[ok["controller"] == c].sort_values(name)
             on = sub[sub[name].notna()]
             ax.plot(on[name], k * on[col], "o-", color=COLORS.get(c), label=c.upper())
@@ -355,9 +355,9 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str, frame_all=Non
         sel = sel[sel[n].isna()] if first == "default" else sel[sel[n] == first]
     xs, ys = sorted(sel[b].unique()), sorted(sel[a].unique())
     lost = frame_all[frame_all["status"] != "ok"] if frame_all is not None else ok.iloc[:0]
-    rows = len(spec.controllers)
+    rows = len(spec.arms)
     fig, axes = plt.subplots(rows, 6, figsize=(17, 2.9 * rows + 0.6), squeeze=False)
-    for i, c in enumerate(spec.controllers):
+    for i, c in enumerate(spec.arms):
         sub = sel[sel["controller"] == c]
         for j, d in enumerate(DOFS):
             unit, k = UNITS[d]
@@ -414,7 +414,7 @@ def _monte_carlo(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list
              "every controller. A failed run counts as over every threshold.", "",
              "| controller | error | median | 90 % | 99 % | max | threshold | P(≤ threshold) "
              "[95 % CI] |", "|---|---|---|---|---|---|---|---|"]
-    for c in spec.controllers:
+    for c in spec.arms:
         allc = frame[frame["controller"] == c]
         sub = ok[ok["controller"] == c]
         for d in DOFS:
@@ -444,7 +444,7 @@ def _monte_carlo(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list
                   "| controller | name | " + " | ".join(
                       f"{SYMBOL[d]}: ρ(x), ρ(abs(x − med))" for d in DOFS) + " |",
                   "|---|---|" + "---|" * len(DOFS)]
-        for c in spec.controllers:
+        for c in spec.arms:
             sub = ok[ok["controller"] == c]
             errors = [f"rms_{d}" for d in DOFS]
             corr = sub[names + errors].rank().corr()
@@ -466,7 +466,7 @@ def _ecdf(out: Path, spec: StudySpec, frame, ok) -> Path:
     for ax, d in zip(axes.ravel(), DOFS):
         unit, k = UNITS[d]
         thr = spec.thresholds.get(d)
-        for c in spec.controllers:
+        for c in spec.arms:
             n = int((frame["controller"] == c).sum())
             v = np.sort(k * ok.loc[ok["controller"] == c, f"rms_{d}"].to_numpy(float))
             if not v.size:
@@ -532,7 +532,7 @@ def _sobol(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]
              f"brackets are 95 % intervals, the percentiles of {SOBOL_RESAMPLES} bootstrap "
              "resamples of the base sample, clipped to [0, 1].", ""]
     results = {}
-    for c in spec.controllers:
+    for c in spec.arms:
         sub = frame[frame["controller"] == c]
         if len(sub) != n_points or (sub["status"] != "ok").any():
             lines += [f"{c}: {int((sub['status'] != 'ok').sum())} of {n_points} runs failed or "
@@ -560,7 +560,7 @@ def _sobol(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]
 
 def _sobol_figure(out: Path, spec: StudySpec, results: dict, names: list, outputs: list) -> Path:
     plt = _plt()
-    controllers = sorted({c for c, _ in results}, key=list(spec.controllers).index)
+    controllers = sorted({c for c, _ in results}, key=list(spec.arms).index)
     fig, axes = plt.subplots(len(controllers), len(outputs),
                              figsize=(2.6 * len(outputs) + 1, 3.2 * len(controllers) + 0.8),
                              squeeze=False, sharey=True)

@@ -60,6 +60,7 @@ PLANT_DERIVED = {
     "mantle_com_offset": "added to the nominal mantle CoM height [m]",
     "leg_mass_factor": "× the nominal cylinder and rod masses [-]",
     "hinge_error": "standard deviation of a random offset of every hinge point [m]",
+    "encoder_offset": "standard deviation of each encoder's random zero offset [m]",
 }
 PLANT_NAMES = tuple(f"plant.{n}" for n in (*PLANT_SCALARS, *PLANT_DERIVED))
 #: SimulationConfig fields a study may vary or fix (the controller is the study's axis)
@@ -68,8 +69,9 @@ CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
 #: settings whose values are names, not numbers (a grid may list them)
 TEXT_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
                    if f.name in CONFIG_NAMES and isinstance(f.default, str))
-STUDY_KEYS = ("kind", "name", "description", "controllers", "samples", "seed", "keep_series",
-              "thresholds", "thresholds_source", "t_from", "report", "outputs")
+STUDY_KEYS = ("kind", "name", "description", "controllers", "calibrations", "samples", "seed",
+              "keep_series", "thresholds", "thresholds_source", "t_from", "report", "outputs")
+MAX_CALIBRATION_POSES = 1000  # a campaign of more poses is a typo, not a design
 REPORTS = ("auto", "paper", "crushing")
 #: a grid value meaning "this setting's default" (e.g. control_rate: the continuous law)
 DEFAULT = "default"
@@ -109,6 +111,13 @@ class Run:
     label: str = ""
     t_from: float = 1.0
     keep_series: bool = False
+    calibration: int = 0  # poses of the campaign that calibrates the controller (0: none)
+
+    @property
+    def arm(self) -> str:
+        """The run's arm in the table: the controller, "+cal<N>" when it runs on the
+        geometry a campaign of N poses identified on its plant."""
+        return arm_name(self.controller, self.calibration)
 
     @functools.cached_property
     def run_id(self) -> str:
@@ -122,9 +131,11 @@ class Run:
         cfg = SimulationConfig(controller=self.controller, **self.settings)
         config = dataclasses.asdict(cfg)
         config["tolerance"] = cfg.step_tolerance
-        text = json.dumps({"config": config, "plant": self.plant, "t_from": float(self.t_from),
-                           "keep_series": bool(self.keep_series), "identity": identity()},
-                          sort_keys=True, default=_canonical)
+        what = {"config": config, "plant": self.plant, "t_from": float(self.t_from),
+                "keep_series": bool(self.keep_series), "identity": identity()}
+        if self.calibration:
+            what["calibration"] = int(self.calibration)
+        text = json.dumps(what, sort_keys=True, default=_canonical)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def job(self) -> dict:
@@ -133,7 +144,13 @@ class Run:
 
         return {"run_id": self.run_id, "controller": self.controller,
                 "settings": dict(self.settings), "plant": dict(self.plant),
-                "t_from": self.t_from, "keep_series": self.keep_series, "identity": identity()}
+                "t_from": self.t_from, "keep_series": self.keep_series, "identity": identity(),
+                "calibration": int(self.calibration)}
+
+
+def arm_name(controller: str, calibration: int) -> str:
+    """A table's arm: the controller, with "+cal<N>" on a calibrated geometry (N poses)."""
+    return controller if not calibration else f"{controller}+cal{int(calibration)}"
 
 
 def _canonical(value):
@@ -165,6 +182,14 @@ class StudySpec:
     outputs: tuple[str, ...] = tuple(f"rms_{d}" for d in DOFS)
     listed: list[dict] = field(default_factory=list)
     source: str = "<dict>"
+    #: campaign sizes the controllers run with (0: the drawing's geometry; N: the geometry a
+    #: simulated campaign of N poses identified on each run's plant, crusher_pin.calibration)
+    calibrations: tuple[int, ...] = (0,)
+
+    @property
+    def arms(self) -> tuple[str, ...]:
+        """The table's arms in order: each controller at each calibration."""
+        return tuple(arm_name(c, n) for c in self.controllers for n in self.calibrations)
 
     # -- reading -------------------------------------------------------------------------
     @classmethod
@@ -204,6 +229,14 @@ class StudySpec:
         if not controllers or any(c not in CONTROLLERS for c in controllers):
             raise ConfigurationError(f"{where}: controllers = {controllers!r} must list some of "
                                      f"{', '.join(CONTROLLERS)}")
+        calibrations = study.pop("calibrations", [0])
+        if not isinstance(calibrations, list) or not calibrations or any(
+                isinstance(n, bool) or not isinstance(n, numbers.Integral)
+                or not 0 <= n <= MAX_CALIBRATION_POSES for n in calibrations) \
+                or len(set(calibrations)) != len(calibrations):
+            raise ConfigurationError(f"{where}: calibrations = {calibrations!r} must list "
+                                     f"distinct campaign sizes, whole numbers of poses in [0, "
+                                     f"{MAX_CALIBRATION_POSES}] (0: the drawing's geometry)")
         samples = study.pop("samples", 0)
         seed = study.pop("seed", 0)
         for key, value in (("samples", samples), ("seed", seed)):
@@ -267,7 +300,8 @@ class StudySpec:
                    samples=int(samples), seed=int(seed), keep_series=keep, name=str(label),
                    description=description, thresholds=thresholds,
                    thresholds_source=thresholds_source, t_from=float(t_from),
-                   report=report, outputs=tuple(outputs), listed=list(listed), source=source)
+                   report=report, outputs=tuple(outputs), listed=list(listed), source=source,
+                   calibrations=tuple(int(n) for n in calibrations))
         spec.runs()  # every setting checked now, before any work
         return spec
 
@@ -325,7 +359,7 @@ class StudySpec:
                 label = str(r.get("name", f"run{k}"))
             else:
                 controllers, label = self.controllers, ""
-            for c in controllers:
+            for c, n_cal in ((c, n) for c in controllers for n in self.calibrations):
                 settings = {n: v for n, v in self.fixed.items() if not n.startswith("plant.")}
                 plant = {}
                 for name, value in {**self.fixed, **point}.items():
@@ -337,8 +371,9 @@ class StudySpec:
                         plant[name[6:]] = float(value)
                     elif name in point and value != DEFAULT:
                         settings[name] = value
-                if plant.get("hinge_error"):  # Monte Carlo: every sample its own pattern of
-                    # offsets; else one pattern, scaled by the error (grid lines, Sobol' inputs)
+                if plant.get("hinge_error") or plant.get("encoder_offset"):
+                    # Monte Carlo: every sample its own pattern of offsets; else one pattern,
+                    # scaled by the error (grid lines, Sobol' inputs)
                     plant["seed"] = hinge_seed(self.seed, f"sample {k}" if
                                                self.kind == "monte_carlo" else "pattern")
                 try:
@@ -350,7 +385,8 @@ class StudySpec:
                     raise ConfigurationError(f"{self.source}: t_from = {self.t_from:g} s leaves "
                                              f"nothing of a {cfg.duration:g} s run to measure")
                 values = {n: (None if v == DEFAULT else v) for n, v in point.items()}
-                run = Run(c, settings, plant, values, label, self.t_from, self.keep_series)
+                run = Run(c, settings, plant, values, label, self.t_from, self.keep_series,
+                          calibration=n_cal)
                 if run.run_id not in seen:  # a repeated grid value is one run, not two
                     seen.add(run.run_id)
                     out.append(run)
@@ -429,7 +465,7 @@ def _variable(name: str, value: object, kind: str, where: str) -> Variable:
         if dist == "normal" and not b > 0:
             raise ConfigurationError(f"{where}: {name}: normal standard deviation {b:g} must "
                                      f"be > 0")
-        if name == "plant.hinge_error" and (dist == "normal" or a < 0):
+        if name in ("plant.hinge_error", "plant.encoder_offset") and (dist == "normal" or a < 0):
             raise ConfigurationError(f"{where}: {name}: a standard deviation is >= 0, so its "
                                      f"draws must be: use uniform = [a, b] with a >= 0 (got "
                                      f"{dist} = [{a:g}, {b:g}])")

@@ -78,7 +78,7 @@ def store(out: Path, run: Run, row: dict, result=None) -> None:
         result.save(series_path(out, run.run_id))
     io.write_json(run_path(out, run.run_id), {
         "run": {"controller": run.controller, "settings": run.settings, "plant": run.plant,
-                "values": run.values, "label": run.label},
+                "values": run.values, "label": run.label, "calibration": run.calibration},
         "row": row})
 
 
@@ -96,7 +96,7 @@ def table(spec: StudySpec, runs: list[Run], rows: dict[str, dict]):
         rec = {"run_id": r.run_id}
         if spec.kind == "list":
             rec["label"] = r.label
-        rec["controller"] = r.controller
+        rec["controller"] = r.arm
         rec["scenario"] = SimulationConfig(controller=r.controller, **r.settings).scenario
         rec.update({n: r.values.get(n) for n in names})
         rec["status"], rec["message"] = row["status"], row.get("message", "")

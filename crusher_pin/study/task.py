@@ -18,6 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .._version import __version__
+from ..calibration import calibrate
 from ..errors import CrusherError, StudyError
 from ..machine.as_built import plant_parameters
 from ..machine.parameters import DEFAULT_PARAMETER_FILE
@@ -129,9 +130,12 @@ def execute(job: dict) -> dict:
     t0 = time.perf_counter()
     try:
         c = plant(job["plant"])
+        believed = nominal().params
+        if job.get("calibration"):  # the controller on what a campaign identified on c
+            believed = calibrate(c.params, believed, poses=int(job["calibration"]),
+                                 seed=int(job["plant"].get("seed", 0))).calibration.params
         t1 = time.perf_counter()
-        r = simulate(job["controller"], crusher=c, model_params=nominal().params,
-                     **job["settings"])
+        r = simulate(job["controller"], crusher=c, model_params=believed, **job["settings"])
     except CrusherError as exc:
         row.update(status="failed", message=str(exc).splitlines()[0] if str(exc) else
                    type(exc).__name__, build_time=0.0, wall_time=time.perf_counter() - t0)

@@ -31,16 +31,19 @@ class DigitalController:
     ``rate`` [Hz]; ``sensor``; ``observer`` an :class:`ExtendedStateObserver` or None (exact
     rates: only with an ideal sensor); ``geometry`` the controller's
     :class:`~crusher_pin.machine.kinematics.LegGeometry` (for the forward kinematics of readings);
-    ``delay`` [samples]; ``actuator`` a :class:`ForceActuator`.
+    ``delay`` [samples]; ``actuator`` a :class:`ForceActuator`; ``offsets`` [m] the encoder
+    zero offsets the controller believes (subtracted from the readings; default zeros).
     """
 
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
-                 geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator):
+                 geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
+                 offsets=None):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         self.law, self.reference, self.rate = law, reference, float(rate)
         self.sensor, self.observer, self.geometry = sensor, observer, geometry
         self.delay, self.actuator = delay, actuator
+        self.offsets = np.zeros(6) if offsets is None else np.asarray(offsets, dtype=float)
         self.model = law.model
         self.takes_disturbance = bool(getattr(law, "uses_disturbance_estimate", False))
         self.samples = 0
@@ -78,7 +81,8 @@ class DigitalController:
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
         if reading is not None:
             self.reading = reading
-            X_meas, _ = kinematics.forward_kinematics(self.geometry, reading, self.estimate)
+            X_meas, _ = kinematics.forward_kinematics(self.geometry, reading - self.offsets,
+                                                      self.estimate)
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()

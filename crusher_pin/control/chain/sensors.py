@@ -28,11 +28,14 @@ class IdealSensor:
 
 
 class EncoderSensor:
-    """Six leg-length encoders of ``resolution`` [m] with white noise ``noise`` [m] (σ)."""
+    """Six leg-length encoders of ``resolution`` [m] with white noise ``noise`` [m] (σ) and
+    constant zero ``offsets`` [m] (6,): leg i reads round((l_i + offset_i) / r)·r + n_i (the
+    machine's offsets; a controller subtracts the ones it believes)."""
 
     kind = "encoders"
 
-    def __init__(self, resolution: float = 1e-6, noise: float = 0.0, seed: int = 0) -> None:
+    def __init__(self, resolution: float = 1e-6, noise: float = 0.0, seed: int = 0,
+                 offsets=None) -> None:
         if not (np.isfinite(resolution) and resolution > 0):
             raise ConfigurationError(f"encoder_resolution = {resolution!r} m must be finite "
                                      f"and > 0")
@@ -41,6 +44,10 @@ class EncoderSensor:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise ConfigurationError(f"noise_seed = {seed!r} must be an integer >= 0")
         self.resolution, self.noise, self.seed = float(resolution), float(noise), int(seed)
+        self.offsets = np.zeros(6) if offsets is None else np.asarray(offsets, dtype=float)
+        if self.offsets.shape != (6,) or not np.all(np.isfinite(self.offsets)):
+            raise ConfigurationError(f"encoder offsets must be six finite values [m], got "
+                                     f"{np.asarray(offsets).tolist()}")
         self.reset()
 
     def reset(self) -> None:
@@ -48,8 +55,9 @@ class EncoderSensor:
         self._rng = np.random.default_rng(self.seed)
 
     def quantise(self, lengths: np.ndarray) -> np.ndarray:
-        """The noise-free readings round(l / r)·r [m]."""
-        return np.round(np.asarray(lengths, dtype=float) / self.resolution) * self.resolution
+        """The noise-free readings round((l + offset) / r)·r [m]."""
+        return np.round((np.asarray(lengths, dtype=float) + self.offsets) / self.resolution) \
+            * self.resolution
 
     def read(self, X: np.ndarray, Xd: np.ndarray, lengths: np.ndarray):
         """(None, None, readings (6,) [m]): the pose is not measured, the legs are."""
