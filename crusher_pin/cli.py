@@ -191,12 +191,14 @@ def _calibrate(args) -> int:
     resolution = args.encoder_resolution or 1e-6
     machine = None
     if args.measurements is not None:  # a real campaign: the machine is not known
-        if args.hinge_error or args.encoder_offset:
+        if args.hinge_error is not None or args.encoder_offset is not None:
             raise ConfigurationError("--measurements reads a real campaign: --hinge-error and "
                                      "--encoder-offset describe a simulated machine, not both")
         campaign = calibration.read_csv(args.measurements, noise, resolution / np.sqrt(12.0))
         result = calibration.identify(campaign, nominal)
     else:
+        args.hinge_error = 5e-4 if args.hinge_error is None else args.hinge_error
+        args.encoder_offset = 5e-4 if args.encoder_offset is None else args.encoder_offset
         for flag, value in (("--hinge-error", args.hinge_error),
                             ("--encoder-offset", args.encoder_offset)):
             if not (np.isfinite(value) and value >= 0):
@@ -479,10 +481,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_simulate)
     p = sub.add_parser("calibrate", help="identify a machine's hinge points and encoder "
                                          "offsets from a campaign of measured poses")
-    p.add_argument("--hinge-error", type=float, default=5e-4,
-                   help="[m] σ of every hinge coordinate's error of the simulated machine")
-    p.add_argument("--encoder-offset", type=float, default=5e-4,
-                   help="[m] σ of each encoder's zero offset of the simulated machine")
+    p.add_argument("--hinge-error", type=float, default=None,
+                   help="[m] σ of every hinge coordinate's error of the simulated machine "
+                        "(default 5e-4)")
+    p.add_argument("--encoder-offset", type=float, default=None,
+                   help="[m] σ of each encoder's zero offset of the simulated machine "
+                        "(default 5e-4)")
     p.add_argument("--machine-seed", type=int, default=7, help="which simulated machine")
     p.add_argument("--poses", type=int, default=60, help="poses of the campaign (>= 7)")
     p.add_argument("--design", default="greedy", choices=("greedy", "random"),

@@ -209,3 +209,26 @@ def test_the_cli_refuses_bad_cluster_arguments(tmp_path, capsys, argv, match):
 def test_run_refuses_bad_worker_counts(tmp_path):
     with pytest.raises(StudyError, match="workers = 0 must be an integer >= 1"):
         study.run(grid(d=[0.4]), tmp_path, workers=0)
+
+
+def test_a_monte_carlo_over_machines_runs_each_controller_at_each_calibration():
+    """`calibrations = [0, 60]`: every machine (a sample) runs each controller believing the
+    drawing and calibrated; the arms are named apart and their run ids differ; a Monte Carlo
+    over machines needs nothing else varied; bad campaign sizes are one line."""
+    raw = {"study": {"kind": "monte_carlo", "controllers": ["adrc", "robust"],
+                     "calibrations": [0, 60], "samples": 3, "seed": 1, "duration": 1.5,
+                     "sensing": "encoders", "control_rate": 2000.0,
+                     "plant.hinge_error": 5e-4, "plant.encoder_offset": 5e-4}}
+    spec = StudySpec.from_dict(raw)
+    assert spec.arms == ("adrc", "adrc+cal60", "robust", "robust+cal60")
+    runs = spec.runs()
+    assert len(runs) == 12 and len({r.run_id for r in runs}) == 12
+    assert {r.arm for r in runs} == set(spec.arms)
+    assert len({r.plant["seed"] for r in runs}) == 3  # a machine per sample, shared by arms
+    assert runs[1].job()["calibration"] == 60 and runs[0].job()["calibration"] == 0
+    for bad in ([-1], [60, 60], ["60"], []):
+        with pytest.raises(ConfigurationError, match="calibrations = .* must list distinct"):
+            StudySpec.from_dict({"study": dict(raw["study"], calibrations=bad)})
+    with pytest.raises(ConfigurationError, match="needs names to vary"):
+        StudySpec.from_dict({"study": {k: v for k, v in raw["study"].items()
+                                       if not k.startswith("plant.")}})

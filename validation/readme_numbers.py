@@ -23,6 +23,10 @@ AD_BEGIN, AD_END = "<!-- adrc:begin (validation/readme_numbers.py) -->", "<!-- a
 ADRC_DOC = README.parent / "docs" / "adrc.md"
 CR_BEGIN, CR_END = "<!-- crushing:begin (validation/readme_numbers.py) -->", "<!-- crushing:end -->"
 CRUSHING_DOC = README.parent / "docs" / "crushing.md"
+CA_BEGIN = "<!-- calibration:begin (validation/readme_numbers.py) -->"
+CA_END = "<!-- calibration:end -->"
+CALIBRATION_DOC = README.parent / "docs" / "calibration.md"
+TI_BEGIN, TI_END = "<!-- times:begin (validation/readme_numbers.py) -->", "<!-- times:end -->"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -518,11 +522,88 @@ def render_crushing(results: Path = RESULTS) -> str:
         CR_END])
 
 
+def _pose(values, digits: int = 2) -> str:
+    """Six pose errors [m, rad] as "x 1.2, y …, γ … µm / µrad"."""
+    names = ("x", "y", "z", "α", "β", "γ")
+    vals = values.values() if isinstance(values, dict) else values
+    return ", ".join(f"{n} {1e6 * v:.{digits}g}" for n, v in zip(names, vals))
+
+
+def render_calibration(results: Path = RESULTS) -> str:
+    """The calibration block (README and docs/calibration.md): the designs from
+    calibration.json, the controllers on the result from the calibration study."""
+    import pandas as pd
+
+    cal = _load(results, "calibration")
+    g, r = cal["designs"]["greedy"], cal["designs"]["random"]
+    f = pd.read_parquet(results / "studies" / "calibration" / "runs.parquet")
+    ok = f[f["status"] == "ok"]
+
+    def arm(name: str) -> str:
+        sub = ok[ok["controller"] == name]
+        med = [float(sub[f"rms_{d}"].median()) for d in DOF]
+        worst = [float(sub[f"rms_{d}"].max()) for d in DOF]
+        return f"median {_pose(med)}, worst {_pose(worst)}"
+
+    n = int(f["controller"].value_counts().iloc[0])
+    return "\n".join([
+        CA_BEGIN,
+        f"- **The pose the calibrated geometry computes** (`python validation/"
+        f"calibration_report.py`: {cal['machines']} machines with σ = "
+        f"{1e3 * cal['hinge_error_m']:g} mm hinge errors and {1e3 * cal['encoder_offset_m']:g} "
+        f"mm encoder offsets, {cal['poses']} poses, instrument {1e6 * cal['pose_noise'][0]:g} µm"
+        f" / {1e6 * cal['pose_noise'][1]:g} µrad, 1 µm encoders; RMS along the gyration in µm "
+        f"and µrad): designed poses median {_pose(g['pose_error_rms_median'])}, worst "
+        f"{_pose(g['pose_error_rms_max'])} ({g['machines_within_target']} of {cal['machines']} "
+        f"machines within 5 µm / 5 µrad in every coordinate); random poses of the same count "
+        f"median {_pose(r['pose_error_rms_median'])}, worst {_pose(r['pose_error_rms_max'])} "
+        f"({r['machines_within_target']} within); the drawing's geometry on these machines "
+        f"median {_pose(g['nominal_pose_error_rms_median'], 3)}. Over random workspace poses "
+        f"the designed campaign gives median {_pose(g['workspace_pose_error_rms_median'])}.",
+        f"- **The parameters**: hinge coordinates {1e6 * g['hinge_error_rms_median_m']:.0f} µm "
+        f"and encoder offsets {1e6 * g['encoder_offset_error_rms_median_m']:.0f} µm RMS from the "
+        f"truth (median), the well-identified combinations to "
+        f"{1e6 * g['well_identified_error_rms_median_m']:.2g} µm; condition number "
+        f"{g['condition_number_median']:.0f} (a hinge moved along its leg looks like an encoder "
+        f"offset). A 60-pose calibration takes {g['seconds_median']:.1f} s (design and fit; at "
+        f"most {g['seconds_max']:.1f} s).",
+        f"- **The controllers on the result** (`crusher-pin study calibration`: {n} machines, "
+        f"`disturbed`, 2 kHz, 1 µm encoders, one sample of delay, 3 s, RMS over t ≥ 1 s, the "
+        f"true pose against the reference): ADRC believing the drawing {arm('adrc')}; "
+        f"calibrated by 60 poses {arm('adrc+cal60')}. The paper's robust law, drawing "
+        f"{arm('robust')}; calibrated {arm('robust+cal60')} (what is left is its own sampling "
+        f"at 2 kHz, as on the drawn machine).",
+        CA_END])
+
+
+def render_times(results: Path = RESULTS) -> str:
+    """How long the README's commands take (command_times.json)."""
+    t = _load(results, "command_times")
+    s = t["seconds"]
+
+    def both(name: str, minutes: bool = False) -> str:
+        idle, loaded = s[name]["idle"], s[name]["loaded"]
+        if minutes:
+            return f"{idle / 60:.1f} min idle, {loaded / 60:.1f} min loaded"
+        return f"{idle:.0f} s idle, {loaded:.0f} s loaded"
+
+    return "\n".join([
+        TI_BEGIN,
+        f"On a {t['cores']}-core machine (`python validation/command_times.py`; loaded = "
+        f"{t['load']}): the install {both('install')}, `crusher-pin reproduce` "
+        f"{both('reproduce')}, the tests {both('tests', True)}; a 20 s ADRC run on encoders "
+        f"{both('adrc_encoders_20s')} ({t['adrc_over_robust']['idle']:g}× and "
+        f"{t['adrc_over_robust']['loaded']:g}× the continuous robust run).",
+        TI_END])
+
+
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
-          (CR_BEGIN, CR_END, render_crushing))
+          (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
+          (TI_BEGIN, TI_END, render_times))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
-              (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing))
+              (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),
+              (CALIBRATION_DOC, CA_BEGIN, CA_END, render_calibration))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

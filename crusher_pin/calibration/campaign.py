@@ -71,7 +71,7 @@ class Campaign:
             if not np.all(np.isfinite(arr)):
                 bad = np.argwhere(~np.isfinite(arr))[0]
                 raise ConfigurationError(f"campaign {name}[{bad[0]}, {bad[1]}] = "
-                                         f"{arr[tuple(bad)]!r} is not finite")
+                                         f"{float(arr[tuple(bad)])!r} is not finite")
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "pose_noise", check_noise(self.pose_noise))
         if not (math.isfinite(self.reading_noise) and self.reading_noise > 0):

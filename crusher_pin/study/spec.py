@@ -282,8 +282,13 @@ class StudySpec:
             raise ConfigurationError(f"{where}: [vary] must be a table of names, got "
                                      f"{type(vary_table).__name__} {vary_table!r:.60}")
         vary = {n: _variable(n, v, kind, where) for n, v in vary_table.items()}
-        if kind in ("grid", "monte_carlo", "sobol") and not vary:
-            raise ConfigurationError(f"{where}: kind {kind!r} needs names to vary in [vary]")
+        per_sample = any(study.get(f"plant.{n}") for n in ("hinge_error", "encoder_offset"))
+        if kind in ("grid", "sobol") and not vary or kind == "monte_carlo" and not (
+                vary or per_sample):  # a Monte Carlo over machines may vary nothing else
+            raise ConfigurationError(f"{where}: kind {kind!r} needs names to vary in [vary]"
+                                     + (" (or, a Monte Carlo over machines, a fixed "
+                                        "plant.hinge_error or plant.encoder_offset)"
+                                        if kind == "monte_carlo" else ""))
         clash = sorted(set(vary) & set(study))
         if clash:
             raise ConfigurationError(f"{where}: {', '.join(clash)} both fixed and varied")
