@@ -19,7 +19,9 @@ Public surface::
     crusher_pin.LagrangeModel(c.params)    # the paper's hand-derived dynamics
     crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
     crusher_pin.simulate(...)              # closed-loop simulation -> SimulationResult
-    crusher_pin.Controller                 # the base class of every control law
+    crusher_pin.Controller                 # the base class of every control law (your own too)
+    crusher_pin.controller_model(scenario, params)  # the model a scenario's controllers hold
+    crusher_pin.calibration.calibrate(...) # kinematic calibration of a machine as built
     crusher_pin.MujocoPlant, simulate_mujoco   # the same machine in MuJoCo (needs mujoco)
     crusher_pin.CrusherViewer              # Meshcat (needs meshcat)
     crusher_pin.study.run(spec, out)       # many runs on Dask
@@ -54,13 +56,14 @@ from .machine.model import Crusher, build, load, load_closed_chain
 from .machine.parameters import CrusherParameters, default_parameters
 from .machine.robot import robot
 from .sim.result import SimulationResult
-from .sim.simulation import SimulationConfig, simulate
+from .sim.simulation import SimulationConfig, controller_model, simulate
 
 #: names whose modules need an optional dependency: imported on first use
 _LAZY = {"MujocoPlant": "crusher_pin.sim.mujoco_plant",
          "simulate_mujoco": "crusher_pin.sim.mujoco_plant",
          "CrusherViewer": "crusher_pin.view.viewer",
-         "study": "crusher_pin.study"}
+         "study": "crusher_pin.study",
+         "calibration": "crusher_pin.calibration"}
 
 
 def __getattr__(name: str):
@@ -68,7 +71,7 @@ def __getattr__(name: str):
     if name not in _LAZY:
         raise AttributeError(f"module 'crusher_pin' has no attribute {name!r}")
     module = _importlib.import_module(_LAZY[name])
-    value = module if name == "study" else getattr(module, name)
+    value = module if name in ("study", "calibration") else getattr(module, name)
     globals()[name] = value
     return value
 
@@ -103,6 +106,7 @@ __all__ = [
     "__version__",
     "backend",
     "build",
+    "controller_model",
     "default_parameters",
     "load",
     "load_closed_chain",

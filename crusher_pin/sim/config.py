@@ -13,6 +13,7 @@ import dataclasses
 import math
 import numbers
 import os
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +73,18 @@ def _boolean(name: str, value: object) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise ConfigurationError(f"{name} = {value!r} must be true or false")
     return bool(value)
+
+
+LAW_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # "package.module:Class"
+
+
+def _controller(value: object) -> str:
+    """A built-in law's name or a law's import path "module:Class" (checked when built)."""
+    if isinstance(value, str) and (value in CONTROLLERS or LAW_PATH.match(value)):
+        return value
+    raise ConfigurationError(f"unknown controller {value!r} (choose from "
+                             f"{', '.join(CONTROLLERS)}, or give a law's import path "
+                             f"\"module:Class\")")
 
 
 def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:
@@ -151,7 +164,7 @@ class SimulationConfig:
     backend: str = "auto"  # "numpy": the pure-Python path (controller model, law, stage kernel)
 
     def __post_init__(self) -> None:
-        self.controller = _choice("controller", self.controller, CONTROLLERS)
+        self.controller = _controller(self.controller)
         self.scenario = _choice("scenario", self.scenario, SCENARIOS)
         self.integrator = _choice("integrator", self.integrator, INTEGRATORS)
         self.backend = _choice("backend", self.backend, BACKENDS)

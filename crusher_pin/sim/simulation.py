@@ -35,6 +35,7 @@ from ..control.laws import (
     Controller,
     RobustController,
 )
+from ..control.laws.custom import build_law, check_law, law_path
 from ..control.trajectory import PrecessionTrajectory
 from ..errors import ConfigurationError, ConvergenceError, CrusherError, WorkspaceError
 from ..machine import kinematics
@@ -58,10 +59,23 @@ __all__ = ["CONTROLLERS", "DEFAULT_TOLERANCE", "SCENARIOS", "SimulationConfig", 
 HELD_STEP = 1e-3  # [s] the longest plant step under held forces (validation/step_convergence.py)
 RK4_STABILITY = 2.785  # RK4's stability limit on the negative real axis, h·|λ|
 
+def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
+    """The Lagrange model a run's controller holds: ``params`` with the factors of the
+    config's (or the named scenario's) model on the mantle and the legs (``uncertain`` and
+    ``disturbed``: 0.8 × the mantle, no legs). Build your own law on it to run it as the
+    built-ins run: ``MyLaw(cp.controller_model("disturbed", params))``."""
+    if isinstance(config, str):
+        config = resolve_config(scenario=config)
+    return LagrangeModel(params.scaled(mantle=config.mantle_factor, legs=config.leg_factor),
+                         backend="numpy" if config.backend == "numpy" else "auto")
+
+
 def make_controller(config: SimulationConfig, params) -> Controller:
-    """The configured controller with its (possibly wrong) Lagrange model."""
-    model = LagrangeModel(params.scaled(mantle=config.mantle_factor, legs=config.leg_factor),
-                          backend="numpy" if config.backend == "numpy" else "auto")
+    """The configured controller with its (possibly wrong) Lagrange model: a built-in by name,
+    or a law by import path, both built as ``cls(model, **config.gains)``."""
+    model = controller_model(config, params)
+    if config.controller not in CONTROLLERS:
+        return build_law(config.controller, model, config.gains)
     cls = {"ctc": ComputedTorqueController, "robust": RobustController,
            "adrc": ADRCController}[config.controller]
     try:
@@ -98,14 +112,18 @@ class _Progress:
             print("\r" + text + " " * 40 if self.tty else text, file=sys.stderr)
 
 
-def simulate(controller: str | None = None, scenario: str | None = None,
+def simulate(controller: str | Controller | type | None = None, scenario: str | None = None,
              duration: float | None = None, dt: float | None = None, *,
              config: str | Path | SimulationConfig | None = None, crusher=None,
              model_params=None, progress: bool = False, **settings) -> SimulationResult:
     """Run the closed loop and return a :class:`SimulationResult`.
 
     Defaults: the robust controller, the ``disturbed`` scenario, 20 s recorded
-    every dt = 5 ms, integrated by ``imex3`` with error control. ``settings``
+    every dt = 5 ms, integrated by ``imex3`` with error control. ``controller`` is a built-in
+    law's name ("ctc", "robust", "adrc"), a law's import path ("package.module:Class"), a
+    :class:`~crusher_pin.Controller` subclass (both built as the built-ins are, on
+    :func:`controller_model` with ``gains``) or an instance, run as it is (its own model; the
+    scenario's model factors do not apply to it). ``settings``
     are further :class:`SimulationConfig` fields;
     ``config`` may be a TOML file or a config, which explicit arguments override.
     ``crusher`` is the plant (default: the repository's URDF); ``model_params`` the
@@ -114,11 +132,18 @@ def simulate(controller: str | None = None, scenario: str | None = None,
     """
     from ..machine.model import load
 
+    instance = None
+    if isinstance(controller, type) and issubclass(controller, Controller):
+        controller = law_path(controller)
+    elif controller is not None and not isinstance(controller, str):
+        # the config's label of a law run as it is (a class defined in a function has no
+        # import path: its label drops the "<locals>." of its qualified name)
+        instance, controller = controller, law_path(type(controller)).replace("<locals>.", "")
     given = {k: v for k, v in (("controller", controller), ("scenario", scenario),
                                ("duration", duration), ("dt", dt)) if v is not None}
     cfg = resolve_config(config, **given, **settings)
     c = crusher or load(with_visuals=False)
-    traj, ctrl = reference_and_controller(cfg, c, model_params)
+    traj, ctrl = reference_and_controller(cfg, c, model_params, instance)
     digital = (None if cfg.control_rate is None
                else make_digital_controller(cfg, c, traj, ctrl, model_params))
     try:
@@ -148,13 +173,19 @@ def resolve_config(config: str | Path | SimulationConfig | None = None,
     return SimulationConfig(**settings)
 
 
-def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None):
+def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None,
+                             instance: Controller | None = None):
     """(trajectory, controller) of a run on ``crusher``: both from the parameters the
     controller believes (``model_params``, default the plant's), the forces saturated at the
-    effort limit when the config asks."""
+    effort limit when the config asks; ``instance`` a law to run as it is. A law from outside
+    is checked at the start (six finite forces) and reset."""
     believed = crusher.params if model_params is None else model_params
     traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed)
-    ctrl = make_controller(cfg, believed)
+    ctrl = instance if instance is not None else make_controller(cfg, believed)
+    if cfg.controller not in CONTROLLERS:
+        X0 = np.asarray(cfg.X0 if cfg.X0 is not None else crusher.params.home_pose, float)
+        check_law(ctrl, X0, traj(0.0))
+        ctrl.reset()
     if cfg.actuator_limits:
         ctrl.limit_forces(crusher.params.effort_limit)
     return traj, ctrl
@@ -379,7 +410,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     bar.close()
     Xr, Xdr, _ = traj(t_rec)
     meta = dataclasses.asdict(cfg)
-    meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit)
+    meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit,
+                law_name=getattr(ctrl, "name", type(ctrl).__name__),
+                law_class=law_path(type(ctrl)))
     meta.update(wall_time=wall, plant_evaluations=system.plant.evaluations,
                 newton_iterations=system.newton_iterations, implicit_solves=system.implicit_solves,
                 held_steps=None if held is None else held.steps,

@@ -43,8 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.laws.custom import law_identity
 from ..errors import ConfigurationError
-from ..sim.config import CONTROLLERS, SimulationConfig
+from ..sim.config import CONTROLLERS, LAW_PATH, SimulationConfig
 from .names import DOFS, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
@@ -135,6 +136,8 @@ class Run:
                 "keep_series": bool(self.keep_series), "identity": identity()}
         if self.calibration:
             what["calibration"] = int(self.calibration)
+        if self.controller not in CONTROLLERS:  # a law from outside: its class and source
+            what["law"] = law_identity(self.controller)
         text = json.dumps(what, sort_keys=True, default=_canonical)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -185,6 +188,8 @@ class StudySpec:
     #: campaign sizes the controllers run with (0: the drawing's geometry; N: the geometry a
     #: simulated campaign of N poses identified on each run's plant, crusher_pin.calibration)
     calibrations: tuple[int, ...] = (0,)
+    #: the keyword arguments of the laws given by import path, by path
+    law_gains: dict = field(default_factory=dict)
 
     @property
     def arms(self) -> tuple[str, ...]:
@@ -224,11 +229,23 @@ class StudySpec:
         if kind not in KINDS:
             raise ConfigurationError(f"{where}: kind = {kind!r} must be one of {', '.join(KINDS)}")
         controllers = study.pop("controllers", ["robust"])
-        if isinstance(controllers, str):
+        if isinstance(controllers, (str, dict)):
             controllers = [controllers]
-        if not controllers or any(c not in CONTROLLERS for c in controllers):
-            raise ConfigurationError(f"{where}: controllers = {controllers!r} must list some of "
-                                     f"{', '.join(CONTROLLERS)}")
+        law_gains = {}
+        names = []
+        for entry in controllers if isinstance(controllers, list) else [None]:
+            if isinstance(entry, dict):  # { law = "module:Class", <its keyword arguments> }
+                kwargs = dict(entry)
+                entry = kwargs.pop("law", None)
+                if isinstance(entry, str):
+                    law_gains[entry] = kwargs
+            if not isinstance(entry, str) or not (entry in CONTROLLERS or LAW_PATH.match(entry)):
+                raise ConfigurationError(
+                    f"{where}: controllers = {controllers!r} must list some of "
+                    f"{', '.join(CONTROLLERS)} or laws by import path (\"module:Class\", or "
+                    f"{{ law = \"module:Class\", <keyword arguments> }})")
+            names.append(entry)
+        controllers = names
         calibrations = study.pop("calibrations", [0])
         if not isinstance(calibrations, list) or not calibrations or any(
                 isinstance(n, bool) or not isinstance(n, numbers.Integral)
@@ -306,7 +323,7 @@ class StudySpec:
                    description=description, thresholds=thresholds,
                    thresholds_source=thresholds_source, t_from=float(t_from),
                    report=report, outputs=tuple(outputs), listed=list(listed), source=source,
-                   calibrations=tuple(int(n) for n in calibrations))
+                   calibrations=tuple(int(n) for n in calibrations), law_gains=law_gains)
         spec.runs()  # every setting checked now, before any work
         return spec
 
@@ -366,6 +383,8 @@ class StudySpec:
                 controllers, label = self.controllers, ""
             for c, n_cal in ((c, n) for c in controllers for n in self.calibrations):
                 settings = {n: v for n, v in self.fixed.items() if not n.startswith("plant.")}
+                if c in self.law_gains:
+                    settings["gains"] = dict(self.law_gains[c])
                 plant = {}
                 for name, value in {**self.fixed, **point}.items():
                     if name.startswith("plant."):

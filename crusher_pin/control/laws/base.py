@@ -46,14 +46,35 @@ def positive(value: object, name: str) -> float:
 
 
 class Controller(ABC):
-    """A task-space controller: ``controller(t, X, Xd, reference) -> tau`` [N].
+    """A task-space control law: ``controller(t, X, Xd, reference) -> tau`` [N].
 
-    Every controller also gives its force's derivative with respect to the
-    measured state (:meth:`linearize`), so a stiff-aware integrator can treat
-    its feedback implicitly without knowing which law it is.
+    Write your own by subclassing it (docs/controllers.md)::
+
+        class MyLaw(cp.Controller):
+            name = "my_law"
+            def __init__(self, model, kp=100.0):      # model: the controller's LagrangeModel
+                super().__init__(model)
+                self.kp = kp
+            def task_force(self, t, X, Xd, ref):      # ref = (X_d, Ẋ_d, Ẍ_d)
+                M, cXd, G, J = self.model.terms(X, Xd)
+                return M @ (ref[2] + self.kp * (ref[0] - X)) + cXd + G, J
+
+    A law receives the time t [s], the pose X and its rate Ẋ as the controller knows them
+    (exact, or estimated on encoders: base frame, m and rad, Ẋ the time derivative of X) and
+    the reference; it returns the task-space force F [N, N·m] on X and the model's leg
+    Jacobian J, and the actuators get τ = J⁻ᵀ·F [N]. A law with
+    ``uses_disturbance_estimate = True`` gets the observer's estimate f̂ [m/s², rad/s²] as a
+    fifth argument on the digital chain. ``task_linearization`` (the derivatives of F with
+    respect to X and Ẋ, for the implicit engine) is optional: without it they are taken by
+    central finite differences of ``task_force`` (12 more evaluations, said once per class).
+    ``reset()`` is called before every run. ``self.model`` is the controller's Lagrange model
+    (``self.model.params`` its parameters, ``terms``, ``jacobian``, ``mass_matrix``…).
     """
 
     name = "controller"
+    #: [m, rad] and [m/s, rad/s] the finite-difference steps of the default linearization
+    FD_STEP = (1e-6, 1e-5)
+    _said_fd: set = set()
 
     def __init__(self, model: LagrangeModel | CrusherParameters) -> None:
         self.model = model if isinstance(model, LagrangeModel) else LagrangeModel(model)
@@ -104,14 +125,37 @@ class Controller(ABC):
     def task_force(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
         """(F, J): the task-space force F [N, N·m] and the model's leg Jacobian at X."""
 
-    @abstractmethod
     def task_linearization(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference):
         """(F, J, ∂F/∂X, ∂F/∂Ẋ) with the derivatives of the feedback terms (6, 6).
 
-        The model terms M̂, Ĉ, Ĝ and J are held at their values: their own
-        dependence on the state is slow next to the feedback gains, and leaving
-        it out only slows an iterative solver down, never changes its answer.
+        The built-in laws hold the model terms M̂, Ĉ, Ĝ and J at their values: their own
+        dependence on the state is slow next to the feedback gains, and leaving it out only
+        slows an iterative solver down, never changes its answer. This default, for a law
+        that gives none, takes central finite differences of :meth:`task_force`.
         """
+        cls = type(self)
+        if cls not in Controller._said_fd:
+            Controller._said_fd.add(cls)
+            import warnings
+
+            warnings.warn(f"{cls.__module__}.{cls.__qualname__} gives no task_linearization: "
+                          f"the implicit engine takes its derivatives by finite differences",
+                          UserWarning, stacklevel=3)
+        F, J = self.task_force(t, X, Xd, ref)
+        hx, hv = self.FD_STEP
+        dX, dXd = np.empty((6, 6)), np.empty((6, 6))
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = hx
+            dX[:, k] = (self.task_force(t, X + e, Xd, ref)[0]
+                        - self.task_force(t, X - e, Xd, ref)[0]) / (2 * hx)
+            e[k] = hv
+            dXd[:, k] = (self.task_force(t, X, Xd + e, ref)[0]
+                         - self.task_force(t, X, Xd - e, ref)[0]) / (2 * hv)
+        return F, J, dX, dXd
+
+    def reset(self) -> None:  # noqa: B027 - optional: most laws hold no state
+        """Forget any state of the law (called before every run); the built-ins hold none."""
 
     def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray, ref: Reference) -> np.ndarray:
         """Actuator forces τ = J⁻ᵀ·F [N]."""
