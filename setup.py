@@ -11,7 +11,8 @@ from setuptools.command.build_ext import build_ext
 from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
-MACHINE = ("robotic_crusher.urdf", "robotic_crusher.xml", "README.md", "meshes/mantle.obj",
+MACHINE = ("robotic_crusher.urdf", "robotic_crusher.xml", "robotic_crusher_drake.urdf",
+           "README.md", "meshes/mantle.obj",
            "meshes/concave.obj")  # urdf/ as python -m crusher_pin.urdf writes it
 
 

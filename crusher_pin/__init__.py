@@ -23,10 +23,11 @@ Public surface::
     crusher_pin.controller_model(scenario, params)  # the model a scenario's controllers hold
     crusher_pin.calibration.calibrate(...) # kinematic calibration of a machine as built
     crusher_pin.MujocoPlant, simulate_mujoco   # the same machine in MuJoCo (needs mujoco)
+    crusher_pin.DrakePlant, simulate_drake     # and in Drake (needs drake)
     crusher_pin.CrusherViewer              # Meshcat (needs meshcat)
     crusher_pin.study.run(spec, out)       # many runs on Dask
 
-Units are SI throughout (m, kg, kg·m², N, s, rad). MuJoCo, Meshcat and Dask are imported
+Units are SI throughout (m, kg, kg·m², N, s, rad). MuJoCo, Drake, Meshcat and Dask are imported
 only when a name that needs them is first used.
 
 Without the compiled twins (``crusher_pin._compiled``, built by ``pip install`` when a C
@@ -61,6 +62,8 @@ from .sim.simulation import SimulationConfig, controller_model, simulate
 #: names whose modules need an optional dependency: imported on first use
 _LAZY = {"MujocoPlant": "crusher_pin.sim.mujoco_plant",
          "simulate_mujoco": "crusher_pin.sim.mujoco_plant",
+         "DrakePlant": "crusher_pin.sim.drake_plant",
+         "simulate_drake": "crusher_pin.sim.drake_plant",
          "CrusherViewer": "crusher_pin.view.viewer",
          "study": "crusher_pin.study",
          "calibration": "crusher_pin.calibration"}

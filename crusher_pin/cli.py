@@ -385,16 +385,32 @@ def _view_warning(viewer) -> None:
 
 
 def _export(args) -> int:
+    from .machine.drake import DRAKE_NAME, export_drake
     from .machine.files import MJCF_NAME, URDF_NAME
     from .machine.mjcf import export_mjcf
     from .machine.urdf import export_urdf
 
     out = args.out
+    name, writer = {"mjcf": (MJCF_NAME, export_mjcf), "urdf": (URDF_NAME, export_urdf),
+                    "drake": (DRAKE_NAME, export_drake)}[args.format]
     if out.is_dir() or not out.suffix:  # a folder, existing or not: the model goes inside
-        out = io.output_folder(out) / (MJCF_NAME if args.format == "mjcf" else URDF_NAME)
-    written = (export_mjcf if args.format == "mjcf" else export_urdf)(out)
+        out = io.output_folder(out) / name
+    written = writer(out)
     for path in written:
         print(f"wrote {path}")
+    if args.format == "drake":
+        from .sim.drake_plant import DRAKE_MISSING, parse
+
+        try:
+            import pydrake  # noqa: F401
+        except ImportError:
+            print(f"checking it needs Drake: {DRAKE_MISSING.split(': ', 1)[1]}")
+            return 0
+        plant = parse(out)  # a refusal is one line
+        print(f"checked: Drake's parser loads it ({plant.num_bodies()} bodies, "
+              f"{plant.num_positions()} positions, {plant.num_constraints()} ball constraints, "
+              f"{plant.num_actuators()} actuators)")
+        return 0
     if args.format == "mjcf":
         try:
             import mujoco
@@ -539,8 +555,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="end the study when the cluster has had no worker this long (60)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_study)
-    p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo) or URDF")
-    p.add_argument("--format", choices=("mjcf", "urdf"), default="mjcf")
+    p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo), "
+                                      "URDF, or Drake's URDF")
+    p.add_argument("--format", choices=("mjcf", "urdf", "drake"), default="mjcf")
     p.add_argument("--out", type=Path, required=True,
                    help="the model file (.xml / .urdf), or a folder to write "
                         "robotic_crusher.xml / .urdf into; the meshes go into meshes/ beside it")

@@ -26,6 +26,7 @@ CRUSHING_DOC = README.parent / "docs" / "crushing.md"
 CA_BEGIN = "<!-- calibration:begin (validation/readme_numbers.py) -->"
 CA_END = "<!-- calibration:end -->"
 CALIBRATION_DOC = README.parent / "docs" / "calibration.md"
+DK_BEGIN, DK_END = "<!-- drake:begin (validation/readme_numbers.py) -->", "<!-- drake:end -->"
 TI_BEGIN, TI_END = "<!-- times:begin (validation/readme_numbers.py) -->", "<!-- times:end -->"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
@@ -576,6 +577,49 @@ def render_calibration(results: Path = RESULTS) -> str:
         CA_END])
 
 
+def render_drake(results: Path = RESULTS) -> str:
+    """The Drake cross-check's block (drake_crosscheck.json)."""
+    d = _load(results, "drake_crosscheck")
+    st, ac, cl = d["static"], d["accelerations"], d["closed_loop"]
+
+    def law(name: str) -> str:
+        c = cl[name]
+        h = c["largest_agreeing_step_s"]
+        if h is None:
+            tried = ", ".join(f"{1e6 * r['step_s']:g} µs" for r in c["rows"])
+            return f"{name.upper()} agrees at none of the steps tried ({tried})"
+        row = next(r for r in c["rows"] if r["step_s"] == h)
+        return (f"{name.upper()} within it up to {1e6 * h:g} µs (x {1e6 * row['rms'][0]:.3g} µm,"
+                f" α {1e6 * row['rms'][3]:.3g} µrad against Pinocchio's "
+                f"{1e6 * row['pinocchio_rms'][0]:.3g} µm, "
+                f"{1e6 * row['pinocchio_rms'][3]:.3g} µrad; {row['wall_s']:.1f} s for "
+                f"{c['duration_s']:g} s, ours {c['pinocchio_wall_s']:.2f} s)")
+
+    steps = "; ".join(f"h = {r['step_s']:g} s: {r['max_relative']:.1e}" for r in ac["rows"])
+    lines = [DK_BEGIN,
+             f"Measured by `python validation/drake_crosscheck.py` (Drake {d['drake']}; "
+             f"`validation/results/drake_crosscheck.md`):", "",
+             f"- **Static**: the forces `inverse_dynamics(X, 0, 0)` hold Drake's mantle at home "
+             f"and three other poses to {st['max_drift_m']:.1e} m and {st['max_drift_rad']:.1e} "
+             f"rad over {st['duration_s']:g} s at {1e6 * st['step_s']:g} µs steps; the ball "
+             f"constraints stay closed to {st['max_loop_gap_m']:.0e} m.",
+             f"- **Accelerations**, {ac['states']} random consistent states, the one-step "
+             f"velocity change of Drake's SAP plant against `Crusher.forward_dynamics` "
+             f"(largest relative difference): {steps}; extrapolated to h → 0 "
+             f"{ac['extrapolated']['max_relative']:.1e}. The difference does not shrink with "
+             f"the step and does not move with SAP's near-rigid threshold: a model difference "
+             f"of that size whose cause is not yet found (not the step, not the constraints' "
+             f"regularisation).",
+             f"- **Closed loop** (2 s `disturbed`, the controller evaluated at every SAP step, "
+             f"RMS over t ≥ 1 s against the Pinocchio plant with the engines' agreement "
+             f"criterion, 3 % + 1.5 µm / 2 µrad, forces 3 % + 10 N): {law('ctc')}; "
+             f"{law('robust')}."]
+    if "ctc_20s_wall_s" in d:
+        lines[-1] += (f" A 20 s CTC run on Drake at {1e6 * d['ctc_20s_step_s']:g} µs takes "
+                      f"{d['ctc_20s_wall_s']:.0f} s.")
+    return "\n".join(lines + [DK_END])
+
+
 def render_times(results: Path = RESULTS) -> str:
     """How long the README's commands take (command_times.json)."""
     t = _load(results, "command_times")
@@ -599,7 +643,7 @@ def render_times(results: Path = RESULTS) -> str:
 
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
-          (TI_BEGIN, TI_END, render_times))
+          (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),

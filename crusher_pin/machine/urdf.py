@@ -136,11 +136,14 @@ def generate_urdf(params: CrusherParameters) -> str:
 
 def generated_files(params: CrusherParameters | None = None) -> dict[str, str]:
     """Relative path -> text of every file the generator writes into ``urdf/``: the URDF, its
-    MuJoCo twin (:mod:`crusher_pin.machine.mjcf`) and their meshes."""
+    MuJoCo twin (:mod:`crusher_pin.machine.mjcf`), its Drake form
+    (:mod:`crusher_pin.machine.drake`) and their meshes."""
+    from .drake import DRAKE_NAME, generate_drake_urdf
     from .mjcf import MJCF_NAME, generate_mjcf
 
     params = params or default_parameters()
-    files = {URDF_NAME: generate_urdf(params), MJCF_NAME: generate_mjcf(params)}
+    files = {URDF_NAME: generate_urdf(params), MJCF_NAME: generate_mjcf(params),
+             DRAKE_NAME: generate_drake_urdf(params)}
     files.update({f"meshes/{k}": v for k, v in meshes(params).items()})
     return files
 

@@ -42,7 +42,8 @@ def model_digest() -> str:
 #: report, CLI option or scheduler tweak does not make every stored run stale)
 #: (paths below crusher_pin/; a trailing "/" is a whole sub-package)
 NOT_IN_ROWS = ("__init__.py", "__main__.py", "cli.py", "urdf.py", "view/", "reports/",
-               "machine/mjcf.py", "machine/robot.py", "sim/mujoco_plant.py", "study/__init__.py",
+               "machine/mjcf.py", "machine/drake.py", "machine/robot.py", "sim/mujoco_plant.py",
+               "sim/drake_plant.py", "study/__init__.py",
                "study/engine.py", "study/report.py", "study/spec.py", "study/store.py")
 
 
