@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .machine.files import REPO_DIR, is_checkout, machine_dir
-from .machine.urdf import stale_files, write
+from .machine.generated import stale_files, write
 
 
 def main(argv: list[str] | None = None) -> int:

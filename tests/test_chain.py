@@ -30,6 +30,49 @@ def test_the_closed_form_gains_put_all_three_error_poles_at_exp_minus_omega_T(om
     np.testing.assert_allclose(current_gains(omega_o, 1 / rate), eso.L)
 
 
+@pytest.mark.parametrize("harmonics", [[1], [1, 2]])
+def test_the_harmonic_eso_has_its_poles_at_exp_minus_omega_T_and_is_the_constant_one_without(
+        harmonics):
+    rate, omega_o, w = 2000.0, 4 * 2 * np.pi * 40, 2 * np.pi * 5.93
+    eso = ExtendedStateObserver(rate, omega_o, n=1, harmonics=harmonics, omega=w)
+    n = 3 + 2 * len(harmonics)
+    beta = np.exp(-omega_o / rate)
+    # the coefficients to the accuracy Ackermann's formula keeps: it solves with the
+    # observability matrix, cond 5e11 (one harmonic) and 4e15 (two) at 2 kHz
+    np.testing.assert_allclose(np.poly(eso.error_matrix), np.poly([beta] * n), rtol=0,
+                               atol=1e-9 if len(harmonics) == 1 else 1e-6)
+    from crusher_pin.control.chain.observer import harmonic_model, pole_placement
+
+    Phi, Gamma = harmonic_model(1 / rate, w, ())
+    constant = ExtendedStateObserver(rate, omega_o, n=1)
+    np.testing.assert_allclose(Phi, constant.Phi, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(Gamma, constant.Gamma, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(pole_placement(Phi, beta), constant.L, rtol=1e-12)
+
+
+def test_the_harmonic_eso_rejects_a_sinusoid_at_the_gyration_exactly():
+    """On ẍ = d₀ + A·sin(ωt + φ), sampled exactly, the harmonic model's estimate of the
+    disturbance converges to it to round-off; the constant model's lags it by ~10 %."""
+    rate, w = 2000.0, 2 * np.pi * 5.93
+    T, d0, A, ph = 1 / rate, 0.7, 3.0, 0.3
+
+    def x(t):
+        return d0 * t * t / 2 - (A / w**2) * (np.sin(w * t + ph) - np.sin(ph) - w * t * np.cos(ph))
+
+    harmonic = ExtendedStateObserver(rate, 1000.0, n=1, harmonics=[1], omega=w)
+    constant = ExtendedStateObserver(rate, 1000.0, n=1)
+    for eso in (harmonic, constant):
+        eso.reset(np.zeros(1))
+    err = {id(harmonic): [], id(constant): []}
+    for k in range(4000):
+        t = k * T
+        for eso in (harmonic, constant):
+            f = eso.update(np.array([x(t)]), np.zeros(1))[2][0]
+            err[id(eso)].append(abs(f - (d0 + A * np.sin(w * t + ph))))
+    assert max(err[id(harmonic)][-1000:]) < 1e-6
+    assert max(err[id(constant)][-1000:]) > 0.05 * A
+
+
 def test_the_discrete_eso_converges_with_its_designed_poles_on_a_known_double_integrator():
     T, omega_o = 1 / 2000, 1000.0
     eso = ExtendedStateObserver(1 / T, omega_o, n=1)
@@ -167,6 +210,11 @@ def test_the_robust_law_on_fine_encoders_at_50_khz_is_the_ideal_sampled_law(crus
     (dict(control_rate=1e12), r"control_rate = 1e\+12 Hz is above"),
     (dict(controller="adrc", control_rate=1e3, observer_bandwidth=500.0), "omega_o"),
     (dict(controller="pid"), r"unknown controller 'pid'"),
+    (dict(control_rate=1e3, observer_harmonics=[0]), r"observer_harmonics = \[0\] must list"),
+    (dict(control_rate=1e3, observer_harmonics=[1.5]), r"must list distinct whole numbers"),
+    (dict(control_rate=1e3, observer_harmonics=[1, 1]), r"must list distinct whole numbers"),
+    (dict(control_rate=1e3, observer_harmonics=[1], omega=0.0), r"need a gyration: omega = 0"),
+    (dict(observer_harmonics=[1]), r"observer_harmonics = \[1\] needs a control_rate"),
 ])
 def test_bad_chain_settings_are_refused_naming_the_value_and_the_rule(settings, match):
     with pytest.raises(ConfigurationError, match=match):

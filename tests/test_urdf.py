@@ -10,7 +10,7 @@ import pytest
 import yourdfpy
 
 from crusher_pin import urdf as command
-from crusher_pin.machine import urdf as gen
+from crusher_pin.machine import generated as gen
 from crusher_pin.machine.files import REPO_DIR, URDF_NAME
 from crusher_pin.machine.model import DEFAULT_URDF
 

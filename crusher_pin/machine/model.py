@@ -354,7 +354,8 @@ def load(path: str | Path | None = None, params: CrusherParameters | None = None
 def build(params: CrusherParameters) -> Crusher:
     """A crusher built in memory from parameters (no files, no visuals): what a study does to
     simulate a plant that differs from the nominal one (masses, hinge offsets...)."""
-    from .urdf import URDF_NAME, generate_urdf
+    from .files import URDF_NAME
+    from .urdf import generate_urdf
 
     chain = ClosedChainModel(Path(URDF_NAME), with_visuals=False, text=generate_urdf(params))
     return Crusher(chain, params)

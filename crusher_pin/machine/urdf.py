@@ -1,5 +1,5 @@
 """The crusher's closed-chain URDF, written from the parameters (with its meshes and, through
-:mod:`crusher_pin.machine.mjcf`, its MJCF twin: :func:`generated_files`).
+:mod:`crusher_pin.machine.mjcf`, its MJCF twin; the list of all: :mod:`.generated`).
 
 The URDF holds the spanning tree of urdf/README.md plus six top-level
 ``<loop_joint type="spherical">`` elements that close each leg on the mantle. The command
@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import URDF_NAME
 from .model_text import _f, _vec, hinge_angles, meshes, write_model
 from .parameters import CrusherParameters, default_parameters
 
@@ -134,44 +133,7 @@ def generate_urdf(params: CrusherParameters) -> str:
     return "\n".join(out) + "\n"
 
 
-def generated_files(params: CrusherParameters | None = None) -> dict[str, str]:
-    """Relative path -> text of every file the generator writes into ``urdf/``: the URDF, its
-    MuJoCo twin (:mod:`crusher_pin.machine.mjcf`), its Drake form
-    (:mod:`crusher_pin.machine.drake`) and their meshes."""
-    from .drake import DRAKE_NAME, generate_drake_urdf
-    from .mjcf import MJCF_NAME, generate_mjcf
-
-    params = params or default_parameters()
-    files = {URDF_NAME: generate_urdf(params), MJCF_NAME: generate_mjcf(params),
-             DRAKE_NAME: generate_drake_urdf(params)}
-    files.update({f"meshes/{k}": v for k, v in meshes(params).items()})
-    return files
-
-
 def export_urdf(path: str | Path, params: CrusherParameters | None = None) -> list[Path]:
     """Write the URDF to ``path`` and its meshes into ``meshes/`` beside it (atomically)."""
     params = params or default_parameters()
     return write_model(path, generate_urdf(params), meshes(params))
-
-
-def write(directory: Path, params: CrusherParameters | None = None) -> list[Path]:
-    """Write the URDF and its meshes into ``directory`` atomically; return the paths."""
-    written = []
-    for rel, text in generated_files(params).items():
-        path = directory / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-        written.append(path)
-    return written
-
-
-def stale_files(directory: Path, params: CrusherParameters | None = None) -> list[str]:
-    """Relative paths in ``directory`` that differ from what the generator writes."""
-    stale = []
-    for rel, text in generated_files(params).items():
-        path = directory / rel
-        if not path.is_file() or path.read_text() != text:
-            stale.append(rel)
-    return stale

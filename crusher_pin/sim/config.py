@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.chain.observer import check_harmonics
 from ..control.trajectory import TRAJECTORIES
 from ..errors import ConfigurationError
 from .closed_loop import BACKENDS
@@ -141,6 +142,9 @@ class SimulationConfig:
     encoder_resolution: float = 1e-6  # [m] quantum of a leg reading
     encoder_noise: float = 0.0  # [m] standard deviation of the readings' white noise
     noise_seed: int = 0  # seed of the encoder noise
+    #: multiples of the gyration frequency in the observer's disturbance model (None: the
+    #: constant model; e.g. [1]: a sinusoid at the gyration, control.chain.observer)
+    observer_harmonics: list | None = None
     observer_bandwidth: float | None = None  # [rad/s] ESO of ctc/robust on encoders (adrc:
     # its gain omega_o); None: 1000 rad/s
     actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
@@ -188,6 +192,11 @@ class SimulationConfig:
         self.theta = _number("theta", theta if self.theta is None else self.theta, "rad",
                              nonnegative=True)
         self.omega = _number("omega", omega if self.omega is None else self.omega, "rad/s")
+        harmonics = check_harmonics(self.observer_harmonics, self.omega)
+        self.observer_harmonics = list(harmonics) or None
+        if harmonics and self.control_rate is None:
+            raise ConfigurationError(f"observer_harmonics = {list(harmonics)} needs a "
+                                     f"control_rate [Hz]: the observer is discrete")
         for name in ("mantle_factor", "leg_factor", "disturbance_amplitude"):
             setattr(self, name, _number(name, getattr(self, name), nonnegative=True,
                                         optional=True))

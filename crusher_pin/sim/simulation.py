@@ -205,7 +205,9 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
     omega_o = getattr(controller, "omega_o", None) or cfg.observer_bandwidth \
         or DEFAULT_OBSERVER_BANDWIDTH
     needs_observer = cfg.sensing == "encoders" or cfg.controller == "adrc"
-    observer = ExtendedStateObserver(cfg.control_rate, omega_o) if needs_observer else None
+    observer = (ExtendedStateObserver(cfg.control_rate, omega_o,
+                                      harmonics=cfg.observer_harmonics or (), omega=cfg.omega)
+                if needs_observer else None)
     limit = crusher.params.effort_limit if cfg.actuator_limits else None
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              kinematics.geometry_from_params(believed),

@@ -18,9 +18,17 @@ three eigenvalues of (I − L·H)·Φ are put at β = exp(−ω_o·T), which giv
 
     L = (1 − β³,  3(1 − β)²(1 + β)/(2T),  (1 − β)³/T²)      (docs/adrc.md derives it).
 
+**A disturbance that turns with the gyration** (``harmonics``): the bed's load on the mantle
+is periodic at the gyration frequency ω, so f = d₀ + Σ_k h_k with ḋ₀ = 0 and
+ḧ_k = −(k·ω)²·h_k for each harmonic k (an internal model of the sinusoid: Pan & Wang 2016; the
+generalized ESO of Miklosovic & Gao). The state is (x, ẋ, d₀, h₁, ḣ₁, …); Φ and Γ are the
+exact zero-order-hold discretisation of its (A, B) (the matrix exponential of the augmented
+system), and L puts every eigenvalue of (I − L·H)·Φ at β = exp(−ω_o·T) by Ackermann's
+formula on (Φ, H·Φ). With no harmonics this is the constant model above, to round-off.
+
 References: Z. Gao, "Scaling and bandwidth-parameterization based controller tuning", ACC 2003;
 R. Miklosovic, A. Radke, Z. Gao, "Discrete implementation and generalization of the extended
-state observer", ACC 2006.
+state observer", ACC 2006; H. Pan, W. Wang, "Internal-model-based ADRC", (2016).
 """
 
 from __future__ import annotations
@@ -39,6 +47,37 @@ def transition(period: float) -> tuple[np.ndarray, np.ndarray]:
             np.array([0.5 * T * T, T, 0.0]))
 
 
+def harmonic_model(period: float, omega: float, harmonics=()) -> tuple[np.ndarray, np.ndarray]:
+    """(Φ (n, n), Γ (n,)) of x, ẋ, d₀ and (h_k, ḣ_k) per harmonic k of ``omega`` [rad/s],
+    ẍ = u + d₀ + Σ h_k, held over ``period`` [s]: the exact ZOH discretisation."""
+    from scipy.linalg import expm
+
+    n = 3 + 2 * len(harmonics)
+    A, B = np.zeros((n, n)), np.zeros(n)
+    A[0, 1], A[1, 2], B[1] = 1.0, 1.0, 1.0
+    for j, k in enumerate(harmonics):
+        i = 3 + 2 * j
+        A[1, i], A[i, i + 1], A[i + 1, i] = 1.0, 1.0, -(k * omega) ** 2
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n] = A * period, B * period
+    E = expm(M)
+    return E[:n, :n], E[:n, n]
+
+
+def pole_placement(Phi: np.ndarray, beta: float) -> np.ndarray:
+    """L with every eigenvalue of (I − L·H)·Φ = Φ − L·(H·Φ) at ``beta`` (H = (1, 0, …)):
+    Ackermann's formula for the observer of (Φ, C = H·Φ)."""
+    n = len(Phi)
+    C = Phi[0]
+    O = np.array([C @ np.linalg.matrix_power(Phi, k) for k in range(n)])
+    p = np.eye(n)
+    for _ in range(n):
+        p = p @ (Phi - beta * np.eye(n))
+    e = np.zeros(n)
+    e[-1] = 1.0
+    return p @ np.linalg.solve(O, e)
+
+
 def current_gains(omega_o: float, period: float) -> np.ndarray:
     """L (3,) of the current-form ESO with its three error poles at exp(−ω_o·T)."""
     T = float(period)
@@ -46,33 +85,66 @@ def current_gains(omega_o: float, period: float) -> np.ndarray:
     return np.array([1.0 - b**3, 1.5 * (1.0 - b) ** 2 * (1.0 + b) / T, (1.0 - b) ** 3 / T**2])
 
 
-class ExtendedStateObserver:
-    """A bank of ``n`` identical third-order current-form ESOs at ``rate`` [Hz].
+def check_harmonics(harmonics, omega: float | None) -> tuple[int, ...]:
+    """Harmonics of the gyration for the observer: distinct positive whole numbers, with a
+    gyration to be harmonics of (ω ≠ 0)."""
+    if harmonics is None:
+        return ()
+    if isinstance(harmonics, (int, float)) and not isinstance(harmonics, bool):
+        harmonics = [harmonics]
+    items = list(harmonics) if isinstance(harmonics, (list, tuple)) else None
+    if items is None or any(isinstance(k, bool) or not isinstance(k, (int, np.integer))
+                            or k < 1 for k in items) or len(set(items)) != len(items):
+        raise ConfigurationError(f"observer_harmonics = {harmonics!r} must list distinct whole "
+                                 f"numbers >= 1 (multiples of the gyration frequency)")
+    if items and not (omega is not None and math.isfinite(omega) and omega != 0.0):
+        raise ConfigurationError(f"observer_harmonics = {items!r} need a gyration: omega = "
+                                 f"{omega!r} rad/s has no frequency to be harmonics of")
+    return tuple(int(k) for k in items)
 
-    ``omega_o`` [rad/s] is the observer bandwidth. :meth:`update` takes the newest
-    measurement y_k (n,) [m or rad] and the known acceleration u_{k-1} (n,) that acted over
-    the last period, and returns (x̂, ẋ̂, f̂) [m, m/s, m/s² or rad, rad/s, rad/s²].
+
+class ExtendedStateObserver:
+    """A bank of ``n`` identical current-form ESOs at ``rate`` [Hz].
+
+    ``omega_o`` [rad/s] is the observer bandwidth; ``harmonics`` (multiples of the gyration
+    ``omega`` [rad/s]) add a sinusoidal part to the disturbance model (module docstring).
+    :meth:`update` takes the newest measurement y_k (n,) [m or rad] and the known
+    acceleration u_{k-1} (n,) that acted over the last period, and returns (x̂, ẋ̂, f̂)
+    [m, m/s, m/s² or rad, rad/s, rad/s²], f̂ = d̂₀ + Σ ĥ_k.
     """
 
-    def __init__(self, rate: float, omega_o: float, n: int = 6) -> None:
+    def __init__(self, rate: float, omega_o: float, n: int = 6, harmonics=(),
+                 omega: float | None = None) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ConfigurationError(f"observer rate = {rate!r} Hz must be finite and > 0")
         if not (math.isfinite(omega_o) and omega_o > 0):
             raise ConfigurationError(f"observer bandwidth omega_o = {omega_o!r} rad/s must be "
                                      f"finite and > 0")
         self.period, self.omega_o, self.n = 1.0 / float(rate), float(omega_o), int(n)
-        self.Phi, self.Gamma = transition(self.period)
-        self.L = current_gains(self.omega_o, self.period)
-        self.z = np.zeros((3, self.n))
+        self.harmonics = check_harmonics(harmonics, omega)
+        if self.harmonics:
+            self.Phi, self.Gamma = harmonic_model(self.period, float(omega), self.harmonics)
+            self.L = pole_placement(self.Phi, math.exp(-self.omega_o * self.period))
+        else:
+            self.Phi, self.Gamma = transition(self.period)
+            self.L = current_gains(self.omega_o, self.period)
+        self.size = len(self.Phi)
+        self._f = np.zeros(self.size)  # f̂ = d̂₀ + Σ ĥ_k: (x, ẋ, d₀, h₁, ḣ₁, h₂, ḣ₂, …)
+        self._f[2] = 1.0
+        self._f[3::2] = 1.0
+        self.z = np.zeros((self.size, self.n))
 
     @property
     def error_matrix(self) -> np.ndarray:
-        """(I − L·H)·Φ (3, 3): one period of the estimation error's dynamics."""
-        H = np.array([[1.0, 0.0, 0.0]])
-        return (np.eye(3) - np.outer(self.L, H)) @ self.Phi
+        """(I − L·H)·Φ: one period of the estimation error's dynamics."""
+        H = np.zeros(self.size)
+        H[0] = 1.0
+        return (np.eye(self.size) - np.outer(self.L, H)) @ self.Phi
 
     def reset(self, x0, xd0=None, f0=None) -> None:
-        """Start from the estimate (x0, ẋ0, f0) (rates and disturbance default to 0)."""
+        """Start from the estimate (x0, ẋ0, f0) (rates and disturbance default to 0; the
+        harmonics' states to 0)."""
+        self.z[:] = 0.0
         self.z[0] = x0
         self.z[1] = 0.0 if xd0 is None else xd0
         self.z[2] = 0.0 if f0 is None else f0
@@ -82,4 +154,4 @@ class ExtendedStateObserver:
         z = self.Phi @ self.z + np.outer(self.Gamma, u_prev)
         z += np.outer(self.L, np.asarray(y, dtype=float) - z[0])
         self.z = z
-        return z[0], z[1], z[2]
+        return z[0], z[1], (z[2] if not self.harmonics else self._f @ z)
