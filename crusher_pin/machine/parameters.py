@@ -226,7 +226,10 @@ class CrusherParameters:
                                       ("mantle_offsets_mm", "mantle_offsets", (6, 3)),
                                       ("encoder_offsets_mm", "encoder_offsets", (6,))):
                 if key in cal:
-                    arr = np.asarray(cal[key], dtype=float)
+                    try:
+                        arr = np.asarray(cal[key], dtype=float)
+                    except (TypeError, ValueError):
+                        arr = np.zeros(0)
                     if arr.shape != shape:
                         raise ParameterError(f"parameter file {path}: [calibration] {key} must "
                                              f"have shape {shape}, got {arr.shape}")
@@ -259,7 +262,7 @@ class CrusherParameters:
                 gravity=float(env["gravity_m_s2"]),
                 **visual,
             )
-        except (KeyError, IndexError, TypeError, ValueError) as exc:
+        except (KeyError, IndexError, TypeError) as exc:
             raise ParameterError(f"parameter file {path}: missing or malformed entry {exc}") from exc
 
     def replace(self, **changes: object) -> CrusherParameters:
