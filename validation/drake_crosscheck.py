@@ -132,10 +132,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--states", type=int, default=100)
     ap.add_argument("--duration", type=float, default=2.0)
     args = ap.parse_args(argv)
-    import pydrake
+    from importlib.metadata import version
 
     c = cp.load(with_visuals=False)
-    res = {"drake": getattr(pydrake, "__version__", "unknown"),
+    res = {"drake": version("drake"),
            "static": static_hold(c),
            "accelerations": accelerations(c, random_states(c, args.states, seed=3)),
            "closed_loop": closed_loop(c, args.duration)}

@@ -621,23 +621,26 @@ def render_drake(results: Path = RESULTS) -> str:
 
 
 def render_times(results: Path = RESULTS) -> str:
-    """How long the README's commands take (command_times.json)."""
+    """How long the README's commands take (command_times.json; what it measured)."""
     t = _load(results, "command_times")
     s = t["seconds"]
 
-    def both(name: str, minutes: bool = False) -> str:
+    def both(name: str) -> str:
         idle, loaded = s[name]["idle"], s[name]["loaded"]
-        if minutes:
+        if idle >= 120:
             return f"{idle / 60:.1f} min idle, {loaded / 60:.1f} min loaded"
         return f"{idle:.0f} s idle, {loaded:.0f} s loaded"
 
+    parts = [f"{what} {both(name)}" for name, what in (
+        ("install", "the install into a fresh virtual environment"),
+        ("reproduce", "`crusher-pin reproduce`"), ("tests", "the tests")) if name in s]
+    parts.append(f"a 20 s ADRC run on encoders {both('adrc_encoders_20s')} "
+                 f"({t['adrc_over_robust']['idle']:g}× and {t['adrc_over_robust']['loaded']:g}× "
+                 f"the continuous robust run)")
     return "\n".join([
         TI_BEGIN,
         f"On a {t['cores']}-core machine (`python validation/command_times.py`; loaded = "
-        f"{t['load']}): the install {both('install')}, `crusher-pin reproduce` "
-        f"{both('reproduce')}, the tests {both('tests', True)}; a 20 s ADRC run on encoders "
-        f"{both('adrc_encoders_20s')} ({t['adrc_over_robust']['idle']:g}× and "
-        f"{t['adrc_over_robust']['loaded']:g}× the continuous robust run).",
+        f"{t['load']}): " + "; ".join(parts) + ".",
         TI_END])
 
 
