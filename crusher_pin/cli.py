@@ -399,12 +399,12 @@ def _export(args) -> int:
     for path in written:
         print(f"wrote {path}")
     if args.format == "drake":
-        from .sim.drake_plant import DRAKE_MISSING, parse
+        from .sim.drake_plant import parse
 
         try:
             import pydrake  # noqa: F401
         except ImportError:
-            print(f"checking it needs Drake: {DRAKE_MISSING.split(': ', 1)[1]}")
+            print("checking it needs Drake: pip install -e \".[drake]\" (or pip install drake)")
             return 0
         plant = parse(out)  # a refusal is one line
         print(f"checked: Drake's parser loads it ({plant.num_bodies()} bodies, "
