@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from mujoco_crosscheck import random_states  # the same random consistent states
 
 import crusher_pin as cp
 from crusher_pin import io
@@ -56,18 +57,6 @@ def static_hold(c: cp.Crusher, h: float = 1e-4, duration: float = 1.0) -> dict:
             "max_drift_m": max(r["drift_m"] for r in rows),
             "max_drift_rad": max(r["drift_rad"] for r in rows),
             "max_loop_gap_m": max(r["loop_gap_m"] for r in rows)}
-
-
-def random_states(c: cp.Crusher, n: int, seed: int):
-    """``n`` (X, Ẋ, τ): workspace poses, rates up to 0.1 m/s and 0.5 rad/s, the forces of
-    accelerations up to 2 m/s² and 10 rad/s²."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for X in c.sample_poses(n, rng):
-        Xd = rng.uniform(-1, 1, 6) * [0.1, 0.1, 0.1, 0.5, 0.5, 0.5]
-        Xdd = rng.uniform(-1, 1, 6) * [2.0, 2.0, 2.0, 10.0, 10.0, 10.0]
-        out.append((X, Xd, c.inverse_dynamics(X, Xd, Xdd)))
-    return out
 
 
 def accelerations(c: cp.Crusher, states) -> dict:
