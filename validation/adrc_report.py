@@ -1,11 +1,15 @@
 """ADRC as a digital controller: the linear design check and the controller issue's targets.
 
-1. **Design** (what is proved, for the linearised machine): with scalar gains the same on every
+1. **Design** (a linear design check of the frozen, linearised machine, not a proof for the
+   nonlinear one): with scalar gains the same on every
    coordinate, the model's cancellation leaves Ẍ = K·u + f per coordinate in the eigenbasis of
    K = M⁻¹·M̂ (M the machine's task-space mass matrix, M̂ the controller's). Each eigenvalue κ
    gives one scalar loop: the exact ZOH plant, the current-form ESO, the law u = a₀ − f̂ and the
    delay line. Its spectral radius ρ < 1 is the linear loop's stability; the script reports ρ
-   at the machine's κ for each rate and the κ range where ρ < 1.
+   at the machine's κ for each rate and the κ range where ρ < 1; and the loop broken at the
+   command: phase margin, peak sensitivity Ms and delay margin, the phase margin with one
+   more sample of delay the observer does not know, and the slowest force lag that keeps the
+   loop stable; at 2 kHz, which gains keep PM >= 40° and Ms <= 1.6.
 2. **Targets** (measured): 20 s disturbed runs at 2 kHz, 1 µm encoders, one sample of delay —
    ADRC against the robust law and CTC at the same settings and the robust law in continuous
    time on the exact state; the cost of each run against the continuous one (same process).
@@ -29,6 +33,7 @@ from crusher_pin.control.laws.adrc import OMEGA_C, OMEGA_O
 RESULTS = Path(__file__).with_name("results")
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 RATES = (500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0)
+PM_MIN, MS_MAX = 40.0, 1.6  # [deg], [-] the margins a design should keep
 
 
 def loop_matrix(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
@@ -51,6 +56,93 @@ def loop_matrix(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
         return np.concatenate([[p1, v1], z1, [c_new], c[:-1]])
 
     return np.column_stack([step(e) for e in np.eye(n)])
+
+
+def open_loop(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
+              omega_o: float = OMEGA_O, extra_delay: int = 0, lag_hz: float | None = None):
+    """(A, B, C, D) of the scalar loop broken at the command: input w the command entering
+    the delay line, output y the command the controller computes; the loop closes with
+    w = y. The plant gets the command ``delay + extra_delay`` samples late, through a force
+    lag τ̇ = 2π·f_a·(τ_cmd − τ) (``lag_hz`` f_a, None: none), discretised exactly with the
+    plant; the observer knows only the ``delay`` and no lag."""
+    from scipy.linalg import expm
+
+    T = 1.0 / rate
+    Phi, Gamma = transition(T)
+    L = current_gains(omega_o, T)
+    kp, kd = omega_c**2, 2.0 * omega_c
+    q = delay + extra_delay + 1  # the commands c_k … c_{k−d−e}
+    if lag_hz is None:  # plant (p, v) under a held acceleration κ·a
+        Ap = np.array([[0.0, 1.0], [0.0, 0.0]])
+        Bp = np.array([0.0, kappa])
+    else:  # plant and lag (p, v, λ), λ̇ = ω_a·(a − λ)
+        wa = 2 * np.pi * lag_hz
+        Ap = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, kappa], [0.0, 0.0, -wa]])
+        Bp = np.array([0.0, 0.0, wa])
+    m = len(Ap)
+    M = np.zeros((m + 1, m + 1))
+    M[:m, :m], M[:m, m] = Ap * T, Bp * T
+    E = expm(M)
+    Pd, Gd = E[:m, :m], E[:m, m]
+    n = m + 3 + q
+
+    def step(s: np.ndarray, w: float):
+        x, z, c = s[:m], s[m:m + 3], s[m + 3:]
+        x1 = Pd @ x + Gd * c[-1]  # what acts on the plant: the oldest command
+        known = c[delay]  # what the observer believes acted
+        zbar = Phi @ z + Gamma * known
+        z1 = zbar + L * (x1[0] - zbar[0])
+        y = -kp * z1[0] - kd * z1[1] - z1[2]
+        return np.concatenate([x1, z1, [w], c[:-1]]), y
+
+    cols = [step(e, 0.0) for e in np.eye(n)]
+    A = np.column_stack([c[0] for c in cols])
+    Cm = np.array([c[1] for c in cols])
+    Bw, Dw = step(np.zeros(n), 1.0)
+    return A, Bw, Cm, Dw
+
+
+def margins(kappa: float, rate: float, delay: int, **kw) -> dict:
+    """Phase margin [deg], peak sensitivity Ms = max |1/(1 + L)| and delay margin [s] of the
+    loop of :func:`open_loop` (L = −G, G the frequency response from w to y on the unit
+    circle up to Nyquist), at its lowest gain crossover."""
+    A, B, C, D = open_loop(kappa, rate, delay, **kw)
+    theta = np.geomspace(1e-5, np.pi, 20000)
+    eye = np.eye(len(A))
+    G = np.array([C @ np.linalg.solve(np.exp(1j * t) * eye - A, B) + D for t in theta])
+    Lf = -G
+    mag = np.abs(Lf)
+    cross = np.flatnonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))
+    ms = float(np.max(1.0 / np.abs(1.0 + Lf)))
+    if not len(cross):
+        return {"phase_margin_deg": float("nan"), "delay_margin_s": float("nan"),
+                "crossover_hz": float("nan"), "ms": ms}
+    k = cross[0]
+    pm = 180.0 + np.degrees(np.angle(Lf[k]))
+    pm = (pm + 180.0) % 360.0 - 180.0
+    w_gc = theta[k] * rate
+    return {"phase_margin_deg": float(pm), "delay_margin_s": float(np.radians(pm) / w_gc),
+            "crossover_hz": float(w_gc / (2 * np.pi)), "ms": ms}
+
+
+def closed_radius(kappa: float, rate: float, delay: int, **kw) -> float:
+    """Spectral radius of the closed loop of :func:`open_loop` (w = y)."""
+    A, B, C, D = open_loop(kappa, rate, delay, **kw)
+    return float(np.abs(np.linalg.eigvals(A + np.outer(B, C) / (1.0 - D))).max())
+
+
+def min_lag_bandwidth(kappa: float, rate: float, delay: int, **kw) -> float:
+    """[Hz] the slowest force lag f_a that keeps the loop stable (bisection in log f_a)."""
+    lo, hi = 1.0, 1e5
+    if closed_radius(kappa, rate, delay, lag_hz=hi, **kw) >= 1.0:
+        return float("nan")
+    for _ in range(40):
+        mid = np.sqrt(lo * hi)
+        if closed_radius(kappa, rate, delay, lag_hz=mid, **kw) < 1.0:
+            hi = mid
+        else:
+            lo = mid
+    return float(hi)
 
 
 def radius(kappa: float, rate: float, delay: int) -> float:
@@ -94,13 +186,31 @@ def design(c: cp.Crusher, delay: int = 1) -> dict:
     for rate in RATES:
         lo, hi = kappa_range(rate, delay, around=float(kap.mean()))
         rho = [radius(k, rate, delay) for k in kap]
+        worst = min((margins(k, rate, delay) for k in kap),
+                    key=lambda m: (np.nan_to_num(m["phase_margin_deg"], nan=-1e9)))
         rows.append({"rate": rate, "rho_at_machine": rho, "stable_at_kappa_1": radius(
                          1.0, rate, delay) < 1.0,
                      "decay_rate": -rate * float(np.log(max(rho))),
                      "kappa_stable": [lo, hi],
-                     "eso_pole": float(np.exp(-OMEGA_O / rate))})
+                     "eso_pole": float(np.exp(-OMEGA_O / rate)),
+                     "margins": worst,  # the machine's κ with the smaller phase margin
+                     "phase_margin_extra_sample_deg": min(
+                         margins(k, rate, delay, extra_delay=1)["phase_margin_deg"]
+                         for k in kap),
+                     "min_lag_hz": max(min_lag_bandwidth(k, rate, delay) for k in kap)})
+    gains = []  # at 2 kHz: which (ω_c, ω_o/ω_c) meet PM >= 40° and Ms <= 1.6
+    for fc in (20.0, 30.0, 40.0, 60.0):
+        for ratio in (3.0, 4.0, 6.0):
+            m = [margins(k, 2000.0, delay, omega_c=2 * np.pi * fc,
+                         omega_o=ratio * 2 * np.pi * fc) for k in kap]
+            pm = min(x["phase_margin_deg"] for x in m)
+            ms = max(x["ms"] for x in m)
+            gains.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
+                          "phase_margin_deg": pm, "ms": ms,
+                          "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
     return {"omega_c": OMEGA_C, "omega_o": OMEGA_O, "delay": delay,
-            "machine_kappa": kap.tolist(), "rates": rows}
+            "machine_kappa": kap.tolist(), "rates": rows, "gains_2khz": gains,
+            "margin_spec": {"phase_margin_deg": PM_MIN, "ms": MS_MAX}}
 
 
 def targets(c: cp.Crusher, duration: float) -> dict:
@@ -145,8 +255,8 @@ def markdown(res: dict) -> str:
     d = res["design"]
     lines = ["# ADRC as a digital controller", "",
              "Written by `python validation/adrc_report.py`.", "",
-             f"## Design (linear, proved): ω_c = {d['omega_c']:.1f} rad/s, ω_o = {d['omega_o']:.1f} "
-             f"rad/s, delay {d['delay']} sample", "",
+             f"## Design (a linear design check, not a proof): ω_c = {d['omega_c']:.1f} rad/s, "
+             f"ω_o = {d['omega_o']:.1f} rad/s, delay {d['delay']} sample", "",
              f"Input-gain ratios of the machine (eigenvalues of M⁻¹·M̂ along the gyration, "
              f"`disturbed` model): κ = {d['machine_kappa'][0]:.3f} … {d['machine_kappa'][1]:.3f}.", "",
              "| rate [Hz] | ESO pole exp(−ω_o·T) | ρ at the machine's κ (min … max) | slowest decay "
@@ -157,6 +267,22 @@ def markdown(res: dict) -> str:
         lines.append(f"| {r['rate']:g} | {r['eso_pole']:.4f} | {min(r['rho_at_machine']):.4f} … "
                      f"{max(r['rho_at_machine']):.4f} | {r['decay_rate']:.3g} | [{lo:.3g}, "
                      f"{hi:.3g}] | {'yes' if r['stable_at_kappa_1'] else 'NO'} |")
+    lines += ["", "Margins of the loop broken at the command (the machine's κ with the smaller "
+              "phase margin; delay margin in ms; PM with one unknown extra sample; the slowest "
+              "stable force lag):", "",
+              "| rate [Hz] | PM [deg] | Ms | delay margin [ms] | crossover [Hz] | PM, +1 sample "
+              "[deg] | slowest force lag [Hz] |", "|---|---|---|---|---|---|---|"]
+    for r in d["rates"]:
+        m = r["margins"]
+        lines.append(f"| {r['rate']:g} | {m['phase_margin_deg']:.1f} | {m['ms']:.2f} | "
+                     f"{1e3 * m['delay_margin_s']:.2f} | {m['crossover_hz']:.1f} | "
+                     f"{r['phase_margin_extra_sample_deg']:.1f} | {r['min_lag_hz']:.0f} |")
+    lines += ["", "Gains at 2 kHz against PM >= 40° and Ms <= 1.6:", "",
+              "| ω_c [2π·Hz] | ω_o/ω_c | PM [deg] | Ms | meets |", "|---|---|---|---|---|"]
+    for g in d["gains_2khz"]:
+        lines.append(f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | "
+                     f"{g['phase_margin_deg']:.1f} | {g['ms']:.2f} | "
+                     f"{'yes' if g['meets'] else 'no'} |")
     lines += ["", "## Targets (measured): 20 s `disturbed`, 2 kHz, 1 µm encoders, one sample "
               "of delay", "",
               "| run | x [µm] | y | z | α [µrad] | β | γ | force range t ≥ 1 s [N] | peak whole run [N] "

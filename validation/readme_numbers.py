@@ -382,6 +382,24 @@ def _um(v: float, i: int) -> str:
     return f"{1e6 * v:.2g} {'µm' if i < 3 else 'µrad'}"
 
 
+def _margins(design: dict) -> str:
+    """The margins sentence of the ADRC block (adrc_report.json's design part)."""
+    if "gains_2khz" not in design:
+        return ""
+    r = {row["rate"]: row for row in design["rates"]}[2000.0]
+    m, spec = r["margins"], design["margin_spec"]
+    meet = [g for g in design["gains_2khz"] if g["meets"]]
+    fastest = max(meet, key=lambda g: (g["omega_c_hz"], -g["omega_o_over_omega_c"]))
+    return (f" Broken at the command, the 2 kHz loop has a phase margin of "
+            f"{m['phase_margin_deg']:.0f}°, Ms {m['ms']:.2f} and a delay margin of "
+            f"{1e3 * m['delay_margin_s']:.1f} ms (crossover {m['crossover_hz']:.0f} Hz); one "
+            f"more sample of delay the observer does not know leaves "
+            f"{r['phase_margin_extra_sample_deg']:.0f}°, and a force lag slower than "
+            f"{r['min_lag_hz']:.0f} Hz destabilises it. The gains meet PM ≥ "
+            f"{spec['phase_margin_deg']:g}° and Ms ≤ {spec['ms']:g} at 2 kHz up to ω_c = "
+            f"2π·{fastest['omega_c_hz']:g} rad/s (ω_o = {fastest['omega_o_over_omega_c']:g} ω_c).")
+
+
 def render_adrc(results: Path = RESULTS) -> str:
     """The real controller's block (README and docs/adrc.md): the controller issue's targets
     from adrc_report.json and the `implementation` study's answers from its runs.parquet."""
@@ -422,7 +440,7 @@ def render_adrc(results: Path = RESULTS) -> str:
              f"sample of delay; at 2 kHz for κ in [{rates[2000.0]['kappa_stable'][0]:.2f}, "
              f"{rates[2000.0]['kappa_stable'][1]:.2f}]"
              + (f"; with an exact model (κ = 1) unstable at {', '.join(unstable)} Hz"
-                if unstable else "") + "."]
+                if unstable else "") + "." + _margins(design)]
     runs = results / "studies" / "implementation" / "runs.parquet"
     if runs.is_file():
         f = pd.read_parquet(runs)
