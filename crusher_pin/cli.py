@@ -101,7 +101,7 @@ def _simulate(args) -> int:
     settings = {}
     for name in ("control_rate", "integrator", "tolerance", "control_delay", "sensing",
                  "encoder_resolution", "encoder_noise", "noise_seed", "observer_bandwidth",
-                 "actuator_bandwidth"):
+                 "actuator_bandwidth", "observer_harmonics", "soft_start", "bed_feedforward"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     if args.fixed_step:
@@ -149,6 +149,11 @@ def _simulate(args) -> int:
           f"{peak:.0f} N over the whole run (the start-up at t = 0 included)"
           + (f" — ABOVE the {rating:.0f} N rating ({peak / rating:.1f}×)" if peak > rating
              else f", within the {rating:.0f} N rating"))
+    if "css" in m:
+        css = m["css"]
+        print(f"  closed-side setting: {1e3 * css['min']:.2f} mm at its smallest, against the "
+              f"reference motion's {1e3 * css['reference']:.2f} mm; deviation RMS "
+              f"{1e3 * css['rms']:.3g} mm, max {1e3 * css['max']:.3g} mm (t >= {m['t_from']:g} s)")
     e = m.get("energy")
     if e is not None:
         net = e["energy_per_cycle"]
@@ -491,6 +496,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="[rad/s] the ESO giving ctc/robust their rates on encoders (1000)")
     p.add_argument("--actuator-bandwidth", type=float, default=None,
                    help="[Hz] first-order force loop of each leg (default: ideal)")
+    p.add_argument("--observer-harmonics", type=int, nargs="+", default=None, metavar="K",
+                   help="multiples of the gyration frequency in the observer's disturbance "
+                        "model (e.g. 1; default: the constant model)")
+    p.add_argument("--soft-start", type=float, default=None,
+                   help="[s] the reference's blend from the start pose into the gyration "
+                        "(default: 0.5 at production, 0 at paper)")
+    p.add_argument("--bed-feedforward", type=float, default=None,
+                   help="x the controller's own bed model, fed forward (default: none)")
     p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -706,7 +706,7 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
         return -1;
     if (!get(geo, &e->geometry, CLOSURE_NGEOM, "geometry", 0)
         || !get(par, &e->model, LAGRANGE_NPARAM, "params", 0)
-        || !get(trj, &e->traj, 4, "precession", 0))
+        || !get(trj, &e->traj, STAGE_NTRAJ, "precession", 0))
         return -1;
     if (!get_f64(law, &e->law, 0, "law") || !law_ok(e->law.buf, e->law.len / 8)) return -1;
     memcpy(e->lawc, e->law.buf, e->law.len); /* a copy: the caller's array may change */

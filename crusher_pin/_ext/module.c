@@ -198,7 +198,7 @@ static PyObject *py_loop_drift(PyObject *self, PyObject *args) {
 /* -- the closed-loop stage kernel --------------------------------------------------------- */
 typedef struct {
     PyObject_HEAD
-    double geometry[CLOSURE_NGEOM], law[LAW_NPARAM_CTC], traj[4]; /* copies: nothing the
+    double geometry[CLOSURE_NGEOM], law[LAW_NPARAM_CTC], traj[STAGE_NTRAJ]; /* copies: nothing the
                                                                      caller can change later */
     int has_law, has_traj, ready;
     Stage stage;
@@ -251,7 +251,7 @@ static int Kernel_init(KernelObject *self, PyObject *args, PyObject *kwds) {
         goto done;
     }
     self->has_traj = trajo != Py_None;
-    if (self->has_traj && (!get_f64(trajo, &t, 0, "precession") || !need(&t, 4, "precession")))
+    if (self->has_traj && (!get_f64(trajo, &t, 0, "precession") || !need(&t, STAGE_NTRAJ, "precession")))
         goto done;
     self->has_law = lawo != Py_None;
     if (self->has_law && (!get_f64(lawo, &l, 0, "law") || !law_size_ok(&l))) goto done;
@@ -367,7 +367,7 @@ static PyObject *py_precession(PyObject *self, PyObject *args) {
     double t;
     PyObject *ret = NULL;
     if (!PyArg_ParseTuple(args, "O&dO&", f64_in, &tr, &t, f64_out, &ref)) return NULL;
-    if (need(&tr, 4, "precession") && need(&ref, 18, "ref")) {
+    if (need(&tr, STAGE_NTRAJ, "precession") && need(&ref, 18, "ref")) {
         stage_precession(tr.buf, t, ref.buf);
         ret = Py_None;
         Py_INCREF(ret);

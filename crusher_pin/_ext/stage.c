@@ -139,6 +139,19 @@ void stage_precession(const double *traj, double t, double *ref) {
     double X[6] = {-d * n[0], -d * n[1], cz - d * n[2], a, b, g};
     double Xd[6] = {-d * nd[0], -d * nd[1], 0.0, ad, bd, gd};
     double Xdd[6] = {-d * ndd[0], -d * ndd[1], 0.0, add, bdd, gdd};
+    double ts = traj[4];
+    if (ts > 0.0 && t < ts) { /* the soft start: the quintic blend from the start pose */
+        double u = t > 0.0 ? t / ts : 0.0, u2 = u * u;
+        double s0 = u2 * u * (10.0 + u * (-15.0 + 6.0 * u));
+        double s1 = 30.0 * u2 * (1.0 - u) * (1.0 - u) / ts;
+        double s2 = 60.0 * u * (1.0 + u * (-3.0 + 2.0 * u)) / (ts * ts);
+        for (int i = 0; i < 6; i++) {
+            double dx = X[i] - traj[5 + i];
+            Xdd[i] = s0 * Xdd[i] + 2.0 * s1 * Xd[i] + s2 * dx;
+            Xd[i] = s0 * Xd[i] + s1 * dx;
+            X[i] = traj[5 + i] + s0 * dx;
+        }
+    }
     memcpy(ref, X, sizeof X);
     memcpy(ref + 6, Xd, sizeof Xd);
     memcpy(ref + 12, Xdd, sizeof Xdd);

@@ -43,7 +43,9 @@ void stage_twist_rates(const Stage *s, const double *q, const double *R, const d
                        double *qdot);
 
 /* The precession reference (crusher_pin.control.trajectory.PrecessionTrajectory) at time t:
- * traj = {d, theta, omega, z of the suspension point}; fills ref = {X_d, Xd_d, Xdd_d} (18). */
+ * traj = {d, theta, omega, z of the suspension point, soft start T_s [s] (0: none), start pose
+ * X_0 (6)} (STAGE_NTRAJ); fills ref = {X_d, Xd_d, Xdd_d} (18). */
+#define STAGE_NTRAJ 11
 void stage_precession(const double *traj, double t, double *ref);
 
 /* The LOCAL wrench (f, m) on the mantle of a generalized force d on X (f in base axes,

@@ -8,6 +8,16 @@ P = (0, 0, h + d). Everything is closed form: with n = R·e_z the mantle axis,
     ω_mantle = ω·(e_z − n),           ω̇_mantle = −ω·ṅ,
 
 and the Euler-angle rates follow from Θ̇ = E⁻¹·ω, Θ̈ = E⁻¹·(ω̇ − Ė·Θ̇).
+
+A soft start (``soft_start`` = T_s > 0) begins the reference at the pose the machine is in,
+X₀, at rest, and blends it into the gyration over T_s: with u = t/T_s and the quintic
+s(u) = 10u³ − 15u⁴ + 6u⁵ (s, s', s'' = 0 at u = 0; s = 1, s' = s'' = 0 at u = 1),
+
+    X_r = X₀ + s·(X_g − X₀),  Ẋ_r = s·Ẋ_g + ṡ·(X_g − X₀),
+    Ẍ_r = s·Ẍ_g + 2ṡ·Ẋ_g + s̈·(X_g − X₀),
+
+so position, velocity and acceleration are continuous at both ends and the reference is the
+gyration X_g itself from T_s on.
 """
 
 from __future__ import annotations
@@ -37,6 +47,19 @@ TRAJECTORIES = {
 }
 
 
+#: [s] the soft start of the "production" operating point, CHOSEN: three gyrations at 356 rpm
+#: (issue 32); "paper" keeps the paper's start (the reference on the gyration from t = 0)
+SOFT_START = {"paper": 0.0, "production": 0.5}
+
+
+def blend(u):
+    """(s, s', s'') of the quintic s(u) = 10u³ − 15u⁴ + 6u⁵ at u (clipped to [0, 1])."""
+    u = np.clip(u, 0.0, 1.0) if not isinstance(u, float) else min(max(u, 0.0), 1.0)
+    u2 = u * u
+    return (u2 * u * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u2 * (1.0 - u) ** 2,
+            60.0 * u * (1.0 + u * (-3.0 + 2.0 * u)))
+
+
 def preset(name: str) -> tuple[float, float, float]:
     """(d, θ, ω) of a named operating point (:data:`TRAJECTORIES`); an unknown name raises
     :class:`ConfigurationError` naming the known ones."""
@@ -50,26 +73,37 @@ class PrecessionTrajectory:
     """Desired mantle motion X_d(t), Ẋ_d(t), Ẍ_d(t) [m, rad, s].
 
     ``d`` [m] suspension point above the mantle hinge plane, ``theta`` [rad]
-    eccentric angle, ``omega`` [rad/s] gyration rate. The whole period is
-    checked against the workspace of ``params`` on construction
-    (``check=False`` skips it).
+    eccentric angle, ``omega`` [rad/s] gyration rate; ``soft_start`` [s] the blend from
+    ``start`` (a pose [m, rad], default the home pose of ``params``) into the gyration (0:
+    none, the module docstring). The whole period and the blend are checked against the
+    workspace of ``params`` on construction (``check=False`` skips it).
     """
 
     def __init__(self, d: float = 0.40, theta: float = np.deg2rad(2.0),
                  omega: float = 2.0 * np.pi, params: CrusherParameters | None = None,
-                 check: bool = True) -> None:
-        for name, value in (("d", d), ("theta", theta), ("omega", omega)):
+                 check: bool = True, soft_start: float = 0.0, start=None) -> None:
+        for name, value in (("d", d), ("theta", theta), ("omega", omega),
+                            ("soft_start", soft_start)):
             if not np.isfinite(value):
                 raise ConfigurationError(f"trajectory {name} = {value!r} must be finite")
         if d <= 0:
             raise ConfigurationError(f"trajectory d = {d!r} m must be > 0")
         if not 0 <= theta < np.pi / 2:
             raise ConfigurationError(f"trajectory theta = {theta!r} rad must be in [0, pi/2)")
+        if soft_start < 0:
+            raise ConfigurationError(f"soft_start = {soft_start!r} s must be >= 0")
         self.params = params or default_parameters()
         self.d, self.theta, self.omega = float(d), float(theta), float(omega)
         self.center = np.array([0.0, 0.0, self.params.home_height + self.d])
-        #: (d, θ, ω, z of P): the same motion for the compiled stage kernel (crusher_pin/_ext/stage.c)
-        self.compiled_parameters = np.array([self.d, self.theta, self.omega, self.center[2]])
+        self.soft_start = float(soft_start)
+        self.start = np.array(self.params.home_pose if start is None else start, dtype=float)
+        if self.start.shape != (6,) or not np.all(np.isfinite(self.start)):
+            raise ConfigurationError(f"soft start pose {start!r} must be six finite numbers "
+                                     f"[m, rad]")
+        #: (d, θ, ω, z of P, T_s, X₀): the same motion for the compiled stage kernel
+        #: (crusher_pin/_ext/stage.c)
+        self.compiled_parameters = np.concatenate([
+            [self.d, self.theta, self.omega, self.center[2], self.soft_start], self.start])
         if check:
             self.check_workspace()
 
@@ -82,7 +116,10 @@ class PrecessionTrajectory:
         """Raise :class:`WorkspaceError` (naming the time) if the motion leaves the workspace."""
         geom = kinematics.geometry_from_params(self.params)
         span = self.period if np.isfinite(self.period) else 1.0
-        for t in np.linspace(0.0, span, samples):
+        times = np.linspace(0.0, span, samples) + self.soft_start
+        if self.soft_start:  # the blend from the start pose
+            times = np.concatenate([np.linspace(0.0, self.soft_start, samples), times])
+        for t in times:
             X = self(t)[0]
             try:
                 kinematics.check_workspace(geom, X)
@@ -95,7 +132,7 @@ class PrecessionTrajectory:
         """The largest leg speed |l̇_i| over one period [m/s] (inverse kinematics)."""
         geom = kinematics.geometry_from_params(self.params)
         span = self.period if np.isfinite(self.period) else 1.0
-        X, Xd, _ = self(np.linspace(0.0, span, samples))
+        X, Xd, _ = self(np.linspace(0.0, span + self.soft_start, samples))
         return float(max(np.max(np.abs(kinematics.jacobian(geom, x) @ v))
                          for x, v in zip(X, Xd)))
 
@@ -113,10 +150,29 @@ class PrecessionTrajectory:
         """(X_d, Ẋ_d, Ẍ_d) at time(s) t: shape (6,) for a scalar, (N, 6) for an array."""
         if isinstance(t, float):
             if _compiled is None:
-                return self._at(t)
+                return self._blend(t, *self._at(t))
             ref = np.empty(18)
             _compiled.precession(self.compiled_parameters, t, ref)
             return ref[:6], ref[6:12], ref[12:]
+        t = np.asarray(t, dtype=float)
+        return self._blend(t, *self.gyration(t))
+
+    def _blend(self, t, X, Xd, Xdd):
+        """The soft start's reference at t from the gyration's (X, Ẋ, Ẍ) there."""
+        if not self.soft_start:
+            return X, Xd, Xdd
+        s, s1, s2 = blend(t / self.soft_start if isinstance(t, float)
+                          else np.asarray(t / self.soft_start)[..., None])
+        if isinstance(t, float) and s == 1.0:
+            return X, Xd, Xdd
+        s1, s2 = s1 / self.soft_start, s2 / self.soft_start ** 2
+        dX = X - self.start
+        return (self.start + s * dX, s * Xd + s1 * dX, s * Xdd + 2.0 * s1 * Xd + s2 * dX)
+
+    def gyration(self, t):
+        """(X_g, Ẋ_g, Ẍ_g) of the gyration itself at time(s) t, without the soft start."""
+        if isinstance(t, float):
+            return self._at(t)
         t = np.asarray(t, dtype=float)
         phi = self.omega * t
         c, s = np.cos(phi), np.sin(phi)
@@ -180,4 +236,5 @@ class PrecessionTrajectory:
 
     def __repr__(self) -> str:
         return (f"PrecessionTrajectory(d={self.d:g}, theta={self.theta:g}, "
-                f"omega={self.omega:g})")
+                f"omega={self.omega:g}" + (f", soft_start={self.soft_start:g}"
+                                           if self.soft_start else "") + ")")

@@ -26,6 +26,8 @@ from ..errors import ConfigurationError
 from .rotations import rpy_matrix
 
 MAX_SECTORS = 512  # azimuths of the mantle grid (the compiled bed keeps one ring on its stack)
+CSS_AZIMUTHS = 72  # the closed-side search's first azimuths, refined by parabolas (closed_side)
+CSS_REFINEMENTS = 5  # parabola steps, each 8× finer: the azimuth to ~1e-6 rad, the gap exact
 
 
 def check_profile(name: str, profile) -> np.ndarray:
@@ -56,11 +58,13 @@ class Chamber:
 
     ``mantle`` and ``concave`` are the profiles [m]; ``rings`` × ``sectors`` the grid on the
     mantle liner between the heights ``band`` (mantle frame [m], default: the whole mantle
-    profile).
+    profile); ``discharge`` the mantle-frame height [m] of the ring whose smallest gap is
+    the closed-side setting (default: the band's bottom).
     """
 
     def __init__(self, mantle, concave, rings: int = 12, sectors: int = 48,
-                 band: tuple[float, float] | None = None, nodes: int = 2) -> None:
+                 band: tuple[float, float] | None = None, nodes: int = 2,
+                 discharge: float | None = None) -> None:
         self.mantle = check_profile("mantle_profile", mantle)
         self.concave = check_profile("concave_profile", concave)
         for name, n, least, most in (("rings", rings, 1, 10_000),
@@ -70,6 +74,7 @@ class Chamber:
                 raise ConfigurationError(f"{name} = {n!r} must be an integer in "
                                          f"[{least}, {most}]")
         lo, hi = band if band is not None else (self.mantle[0, 0], self.mantle[-1, 0])
+        self.discharge = float(lo if discharge is None else discharge)
         # the grid: Gauss-Legendre nodes in height (``nodes`` per ring), sector midpoints in
         # azimuth (the periodic trapezoid rule)
         edges = np.linspace(lo, hi, rings + 1)
@@ -144,6 +149,39 @@ class Chamber:
         of the ring's elements over ``poses`` (N, 6), e.g. one gyration of the trajectory."""
         g = np.stack([self.gap(X)[0] for X in np.asarray(poses, dtype=float)])
         return g.min(axis=(0, 2)), g.max(axis=(0, 2))
+
+    def discharge_gaps(self, poses: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """(N, K) gaps [m] of the discharge ring's points at mantle azimuths ``phi`` (N, K)
+        [rad] at ``poses`` (N, 6), along the mantle's outward normal to the concave."""
+        X = np.asarray(poses, dtype=float)
+        r, slope = radius(self.mantle, self.discharge)
+        k = 1.0 / np.sqrt(1.0 + slope ** 2)
+        c, s = np.cos(phi), np.sin(phi)
+        pts = np.stack([r * c, r * s, np.full(phi.shape, self.discharge)], axis=-1)
+        nrm = np.stack([k * c, k * s, np.full(phi.shape, -slope * k)], axis=-1)
+        R = rpy_matrix(X[:, 3:])
+        p = np.einsum("nij,nkj->nki", R, pts) + X[:, None, :3]
+        return self._ray(p, np.einsum("nij,nkj->nki", R, nrm))[0]
+
+    def closed_side(self, poses: np.ndarray) -> np.ndarray:
+        """(N,) the instantaneous closed-side setting [m] at each of ``poses`` (N, 6): the
+        smallest gap of the discharge ring (mantle height :attr:`discharge`) over the whole
+        circumference. Found on :data:`CSS_AZIMUTHS` azimuths, then refined by parabolas
+        through three gaps about the smallest, each step 8× narrower (tested against a dense
+        search)."""
+        X = np.atleast_2d(np.asarray(poses, dtype=float))
+        n = len(X)
+        h = 2 * np.pi / CSS_AZIMUTHS
+        phi = np.broadcast_to(h * np.arange(CSS_AZIMUTHS), (n, CSS_AZIMUTHS))
+        best = phi[np.arange(n), np.argmin(self.discharge_gaps(X, phi), axis=1)]
+        for _ in range(CSS_REFINEMENTS):
+            g = self.discharge_gaps(X, best[:, None] + h * np.array([-1.0, 0.0, 1.0]))
+            curve = g[:, 0] - 2.0 * g[:, 1] + g[:, 2]
+            ok = curve > 0
+            step = np.where(ok, 0.5 * h * (g[:, 0] - g[:, 2]) / np.where(ok, curve, 1.0), 0.0)
+            best = best + np.clip(step, -h, h)
+            h /= 8.0
+        return self.discharge_gaps(X, best[:, None])[:, 0]
 
     def check_home(self, X_home: np.ndarray) -> None:
         """Refuse liners that touch or cross at the home pose (:class:`ConfigurationError`)."""

@@ -156,7 +156,9 @@ class CrusherParameters:
         m, c, h = self.mantle_profile, self.concave_profile, self.home_height
         margin = CHAMBER_MARGIN  # the mantle's room to move up or down under load
         band = (max(m[0][0], c[0][0] - h - margin), min(m[-1][0], self.fill_height - h + margin))
-        return Chamber(m, c, self.chamber_rings, self.chamber_sectors, band=band)
+        # the discharge: the mantle ring level with the concave's lower edge at home
+        return Chamber(m, c, self.chamber_rings, self.chamber_sectors, band=band,
+                       discharge=c[0][0] - h)
 
     @cached_property
     def bed(self):

@@ -69,6 +69,7 @@ def size(crusher, trajectory: str = "production", material_scale: float | None =
     } for i in range(6)]
     net = sum(leg["energy_per_cycle_j"] for leg in legs)
     material = float(T * np.mean(bed_power))
+    css = p.chamber.closed_side(X)  # perfect tracking: the reference motion's own setting
     machine = {
         "peak_force_n": max(leg["peak_force_n"] for leg in legs),
         "rms_force_n": max(leg["rms_force_n"] for leg in legs),
@@ -80,6 +81,10 @@ def size(crusher, trajectory: str = "production", material_scale: float | None =
         "material_work_per_cycle_j": material,
         # over a period of a periodic motion the plant's energy returns: W = W_bed
         "balance": (net - material) / max(abs(material), 1e-12) if material else net,
+        # the closed-side setting the motion holds (smallest discharge gap over the gyration)
+        # and how much it varies along it; a controller's deviation from it is its runs' css
+        "closed_side_setting_m": float(css.min()),
+        "closed_side_variation_m": float(css.max() - css.min()),
     }
     return {
         "operating_point": {
@@ -157,4 +162,8 @@ def table(sizing: dict) -> str:
                 f"m/s -> {'within' if sizing['within_rating'] else 'BEYOND'} the rating; work on "
                 f"the material {m['material_work_per_cycle_j']:.4g} J per gyration (balance "
                 f"{100 * m['balance']:.2g} %)")
+    var = m["closed_side_variation_m"]
+    rows.append(f"  closed-side setting {1e3 * m['closed_side_setting_m']:.2f} mm (the smallest "
+                f"discharge gap; along the gyration "
+                + (f"it varies by {1e3 * var:.2g} mm)" if var > 1e-9 else "constant to 1 nm)"))
     return "\n".join(rows)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.chain.observer import check_harmonics
-from ..control.trajectory import TRAJECTORIES
+from ..control.trajectory import SOFT_START, TRAJECTORIES
 from ..errors import ConfigurationError
 from .closed_loop import BACKENDS
 from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
@@ -149,6 +149,14 @@ class SimulationConfig:
     # its gain omega_o); None: 1000 rad/s
     actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
     trajectory: str = "paper"  # the operating point (trajectory.TRAJECTORIES): d, theta, omega
+    #: [s] the reference's blend from the start pose into the gyration, the delay line and the
+    #: actuators starting at the holding force (None: the operating point's, 0.5 s at
+    #: "production" or the run if shorter, none at "paper"; 0: the paper's start)
+    soft_start: float | None = None
+    #: × the controller's own estimate of the material bed (its parameter file's chamber and
+    #: bed at the run's material_scale) whose wrench at the reference is fed forward and put
+    #: in the observer's known input (None: the controller has no bed model; sampled runs)
+    bed_feedforward: float | None = None
     d: float | None = None  # [m] trajectory suspension distance (None: the operating point's)
     theta: float | None = None  # [rad] eccentric angle (None: the operating point's)
     omega: float | None = None  # [rad/s] gyration rate (None: the operating point's)
@@ -233,6 +241,22 @@ class SimulationConfig:
             raise ConfigurationError(f"mantle_factor = {self.mantle_factor!r} must be > 0")
         if self.disturbance_frequency is None:
             self.disturbance_frequency = self.omega
+        self._check_start()
+
+    def _check_start(self) -> None:
+        """The soft start and the bed feedforward (issue 32's rules)."""
+        if self.soft_start is None:
+            self.soft_start = min(SOFT_START[self.trajectory], self.duration)
+        self.soft_start = _number("soft_start", self.soft_start, "s", nonnegative=True)
+        if self.soft_start > self.duration:
+            raise ConfigurationError(f"soft_start = {self.soft_start:g} s is longer than the "
+                                     f"run (duration = {self.duration:g} s)")
+        self.bed_feedforward = _number("bed_feedforward", self.bed_feedforward, nonnegative=True,
+                                       optional=True)
+        if self.bed_feedforward is not None and self.control_rate is None:
+            raise ConfigurationError(f"bed_feedforward = {self.bed_feedforward:g} needs a "
+                                     f"control_rate [Hz]: the bed model runs in the digital "
+                                     f"controller")
 
     def _check_chain(self) -> None:
         """The signal chain's settings (the controller issue's rules)."""

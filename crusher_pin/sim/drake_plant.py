@@ -182,7 +182,13 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
     import time
 
     from .result import SimulationResult
-    from .simulation import material_load, plant_load, reference_and_controller, resolve_config
+    from .simulation import (
+        closed_side_record,
+        material_load,
+        plant_load,
+        reference_and_controller,
+        resolve_config,
+    )
 
     cfg = resolve_config(config, **settings)
     if cfg.control_rate is not None:
@@ -195,7 +201,8 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
                            f"whole number of Drake steps of {h:g} s")
     per, n = int(round(per)), int(round(cfg.duration / (cfg.dt * cfg.record_every)))
     traj, ctrl = reference_and_controller(cfg, c)
-    load = plant_load(cfg, material_load(cfg, c, traj))
+    bed = material_load(cfg, c, traj)
+    load = plant_load(cfg, bed)
     X0 = c.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
     plant.set_state(X0, V0)
@@ -225,7 +232,9 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
     meta.update(engine="drake", timestep=h, wall_time=wall, steps=n * per)
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr, tau=rec["tau"],
                             leg_lengths=rec["legs"], loop_residual=viol, loop_drift=viol,
-                            energy=np.zeros(n + 1), external_load=rec["load"], meta=meta)
+                            energy=np.zeros(n + 1), external_load=rec["load"], meta=meta,
+                            css=None if bed is None else closed_side_record(c.params.chamber,
+                                                                            rec["X"], Xr))
 
 
 __all__ = ["DRAKE_MISSING", "DrakePlant", "import_drake", "parse", "simulate_drake"]

@@ -225,10 +225,12 @@ class CompiledHeldForces:
     def attach(self, digital, every: int) -> bool:
         """Run ``digital`` (a :class:`~crusher_pin.control.chain.DigitalController`, after its first
         sample) in compiled code too, sampling at the end of every ``every``-th piece, when it
-        reads the exact state with no observer and its law is this loop's compiled one; True
+        reads the exact state with no observer or bed model and its law is this loop's compiled
+        one; True
         if so (then drive the run with :meth:`advance_sampled`)."""
         if (digital.sensor.kind != "ideal" or digital.observer is not None
                 or digital.law is not self.loop.controller or digital.takes_disturbance
+                or digital.bed is not None
                 or digital.delay.delay > 64 or not getattr(digital.law, "compiled", False)):
             return False
         act, queue = digital.actuator, list(digital.delay._queue)

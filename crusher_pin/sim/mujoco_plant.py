@@ -230,7 +230,13 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False,
     import time
 
     from .result import SimulationResult
-    from .simulation import material_load, plant_load, reference_and_controller, resolve_config
+    from .simulation import (
+        closed_side_record,
+        material_load,
+        plant_load,
+        reference_and_controller,
+        resolve_config,
+    )
 
     cfg = resolve_config(config, **settings)
     if feedback not in FEEDBACK:
@@ -249,7 +255,8 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False,
                            f"whole number of MuJoCo steps of {h:g} s")
     per, n = int(round(per)), int(round(cfg.duration / (cfg.dt * cfg.record_every)))
     traj, ctrl = reference_and_controller(cfg, c)
-    load = plant_load(cfg, material_load(cfg, c, traj))
+    bed = material_load(cfg, c, traj)
+    load = plant_load(cfg, bed)
     X0 = c.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
     plant.set_state(X0, V0)
@@ -291,7 +298,9 @@ def simulate_mujoco(plant: MujocoPlant, config=None, progress: bool = False,
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr, tau=rec["tau"],
                             leg_lengths=rec["legs"], loop_residual=viol, loop_drift=viol,
                             energy=energy, leg_rates=rec["rates"], external_load=rec["load"],
-                            meta=meta)
+                            meta=meta,
+                            css=None if bed is None else closed_side_record(c.params.chamber,
+                                                                            rec["X"], Xr))
 
 
 __all__ = ["MUJOCO_MISSING", "MujocoPlant", "import_mujoco", "simulate_mujoco"]

@@ -53,7 +53,9 @@ ENGINE_AGREEMENT = Tolerance(0.03, 1.5e-6, 2e-6, 0.03, 10.0)
 _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual", "loop_drift",
            "energy")
 #: arrays of later versions: a result without them reads them as absent (None)
-_OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured")
+_OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured",
+             "css")
+_WIDTH = {"t": None, "loop_residual": None, "loop_drift": None, "energy": None, "css": 2}
 
 
 #: metadata every result carries (what metrics, the viewer and the reports read)
@@ -109,6 +111,10 @@ class SimulationResult:
     samples: ``tau_cmd`` the commanded forces [N] (``tau`` is what the legs applied, after
     the delay, the force lag and saturation), ``X_hat`` its pose estimate [m, rad] and, on
     encoders, ``l_measured`` the leg readings it used [m].
+
+    A run with a material bed records the closed-side setting, ``css`` (N, 2) [m]: the
+    smallest liner gap of the discharge ring over the circumference at the run's pose and at
+    the reference's (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`).
     """
 
     t: np.ndarray
@@ -127,6 +133,7 @@ class SimulationResult:
     tau_cmd: np.ndarray | None = None
     X_hat: np.ndarray | None = None
     l_measured: np.ndarray | None = None
+    css: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -170,6 +177,11 @@ class SimulationResult:
                                  for i, name in enumerate(DOF)}
         if self.tau_cmd is not None:
             out["command_range"] = [float(self.tau_cmd[sel].min()), float(self.tau_cmd[sel].max())]
+        if self.css is not None:  # the closed-side setting against the reference motion's
+            dev = self.css[sel, 0] - self.css[sel, 1]
+            out["css"] = {"rms": _rms(t, dev), "max": float(np.max(np.abs(dev))),
+                          "min": float(np.min(self.css[sel, 0])),
+                          "reference": float(np.mean(self.css[sel, 1]))}
         out["max_loop_drift"] = self.max_loop_drift
         out["max_loop_residual"] = self.max_loop_residual
         out["max_actuator_force"] = float(np.max(np.abs(self.tau)))
@@ -299,13 +311,14 @@ class SimulationResult:
         forces, pose estimate and leg readings, the loop figures and the energy."""
         buf = _io.StringIO()
         w = csv.writer(buf)
-        extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured")
-                 if getattr(self, k) is not None]
+        extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured",
+                             "css") if getattr(self, k) is not None]
         names = {"leg_rates": [f"ldot{i}" for i in range(1, 7)],
                  "external_load": [f"load_{n}" for n in DOF],
                  "tau_cmd": [f"tau_cmd{i}" for i in range(1, 7)],
                  "X_hat": [f"{n}_hat" for n in DOF],
-                 "l_measured": [f"l_meas{i}" for i in range(1, 7)]}
+                 "l_measured": [f"l_meas{i}" for i in range(1, 7)],
+                 "css": ["css", "css_d"]}
         w.writerow(["t"] + [f"{n}" for n in DOF] + [f"{n}_d" for n in DOF]
                    + [f"tau{i}" for i in range(1, 7)] + [f"l{i}" for i in range(1, 7)]
                    + [c for k in extra for c in names[k]]
@@ -342,8 +355,9 @@ class SimulationResult:
                 zlib.error) as exc:
             raise ResultError(f"{path} is not a readable crusher-pin result ({exc})") from None
         n = arrays["t"].shape
-        for k, v in arrays.items():  # the optional arrays are (N, 6) too
-            want = n if k in ("t", "loop_residual", "loop_drift", "energy") else n + (6,)
+        for k, v in arrays.items():  # the optional arrays are (N, 6) too, css (N, 2)
+            width = _WIDTH.get(k, 6)
+            want = n if width is None else n + (width,)
             if len(n) != 1 or n[0] < 1 or v.shape != want:
                 raise ResultError(f"{path}: array {k} has shape {v.shape}, expected {want}")
         if not isinstance(meta, dict):

@@ -180,10 +180,11 @@ def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None,
     effort limit when the config asks; ``instance`` a law to run as it is. A law from outside
     is checked at the start (six finite forces) and reset."""
     believed = crusher.params if model_params is None else model_params
-    traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed)
+    X0 = np.asarray(cfg.X0 if cfg.X0 is not None else crusher.params.home_pose, float)
+    traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed,
+                                soft_start=cfg.soft_start, start=X0)
     ctrl = instance if instance is not None else make_controller(cfg, believed)
     if cfg.controller not in CONTROLLERS:
-        X0 = np.asarray(cfg.X0 if cfg.X0 is not None else crusher.params.home_pose, float)
         check_law(ctrl, X0, traj(0.0))
         ctrl.reset()
     if cfg.actuator_limits:
@@ -209,11 +210,19 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                                       harmonics=cfg.observer_harmonics or (), omega=cfg.omega)
                 if needs_observer else None)
     limit = crusher.params.effort_limit if cfg.actuator_limits else None
+    bed = None
+    if cfg.bed_feedforward is not None and cfg.material_scale:
+        from ..loads import MaterialLoad  # the controller's own chamber and bed
+
+        bed = MaterialLoad.for_trajectory(believed.chamber, believed.bed, trajectory,
+                                          cfg.material_scale * cfg.bed_feedforward,
+                                          backend="numpy" if cfg.backend == "numpy" else "auto")
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              kinematics.geometry_from_params(believed),
                              DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),
-                             offsets=believed.encoder_offsets)  # what the controller believes
+                             offsets=believed.encoder_offsets,  # what the controller believes
+                             bed=bed)
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):
@@ -264,6 +273,12 @@ def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
     if cfg.disturbance_amplitude == 0 and material is None:
         return None
     return PlantLoad(cfg, material)
+
+
+def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray) -> np.ndarray:
+    """(N, 2) the closed-side setting [m] at the poses X and at the reference's X_d (N, 6), in
+    the plant's chamber (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`)."""
+    return np.stack([chamber.closed_side(X), chamber.closed_side(X_d)], axis=1)
 
 
 def _check_step(c, cfg: SimulationConfig, system: ClosedLoop) -> None:
@@ -346,7 +361,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     t0 = time.perf_counter()
     held = None
     if sampled:
-        digital.reset(X0, V0)
+        digital.reset(X0, V0, hold=cfg.soft_start > 0)
         read(0.0, y)
         system.hold(digital.force)
         if integ.adaptive:
@@ -425,6 +440,8 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                                          digital.observer is not None else None),
                 **integ.stats.as_dict())
     chain = {k: rec[k] for k in ("tau_cmd", "X_hat", "l_measured")} if sampled else {}
+    if bed is not None:  # the closed-side setting of the run and of the reference motion
+        chain["css"] = closed_side_record(c.params.chamber, rec["X"], Xr)
     if sampled and cfg.sensing != "encoders":
         chain["l_measured"] = None
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr,

@@ -143,6 +143,7 @@ def execute(job: dict) -> dict:
         for d in DOFS:
             row[f"rms_{d}"] = row[f"max_{d}"] = float("nan")
         row.update(peak_force=float("nan"), loop_drift=float("nan"), steps=0, duration=0.0,
+                   css_rms=float("nan"), css_max=float("nan"),
                    **{k: float("nan") for k in ENERGY})
         out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())
         return out
@@ -152,6 +153,9 @@ def execute(job: dict) -> dict:
         row[f"rms_{d}"], row[f"max_{d}"] = m[d]["rms"], m[d]["max"]
     e = m["energy"] or {}
     row.update({k: float(e.get(k, float("nan"))) for k in ENERGY})
+    css = m.get("css") or {}  # the closed-side setting's deviation (runs with a bed) [m]
+    row.update(css_rms=float(css.get("rms", float("nan"))),
+               css_max=float(css.get("max", float("nan"))))
     row.update(peak_force=max(abs(f) for f in m["force_range"]),  # over t >= t_from
                loop_drift=m["max_loop_drift"], steps=int(r.meta["steps"]),
                duration=float(r.t[-1]),

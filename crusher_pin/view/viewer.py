@@ -492,7 +492,14 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(4.0, 4.4), sharex=True)
+    css = result.css  # a run with a material bed: its closed-side setting too
+    fig, axes = plt.subplots(2 if css is None else 3, 1,
+                             figsize=(4.0, 4.4 if css is None else 6.0), sharex=True)
+    if css is not None:
+        ax = axes[2]
+        ax.plot(result.t, 1e6 * (css[:, 0] - css[:, 1]), lw=0.8, color="tab:purple")
+        ax.set_ylabel("CSS − CSS_d [µm]")
+        ax.grid(alpha=0.3)
     for ax, cols, unit, names in ((axes[0], slice(0, 3), "µm", ("x", "y", "z")),
                                   (axes[1], slice(3, 6), "µrad", ("α", "β", "γ"))):
         e = np.abs(result.error[:, cols]) * 1e6
@@ -532,7 +539,12 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
                f"bed's pressure: white none, dark red {pressure_top / 1e3:.3g} kPa</p>")
             + f"<p style='font-size:12px'>RMS error for t ≥ 1 s: z {_length(m['z']['rms'])}, "
             f"α {_angle(m['alpha']['rms'])}</p>"
-            f"<img alt='tracking error' src='{_png_data(buf.getvalue())}' width='400'>")
+            + ("" if css is None else
+               f"<p id='css' style='font-size:12px'>closed-side setting (the smallest discharge "
+               f"gap) {1e3 * m['css']['reference']:.2f} mm by the reference; the run's deviation "
+               f"for t ≥ 1 s: RMS {_length(m['css']['rms'])}, max {_length(m['css']['max'])}"
+               f"</p>")
+            + f"<img alt='tracking error' src='{_png_data(buf.getvalue())}' width='400'>")
 
 
 def _length(v: float) -> str:

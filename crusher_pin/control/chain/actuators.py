@@ -30,9 +30,12 @@ class DelayLine:
         self.delay = int(delay)
         self._queue: deque = deque()
 
-    def reset(self) -> None:
-        """Empty the line."""
+    def reset(self, fill: np.ndarray | None = None) -> None:
+        """Empty the line, or fill it with the forces ``fill`` [N] (a controller that has been
+        holding them: the soft start's holding force)."""
         self._queue.clear()
+        if fill is not None and self.delay:
+            self._queue.extend(np.array(fill, dtype=float) for _ in range(self.delay))
 
     def push(self, command: np.ndarray) -> np.ndarray:
         """Put the newest command in; return the one that acts from now on."""
@@ -76,6 +79,11 @@ class ForceActuator:
         self._t0, self._start, self._command = float(t), start, tau_cmd
 
     def _lagged(self, t: float) -> np.ndarray:
+        if self._command is None:  # before the first command: at rest at the start forces
+            if self._start is None:
+                raise RuntimeError("the actuators have no force before their first command "
+                                   "or a start force (reset(tau0))")
+            return self._start.copy()
         if self.rate is None:
             return self._command.copy()
         return self._command + (self._start - self._command) * math.exp(-self.rate * (t - self._t0))

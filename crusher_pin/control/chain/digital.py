@@ -13,6 +13,15 @@ plant's outputs (pose, rate and leg lengths); the controller sees only what its 
    (``uses_disturbance_estimate``, the ADRC law) gets f̂ as well;
 4. **delay line**, then the **actuator** (force lag, saturation), which the plant reads
    between samples through :meth:`force`.
+
+Optionally the controller holds a model of the material bed (``bed``: its own chamber and bed,
+a generalized force on X at (t, X, Ẋ)): its wrench at the reference is fed forward,
+τ += −Ĵ⁻ᵀ·ŵ(t', X_d(t'), Ẋ_d(t')), and enters the observer's known input, so the observer
+estimates only what the model misses. The reference is known ahead, so the wrench is taken at
+t' = t + (d + ½)/f_s, the middle of the hold in which the command will act after its d
+samples of delay (:attr:`DigitalController.lead`). A soft start (``reset(..., hold=True)``)
+starts the delay line and the actuators at the holding force of the controller's model at the
+start state.
 """
 
 from __future__ import annotations
@@ -32,19 +41,25 @@ class DigitalController:
     rates: only with an ideal sensor); ``geometry`` the controller's
     :class:`~crusher_pin.machine.kinematics.LegGeometry` (for the forward kinematics of readings);
     ``delay`` [samples]; ``actuator`` a :class:`ForceActuator`; ``offsets`` [m] the encoder
-    zero offsets the controller believes (subtracted from the readings; default zeros).
+    zero offsets the controller believes (subtracted from the readings; default zeros);
+    ``bed`` the controller's bed model ``(t, X, Ẋ) -> w`` [N, N·m] (None: none).
     """
 
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
-                 offsets=None):
+                 offsets=None, bed=None):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         self.law, self.reference, self.rate = law, reference, float(rate)
         self.sensor, self.observer, self.geometry = sensor, observer, geometry
         self.delay, self.actuator = delay, actuator
         self.offsets = np.zeros(6) if offsets is None else np.asarray(offsets, dtype=float)
-        self.model = law.model
+        self.model, self.bed = law.model, bed
+        #: [s] how far ahead of a sample the bed model's wrench is taken (module docstring)
+        self.lead = (delay.delay + 0.5) / self.rate
+        self.feedforward = np.zeros(6)  # −Ĵ⁻ᵀ·ŵ of the last sample [N]
+        self._w = np.zeros(6)  # the bed model's wrench over the hold now starting [N, N·m]
+        self._w_line = DelayLine(delay.delay)  # the wrenches of the commands in the delay line
         self.takes_disturbance = bool(getattr(law, "uses_disturbance_estimate", False))
         self.samples = 0
         self.reading = np.full(6, np.nan)  # the last leg readings [m] (NaN: none, ideal sensing)
@@ -55,22 +70,35 @@ class DigitalController:
         self.applied = np.zeros(6)  # the (delayed) command acting since the last sample [N]
         self._u = np.zeros(6)  # the known acceleration of the applied command
 
-    def reset(self, X0: np.ndarray, Xd0: np.ndarray) -> None:
-        """Start at rest knowledge: the estimate is the initial state (known at power-up)."""
+    def reset(self, X0: np.ndarray, Xd0: np.ndarray, hold: bool = False) -> None:
+        """Start at rest knowledge: the estimate is the initial state (known at power-up).
+        ``hold``: the delay line and the actuators start at the forces that hold the model
+        at (X0, Ẋ0), τ₀ = Ĵ⁻ᵀ·(Ĉ·Ẋ₀ + Ĝ) [N] (else at the first command)."""
         self.sensor.reset()
-        self.delay.reset()
-        self.actuator.reset()
-        if self.observer is not None:
-            self.observer.reset(X0, Xd0)
         self.estimate, self.rate_estimate = np.array(X0, float), np.array(Xd0, float)
         self.disturbance = np.zeros(6)
         self._u = np.zeros(6)
+        self._w = np.zeros(6)
+        self._w_line.reset(np.zeros(6))  # the bed starts empty (its feed ramp)
         self.samples = 0
+        tau0 = None
+        if hold:
+            M, cXd, G, J = self.model.terms(self.estimate, self.rate_estimate)
+            tau0 = np.linalg.solve(J.T, cXd + G)
+            self.applied = tau0.copy()
+        self.delay.reset(tau0)
+        self.actuator.reset(tau0)
+        if self.observer is not None:
+            self.observer.reset(X0, Xd0)
+            if hold:
+                self._u = self._known_acceleration(self.estimate, self.rate_estimate, tau0)
 
-    def _known_acceleration(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """M̂⁻¹·(Ĵᵀ·τ − Ĉ·Ẋ − Ĝ): what the controller's model says τ does [m/s², rad/s²]."""
-        M, cXd, G, J = self.model.terms(X, Xd, check=False)
-        return np.linalg.solve(M, J.T @ tau - cXd - G)
+    def _known_acceleration(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray,
+                            terms=None) -> np.ndarray:
+        """M̂⁻¹·(Ĵᵀ·τ + ŵ − Ĉ·Ẋ − Ĝ): what the controller's model says τ (and its bed model's
+        wrench ŵ at the reference, when it has one) does [m/s², rad/s²]."""
+        M, cXd, G, J = self.model.terms(X, Xd, check=False) if terms is None else terms
+        return np.linalg.solve(M, J.T @ tau + self._w - cXd - G)
 
     def sample(self, t: float, X: np.ndarray, Xd: np.ndarray, lengths) -> None:
         """Read the sensor at t [s], estimate, compute and issue the next command. ``lengths``
@@ -93,11 +121,21 @@ class DigitalController:
             tau = self.law(t, self.estimate, self.rate_estimate, ref, self.disturbance)
         else:
             tau = self.law(t, self.estimate, self.rate_estimate, ref)
+        terms = None
+        if self.bed is not None:  # the bed model's wrench at the reference, fed forward
+            terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
+            ahead = t + self.lead
+            X_a, Xd_a, _ = self.reference(ahead)
+            w = np.asarray(self.bed(ahead, X_a, Xd_a), dtype=float)
+            self.feedforward = -np.linalg.solve(terms[3].T, w)
+            self._w = self._w_line.push(w)  # the wrench of the command that acts now
+            tau = np.asarray(tau, dtype=float) + self.feedforward
         self.command = np.array(tau, dtype=float)
         self.applied = self.delay.push(self.command)
         self.actuator.command(t, self.applied)
         if self.observer is not None:
-            self._u = self._known_acceleration(self.estimate, self.rate_estimate, self.applied)
+            self._u = self._known_acceleration(self.estimate, self.rate_estimate, self.applied,
+                                               terms)
         self.samples += 1
 
     def force(self, t: float) -> np.ndarray:
