@@ -27,8 +27,9 @@ import numpy as np
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.control.chain import current_gains, transition
+from crusher_pin.control.chain import ExtendedStateObserver, current_gains, transition
 from crusher_pin.control.laws.adrc import OMEGA_C, OMEGA_O
+from crusher_pin.control.trajectory import preset
 
 RESULTS = Path(__file__).with_name("results")
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
@@ -59,17 +60,20 @@ def loop_matrix(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
 
 
 def open_loop(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
-              omega_o: float = OMEGA_O, extra_delay: int = 0, lag_hz: float | None = None):
+              omega_o: float = OMEGA_O, extra_delay: int = 0, lag_hz: float | None = None,
+              harmonics=(), omega: float | None = None):
     """(A, B, C, D) of the scalar loop broken at the command: input w the command entering
     the delay line, output y the command the controller computes; the loop closes with
     w = y. The plant gets the command ``delay + extra_delay`` samples late, through a force
     lag τ̇ = 2π·f_a·(τ_cmd − τ) (``lag_hz`` f_a, None: none), discretised exactly with the
-    plant; the observer knows only the ``delay`` and no lag."""
+    plant; the observer knows only the ``delay`` and no lag. ``harmonics`` of the gyration
+    ``omega`` [rad/s]: the observer with the harmonic disturbance model (f̂ = d̂₀ + Σ ĥ_k)."""
     from scipy.linalg import expm
 
     T = 1.0 / rate
-    Phi, Gamma = transition(T)
-    L = current_gains(omega_o, T)
+    eso = ExtendedStateObserver(rate, omega_o, n=1, harmonics=harmonics, omega=omega)
+    Phi, Gamma, L, fvec = eso.Phi, eso.Gamma, eso.L, eso._f
+    nz = eso.size
     kp, kd = omega_c**2, 2.0 * omega_c
     q = delay + extra_delay + 1  # the commands c_k … c_{k−d−e}
     if lag_hz is None:  # plant (p, v) under a held acceleration κ·a
@@ -84,15 +88,15 @@ def open_loop(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
     M[:m, :m], M[:m, m] = Ap * T, Bp * T
     E = expm(M)
     Pd, Gd = E[:m, :m], E[:m, m]
-    n = m + 3 + q
+    n = m + nz + q
 
     def step(s: np.ndarray, w: float):
-        x, z, c = s[:m], s[m:m + 3], s[m + 3:]
+        x, z, c = s[:m], s[m:m + nz], s[m + nz:]
         x1 = Pd @ x + Gd * c[-1]  # what acts on the plant: the oldest command
         known = c[delay]  # what the observer believes acted
         zbar = Phi @ z + Gamma * known
         z1 = zbar + L * (x1[0] - zbar[0])
-        y = -kp * z1[0] - kd * z1[1] - z1[2]
+        y = -kp * z1[0] - kd * z1[1] - fvec @ z1
         return np.concatenate([x1, z1, [w], c[:-1]]), y
 
     cols = [step(e, 0.0) for e in np.eye(n)]
@@ -208,8 +212,20 @@ def design(c: cp.Crusher, delay: int = 1) -> dict:
             gains.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
                           "phase_margin_deg": pm, "ms": ms,
                           "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
+    harmonic = []  # the same at 356 rpm with the harmonic observer (observer_harmonics [1])
+    w = preset("production")[2]
+    for fc in (20.0, 30.0, 40.0, 60.0, 80.0):
+        for ratio in (3.0, 4.0, 6.0):
+            m = [margins(k, 2000.0, delay, omega_c=2 * np.pi * fc,
+                         omega_o=ratio * 2 * np.pi * fc, harmonics=(1,), omega=w) for k in kap]
+            pm = min(x["phase_margin_deg"] for x in m)
+            ms = max(x["ms"] for x in m)
+            harmonic.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
+                             "phase_margin_deg": pm, "ms": ms,
+                             "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
     return {"omega_c": OMEGA_C, "omega_o": OMEGA_O, "delay": delay,
             "machine_kappa": kap.tolist(), "rates": rows, "gains_2khz": gains,
+            "gains_2khz_harmonic_production": harmonic,
             "margin_spec": {"phase_margin_deg": PM_MIN, "ms": MS_MAX}}
 
 
@@ -218,7 +234,8 @@ def targets(c: cp.Crusher, duration: float) -> dict:
     chain = dict(control_rate=2000.0, sensing="encoders", encoder_resolution=1e-6, control_delay=1)
     cases = {"robust_continuous_ideal": ("robust", {}),
              "adrc": ("adrc", chain), "robust": ("robust", chain), "ctc": ("ctc", chain),
-             "adrc_actuator_limits": ("adrc", {**chain, "actuator_limits": True})}
+             "adrc_actuator_limits": ("adrc", {**chain, "actuator_limits": True}),
+             "adrc_soft_start": ("adrc", {**chain, "actuator_limits": True, "soft_start": 0.5})}
     out = {}
     for name, (ctrl, kw) in cases.items():
         t0 = time.perf_counter()
@@ -247,6 +264,11 @@ def targets(c: cp.Crusher, duration: float) -> dict:
             x < y for x, y in zip(a["rms"], out["robust"].get("rms", [np.inf] * 6))),
         "z_better_than_paper_robust_continuous": a["rms"][2] < out["robust_continuous_ideal"]["rms"][2],
         "cost_at_most_2x_continuous": a["cost_vs_continuous"] <= 2.0}
+    s = out["adrc_soft_start"]  # the soft start: within the rating from t = 0, as accurate
+    out["soft_start_meets"] = {
+        "within_rating_whole_run": s["peak_force_whole_run"] <= c.params.effort_limit,
+        "position_5um": all(x <= 5e-6 for x in s["rms"][:3]),
+        "orientation_5urad": all(x <= 5e-6 for x in s["rms"][3:])}
     return out
 
 
@@ -283,12 +305,19 @@ def markdown(res: dict) -> str:
         lines.append(f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | "
                      f"{g['phase_margin_deg']:.1f} | {g['ms']:.2f} | "
                      f"{'yes' if g['meets'] else 'no'} |")
+    lines += ["", "The same at 2 kHz with the harmonic observer (a sinusoid at the 356 rpm "
+              "gyration in the disturbance model, `observer_harmonics = [1]`):", "",
+              "| ω_c [2π·Hz] | ω_o/ω_c | PM [deg] | Ms | meets |", "|---|---|---|---|---|"]
+    for g in d["gains_2khz_harmonic_production"]:
+        lines.append(f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | "
+                     f"{g['phase_margin_deg']:.1f} | {g['ms']:.2f} | "
+                     f"{'yes' if g['meets'] else 'no'} |")
     lines += ["", "## Targets (measured): 20 s `disturbed`, 2 kHz, 1 µm encoders, one sample "
               "of delay", "",
               "| run | x [µm] | y | z | α [µrad] | β | γ | force range t ≥ 1 s [N] | peak whole run [N] "
               "| cost × continuous |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name, v in res["targets"].items():
-        if name == "adrc_meets":
+        if name in ("adrc_meets", "soft_start_meets"):
             continue
         if "failed" in v:
             lines.append(f"| {name} | failed: {v['failed']} |||||||||")
@@ -298,7 +327,10 @@ def markdown(res: dict) -> str:
                      f"{v['force_range'][1]:.0f} | {v['peak_force_whole_run']:.0f} | "
                      f"{v['cost_vs_continuous']:.2f} |")
     lines += ["", "Targets met by ADRC: " + ", ".join(
-        f"{k} {'yes' if v else 'NO'}" for k, v in res["targets"]["adrc_meets"].items()), ""]
+        f"{k} {'yes' if v else 'NO'}" for k, v in res["targets"]["adrc_meets"].items()), "",
+              "With the soft start (0.5 s, `adrc_soft_start`): " + ", ".join(
+                  f"{k} {'yes' if v else 'NO'}"
+                  for k, v in res["targets"]["soft_start_meets"].items()), ""]
     return "\n".join(lines) + "\n"
 
 

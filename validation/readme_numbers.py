@@ -28,6 +28,7 @@ CA_END = "<!-- calibration:end -->"
 CALIBRATION_DOC = README.parent / "docs" / "calibration.md"
 DK_BEGIN, DK_END = "<!-- drake:begin (validation/readme_numbers.py) -->", "<!-- drake:end -->"
 TI_BEGIN, TI_END = "<!-- times:begin (validation/readme_numbers.py) -->", "<!-- times:end -->"
+LO_BEGIN, LO_END = "<!-- load:begin (validation/readme_numbers.py) -->", "<!-- load:end -->"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -423,7 +424,10 @@ def render_adrc(results: Path = RESULTS) -> str:
              f"validation/adrc_report.py`, 20 s `disturbed`, RMS over t ≥ 1 s): {errs(a)}; forces "
              f"{a['force_range'][0]:.0f} … {a['force_range'][1]:.0f} N for t ≥ 1 s, but the step "
              f"of the reference at t = 0 asks {a['peak_force_whole_run'] / 1e3:.0f} kN, so the "
-             f"run within the 10 kN rating is the one with `--actuator-limits` ({errs(lim)}). "
+             f"run within the 10 kN rating is the one with `--actuator-limits` ({errs(lim)}), "
+             f"or with the soft start (`--soft-start 0.5`: from home at rest, peak "
+             f"{tg['adrc_soft_start']['peak_force_whole_run']:.0f} N from t = 0 on; "
+             f"{errs(tg['adrc_soft_start'])}). "
              f"The paper's robust law at the same settings: {errs(rb)}, forces "
              f"{rb['force_range'][0]:.0f} … {rb['force_range'][1]:.0f} N; CTC: {errs(ct)}; the "
              f"robust law continuous on the exact state: z {_um(cont['rms'][2], 2)}. "
@@ -492,24 +496,27 @@ def render_crushing(results: Path = RESULTS) -> str:
     def angle(v: float) -> str:
         return f"{1e6 * v:.3g} µrad" if v < 1e-3 else f"{1e3 * v:.3g} mrad"
 
-    def errs(row) -> str:
-        return (f"x {length(row['rms_x'])}, z {length(row['rms_z'])}, α "
-                f"{angle(row['rms_alpha'])}, peak force {row['peak_force'] / 1e3:.3g} kN")
-
     def scale(v: float) -> str:
         return "the weak bed" if v == weak else f"× {v:g}"
 
+    def errs(row) -> str:
+        return (f"x {length(row['rms_x'])}, z {length(row['rms_z'])}, α "
+                f"{angle(row['rms_alpha'])}, peak force {row['peak_force'] / 1e3:.3g} kN, CSS "
+                f"RMS {length(row['css_rms'])}")
+
+    f["model"] = f["bed_feedforward"].isna().map({True: "", False: " with its bed model"})
     parts = []
-    for ctrl, g in f.groupby("controller", sort=False):
+    for (ctrl, model), g in f.groupby(["controller", "model"], sort=False):
         g = g.sort_values("material_scale")
         ok, bad = g[g["status"] == "ok"], g[g["status"] != "ok"]
+        name = f"**{ctrl}**{model}"
         if not len(ok):
-            parts.append(f"**{ctrl}** leaves the stroke at every scale, the weak bed included "
+            parts.append(f"{name} leaves the stroke at every scale, the weak bed included "
                          f"({bad.iloc[0]['message'].split(':')[0]})")
             continue
         top = scale(float(ok.iloc[-1]["material_scale"]))
-        text = (f"**{ctrl}** stays in the stroke at every scale" if not len(bad)
-                else f"**{ctrl}** stays in the stroke up to {top}")
+        text = (f"{name} stays in the stroke at every scale" if not len(bad)
+                else f"{name} stays in the stroke up to {top}")
         if len(ok) > 1:
             text += f" (at the weak bed {errs(ok.iloc[0])}; at {top}: {errs(ok.iloc[-1])})"
         else:
@@ -528,17 +535,126 @@ def render_crushing(results: Path = RESULTS) -> str:
         f"force {sz['peak_force_n'] / 1e3:.1f} kN against the 10 kN rating (`python "
         f"validation/crushing_checks.py`).",
         f"- **Who tracks at 356 rpm** (`crusher-pin study crushing_production`: 2 kHz, 1 µm "
-        f"encoders, one sample of delay, actuators rated 50 kN and saturating, 3 s runs, RMS over "
-        f"t ≥ 1 s; the bed from the weak one, × {weak:.3g}, to the calibrated one, × 1): "
+        f"encoders, one sample of delay, the harmonic observer, the soft start, actuators rated "
+        f"50 kN and saturating, 3 s runs, RMS over t ≥ 1 s; the bed from the weak one, × "
+        f"{weak:.3g}, to the calibrated one, × 1; each law without and with its own bed model "
+        f"fed forward): "
         + "; ".join(parts) + f". In continuous time on the exact state at × 1: {failed}.",
         f"- **What tracking the real load takes**: ADRC at 10 kHz with ω_c = 2π·160 rad/s "
         f"(ω_o = 4ω_c) tracks the calibrated bed to x {1e6 * run['rms']['x']:.2g} µm, z "
         f"{1e6 * run['rms']['z']:.2g} µm, α {1e6 * run['rms']['alpha']:.3g} µrad with forces "
-        f"{run['force_range'][0] / 1e3:.1f} … {run['force_range'][1] / 1e3:.1f} kN, "
+        f"{run['force_range'][0] / 1e3:.0f} … {run['force_range'][1] / 1e3:.0f} kN, "
         f"{run['energy_per_cycle'] / 1e3:.2f} kJ per gyration; energy balance "
-        f"{100 * run['balance_relative']:.2f} % (limit 1 %), unchanged within the engine's "
-        f"criterion with the tolerance ÷ 10 (`python validation/crushing_checks.py`).",
+        f"{100 * run['balance_relative']:.2f} % (limit 1 %); "
+        + ("the RMS errors unchanged within the engine's criterion with the tolerance ÷ 10"
+           if not run.get("rms_deviations_from_fine") else "RMS errors NOT converged")
+        + " (`python validation/crushing_checks.py`).",
         CR_END])
+
+
+def _moved(deviations: list[str], *kinds: str) -> float:
+    """The largest relative change in deviations of the form "<what> <kind> a vs b <unit>"
+    whose kind is one of ``kinds``."""
+    out = 0.0
+    for d in deviations:
+        words = d.split()
+        if words[1] not in kinds:
+            continue
+        k = words.index("vs")
+        a, b = float(words[k - 1]), float(words[k + 1])
+        out = max(out, abs(a - b) / max(abs(b), 1e-300))
+    return out
+
+
+def render_load(results: Path = RESULTS) -> str:
+    """Control under the real load (README, docs/adrc.md and docs/crushing.md): the best design
+    per rate, the bed model's sensitivity, the margins, the start-up and the closed-side
+    setting, from production_control.json."""
+    pc = _load(results, "production_control")
+    cases, best, hard = pc["cases"], pc["best"], pc["hard_start"]
+
+    def pose(rms) -> str:
+        def two(x):  # two significant digits, never in exponent form
+            return f"{float(f'{x:.2g}'):g}"
+
+        def one(i, v):
+            if i < 3:
+                return f"{two(1e6 * v)} µm" if v < 1e-3 else f"{two(1e3 * v)} mm"
+            return f"{two(1e6 * v)} µrad" if v < 1e-3 else f"{two(1e3 * v)} mrad"
+        return ", ".join(f"{n} {one(i, v)}" for i, (n, v) in enumerate(
+            zip(("x", "y", "z", "α", "β", "γ"), rms)))
+
+    def find(rate, fc, harmonics, bed):
+        return next(c for c in cases if (c["rate_hz"], c["omega_c_hz"], c["harmonics"],
+                                         c["bed_model"]) == (rate, fc, harmonics, bed))
+
+    def case(c) -> str:
+        obs = "the harmonic observer" if c["harmonics"] else "the constant observer"
+        bed = ("no bed model" if c["bed_model"] is None else "the exact bed model"
+               if c["bed_model"] == 1 else f"the bed model × {c['bed_model']:g}")
+        return f"ω_c = 2π·{c['omega_c_hz']:g} rad/s, {obs}, {bed}"
+
+    def target(rate: str) -> str:
+        b = best[rate]
+        t = b["target"]
+        return ("" if t is None else f" (target ≤ {1e6 * t[0]:g} µm / {1e6 * t[1]:g} µrad: "
+                + ("met)" if b["meets"] else "NOT met)"))
+
+    def top(rate: float):
+        mine = [c for c in cases if c["rate_hz"] == rate]
+        return min(mine, key=lambda c: c["rms"][3])
+
+    def margin_ok(c) -> bool:
+        return c["phase_margin_deg"] >= 40 and c["ms"] <= 1.6
+
+    two = [c for c in cases if c["rate_hz"] == 2000.0]
+    two_ok = min((c for c in two if margin_ok(c)), key=lambda c: c["rms"][3])
+    two_top, five, ten = top(2000.0), top(5000.0), top(10000.0)
+    base = find(2000.0, 40.0, None, None)
+    harm = find(2000.0, 40.0, [1], None)
+    off = [c for c in two if c["bed_model"] not in (None, 1.0)]
+    conv = pc["convergence"]
+    converged = all(not c["deviations_at_tolerance_over_10"] for c in conv)
+    return "\n".join([
+        LO_BEGIN,
+        f"- **Control under the real load** (`python validation/production_control.py`: 356 "
+        f"rpm, the calibrated bed, legs rated {pc['rating_n'] / 1e3:g} kN and saturating, 1 µm "
+        f"encoders, one sample of delay, the production soft start, 3 s runs, RMS over t ≥ 1 "
+        f"s). At 10 kHz with {case(ten)}: {pose(ten['rms'])}{target('10000')}; at "
+        f"5 kHz with {case(five)}: {pose(five['rms'])}{target('5000')}. At 2 kHz the constant "
+        f"observer without a bed model leaves {pose(base['rms'])} and the harmonic one "
+        f"{pose(harm['rms'])}; the best within phase margin ≥ 40° and Ms ≤ 1.6 is "
+        f"{case(two_ok)}: {pose(two_ok['rms'])} (PM {two_ok['phase_margin_deg']:.0f}°, Ms "
+        f"{two_ok['ms']:.2f}); the smallest error at all, {case(two_top)}: "
+        f"{pose(two_top['rms'])}, has PM {two_top['phase_margin_deg']:.0f}° and Ms "
+        f"{two_top['ms']:.2f}: the harmonic observer's internal model costs margin at every "
+        f"gain tried. The bed model 20 % off at 2 kHz, ω_c = 2π·60 rad/s: "
+        + "; ".join(f"{'harmonic' if c['harmonics'] else 'constant'} observer, × "
+                    f"{c['bed_model']:g}: α {1e6 * c['rms'][3]:.3g} µrad" for c in off)
+        + ": what limits 2 kHz is how well the controller knows the bed.",
+        "- **Start-up and closed-side setting**: with the soft start every run stays within "
+        "the rating from t = 0 "
+        + ("(peak forces " if pc["forces_within_rating_whole_run"] else "(NOT: peak forces ")
+        + f"{min(c['peak_force_whole_run_n'] for c in cases) / 1e3:.1f} … "
+        f"{max(c['peak_force_whole_run_n'] for c in cases) / 1e3:.1f} kN); "
+        + ("with the paper's hard start the legs saturate at the rating in the start-up"
+           if hard["peak_force_whole_run_n"] >= (1 - 1e-9) * pc["rating_n"] else
+           f"the paper's hard start peaks at {hard['peak_force_whole_run_n'] / 1e3:.1f} kN")
+        + ". The closed-side setting "
+        f"(the smallest discharge gap, {1e3 * ten['css']['reference']:.2f} mm by the reference) "
+        f"deviates by RMS {1e6 * two_ok['css']['rms']:.2g} µm (max "
+        f"{1e6 * two_ok['css']['max']:.2g} µm) at 2 kHz within the margins, "
+        f"{1e6 * two_top['css']['rms']:.2g} µm at the 2 kHz best and "
+        f"{1e6 * ten['css']['rms']:.2g} µm at 10 kHz; {1e3 * base['css']['rms']:.2g} mm for the "
+        f"constant observer without a bed model. "
+        + ("The best designs' figures hold with the tolerance ÷ 10 (the engine's 2 % "
+           "criterion)." if converged else
+           "With the tolerance ÷ 10 the best designs' RMS errors move by up to "
+           f"{100 * max(_moved(c['deviations_at_tolerance_over_10'], 'rms') for c in conv):.1f}"
+           " % and their maxima and peak forces by up to "
+           f"{100 * max(_moved(c['deviations_at_tolerance_over_10'], 'max', 'min') for c in conv):.0f}"
+           " % (the engine's criterion is 2 %): two digits are quoted."),
+        LO_END])
 
 
 def _pose(values, digits: int = 2) -> str:
@@ -664,11 +780,14 @@ def render_times(results: Path = RESULTS) -> str:
 
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
-          (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times))
+          (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
+          (LO_BEGIN, LO_END, render_load))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),
-              (CALIBRATION_DOC, CA_BEGIN, CA_END, render_calibration))
+              (CALIBRATION_DOC, CA_BEGIN, CA_END, render_calibration),
+              (ADRC_DOC, LO_BEGIN, LO_END, render_load),
+              (CRUSHING_DOC, LO_BEGIN, LO_END, render_load))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:
