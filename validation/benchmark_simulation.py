@@ -1,4 +1,5 @@
-"""Benchmark the default closed loop: 20 s runs priced in raw pin.constraintDynamics calls."""
+"""Benchmark the default closed loop: 20 s runs priced in raw pin.constraintDynamics calls, and
+the digital controller's compiled step timed per sample (issue 33)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pinocchio as pin
 
 import crusher_pin as cp
 from crusher_pin import io
+from crusher_pin.control.trajectory import preset
 from crusher_pin.sim.config import DEFAULT_TOLERANCE
 
 RESULTS = Path(__file__).with_name("results")
@@ -32,18 +34,110 @@ def raw_call_cost(c: cp.Crusher, n: int = 2000) -> float:
     return float(np.median(times))
 
 
+ENCODERS = {"control_rate": 2000.0, "sensing": "encoders", "encoder_resolution": 1e-6,
+            "control_delay": 1}
 CASES = [  # (name, controller, scenario, settings): the issue's figures, one process
     ("robust/disturbed", "robust", "disturbed", {}),
     ("ctc/disturbed", "ctc", "disturbed", {}),
     ("robust/crushing", "robust", "crushing", {}),
     ("robust/disturbed at 2 kHz", "robust", "disturbed", {"control_rate": 2000.0}),
     ("robust/disturbed at 10 kHz", "robust", "disturbed", {"control_rate": 10000.0}),
+    ("adrc/disturbed at 2 kHz on encoders", "adrc", "disturbed", ENCODERS),
+    ("adrc/disturbed at 10 kHz on encoders", "adrc", "disturbed",
+     {**ENCODERS, "control_rate": 10000.0}),
 ]
 #: (case, bound, what the bound is relative to: None for raw calls, else a case's cost)
 TARGETS = [("robust/disturbed", 50_000, None), ("ctc/disturbed", 50_000, None),
            ("robust/crushing", 1.5, "robust/disturbed"),
            ("robust/disturbed at 2 kHz", 1.5, "robust/disturbed"),
-           ("robust/disturbed at 10 kHz", 3.0, "robust/disturbed")]
+           ("robust/disturbed at 10 kHz", 3.0, "robust/disturbed"),
+           ("adrc/disturbed at 2 kHz on encoders", 1.5, "robust/disturbed"),
+           ("adrc/disturbed at 10 kHz on encoders", 3.0, "robust/disturbed")]
+STEP_MEDIAN, STEP_P999, KINEMATICS_ITERATIONS = 20e-6, 100e-6, 4  # issue 33's per-sample targets
+USABLE = 0.75  # of a sample period a real-time loop can give the controller
+
+
+BED_CALL = 15e-6  # [s] issue 33's target for one call of the compiled bed
+
+
+def bed_timing(c: cp.Crusher, n: int = 4000) -> dict:
+    """One call of the compiled material bed (``_compiled.bed_load``) at 64 poses and rates
+    of the production gyration: median [s] of five rounds of ``n`` calls, and per element."""
+    import time
+
+    from crusher_pin import _compiled
+    from crusher_pin.loads import MaterialLoad
+
+    p = c.params
+    traj = cp.PrecessionTrajectory(*preset("production"), params=p)
+    bed = MaterialLoad.for_trajectory(p.chamber, p.bed, traj)
+    X, Xd, _ = traj(np.linspace(0.0, traj.period, 64, endpoint=False))
+    Q = np.empty(6)
+    rounds = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for k in range(n):
+            _compiled.bed_load(bed._packed, X[k % 64], Xd[k % 64], Q, None)
+        rounds.append((time.perf_counter() - t0) / n)
+    call = float(np.median(rounds))
+    elements = int(bed._packed[0])
+    return {"call_s": call, "elements": elements, "per_element_s": call / elements,
+            "target_s": BED_CALL, "met": call <= BED_CALL}
+
+
+def chain_timing(c: cp.Crusher, duration: float) -> dict:
+    """The compiled controller step timed per sample (perf_counter_ns around each call, the
+    Python call included) over ``duration`` of samples at 2 kHz, on the readings of the
+    production run (ADRC, the harmonic observer, the bed model, 1 µm encoders, one sample of
+    delay) and of the disturbed run: median, p99.9 and max [s] and the forward kinematics'
+    most Newton iterations; the Python chain on the same readings for comparison."""
+    import time
+
+    from crusher_pin.sim.simulation import (
+        make_digital_controller,
+        reference_and_controller,
+        resolve_config,
+    )
+
+    strong = cp.build(c.params.replace(effort_limit=5e4))
+    cases = {
+        "production": (strong, dict(scenario="crushing", trajectory="production",
+                                    observer_harmonics=[1], bed_feedforward=1.0,
+                                    actuator_limits=True)),
+        "disturbed": (c, dict(scenario="disturbed"))}
+    out = {}
+    for name, (plant, extra) in cases.items():
+        run = cp.simulate("adrc", duration=min(duration, 3.0), dt=5e-4, crusher=plant,
+                          **ENCODERS, **extra)
+        cfg = resolve_config(controller="adrc", duration=duration, dt=5e-4, **ENCODERS,
+                             **extra)
+        # the recorded readings, repeated to fill the duration (the samples between are the
+        # controller's own: it runs on what it is given)
+        n = int(round(duration * cfg.control_rate))
+        readings = run.l_measured[1:]
+        times = {}
+        for backend in ("auto", "python"):
+            traj, ctrl = reference_and_controller(cfg, plant)
+            dc = make_digital_controller(cfg, plant, traj, ctrl)
+            dc.backend = backend
+            dc.reset(plant.params.home_pose, np.zeros(6), hold=cfg.soft_start > 0)
+            count = n if backend == "auto" else min(n, 4000)
+            dt_ns = np.empty(count)
+            for k in range(count):
+                r = readings[k % len(readings)]
+                t0 = time.perf_counter_ns()
+                dc.sample(k / cfg.control_rate, None, None, r)
+                dt_ns[k] = time.perf_counter_ns() - t0
+            times[backend] = dt_ns * 1e-9
+            if backend == "auto":
+                iterations = dc.compiled.max_iterations
+        a = times["auto"]
+        out[name] = {"samples": len(a), "median_s": float(np.median(a)),
+                     "p999_s": float(np.quantile(a, 0.999)), "max_s": float(a.max()),
+                     "kinematics_iterations_max": int(iterations),
+                     "python_median_s": float(np.median(times["python"])),
+                     "python_samples": len(times["python"])}
+    return out
 AIM = 30_000  # raw calls, robust/disturbed
 
 
@@ -62,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         r = cp.simulate(controller, scenario, args.duration, crusher=c, **settings)
         runs[name] = r
     raw_after = raw_call_cost(c)
+    chain = chain_timing(c, args.duration)
+    bed = bed_timing(c)
     raw = 0.5 * (raw_before + raw_after)
     cost = {k: r.meta["wall_time"] / raw for k, r in runs.items()}
     py = None
@@ -96,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         what = (f"{ch['value']:,.0f} raw calls (target <= {ch['bound']:,})" if ch["relative_to"]
                 is None else f"{ch['value']:.2f}× {ch['relative_to']} (target <= "
                              f"{ch['bound']:g}×)")
-        lines.append(f"- {ch['case']}: {what}: {'met' if ch['met'] else 'NOT met'}")
+        lines.append(f"- {ch['case']}: {what}: " + ("met" if ch["met"] else
+                     f"NOT met ({ch['value'] / ch['bound']:.2f}× the target)"))
     lines += [
         f"- aim for robust/disturbed: <= {AIM:,} raw calls: "
         f"{'met' if cost['robust/disturbed'] <= AIM else 'not met'}", "",
@@ -116,6 +213,36 @@ def main(argv: list[str] | None = None) -> int:
                      f"{m['wall_time'] / samples * 1e6:.0f} µs a sample in all, of which the "
                      f"plant's calls are {m['plant_evaluations'] * raw / m['wall_time']:.0%}: the "
                      f"rest is the signal chain and the held steps in Python, per sample.")
+    lines += ["", "The digital controller's compiled step per sample at 2 kHz (ADRC, 1 µm "
+              "encoders, one sample of delay; `perf_counter_ns` around each call, the Python "
+              f"call included; budget {USABLE:.0%} of the period, "
+              f"{USABLE / 2000.0 * 1e6:.0f} µs):", "",
+              "| readings | samples | median [µs] | p99.9 [µs] | max [µs] | Newton iterations "
+              "(max) | the Python chain, median [µs] |", "|---|---|---|---|---|---|---|"]
+    for name, ch in chain.items():
+        lines.append(f"| {name} | {ch['samples']:,} | {ch['median_s'] * 1e6:.1f} | "
+                     f"{ch['p999_s'] * 1e6:.1f} | {ch['max_s'] * 1e6:.1f} | "
+                     f"{ch['kinematics_iterations_max']} | {ch['python_median_s'] * 1e6:.0f} |")
+    step_checks = []
+    for name, ch in chain.items():
+        for what, value, bound in (("median", ch["median_s"], STEP_MEDIAN),
+                                   ("p99.9", ch["p999_s"], STEP_P999),
+                                   ("Newton iterations", ch["kinematics_iterations_max"],
+                                    KINEMATICS_ITERATIONS)):
+            step_checks.append({"case": f"compiled step, {name}, {what}", "value": value,
+                                "bound": bound, "met": value <= bound})
+    lines += [""] + [f"- {ch['case']}: " + (f"{ch['value']:g}" if "Newton" in ch["case"] else
+                                             f"{ch['value'] * 1e6:.1f} µs")
+                     + " (target <= " + (f"{ch['bound']:g}" if "Newton" in ch["case"] else
+                                          f"{ch['bound'] * 1e6:g} µs") + "): "
+                     + ("met" if ch["met"] else f"NOT met ({ch['value'] / ch['bound']:.1f}×)")
+                     for ch in step_checks]
+    lines += ["", f"- the compiled material bed: {bed['call_s'] * 1e6:.1f} µs a call (target <= "
+              f"{BED_CALL * 1e6:g} µs): " + ("met" if bed["met"] else
+                                             f"NOT met ({bed['call_s'] / BED_CALL:.1f}×)")
+              + f"; {bed['elements']} surface elements, {bed['per_element_s'] * 1e9:.0f} ns "
+              f"each (the ray to the concave, the pressure's smooth weights, the force and "
+              f"moment sums)"]
     if py is not None:
         lines += ["", f"The pure-Python path (`backend=\"numpy\"`, same numbers) would cost "
                       f"{py:,.0f} raw calls for the robust/disturbed run "
@@ -136,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
         "max_loop_drift": r.max_loop_drift, "python_path_raw_calls": py,
         "cases": {k: {"wall_time": v.meta["wall_time"], "raw_calls": cost[k],
                       "plant_evaluations": v.meta["plant_evaluations"]} for k, v in runs.items()},
-        "targets": checks})
+        "targets": checks, "chain_step": chain, "chain_targets": step_checks, "bed": bed})
     return 0
 
 

@@ -18,6 +18,7 @@
 #include "engine.h"
 #include "lagrange.h"
 #include "laws.h"
+#include "pychain.h"
 #include "stage.h"
 
 static int need(Py_buffer *b, Py_ssize_t n, const char *what) {
@@ -457,7 +458,7 @@ PyMODINIT_FUNC PyInit__compiled(void) {
         Py_DECREF(m);
         return NULL;
     }
-    if (engine_register(m) < 0) {
+    if (engine_register(m) < 0 || chain_register(m) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -222,7 +222,7 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                              DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),
                              offsets=believed.encoder_offsets,  # what the controller believes
-                             bed=bed)
+                             bed=bed, backend="python" if cfg.backend == "numpy" else "auto")
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):
@@ -436,6 +436,10 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                 held_h_min=None if held is None else held.h_min,
                 held_h_max=None if held is None else held.h_max,
                 control_samples=digital.samples if sampled else None,
+                chain=(None if not sampled else "compiled" if digital.compiled is not None
+                       else "python"),
+                kinematics_iterations_max=(digital.compiled.max_iterations if sampled and
+                                           digital.compiled is not None else None),
                 observer_bandwidth_used=(digital.observer.omega_o if sampled and
                                          digital.observer is not None else None),
                 **integ.stats.as_dict())

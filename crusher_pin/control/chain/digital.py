@@ -30,6 +30,7 @@ import numpy as np
 
 from ...machine import kinematics
 from .actuators import DelayLine, ForceActuator
+from .compiled import compiled_step
 from .observer import ExtendedStateObserver
 
 
@@ -43,11 +44,15 @@ class DigitalController:
     ``delay`` [samples]; ``actuator`` a :class:`ForceActuator`; ``offsets`` [m] the encoder
     zero offsets the controller believes (subtracted from the readings; default zeros);
     ``bed`` the controller's bed model ``(t, X, Ẋ) -> w`` [N, N·m] (None: none).
+
+    ``backend="auto"`` runs each sample in compiled code (:mod:`.compiled`, the step a
+    real-time loop could call) where every part has a compiled twin; ``"python"`` runs this
+    class's own code, the reference the compiled step is tested against.
     """
 
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
-                 offsets=None, bed=None):
+                 offsets=None, bed=None, backend: str = "auto"):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         self.law, self.reference, self.rate = law, reference, float(rate)
@@ -60,6 +65,10 @@ class DigitalController:
         self.feedforward = np.zeros(6)  # −Ĵ⁻ᵀ·ŵ of the last sample [N]
         self._w = np.zeros(6)  # the bed model's wrench over the hold now starting [N, N·m]
         self._w_line = DelayLine(delay.delay)  # the wrenches of the commands in the delay line
+        if backend not in ("auto", "python"):
+            raise ValueError(f"backend = {backend!r} must be 'auto' or 'python'")
+        self.backend = backend
+        self.compiled = None  # the compiled step (reset makes it), or None: this Python chain
         self.takes_disturbance = bool(getattr(law, "uses_disturbance_estimate", False))
         self.samples = 0
         self.reading = np.full(6, np.nan)  # the last leg readings [m] (NaN: none, ideal sensing)
@@ -92,6 +101,11 @@ class DigitalController:
             self.observer.reset(X0, Xd0)
             if hold:
                 self._u = self._known_acceleration(self.estimate, self.rate_estimate, tau0)
+        if self.compiled is not None:
+            self.compiled.close()
+        self.compiled = compiled_step(self) if self.backend == "auto" else None
+        if self.compiled is not None:
+            self.compiled.start(self.estimate, self.rate_estimate, hold)
 
     def _known_acceleration(self, X: np.ndarray, Xd: np.ndarray, tau: np.ndarray,
                             terms=None) -> np.ndarray:
@@ -107,6 +121,15 @@ class DigitalController:
         if callable(lengths):  # the leg lengths only when the sensor reads them
             lengths = lengths() if self.sensor.kind != "ideal" else None
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
+        if self.compiled is not None:  # the whole sample in compiled code
+            if reading is not None:
+                self.reading = reading
+            self.command = self.compiled.step(t, reading if reading is not None else X_meas)
+            self.estimate, self.rate_estimate, self.disturbance, self.applied = (
+                self.compiled.state())
+            self.actuator.command(t, self.applied)
+            self.samples += 1
+            return
         if reading is not None:
             self.reading = reading
             X_meas, _ = kinematics.forward_kinematics(self.geometry, reading - self.offsets,

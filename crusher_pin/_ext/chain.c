@@ -1,0 +1,349 @@
+/* The digital controller's step (crusher_chain.h). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bed.h"
+#include "crusher_chain.h"
+#include "lagrange.h"
+#include "laws.h"
+#include "stage.h"
+
+#define CHAIN_PI 3.14159265358979323846
+
+typedef struct {
+    int used;
+    double rate, T;
+    int law;
+    double lawv[LAW_NPARAM_CTC];
+    double kp, kd, limit;               /* ADRC */
+    double model[LAGRANGE_NPARAM];
+    Params p;
+    double smin, smax;
+    double traj[STAGE_NTRAJ];
+    double offsets[6];
+    int pose_input;
+    int delay;
+    double queue[CHAIN_MAX_DELAY][6];   /* commands in the delay line, oldest at head */
+    double wqueue[CHAIN_MAX_DELAY][6];  /* the bed wrenches of those commands */
+    int head, count;
+    int n;                              /* observer states per coordinate */
+    double Phi[CHAIN_MAX_STATES * CHAIN_MAX_STATES], Gamma[CHAIN_MAX_STATES];
+    double L[CHAIN_MAX_STATES], fvec[CHAIN_MAX_STATES];
+    double z[CHAIN_MAX_STATES][6];
+    double u[6];                        /* the known acceleration of the applied command */
+    double *bed;                        /* allocated with the controller, or NULL */
+    int has_bed;
+    double ramp, lead;
+    double X[6], Xd[6], f[6], applied[6], w[6];
+    long samples;
+} Chain;
+
+static Chain *table[CHAIN_MAX_HANDLES];
+
+static Chain *lookup(int handle) {
+    if (handle < 1 || handle > CHAIN_MAX_HANDLES) return NULL;
+    return table[handle - 1];
+}
+
+static int finite6(const double *v) {
+    for (int i = 0; i < 6; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+static int finite_n(const double *v, long n) {
+    for (long i = 0; i < n; i++)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* x = A^-1 b for a 6x6 row-major A (copied) */
+static int solve6(const double *A, const double *b, double *x) {
+    double LU[36];
+    memcpy(LU, A, sizeof LU);
+    memcpy(x, b, 6 * sizeof(double));
+    return solve_small(6, 1, LU, x);
+}
+
+/* y = J^T x and the solve J^T x = y, J row-major 6x6 */
+static void transpose6(const double *J, double *JT) {
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) JT[6 * i + j] = J[6 * j + i];
+}
+
+static double feed(const Chain *c, double t) {
+    if (t >= c->ramp) return 1.0;
+    return 0.5 * (1.0 - cos(CHAIN_PI * (t > 0.0 ? t : 0.0) / c->ramp));
+}
+
+static void bed_wrench(const Chain *c, double t, double *w) {
+    double ref[18];
+    stage_precession(c->traj, t, ref);
+    bed_load(c->bed, ref, ref + 6, w, NULL);
+    double k = feed(c, t);
+    if (k != 1.0)
+        for (int i = 0; i < 6; i++) w[i] *= k;
+}
+
+/* the delay line: push the newest command (and its bed wrench), the one acting now out */
+static void push(Chain *c, const double *cmd, const double *w, double *applied, double *w_now) {
+    if (c->delay == 0) {
+        memcpy(applied, cmd, 6 * sizeof(double));
+        memcpy(w_now, w, 6 * sizeof(double));
+        return;
+    }
+    if (c->count == 0) { /* the first command fills the line (no holding force) */
+        for (int k = 0; k < c->delay; k++) memcpy(c->queue[k], cmd, 6 * sizeof(double));
+        c->head = 0;
+        c->count = c->delay;
+    }
+    memcpy(applied, c->queue[c->head], 6 * sizeof(double));
+    memcpy(w_now, c->wqueue[c->head], 6 * sizeof(double));
+    memcpy(c->queue[c->head], cmd, 6 * sizeof(double)); /* the newest takes the oldest's slot */
+    memcpy(c->wqueue[c->head], w, 6 * sizeof(double));
+    c->head = (c->head + 1) % c->delay;
+}
+
+/* u = M^-1 (J^T tau + w - cXd - G) */
+static int known(const double *M, const double *cw, const double *G, const double *J,
+                 const double *tau, const double *w, double *u) {
+    double r[6];
+    for (int i = 0; i < 6; i++) {
+        double s = 0.0;
+        for (int j = 0; j < 6; j++) s += J[6 * j + i] * tau[j];
+        r[i] = s + w[i] - cw[i] - G[i];
+    }
+    return solve6(M, r, u);
+}
+
+int crusher_chain_new(const crusher_chain_config *cfg) {
+    if (cfg == NULL || cfg->law_vector == NULL || cfg->model == NULL || cfg->trajectory == NULL
+        || cfg->offsets == NULL || cfg->Phi == NULL || cfg->Gamma == NULL || cfg->L == NULL
+        || cfg->fvec == NULL || cfg->X0 == NULL || cfg->Xd0 == NULL)
+        return CHAIN_E_ARGUMENT;
+    int n = cfg->states;
+    if (!(isfinite(cfg->rate) && cfg->rate > 0.0) || cfg->delay < 0
+        || cfg->delay > CHAIN_MAX_DELAY || n < 3 || n > CHAIN_MAX_STATES
+        || !(cfg->stroke_min < cfg->stroke_max) || cfg->law < CHAIN_LAW_CTC
+        || cfg->law > CHAIN_LAW_ADRC
+        || cfg->law_length != (cfg->law == CHAIN_LAW_CTC ? LAW_NPARAM_CTC
+                               : cfg->law == CHAIN_LAW_ROBUST ? LAW_NPARAM_ROBUST : 3)
+        || (cfg->bed != NULL && (cfg->bed_length < BED_HEADER || cfg->bed_length > CHAIN_MAX_BED
+                                 || !(cfg->bed_ramp >= 0.0) || !isfinite(cfg->lead))))
+        return CHAIN_E_ARGUMENT;
+    if (!finite_n(cfg->law_vector, cfg->law_length) || !finite_n(cfg->model, LAGRANGE_NPARAM)
+        || !finite_n(cfg->trajectory, STAGE_NTRAJ) || !finite6(cfg->offsets)
+        || !finite_n(cfg->Phi, (long)n * n) || !finite_n(cfg->Gamma, n) || !finite_n(cfg->L, n)
+        || !finite_n(cfg->fvec, n) || !finite6(cfg->X0) || !finite6(cfg->Xd0))
+        return CHAIN_E_NONFINITE;
+    if (cfg->bed != NULL && !finite_n(cfg->bed, cfg->bed_length)) return CHAIN_E_NONFINITE;
+    int slot = -1;
+    for (int k = 0; k < CHAIN_MAX_HANDLES; k++)
+        if (table[k] == NULL) { slot = k; break; }
+    if (slot < 0) return CHAIN_E_FULL;
+    long extra = cfg->bed != NULL ? cfg->bed_length : 0;
+    Chain *c = calloc(1, sizeof(Chain) + (size_t)extra * sizeof(double));
+    if (c == NULL) return CHAIN_E_FULL;
+    c->rate = cfg->rate;
+    c->T = 1.0 / cfg->rate;
+    c->law = cfg->law;
+    if (c->law == CHAIN_LAW_ADRC) {
+        c->kp = cfg->law_vector[0];
+        c->kd = cfg->law_vector[1];
+        c->limit = cfg->law_vector[2];
+    } else {
+        memcpy(c->lawv, cfg->law_vector, cfg->law_length * sizeof(double));
+    }
+    memcpy(c->model, cfg->model, sizeof c->model);
+    lagrange_unpack(c->model, &c->p);
+    c->smin = cfg->stroke_min;
+    c->smax = cfg->stroke_max;
+    memcpy(c->traj, cfg->trajectory, sizeof c->traj);
+    memcpy(c->offsets, cfg->offsets, sizeof c->offsets);
+    c->pose_input = cfg->pose_input != 0;
+    c->delay = cfg->delay;
+    c->n = n;
+    memcpy(c->Phi, cfg->Phi, (size_t)n * n * sizeof(double));
+    memcpy(c->Gamma, cfg->Gamma, n * sizeof(double));
+    memcpy(c->L, cfg->L, n * sizeof(double));
+    memcpy(c->fvec, cfg->fvec, n * sizeof(double));
+    if (cfg->bed != NULL) {
+        c->bed = (double *)(c + 1);
+        memcpy(c->bed, cfg->bed, cfg->bed_length * sizeof(double));
+        c->has_bed = 1;
+        c->ramp = cfg->bed_ramp;
+        c->lead = cfg->lead;
+    }
+    memcpy(c->X, cfg->X0, sizeof c->X);
+    memcpy(c->Xd, cfg->Xd0, sizeof c->Xd);
+    for (int i = 0; i < 6; i++) { /* the observer starts at the start state */
+        c->z[0][i] = cfg->X0[i];
+        c->z[1][i] = cfg->Xd0[i];
+    }
+    if (cfg->hold) { /* the holding force of the model at the start state fills the line */
+        double M[36], cw[6], G[6], J[36], JT[36], tau[6], r[6], zero[6] = {0};
+        lagrange_terms(&c->p, c->X, c->Xd, NULL, M, cw, G, J);
+        transpose6(J, JT);
+        for (int i = 0; i < 6; i++) r[i] = cw[i] + G[i];
+        if (solve6(JT, r, tau) < 0 || known(M, cw, G, J, tau, zero, c->u) < 0) {
+            free(c);
+            return CHAIN_E_SINGULAR;
+        }
+        memcpy(c->applied, tau, sizeof tau);
+        for (int k = 0; k < c->delay; k++) memcpy(c->queue[k], tau, sizeof tau);
+        c->count = c->delay;
+    }
+    c->used = 1;
+    table[slot] = c;
+    return slot + 1;
+}
+
+/* Newton on l(X) = lm from the guess in X (overwritten); iterations or a negative status */
+static int forward_kinematics(const Chain *c, const double *lm, double *X) {
+    Pose st;
+    double J[36], r[6], dx[6];
+    for (int it = 0; it <= CHAIN_FK_MAX_ITER; it++) {
+        lagrange_pose(&c->p, X, &st);
+        double err = 0.0;
+        for (int i = 0; i < 6; i++) {
+            r[i] = st.l[i] - lm[i];
+            if (fabs(r[i]) > err) err = fabs(r[i]);
+        }
+        if (err <= CHAIN_FK_TOLERANCE) return it;
+        lagrange_jacobian(&st, J);
+        if (solve6(J, r, dx) < 0) return CHAIN_E_SINGULAR;
+        for (int i = 0; i < 6; i++) X[i] -= dx[i];
+        if (!finite6(X)) return CHAIN_E_KINEMATICS;
+    }
+    return CHAIN_E_KINEMATICS;
+}
+
+int crusher_chain_step(int handle, double t, const double *readings, double *command) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (readings == NULL || command == NULL) return CHAIN_E_ARGUMENT;
+    if (!isfinite(t) || !finite6(readings)) return CHAIN_E_NONFINITE;
+    double y[6];
+    int iterations = 0;
+    if (c->pose_input) {
+        memcpy(y, readings, sizeof y);
+    } else {
+        double lm[6];
+        for (int i = 0; i < 6; i++) {
+            lm[i] = readings[i] - c->offsets[i];
+            if (!(c->smin <= lm[i] && lm[i] <= c->smax)) return CHAIN_E_STROKE;
+        }
+        memcpy(y, c->X, sizeof y); /* warm start: the last estimate */
+        iterations = forward_kinematics(c, lm, y);
+        if (iterations < 0) return iterations;
+    }
+    /* the observer: predict with the last known input, correct with the measurement */
+    int n = c->n;
+    double z[CHAIN_MAX_STATES][6], X[6], Xd[6], f[6];
+    for (int a = 0; a < n; a++)
+        for (int i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (int b = 0; b < n; b++) s += c->Phi[n * a + b] * c->z[b][i];
+            z[a][i] = s + c->Gamma[a] * c->u[i];
+        }
+    for (int i = 0; i < 6; i++) {
+        double e = y[i] - z[0][i];
+        for (int a = 0; a < n; a++) z[a][i] += c->L[a] * e;
+    }
+    for (int i = 0; i < 6; i++) {
+        double s = 0.0;
+        for (int a = 0; a < n; a++) s += c->fvec[a] * z[a][i];
+        X[i] = z[0][i];
+        Xd[i] = z[1][i];
+        f[i] = s;
+    }
+    /* the law, and the model terms at the estimate (one evaluation for everything) */
+    double ref[18], M[36], cw[6], G[6], J[36], JT[36], tau[6], w[6] = {0}, w_now[6], u[6];
+    stage_precession(c->traj, t, ref);
+    lagrange_terms(&c->p, X, Xd, NULL, M, cw, G, J);
+    transpose6(J, JT);
+    if (c->law == CHAIN_LAW_ADRC) {
+        double a[6], F[6];
+        for (int i = 0; i < 6; i++)
+            a[i] = ref[12 + i] + c->kd * (ref[6 + i] - Xd[i]) + c->kp * (ref[i] - X[i]) - f[i];
+        for (int i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (int j = 0; j < 6; j++) s += M[6 * i + j] * a[j];
+            F[i] = s + cw[i] + G[i];
+        }
+        if (solve6(JT, F, tau) < 0) return CHAIN_E_SINGULAR;
+        if (c->limit > 0.0)
+            for (int i = 0; i < 6; i++)
+                if (fabs(tau[i]) > c->limit) tau[i] = tau[i] > 0.0 ? c->limit : -c->limit;
+    } else if (law_linearize(&c->p, c->lawv, X, Xd, ref, tau, NULL, NULL) < 0) {
+        return CHAIN_E_SINGULAR;
+    }
+    if (c->has_bed) { /* the bed model's wrench at the hold the command will act in */
+        double ff[6];
+        bed_wrench(c, t + c->lead, w);
+        if (solve6(JT, w, ff) < 0) return CHAIN_E_SINGULAR;
+        for (int i = 0; i < 6; i++) tau[i] -= ff[i];
+    }
+    double applied[6];
+    int head = c->head, count = c->count; /* the line moves only once the step succeeds */
+    double oldest[6], oldest_w[6];
+    if (c->delay > 0 && count > 0) {
+        memcpy(oldest, c->queue[head], sizeof oldest);
+        memcpy(oldest_w, c->wqueue[head], sizeof oldest_w);
+    }
+    push(c, tau, w, applied, w_now);
+    if (known(M, cw, G, J, applied, w_now, u) < 0) { /* undo the push */
+        if (c->delay > 0) {
+            c->head = head;
+            c->count = count;
+            if (count > 0) {
+                memcpy(c->queue[head], oldest, sizeof oldest);
+                memcpy(c->wqueue[head], oldest_w, sizeof oldest_w);
+            }
+        }
+        return CHAIN_E_SINGULAR;
+    }
+    memcpy(c->z, z, sizeof z);
+    memcpy(c->X, X, sizeof X);
+    memcpy(c->Xd, Xd, sizeof Xd);
+    memcpy(c->f, f, sizeof f);
+    memcpy(c->applied, applied, sizeof applied);
+    memcpy(c->w, w_now, sizeof w_now);
+    memcpy(c->u, u, sizeof u);
+    memcpy(command, tau, sizeof tau);
+    c->samples++;
+    return iterations;
+}
+
+int crusher_chain_state(int handle, double *X, double *Xd, double *f, double *applied) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (X) memcpy(X, c->X, sizeof c->X);
+    if (Xd) memcpy(Xd, c->Xd, sizeof c->Xd);
+    if (f) memcpy(f, c->f, sizeof c->f);
+    if (applied) memcpy(applied, c->applied, sizeof c->applied);
+    return CHAIN_OK;
+}
+
+int crusher_chain_free(int handle) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    table[handle - 1] = NULL;
+    free(c);
+    return CHAIN_OK;
+}
+
+const char *crusher_chain_message(int status) {
+    switch (status) {
+    case CHAIN_OK: return "ok";
+    case CHAIN_E_HANDLE: return "no such controller (never made, or freed)";
+    case CHAIN_E_ARGUMENT: return "a missing argument or a setting out of range";
+    case CHAIN_E_NONFINITE: return "a reading, the time or a setting is not finite";
+    case CHAIN_E_STROKE: return "a leg reading (less its offset) is outside the stroke";
+    case CHAIN_E_KINEMATICS: return "the forward kinematics of the readings did not converge";
+    case CHAIN_E_SINGULAR: return "the leg Jacobian or the mass matrix is singular";
+    case CHAIN_E_FULL: return "every controller handle is in use";
+    default: return status >= 0 ? "ok" : "unknown status";
+    }
+}

@@ -1,0 +1,83 @@
+/* The digital controller's step in C: what a real-time loop calls once per sample, without
+ * Python. The same algorithm as crusher_pin.control.chain.DigitalController (the tested
+ * reference): leg readings -> forward kinematics (Newton, warm-started, the controller's own
+ * hinge points, its encoder offsets subtracted) -> extended state observer (constant or
+ * harmonic disturbance model) -> law (computed torque, the paper's robust law or ADRC, with the
+ * bed model fed forward when it has one) -> delay line -> the command. One model evaluation
+ * (the Lagrange terms at the estimate) serves the law's feedforward, the bed's and the
+ * observer's known input; nothing is allocated after crusher_chain_new.
+ *
+ * Controllers are handles (small positive integers) into a fixed table, so that a call with
+ * a handle that was never made, or was freed, returns CHAIN_E_HANDLE instead of touching
+ * freed memory. Not thread-safe: one thread owns the table (a real-time loop does).
+ *
+ * Units: SI (m, rad, s, N). Poses X = (x, y, z, alpha, beta, gamma), the mantle frame's origin
+ * and its Z-Y-X Euler angles in the base frame.
+ */
+#ifndef CRUSHER_CHAIN_H
+#define CRUSHER_CHAIN_H
+
+#define CHAIN_LAW_CTC 0
+#define CHAIN_LAW_ROBUST 1
+#define CHAIN_LAW_ADRC 2
+#define CHAIN_MAX_DELAY 64   /* samples */
+#define CHAIN_MAX_STATES 11  /* observer states per coordinate: x, xd, d0 and 4 harmonics */
+#define CHAIN_MAX_HANDLES 64
+#define CHAIN_MAX_BED 1000000 /* doubles of a packed bed (bed.h) */
+#define CHAIN_FK_TOLERANCE 1e-13 /* [m] leg-length residual of the forward kinematics */
+#define CHAIN_FK_MAX_ITER 30
+
+/* status codes: 0 or a negative number; crusher_chain_message names it */
+#define CHAIN_OK 0
+#define CHAIN_E_HANDLE -1    /* no such controller (never made, or freed) */
+#define CHAIN_E_ARGUMENT -2  /* a NULL pointer or a setting out of range */
+#define CHAIN_E_NONFINITE -3 /* a reading or the time is NaN or infinite */
+#define CHAIN_E_STROKE -4    /* a reading (less its offset) outside the legs' stroke */
+#define CHAIN_E_KINEMATICS -5 /* the forward kinematics did not converge */
+#define CHAIN_E_SINGULAR -6  /* the leg Jacobian or the mass matrix is singular */
+#define CHAIN_E_FULL -7      /* every handle is in use */
+
+typedef struct {
+    double rate;              /* [Hz] the sample rate */
+    int law;                  /* CHAIN_LAW_* */
+    /* CTC: {0, Kp[6], Kd[6], limit}; robust: {1, alpha, K, rho, eps, limit} (laws.h);
+     * ADRC: {kp, kd, limit}; limit [N] > 0 saturates every force, 0 does not */
+    const double *law_vector;
+    int law_length;
+    const double *model;      /* LAGRANGE_NPARAM (lagrange.h): the controller's model and
+                                 geometry */
+    double stroke_min, stroke_max; /* [m] the legs' stroke, readings outside are refused */
+    const double *trajectory; /* STAGE_NTRAJ (stage.h): the reference */
+    const double *offsets;    /* [m] (6) the encoder zero offsets the controller believes */
+    int pose_input;           /* 1: the step takes the pose itself (an ideal sensor), 0: legs */
+    int delay;                /* [samples] 0 ... CHAIN_MAX_DELAY */
+    int states;               /* observer states per coordinate, 3 ... CHAIN_MAX_STATES */
+    const double *Phi, *Gamma, *L, *fvec; /* (states^2), (states), (states), (states): the
+                                 observer's transition, input, gain and f = fvec . z */
+    const double *bed;        /* a packed bed (bed.h) or NULL: no bed model */
+    long bed_length;
+    double bed_ramp;          /* [s] the bed model's feed ramp */
+    double lead;              /* [s] how far ahead the bed's wrench is taken */
+    const double *X0, *Xd0;   /* the start state (the estimate at power-up) */
+    int hold;                 /* 1: the delay line starts at the holding force */
+} crusher_chain_config;
+
+/* A controller from cfg; returns its handle (> 0) or a negative status. */
+int crusher_chain_new(const crusher_chain_config *cfg);
+
+/* One sample at time t [s]: readings (6 leg lengths [m], or the pose with pose_input) in,
+ * the newest command [N] (6) out. Returns the forward kinematics' Newton iterations (>= 0)
+ * or a negative status; on an error the controller's state is unchanged. */
+int crusher_chain_step(int handle, double t, const double *readings, double *command);
+
+/* The state after the last step: pose and rate estimates, disturbance estimate f [m/s^2,
+ * rad/s^2], the command acting now (after the delay line) [N]; any pointer may be NULL. */
+int crusher_chain_state(int handle, double *X, double *Xd, double *f, double *applied);
+
+/* Release a controller; a second call returns CHAIN_E_HANDLE. */
+int crusher_chain_free(int handle);
+
+/* The status in words. */
+const char *crusher_chain_message(int status);
+
+#endif

@@ -1,0 +1,119 @@
+/* The Python face of the compiled controller step (crusher_chain.h): chain_new, chain_step,
+ * chain_state, chain_free. Every negative status becomes a ValueError naming it. */
+#include <Python.h>
+
+#include "buffers.h"
+#include "crusher_chain.h"
+#include "lagrange.h"
+#include "pychain.h"
+#include "stage.h"
+
+static int sized(Py_buffer *b, Py_ssize_t n, const char *what) {
+    if (b->len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd values, got %zd", what, n,
+                     b->len / (Py_ssize_t)sizeof(double));
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *failed(int status) {
+    PyErr_Format(PyExc_ValueError, "compiled controller: %s (status %d)",
+                 crusher_chain_message(status), status);
+    return NULL;
+}
+
+/* chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets,
+ *           pose_input, delay, Phi, Gamma, L, fvec, bed or None, bed_ramp, lead, X0, Xd0,
+ *           hold) -> handle */
+static PyObject *py_chain_new(PyObject *self, PyObject *args) {
+    double rate, smin, smax, ramp, lead;
+    int law, pose_input, delay, hold;
+    Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0};
+    PyObject *bedo, *ret = NULL;
+    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p", &rate, &law, f64_in, &lv,
+                          f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
+                          &pose_input, &delay, f64_in, &Phi, f64_in, &Gamma, f64_in, &L,
+                          f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold))
+        return NULL;
+    Py_ssize_t n = Gamma.len / (Py_ssize_t)sizeof(double);
+    if (bedo != Py_None && !get_f64(bedo, &bed, 0, "bed")) goto done;
+    if (sized(&model, LAGRANGE_NPARAM, "model") && sized(&traj, STAGE_NTRAJ, "trajectory")
+        && sized(&off, 6, "offsets") && sized(&Phi, n * n, "Phi") && sized(&L, n, "L")
+        && sized(&fvec, n, "fvec") && sized(&X0, 6, "X0") && sized(&Xd0, 6, "Xd0")) {
+        crusher_chain_config cfg = {
+            .rate = rate, .law = law, .law_vector = lv.buf,
+            .law_length = (int)(lv.len / (Py_ssize_t)sizeof(double)), .model = model.buf,
+            .stroke_min = smin, .stroke_max = smax, .trajectory = traj.buf, .offsets = off.buf,
+            .pose_input = pose_input, .delay = delay, .states = (int)n, .Phi = Phi.buf,
+            .Gamma = Gamma.buf, .L = L.buf, .fvec = fvec.buf,
+            .bed = bedo == Py_None ? NULL : bed.buf,
+            .bed_length = bedo == Py_None ? 0 : (long)(bed.len / (Py_ssize_t)sizeof(double)),
+            .bed_ramp = ramp, .lead = lead, .X0 = X0.buf, .Xd0 = Xd0.buf, .hold = hold};
+        int h = crusher_chain_new(&cfg);
+        ret = h > 0 ? PyLong_FromLong(h) : failed(h);
+    }
+done:
+    if (bed.obj) PyBuffer_Release(&bed);
+    PyBuffer_Release(&lv); PyBuffer_Release(&model); PyBuffer_Release(&traj);
+    PyBuffer_Release(&off); PyBuffer_Release(&Phi); PyBuffer_Release(&Gamma);
+    PyBuffer_Release(&L); PyBuffer_Release(&fvec); PyBuffer_Release(&X0);
+    PyBuffer_Release(&Xd0);
+    return ret;
+}
+
+/* chain_step(handle, t, readings, command) -> Newton iterations */
+static PyObject *py_chain_step(PyObject *self, PyObject *args) {
+    int h;
+    double t;
+    Py_buffer r, out;
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "idO&O&", &h, &t, f64_in, &r, f64_out, &out)) return NULL;
+    if (sized(&r, 6, "readings") && sized(&out, 6, "command")) {
+        int s = crusher_chain_step(h, t, r.buf, out.buf);
+        ret = s >= 0 ? PyLong_FromLong(s) : failed(s);
+    }
+    PyBuffer_Release(&r); PyBuffer_Release(&out);
+    return ret;
+}
+
+/* chain_state(handle, X, Xd, f, applied) */
+static PyObject *py_chain_state(PyObject *self, PyObject *args) {
+    int h;
+    Py_buffer X, Xd, f, a;
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "iO&O&O&O&", &h, f64_out, &X, f64_out, &Xd, f64_out, &f,
+                          f64_out, &a)) return NULL;
+    if (sized(&X, 6, "X") && sized(&Xd, 6, "Xd") && sized(&f, 6, "f") && sized(&a, 6, "applied")) {
+        int s = crusher_chain_state(h, X.buf, Xd.buf, f.buf, a.buf);
+        if (s == 0) {
+            ret = Py_None;
+            Py_INCREF(ret);
+        } else {
+            ret = failed(s);
+        }
+    }
+    PyBuffer_Release(&X); PyBuffer_Release(&Xd); PyBuffer_Release(&f); PyBuffer_Release(&a);
+    return ret;
+}
+
+/* chain_free(handle) */
+static PyObject *py_chain_free(PyObject *self, PyObject *args) {
+    int h;
+    if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
+    int s = crusher_chain_free(h);
+    if (s < 0) return failed(s);
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef chain_methods[] = {
+    {"chain_new", py_chain_new, METH_VARARGS,
+     "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
+     "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold) -> handle"},
+    {"chain_step", py_chain_step, METH_VARARGS,
+     "chain_step(handle, t, readings, command) -> forward-kinematics iterations"},
+    {"chain_state", py_chain_state, METH_VARARGS, "chain_state(handle, X, Xd, f, applied)"},
+    {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
+    {NULL, NULL, 0, NULL}};
+
+int chain_register(PyObject *m) { return PyModule_AddFunctions(m, chain_methods); }

@@ -1,0 +1,133 @@
+"""The digital controller's step in compiled code (``crusher_pin/_ext/chain.c``, whose header
+``crusher_chain.h`` a real-time loop includes): the same algorithm as
+:class:`~crusher_pin.control.chain.DigitalController`, which stays the reference and is tested
+against it to 1e-12.
+
+:func:`compiled_step` gives a :class:`CompiledStep` for a digital controller when everything
+in it has a compiled twin — a built-in law (CTC, the robust law, ADRC) on its compiled model,
+an extended state observer, the precession reference, leg encoders or an ideal sensor, the
+controller's own geometry, a bed model with a packed twin or none — and None otherwise (then
+the Python chain runs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...errors import ConvergenceError, CrusherError, SingularityError
+from ...machine import kinematics
+
+try:
+    from ... import _compiled
+except ImportError:  # pragma: no cover - built without a C compiler
+    _compiled = None
+
+LAW_KINDS = {"ctc": 0, "robust": 1, "adrc": 2}
+MAX_DELAY = 64  # crusher_chain.h CHAIN_MAX_DELAY
+MAX_STATES = 11  # CHAIN_MAX_STATES
+
+
+def _law(law) -> tuple[int, np.ndarray] | None:
+    """(kind, vector) of a built-in law for the compiled step, or None."""
+    from ..laws import ADRCController, ComputedTorqueController, RobustController
+
+    if type(law) is ADRCController:
+        limit = 0.0 if law.force_limit is None else float(law.force_limit)
+        return LAW_KINDS["adrc"], np.array([law.kp, law.kd, limit])
+    if type(law) in (ComputedTorqueController, RobustController) and law.compiled:
+        vec = np.array(law.law_vector(), dtype=float)
+        return int(vec[0]), vec
+    return None
+
+
+def _same_geometry(a: kinematics.LegGeometry, b: kinematics.LegGeometry) -> bool:
+    return (np.array_equal(a.base_points, b.base_points)
+            and np.array_equal(a.mantle_points, b.mantle_points)
+            and a.stroke_min == b.stroke_min and a.stroke_max == b.stroke_max)
+
+
+class CompiledStep:
+    """One compiled controller (a handle of ``crusher_chain.h``) for a digital controller
+    ``dc``; :meth:`start` (re)makes it at a start state, :meth:`step` runs one sample."""
+
+    def __init__(self, dc, kind: int, vector: np.ndarray) -> None:
+        self.dc, self.kind, self.vector = dc, kind, vector
+        self.handle = None
+        self.iterations = 0  # the forward kinematics' Newton iterations at the last sample
+        self.max_iterations = 0
+        self._out = np.zeros(6)
+        self._state = tuple(np.zeros(6) for _ in range(4))
+
+    def start(self, X0: np.ndarray, Xd0: np.ndarray, hold: bool) -> None:
+        """A fresh controller at (X0, Ẋ0) [m, rad, m/s, rad/s]; ``hold``: the delay line at
+        the holding force."""
+        self.close()
+        dc, obs = self.dc, self.dc.observer
+        bed = dc.bed
+        packed = None if bed is None else bed._packed
+        g = dc.geometry
+        self.handle = _compiled.chain_new(
+            dc.rate, self.kind, self.vector, dc.model.compiled_parameters, g.stroke_min,
+            g.stroke_max, dc.reference.compiled_parameters, np.ascontiguousarray(dc.offsets),
+            dc.sensor.kind == "ideal", dc.delay.delay, np.ascontiguousarray(obs.Phi),
+            np.ascontiguousarray(obs.Gamma), np.ascontiguousarray(obs.L),
+            np.ascontiguousarray(obs._f), packed, 0.0 if bed is None else float(bed.ramp),
+            float(dc.lead), np.array(X0, dtype=float), np.array(Xd0, dtype=float), bool(hold))
+        self.max_iterations = 0
+
+    def step(self, t: float, measured: np.ndarray) -> np.ndarray:
+        """The newest command [N] for the readings (or pose) ``measured`` at t [s]; the
+        controller's estimates are in :meth:`state`. A refusal raises what the Python chain
+        raises (a reading beyond the stroke, no convergence, a singular Jacobian)."""
+        try:
+            self.iterations = _compiled.chain_step(self.handle, float(t),
+                                                   np.ascontiguousarray(measured, dtype=float),
+                                                   self._out)
+        except ValueError as exc:
+            text = str(exc)
+            if "stroke" in text:  # the Python check names the leg and the stroke
+                kinematics.check_lengths(self.dc.geometry, measured - self.dc.offsets)
+            if "kinematics" in text:
+                raise ConvergenceError(f"forward kinematics of the readings did not converge "
+                                       f"at t = {t:.6g} s") from None
+            if "singular" in text:
+                raise SingularityError(float("inf"),
+                                       self.dc.model.params.condition_limit) from None
+            raise CrusherError(text) from None
+        self.max_iterations = max(self.max_iterations, self.iterations)
+        return self._out.copy()
+
+    def state(self):
+        """(X̂, Ẋ̂, f̂, the command acting now) after the last sample (new arrays)."""
+        X, Xd, f, applied = (np.zeros(6) for _ in range(4))
+        _compiled.chain_state(self.handle, X, Xd, f, applied)
+        return X, Xd, f, applied
+
+    def close(self) -> None:
+        """Release the compiled controller (safe to call twice)."""
+        if self.handle is not None and _compiled is not None:
+            _compiled.chain_free(self.handle)
+        self.handle = None
+
+    def __del__(self):
+        self.close()
+
+
+def compiled_step(dc) -> CompiledStep | None:
+    """A :class:`CompiledStep` for the digital controller ``dc``, or None where the compiled
+    chain does not apply (the module docstring)."""
+    if _compiled is None or not hasattr(_compiled, "chain_new") or dc.observer is None:
+        return None
+    law = _law(dc.law)
+    ref = getattr(dc.reference, "compiled_parameters", None)
+    if law is None or ref is None or dc.model.backend != "c":
+        return None
+    if dc.sensor.kind not in ("ideal", "encoders") or dc.delay.delay > MAX_DELAY:
+        return None
+    if dc.observer.size > MAX_STATES or dc.observer.n != 6:
+        return None
+    if dc.bed is not None and getattr(dc.bed, "_packed", None) is None:
+        return None
+    if not _same_geometry(kinematics.geometry_from_params(dc.model.params), dc.geometry):
+        return None
+    return CompiledStep(dc, *law)
