@@ -177,8 +177,13 @@ def _integrated(meta: dict) -> str:
     """What a run integrated: the continuous engine's steps, or a sampled run's control
     samples and the plant's steps under each held force."""
     if meta.get("control_samples") is not None:
-        return (f"{meta['control_samples']} control samples at {meta['control_rate']:g} Hz, "
-                f"{meta['held_steps']} plant steps under the held forces")
+        chain = {"compiled": "the compiled step", "engine": "the compiled engine",
+                 "python": "the Python chain"}.get(meta.get("chain"), "the chain")
+        iterations = meta.get("kinematics_iterations_max")
+        return (f"{meta['control_samples']} control samples at {meta['control_rate']:g} Hz on "
+                f"{chain}" + ("" if iterations is None else
+                             f" (forward kinematics: at most {iterations} Newton iterations)")
+                + f", {meta['held_steps']} plant steps under the held forces")
     return f"{meta['steps']} {meta['integrator']} steps"
 
 

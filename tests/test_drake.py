@@ -59,3 +59,52 @@ def test_without_drake_the_export_still_writes_and_says_so(capsys, tmp_path, mon
     assert main(["export", "--format", "drake", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert (tmp_path / DRAKE_NAME).is_file() and "checking it needs Drake" in out
+
+
+def test_the_digital_chain_runs_on_drake_as_on_ours(crusher):
+    """ADRC sampled at 2 kHz on 1 µm encoders with one sample of delay and the soft start, on
+    Drake's plant at 0.1 ms: its RMS errors within the engines' criterion of ours."""
+    import crusher_pin as cp
+    from crusher_pin.sim.result import ENGINE_AGREEMENT
+
+    kw = dict(controller="adrc", scenario="disturbed", duration=1.2, dt=5e-3,
+              control_rate=2000.0, sensing="encoders", control_delay=1, soft_start=0.5)
+    dk = simulate_drake(DrakePlant(crusher, timestep=1e-4), **kw)
+    ours = cp.simulate(crusher=crusher, **kw)
+    assert dk.meta["control_samples"] == 2400  # t = 0 … 1.1995 s (ours also reads at 1.2 s)
+    assert dk.tau_cmd is not None and dk.X_hat is not None
+    rms = [d for d in dk.deviations(ours, t_from=1.0, tolerance=ENGINE_AGREEMENT)
+           if d.split()[1] == "rms"]
+    assert rms == []  # (the maxima of these sub-µm, quantisation-driven errors are not)
+
+
+def test_a_control_period_that_is_not_whole_drake_steps_is_refused(crusher):
+    from crusher_pin.errors import CrusherError
+
+    with pytest.raises(CrusherError, match="not a whole number of Drake steps"):
+        simulate_drake(DrakePlant(crusher, timestep=3e-4), controller="adrc", duration=0.3,
+                       dt=3e-3, control_rate=2000.0)
+
+
+def test_sap_regularisation_and_velocity_level_loops_explain_drakes_one_step_acceleration(
+        crusher, monkeypatch):
+    """Drake's one-step acceleration differs from ours by ~1e-3; a model of SAP's step (the
+    near-rigid regularisation of the ball constraints, the loops at the velocity level)
+    written with Pinocchio's terms gives Drake's to ~1e-6 at 1 µs steps, at rest and moving."""
+    from .scripts import ROOT, validation_script
+
+    monkeypatch.syspath_prepend(str(ROOT / "validation"))  # its sibling scripts
+    check = validation_script("drake_crosscheck")
+    random_states = validation_script("mujoco_crosscheck").random_states
+
+    h = 1e-6
+    plant = DrakePlant(crusher, timestep=h)
+    for X, Xd, tau in random_states(crusher, 4, seed=5):
+        for V in (0 * Xd, Xd):
+            plant.set_state(X, V)
+            plant.step(tau)
+            got = (plant.task_state()[1] - V) / h
+            scale = np.abs(got).max()
+            model = check.sap_step_acceleration(crusher, X, V, tau)
+            assert np.abs(model - got).max() < 1e-5 * scale
+            assert np.abs(crusher.forward_dynamics(X, V, tau) - got).max() > 1e-5 * scale

@@ -62,17 +62,31 @@ done:
     return ret;
 }
 
-/* chain_step(handle, t, readings, command) -> Newton iterations */
+/* chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> Newton iterations; the
+ * optional outputs receive the state after the step (crusher_chain_state), in the same call */
 static PyObject *py_chain_step(PyObject *self, PyObject *args) {
     int h;
     double t;
-    Py_buffer r, out;
-    PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "idO&O&", &h, &t, f64_in, &r, f64_out, &out)) return NULL;
-    if (sized(&r, 6, "readings") && sized(&out, 6, "command")) {
+    Py_buffer r, out, st[4] = {{0}};
+    PyObject *so[4] = {NULL, NULL, NULL, NULL}, *ret = NULL;
+    if (!PyArg_ParseTuple(args, "idO&O&|OOOO", &h, &t, f64_in, &r, f64_out, &out, &so[0],
+                          &so[1], &so[2], &so[3])) return NULL;
+    int n = 0, ok = sized(&r, 6, "readings") && sized(&out, 6, "command");
+    static const char *names[4] = {"X", "Xd", "f", "applied"};
+    for (; ok && n < 4 && so[n] != NULL; n++)
+        ok = get_f64(so[n], &st[n], 1, names[n]) && sized(&st[n], 6, names[n]);
+    if (ok && n != 0 && n != 4) {
+        PyErr_SetString(PyExc_TypeError, "chain_step: give all four state outputs or none");
+        ok = 0;
+    }
+    if (ok) {
         int s = crusher_chain_step(h, t, r.buf, out.buf);
+        if (s >= 0 && n == 4)
+            crusher_chain_state(h, st[0].buf, st[1].buf, st[2].buf, st[3].buf);
         ret = s >= 0 ? PyLong_FromLong(s) : failed(s);
     }
+    for (int k = 0; k < 4; k++)
+        if (st[k].obj) PyBuffer_Release(&st[k]);
     PyBuffer_Release(&r); PyBuffer_Release(&out);
     return ret;
 }
@@ -111,7 +125,8 @@ static PyMethodDef chain_methods[] = {
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
      "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold) -> handle"},
     {"chain_step", py_chain_step, METH_VARARGS,
-     "chain_step(handle, t, readings, command) -> forward-kinematics iterations"},
+     "chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> forward-kinematics "
+     "iterations (the state outputs filled in the same call)"},
     {"chain_state", py_chain_state, METH_VARARGS, "chain_state(handle, X, Xd, f, applied)"},
     {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
     {NULL, NULL, 0, NULL}};

@@ -174,16 +174,20 @@ class DrakePlant:
 
 def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **settings):
     """The closed loop of :func:`crusher_pin.simulate` with Drake as the plant: the same
-    controller (and believed model), reference and disturbance; the controller evaluated at
-    every SAP step and its forces held over it. The recording interval ``dt`` must be a whole
-    number of steps. Returns a :class:`SimulationResult` (``loop_drift``: the constraints'
-    violation [m])."""
+    controller (and believed model), reference and disturbance. Continuous: the controller
+    evaluated at every SAP step and its forces held over it. With ``control_rate``: the
+    digital controller of :func:`crusher_pin.simulate` (sensor, observer, law, delay line,
+    actuators) sampling every 1/rate, which must be a whole number of SAP steps, its actuators'
+    forces held over each step. The recording interval ``dt`` must be a whole number of steps.
+    Returns a :class:`SimulationResult` (``loop_drift``: the constraints' violation [m]; a
+    sampled run also records its commands and estimates)."""
     import dataclasses
     import time
 
     from .result import SimulationResult
     from .simulation import (
         closed_side_record,
+        make_digital_controller,
         material_load,
         plant_load,
         reference_and_controller,
@@ -191,10 +195,14 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
     )
 
     cfg = resolve_config(config, **settings)
-    if cfg.control_rate is not None:
-        raise CrusherError("simulate_drake evaluates the controller at every Drake step: "
-                           f"control_rate = {cfg.control_rate:g} Hz is not supported")
     c, h = plant.c, plant.timestep
+    every = None  # SAP steps per control sample
+    if cfg.control_rate is not None:
+        every = 1.0 / (cfg.control_rate * h)
+        if abs(every - round(every)) > 1e-9 * every or round(every) < 1:
+            raise CrusherError(f"control_rate = {cfg.control_rate:g} Hz: its period is not a "
+                               f"whole number of Drake steps of {h:g} s")
+        every = int(round(every))
     per = cfg.dt * cfg.record_every / h
     if abs(per - round(per)) > 1e-9 * per or round(per) < 1:
         raise CrusherError(f"the recording interval {cfg.dt * cfg.record_every:g} s is not a "
@@ -206,20 +214,38 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
     X0 = c.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
     V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
     plant.set_state(X0, V0)
-    rec = {k: np.zeros((n + 1, 6)) for k in ("X", "Xd", "tau", "legs", "load")}
+    digital = None if every is None else make_digital_controller(cfg, c, traj, ctrl)
+    if digital is not None:
+        digital.reset(X0, V0, hold=cfg.soft_start > 0)
+    names = ("X", "Xd", "tau", "legs", "load") + (() if digital is None else
+                                                  ("tau_cmd", "X_hat"))
+    rec = {k: np.zeros((n + 1, 6)) for k in names}
     t_rec, viol = np.zeros(n + 1), np.zeros(n + 1)
     t0 = time.perf_counter()
     for j in range(n + 1):
         for k in range(per if j else 0):
-            t = ((j - 1) * per + k) * h
+            step = (j - 1) * per + k
+            t = step * h
             X, Xd = plant.task_state()
-            plant.step(ctrl(t, X, Xd, traj(t)), None if load is None else load(t, X, Xd), X)
+            if digital is None:
+                tau = ctrl(t, X, Xd, traj(t))
+            else:
+                if step and step % every == 0:  # a sample instant: the controller reads
+                    digital.sample(t, X, Xd, plant.leg_lengths)
+                tau = digital.force(t)
+            plant.step(tau, None if load is None else load(t, X, Xd), X)
         t = j * per * h
         X, Xd = plant.task_state()
         viol[j] = plant.loop_violation()
         if not (np.all(np.isfinite(X)) and viol[j] < 1e-3):
             raise CrusherError(f"the Drake run diverged at t = {t:.4g} s")
-        rec["X"][j], rec["Xd"][j], rec["tau"][j] = X, Xd, ctrl(t, X, Xd, traj(t))
+        if digital is None:
+            rec["X"][j], rec["Xd"][j], rec["tau"][j] = X, Xd, ctrl(t, X, Xd, traj(t))
+        else:
+            if j == 0:  # the first sample, at t = 0
+                digital.sample(0.0, X, Xd, plant.leg_lengths)
+            rec["X"][j], rec["Xd"][j], rec["tau"][j] = X, Xd, digital.force(t)
+            rec["tau_cmd"][j], rec["X_hat"][j] = digital.command, digital.estimate
         rec["legs"][j] = plant.leg_lengths()
         if load is not None:
             rec["load"][j] = load(t, X, Xd)
@@ -229,10 +255,14 @@ def simulate_drake(plant: DrakePlant, config=None, progress: bool = False, **set
     wall = time.perf_counter() - t0
     Xr, Xdr, _ = traj(t_rec)
     meta = dataclasses.asdict(cfg)
-    meta.update(engine="drake", timestep=h, wall_time=wall, steps=n * per)
+    meta.update(engine="drake", timestep=h, wall_time=wall, steps=n * per,
+                control_samples=None if digital is None else digital.samples,
+                chain=None if digital is None else
+                "compiled" if digital.compiled is not None else "python")
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr, tau=rec["tau"],
                             leg_lengths=rec["legs"], loop_residual=viol, loop_drift=viol,
                             energy=np.zeros(n + 1), external_load=rec["load"], meta=meta,
+                            tau_cmd=rec.get("tau_cmd"), X_hat=rec.get("X_hat"),
                             css=None if bed is None else closed_side_record(c.params.chamber,
                                                                             rec["X"], Xr))
 

@@ -353,7 +353,12 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
         T, V = c.energy(q, v)
         energy_rec[j] = T + V
 
+    encoders = cfg.sensing == "encoders"
+
     def read(t: float, y: np.ndarray) -> None:  # a sample instant: the digital controller reads
+        if encoders:  # the legs only: the pose is not measured
+            digital.sample(t, None, None, y[legs_q])
+            return
         X, Xd = system.task_state(y)
         digital.sample(t, X, Xd, lambda: y[legs_q])
 
@@ -436,8 +441,10 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                 held_h_min=None if held is None else held.h_min,
                 held_h_max=None if held is None else held.h_max,
                 control_samples=digital.samples if sampled else None,
+                # the digital chain's code: its compiled step, the compiled engine's own
+                # (exact-state laws without an observer), or the Python reference
                 chain=(None if not sampled else "compiled" if digital.compiled is not None
-                       else "python"),
+                       else "engine" if compiled_chain else "python"),
                 kinematics_iterations_max=(digital.compiled.max_iterations if sampled and
                                            digital.compiled is not None else None),
                 observer_bandwidth_used=(digital.observer.omega_o if sampled and

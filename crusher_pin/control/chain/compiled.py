@@ -56,7 +56,7 @@ class CompiledStep:
         self.iterations = 0  # the forward kinematics' Newton iterations at the last sample
         self.max_iterations = 0
         self._out = np.zeros(6)
-        self._state = tuple(np.zeros(6) for _ in range(4))
+        self._state = tuple(np.zeros(6) for _ in range(4))  # X̂, Ẋ̂, f̂, applied: step fills
 
     def start(self, X0: np.ndarray, Xd0: np.ndarray, hold: bool) -> None:
         """A fresh controller at (X0, Ẋ0) [m, rad, m/s, rad/s]; ``hold``: the delay line at
@@ -82,7 +82,7 @@ class CompiledStep:
         try:
             self.iterations = _compiled.chain_step(self.handle, float(t),
                                                    np.ascontiguousarray(measured, dtype=float),
-                                                   self._out)
+                                                   self._out, *self._state)
         except ValueError as exc:
             text = str(exc)
             if "stroke" in text:  # the Python check names the leg and the stroke
@@ -98,10 +98,10 @@ class CompiledStep:
         return self._out.copy()
 
     def state(self):
-        """(X̂, Ẋ̂, f̂, the command acting now) after the last sample (new arrays)."""
-        X, Xd, f, applied = (np.zeros(6) for _ in range(4))
-        _compiled.chain_state(self.handle, X, Xd, f, applied)
-        return X, Xd, f, applied
+        """(X̂, Ẋ̂, f̂, the command acting now) after the last sample (new arrays; the step
+        fetched them in the same call)."""
+        X, Xd, f, applied = self._state
+        return X.copy(), Xd.copy(), f.copy(), applied.copy()
 
     def close(self) -> None:
         """Release the compiled controller (safe to call twice)."""

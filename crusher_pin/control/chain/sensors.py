@@ -56,8 +56,8 @@ class EncoderSensor:
 
     def quantise(self, lengths: np.ndarray) -> np.ndarray:
         """The noise-free readings round((l + offset) / r)·r [m]."""
-        return np.round((np.asarray(lengths, dtype=float) + self.offsets) / self.resolution) \
-            * self.resolution
+        scaled = (np.asarray(lengths, dtype=float) + self.offsets) / self.resolution
+        return np.rint(scaled, out=scaled) * self.resolution  # = np.round: half to even
 
     def read(self, X: np.ndarray, Xd: np.ndarray, lengths: np.ndarray):
         """(None, None, readings (6,) [m]): the pose is not measured, the legs are."""
