@@ -131,33 +131,37 @@ def render(results: Path = RESULTS) -> str:
 
 
 def _bounds(results: Path) -> str:
-    """What the robust controller's proof certifies (docs/robust_control.md)."""
+    """What the robust controller's Lyapunov argument shows, and with what kind of numbers
+    (docs/robust_control.md)."""
     rb = _load(results, "robust_bounds")
     runs = rb["runs"]
     dmax = max(r["delta_max"] for r in runs.values())
     emax = max(r["e_max_after_1s"] for r in runs.values())
     pg, cg = rb["paper_gains"], rb["certified_gains"]
-    line = (f"- **What the robust controller's proof certifies** (`python "
-            f"validation/robust_bounds.py`, docs/robust_control.md): **at the paper's gains, "
-            f"nothing** — the smallest invariant-set candidate holding the start bounds the model "
-            f"error by Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = {pg['rho_f']:.0f}; the "
-            f"stability seen with them is measured (‖Δ‖ ≤ {dmax:.0f} along the converged runs, "
-            f"‖e‖ ≤ {emax:.2g} after 1 s), not proved. ")
+    line = (f"- **What the robust controller's Lyapunov argument shows** (`python "
+            f"validation/robust_bounds.py`, docs/robust_control.md): its constants are "
+            f"**estimated** from samples (with a margin), not validated enclosures, so nothing "
+            f"below is a proof. **At the paper's gains it does not close** in the family of "
+            f"sets searched: the smallest candidate holding the start bounds the model error by "
+            f"Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = {pg['rho_f']:.0f}; the stability "
+            f"seen with them is measured (‖Δ‖ ≤ {dmax:.0f} along the converged runs, "
+            f"‖e‖ ≤ {emax:.2g} after 1 s). ")
     if cg.get("certified"):
         g, dist = cg["gains"], cg["runs"]["disturbed"]
         c_rms, p_rms = dist["certified"]["rms"], dist["paper"]["rms"]
-        line += (f"{rb['search']['certified']} of {rb['search']['points']} searched gain sets "
-                 f"are certified; the one with the smallest robust force, α = {g['alpha']:g}, "
-                 f"α1 = {g['alpha1']:g} (ρf, ε as the paper's), has an invariant set holding the "
-                 f"start and ultimately ‖e‖ ≤ {cg['ultimate_e_bound']:.2g} (mixed m/rad); its "
-                 f"converged disturbed run: RMS z {1e6 * c_rms[2]:.3g} µm, α "
-                 f"{1e6 * c_rms[3]:.3g} µrad, forces {cg['force_range'][0]:.0f} … "
-                 f"{cg['force_range'][1]:.0f} N, against z {1e6 * p_rms[2]:.3g} µm, α "
-                 f"{1e6 * p_rms[3]:.3g} µrad at the paper's gains: certainty costs "
-                 f"{c_rms[2] / p_rms[2]:.1f}× the error.")
+        line += (f"At {rb['search']['certified']} of {rb['search']['points']} searched gain "
+                 f"sets it closes with the estimated constants; the one with the smallest "
+                 f"robust force, α = {g['alpha']:g}, α1 = {g['alpha1']:g} (ρf, ε as the "
+                 f"paper's), gets an invariant set holding the start and ultimately ‖e‖ ≤ "
+                 f"{cg['ultimate_e_bound']:.2g} (mixed m/rad); its converged disturbed run: RMS "
+                 f"z {1e6 * c_rms[2]:.3g} µm, α {1e6 * c_rms[3]:.3g} µrad, forces "
+                 f"{cg['force_range'][0]:.0f} … {cg['force_range'][1]:.0f} N, against z "
+                 f"{1e6 * p_rms[2]:.3g} µm, α {1e6 * p_rms[3]:.3g} µrad at the paper's gains "
+                 f"({c_rms[2] / p_rms[2]:.1f}× the error).")
     else:
-        line += "No searched gain set is certified."
+        line += "At no searched gain set does it close."
     return line
+
 
 def _failures(g) -> str:
     """The failed runs of the disturbance grid, in words."""
@@ -401,6 +405,31 @@ def _margins(design: dict) -> str:
             f"2π·{fastest['omega_c_hz']:g} rad/s (ω_o = {fastest['omega_o_over_omega_c']:g} ω_c).")
 
 
+def _chain_step(results: Path) -> str:
+    """The compiled controller step's bullet, from benchmark_simulation.json."""
+    b = _load(results, "benchmark_simulation")
+    ch, cases = b["chain_step"], b["cases"]
+    pr, di = ch["production"], ch["disturbed"]
+    base = cases["robust/disturbed"]["wall_time"]
+    two = cases["adrc/disturbed at 2 kHz on encoders"]["wall_time"] / base
+    ten = cases["adrc/disturbed at 10 kHz on encoders"]["wall_time"] / base
+    missed = [t for t in b["targets"] + b["chain_targets"] if not t["met"]]
+    return (f"- **The controller step in compiled code** (`crusher_pin/_ext/crusher_chain.h`, "
+            f"callable from C without Python; `python validation/benchmark_simulation.py`, one "
+            f"process): per sample at 2 kHz, median {1e6 * pr['median_s']:.1f} µs, p99.9 "
+            f"{1e6 * pr['p999_s']:.1f} µs, max {1e6 * pr['max_s']:.0f} µs on the production "
+            f"run's readings (the bed model included), {1e6 * di['median_s']:.1f} / "
+            f"{1e6 * di['p999_s']:.1f} µs without a bed; the Python chain "
+            f"{1e6 * di['python_median_s']:.0f} µs; at most "
+            f"{max(pr['kinematics_iterations_max'], di['kinematics_iterations_max'])} Newton "
+            f"iterations of the forward kinematics. A 20 s ADRC run on encoders costs "
+            f"{two:.1f}× the continuous robust run at 2 kHz and {ten:.1f}× at 10 kHz (targets "
+            f"1.5× and 3×). "
+            + ("Every benchmark target met." if not missed else "Not met: " + "; ".join(
+                f"{t['case']} ({t['value'] / t['bound']:.2f}× its target)" for t in missed)
+               + "."))
+
+
 def render_adrc(results: Path = RESULTS) -> str:
     """The real controller's block (README and docs/adrc.md): the controller issue's targets
     from adrc_report.json and the `implementation` study's answers from its runs.parquet."""
@@ -435,9 +464,8 @@ def render_adrc(results: Path = RESULTS) -> str:
                 "Targets not met: " + ", ".join(missed).replace("_", " ") + ".")
              + f" Cost: {a['cost_vs_continuous']:.1f}× the continuous robust run's wall time "
              f"({a['plant_evaluations']:,} plant evaluations in held-force steps of up to 1 ms, "
-             f"against {cont['plant_evaluations']:,}: the plant is cheap; the encoders' forward "
-             f"kinematics and the observer run in Python at every sample, and they are the "
-             f"cost).",
+             f"against {cont['plant_evaluations']:,}).",
+             _chain_step(results),
              f"- **Linear design check** (same script): the six decoupled loops (input gains "
              f"κ = eig(M⁻¹·M̂) = {design['machine_kappa'][0]:.3f} … "
              f"{design['machine_kappa'][1]:.3f}) are stable at every rate 0.5 … 20 kHz with one "
@@ -740,10 +768,19 @@ def render_drake(results: Path = RESULTS) -> str:
              f"- **Accelerations**, {ac['states']} random consistent states, the one-step "
              f"velocity change of Drake's SAP plant against `Crusher.forward_dynamics` "
              f"(largest relative difference): {steps}; extrapolated to h → 0 "
-             f"{ac['extrapolated']['max_relative']:.1e}. The difference does not shrink with "
-             f"the step and does not move with SAP's near-rigid threshold: a model difference "
-             f"of that size whose cause is not yet found (not the step, not the constraints' "
-             f"regularisation).",
+             f"{ac['extrapolated']['max_relative']:.1e}. It does not shrink with the step, "
+             f"and it is SAP's, measured: at rest Drake differs from ours by "
+             f"{ac['at_rest']['ours_max_relative']:.1e} (within 1e-3), which SAP's "
+             f"near-rigid regularisation of the ball constraints makes (R = β²/(4π²)·‖W_ii‖/3, "
+             f"β = {ac['sap_beta']:g} fixed in Drake; the plant's near-rigid threshold is for "
+             f"contact): a model of the step with it, written with Pinocchio's terms, gives "
+             f"Drake's to {ac['at_rest']['sap_model_max_relative']:.0e}. In motion the one step "
+             f"also enforces the loops at the velocity level at its start pose (J·v⁺ = 0 in "
+             f"Drake's world-frame velocities of the mantle), leaving their velocity-product "
+             f"term to the next steps' position correction: "
+             f"{ac['in_motion']['ours_max_relative']:.1e} from ours, "
+             f"{ac['in_motion']['sap_model_max_relative']:.0e} from the model "
+             f"(`sap_step_acceleration`). The trajectories agree (below).",
              f"- **Closed loop** (2 s `disturbed`, the controller evaluated at every SAP step, "
              f"RMS over t ≥ 1 s against the Pinocchio plant with the engines' agreement "
              f"criterion, 3 % + 1.5 µm / 2 µrad, forces 3 % + 10 N): {law('ctc')}; "
@@ -751,6 +788,17 @@ def render_drake(results: Path = RESULTS) -> str:
     if "ctc_20s_wall_s" in d:
         lines[-1] += (f" A 20 s CTC run on Drake at {1e6 * d['ctc_20s_step_s']:g} µs takes "
                       f"{d['ctc_20s_wall_s']:.0f} s.")
+    dg = d.get("digital")
+    if dg is not None:
+        lines.append(
+            f"- **The digital chain on Drake** (ADRC at 2 kHz, 1 µm encoders, one sample of "
+            f"delay, the soft start; {1e6 * dg['step_s']:g} µs steps; 2 s `disturbed`): RMS x "
+            f"{1e6 * dg['rms'][0]:.2g} µm, α {1e6 * dg['rms'][3]:.2g} µrad against ours "
+            f"{1e6 * dg['pinocchio_rms'][0]:.2g} µm, {1e6 * dg['pinocchio_rms'][3]:.2g} µrad: "
+            + ("within" if dg["rms_agree"] else "NOT within") + " the agreement criterion"
+            + ("" if not dg["deviations"] else
+               " for the RMS errors; their maxima, set by the encoders' 1 µm quantisation, are "
+               "not") + ".")
     return "\n".join(lines + [DK_END])
 
 

@@ -238,6 +238,28 @@ class Certificate:
 
 
 SCENARIOS = ("nominal", "uncertain", "disturbed")
+#: what kind of result each number of the argument is (issue 35): none of its constants is a
+#: validated (interval) enclosure yet, so the argument is numerical evidence, not a proof
+RESULT_KINDS = {
+    "tube constants (lambda_min, lambda_max, q2, dM, a_s, a_e, dC, dG)": {
+        "validated": False, "kind": "estimated",
+        "how": "the extreme over 400 random poses of each tube plus 2 x the largest "
+               "finite-difference slope along one random direction times the largest "
+               "nearest-sample distance of 200 test poses: neither a Lipschitz constant nor a "
+               "covering radius"},
+    "trajectory bounds (xd_dot_max, xdd_max)": {
+        "validated": False, "kind": "estimated", "how": "the largest of 720 samples of a period"},
+    "omega_fraction_in_workspace": {"validated": False, "kind": "measured",
+                                    "how": "1000 sampled poses of the set"},
+    "delta along the runs, s and e along the runs": {"validated": False, "kind": "measured",
+                                                     "how": "converged 20 s runs"},
+    "closes (the key 'certified')": {
+        "validated": False, "kind": "estimated",
+        "how": "the decrease condition holds with the estimated constants above"},
+}
+#: the one family of sets searched for an invariant one
+FAMILY = ("Omega(c) = {V <= c, ||e||_P <= r_e(c)} with P = M(X(0)), c from V(0) up to where "
+          "r_e(c) leaves the largest tube (||e||_P <= 0.4)")
 
 
 def certify(c, traj, X0, ref0, args, rng) -> dict:
@@ -268,8 +290,9 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
         r = cert.check(a, a1, rho, eps)
         if r["certified"]:
             found.append(r)
+    pg.update(validated=False, kind="estimated", family=FAMILY)
     out = {"tubes": tubes, "trajectory_bounds": tb, "d_bar": math.sqrt(D_INF2),
-           "paper_gains": pg,
+           "result_kinds": RESULT_KINDS, "paper_gains": pg,
            "search": {"grid": {k: list(v) for k, v in SEARCH.items()},
                       "points": int(np.prod([len(v) for v in SEARCH.values()])),
                       "certified": len(found),
@@ -296,7 +319,8 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
                 "force_range": m["force_range"], "wall_s": r.meta["wall_time"],
                 "steps": r.meta["steps"]}
     out["certified_gains"] = dict(
-        best, gains=gains, omega_fraction_in_workspace=inside,
+        best, validated=False, kind="estimated", gains=gains,
+        omega_fraction_in_workspace=inside,
         rms=runs["disturbed"]["certified"]["rms"],
         force_range=runs["disturbed"]["certified"]["force_range"], runs=runs)
     return out
@@ -372,17 +396,25 @@ def certificate_lines(res: dict) -> list[str]:
         f"‖Ĝ − G‖ <= {t0['dG']:.0f} … {tn['dG']:.0f}; trajectory ‖Ẋ_d‖ <= "
         f"{res['trajectory_bounds']['xd_dot_max']:.3f}, ‖Ẍ_d‖ <= "
         f"{res['trajectory_bounds']['xdd_max']:.3f}.",
-        f"- **Paper's gains: not certified.** The smallest candidate set Ω holding the start "
-        f"(V(0) = {pg['V0']:.1f}) has Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = "
-        f"{pg['rho_f']:.0f}, and no larger one is invariant; c_ult = β·ρf·ε·λmax/(2α1) = "
+        "- What kind of numbers these are: every constant above is **estimated** (sample "
+        "extremes plus a margin that is neither a Lipschitz constant nor a covering radius), "
+        "none is validated; the runs' figures are measured. So where the argument closes "
+        "below, that is numerical evidence, not a proof.",
+        f"- **Paper's gains: the argument does not close** in the family searched, Ω(c) with "
+        f"P = M(X(0)) and c from V(0) until r_e(c) leaves the largest tube: the smallest set "
+        f"holding the start (V(0) = {pg['V0']:.1f}) has Δ̄ = {pg['delta_bound_on_omega']:.0f} > "
+        f"β·ρf = {pg['rho_f']:.0f}, and no larger one in the family is invariant; other "
+        f"weights P and larger tubes were not tried. c_ult = β·ρf·ε·λmax/(2α1) = "
         f"{pg['c_ult']:.0f} ({pg['c_ult_with_K']:.0f} with K).",
-        f"- Gain search: {sr['certified']} of {sr['points']} grid points (α, α1, ρf, ε) "
-        f"certified, with the paper's d (‖d‖ <= {res['d_bar']:.1f})."]
+        f"- Gain search: at {sr['certified']} of {sr['points']} grid points (α, α1, ρf, ε) "
+        f"the argument closes with the estimated constants, with the paper's d (‖d‖ <= "
+        f"{res['d_bar']:.1f})."]
     if cg.get("certified"):
         g, om = cg["gains"], cg["omega"]
         runs = cg["runs"]
         lines += [
-            f"- **Certified gains** (smallest ρf, then smallest bound): α = {g['alpha']:g}, "
+            f"- **Gains where it closes** with the estimated constants (smallest ρf, then "
+            f"smallest bound): α = {g['alpha']:g}, "
             f"α1 = {g['alpha1']:g}, ρf = {g['rho_f']:g}, ε = {g['eps']:g} (β = γ = 1, r2 = "
             f"0.1): Ω with c = {om['c']:.2f} (V(0)), ‖s‖ <= {om['s_bar']:.2f}, ‖e‖_P <= "
             f"{om['e_P_bound']:.3f} (‖e‖ <= {om['e_bound']:.3f}), Δ̄ = {om['delta_bound']:.0f} "
@@ -390,7 +422,7 @@ def certificate_lines(res: dict) -> list[str]:
             f"workspace. Ultimately ‖s‖ <= {cg['ultimate_s_bound']:.3g}, ‖e‖ <= "
             f"{cg['ultimate_e_bound']:.3g} (Δ̄ there {cg['delta_bound_ultimate']:.0f}).",
             "- Converged runs, RMS over t ≥ 1 s (x, y, z µm; α, β, γ µrad) and force range "
-            "[N], certified gains | paper's gains:"]
+            "[N], those gains | paper's gains:"]
         for sc in SCENARIOS:
             a, b = runs[sc]["certified"], runs[sc]["paper"]
             lines.append(
@@ -399,7 +431,7 @@ def certificate_lines(res: dict) -> list[str]:
                 + ", ".join(f"{1e6 * x:.3g}" for x in b["rms"])
                 + f", [{b['force_range'][0]:.0f}, {b['force_range'][1]:.0f}]")
     else:
-        lines.append("- No grid point is certified.")
+        lines.append("- At no grid point does the argument close.")
     return lines
 
 
