@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {name} | {m['wall_time']:.2f} | {cost[name]:,.0f} | "
                      f"{args.duration / m['wall_time']:.1f} | {m['plant_evaluations']:,} | "
                      f"{nsteps:,}{' held' if m.get('held_steps') is not None else ''} |")
-    lines += ["", "Targets (issue 18):", ""]
+    lines += ["", "Targets (issues 18 and 33):", ""]
     for ch in checks:
         what = (f"{ch['value']:,.0f} raw calls (target <= {ch['bound']:,})" if ch["relative_to"]
                 is None else f"{ch['value']:.2f}× {ch['relative_to']} (target <= "
