@@ -77,3 +77,23 @@ def test_an_exact_model_is_certified_down_to_the_disturbance_alone():
     s_star = rb.threshold(20.0, 1e-6 + 0.5 + 0.005, 2000.0, 0.01)
     assert s_star == pytest.approx(0.01 * 20.0 / (2000.0 - 20.0), rel=1e-3)
     assert out["ultimate_s_bound"] == pytest.approx(math.sqrt(100.0 / 4.0) * s_star, rel=1e-9)
+
+
+@pytest.mark.parametrize("d, theta_deg, omega", [(0.40, 2.0, 2 * math.pi),
+                                                 (0.40, 2.0, 2 * math.pi * 356 / 60),
+                                                 (0.30, 10.0, 3.0)])
+def test_the_closed_form_reference_bounds_hold_at_every_sample_and_are_close(d, theta_deg,
+                                                                             omega):
+    import crusher_pin as cp
+
+    rb = _bounds()
+    theta = math.radians(theta_deg)
+    bound = rb.reference_bounds(d, theta, omega)
+    traj = cp.PrecessionTrajectory(d, theta, omega, check=False)
+    _, V, A = traj(np.linspace(0.0, traj.period, 200_001))
+    v, a = np.linalg.norm(V, axis=1).max(), np.linalg.norm(A, axis=1).max()
+    assert v <= bound["xd_dot_max"] and a <= bound["xdd_max"]  # never below a real value
+    if theta_deg == 2.0:  # at the operating points the slack is small (the factor 1/√(1 − sin θ)
+        # and ‖Ė·Θ̇‖ ≤ ‖Θ̇‖²; at 10° they give 8 % and 27 %)
+        assert bound["xd_dot_max"] < 1.02 * v and bound["xdd_max"] < 1.06 * a
+    assert bound["validated"] is True

@@ -158,6 +158,26 @@ def tube_bounds(true, hat, traj, machine, radius: float, n: int, rng, P) -> dict
     return out
 
 
+def reference_bounds(d: float, theta: float, omega: float) -> dict:
+    """Closed-form upper bounds on ‖Ẋ_d‖ and ‖Ẍ_d‖ over all t of the precession (d [m], θ [rad],
+    ω [rad/s]; docs/lagrange.md), valid for every t, not sampled.
+
+    With n the mantle axis, ‖ṅ‖ = ω·sin θ and ‖n̈‖ = ω²·sin θ, so ‖ṗ‖ = d·ω·sin θ and
+    ‖p̈‖ = d·ω²·sin θ exactly. The angular velocity ω_m = ω·(e_z − n) has ‖ω_m‖ = ω·√(2 − 2cos θ)
+    and ‖ω̇_m‖ = ω·‖ṅ‖ = ω²·sin θ. The Euler rates are Θ̇ = E⁻¹·ω_m with EᵀE = [[1, 0, −sin β],
+    [0, 1, 0], [−sin β, 0, 1]] (eigenvalues 1, 1 ± sin β), so ‖E⁻¹‖ = 1/√(1 − |sin β|) and
+    |sin β| = sin θ·|sin ωt| ≤ sin θ. Θ̈ = E⁻¹·(ω̇_m − Ė·Θ̇), and the columns of E that move
+    have unit-bounded derivatives in β and γ, so ‖Ė·Θ̇‖ ≤ |α̇β̇| + |α̇γ̇| + |β̇γ̇| ≤ ‖Θ̇‖². Hence
+    ‖Θ̇‖ ≤ k·ω·√(2 − 2cos θ) and ‖Θ̈‖ ≤ k·(ω²·sin θ + ‖Θ̇‖²max), k = 1/√(1 − sin θ)."""
+    st, ct = math.sin(theta), math.cos(theta)
+    k = 1.0 / math.sqrt(1.0 - st)
+    rates = k * abs(omega) * math.sqrt(2.0 - 2.0 * ct)
+    accel = k * (omega * omega * st + rates * rates)
+    return {"xd_dot_max": math.hypot(d * abs(omega) * st, rates),
+            "xdd_max": math.hypot(d * omega * omega * st, accel), "validated": True,
+            "kind": "proved (closed form)"}
+
+
 def threshold(D: float, K: float, rho: float, eps: float) -> float:
     """The ‖s‖ beyond which V̇ < 0 when ‖Δ + d‖ <= D: the positive root of
     K·s² + (K·ε + β·ρf − D)·s − D·ε = 0 (from V̇ <= ‖s‖·(D − K‖s‖ − β·ρf·‖s‖/(‖s‖ + ε)))."""
@@ -248,7 +268,8 @@ RESULT_KINDS = {
                "nearest-sample distance of 200 test poses: neither a Lipschitz constant nor a "
                "covering radius"},
     "trajectory bounds (xd_dot_max, xdd_max)": {
-        "validated": False, "kind": "estimated", "how": "the largest of 720 samples of a period"},
+        "validated": True, "kind": "proved",
+        "how": "closed forms over every t (reference_bounds; 720 samples beside them)"},
     "omega_fraction_in_workspace": {"validated": False, "kind": "measured",
                                     "how": "1000 sampled poses of the set"},
     "delta along the runs, s and e along the runs": {"validated": False, "kind": "measured",
@@ -272,8 +293,9 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
     tubes = [tube_bounds(true, hat, wtraj, c, r, args.tube_samples, rng, P) for r in TUBES]
     t = np.linspace(0.0, traj.period, 720, endpoint=False)
     _, V, A = traj(t)
-    tb = {"xd_dot_max": float(np.linalg.norm(V, axis=1).max()),
-          "xdd_max": float(np.linalg.norm(A, axis=1).max())}
+    tb = reference_bounds(traj.d, traj.theta, traj.omega)  # closed form, every t
+    tb.update(sampled_xd_dot_max=float(np.linalg.norm(V, axis=1).max()),
+              sampled_xdd_max=float(np.linalg.norm(A, axis=1).max()))
     e0 = X0 - ref0[0]
     ed0 = -ref0[1]
     cert = Certificate(tubes, tb, lambda a: ed0 + a * e0, P, float(np.sqrt(e0 @ P @ e0)),
@@ -389,17 +411,21 @@ def certificate_lines(res: dict) -> list[str]:
     lines = [
         f"- Model-error bounds over pose tubes around the gyration (‖e‖_P <= "
         f"{t0['radius']:g} … {tn['radius']:g}, P = M(X(0)); {t0['samples']} poses each, "
-        f"sample extremes plus a Lipschitz margin of {MARGIN_SAFETY:g} × the largest "
-        f"finite-difference slope times the covering radius): ‖M̂ − M‖ <= "
+        f"estimated: sample extremes plus a margin of {MARGIN_SAFETY:g} × the largest "
+        f"finite-difference slope seen times the largest nearest-sample distance of the test "
+        f"poses, which estimate a Lipschitz constant and a covering radius): ‖M̂ − M‖ <= "
         f"{t0['dM']:.1f} … {tn['dM']:.1f}, ‖(M̂ − M)·M^(−½)‖ <= {t0['a_s']:.2f} … "
         f"{tn['a_s']:.2f}, Coriolis error <= {t0['dC']:.1f} … {tn['dC']:.1f} per unit velocity², "
-        f"‖Ĝ − G‖ <= {t0['dG']:.0f} … {tn['dG']:.0f}; trajectory ‖Ẋ_d‖ <= "
-        f"{res['trajectory_bounds']['xd_dot_max']:.3f}, ‖Ẍ_d‖ <= "
-        f"{res['trajectory_bounds']['xdd_max']:.3f}.",
-        "- What kind of numbers these are: every constant above is **estimated** (sample "
-        "extremes plus a margin that is neither a Lipschitz constant nor a covering radius), "
-        "none is validated; the runs' figures are measured. So where the argument closes "
-        "below, that is numerical evidence, not a proof.",
+        f"‖Ĝ − G‖ <= {t0['dG']:.0f} … {tn['dG']:.0f}; the reference, proved for every t in "
+        f"closed form: ‖Ẋ_d‖ <= {res['trajectory_bounds']['xd_dot_max']:.3f}, ‖Ẍ_d‖ <= "
+        f"{res['trajectory_bounds']['xdd_max']:.3f} (the largest of 720 samples: "
+        f"{res['trajectory_bounds']['sampled_xd_dot_max']:.3f}, "
+        f"{res['trajectory_bounds']['sampled_xdd_max']:.3f}).",
+        "- What kind of numbers these are: the reference's bounds are proved (closed form); "
+        "every model-error constant above is **estimated** (sample extremes plus a margin that "
+        "is neither a Lipschitz constant nor a covering radius), none is validated; the runs' "
+        "figures are measured. So where the argument closes below, that is numerical "
+        "evidence, not a proof.",
         f"- **Paper's gains: the argument does not close** in the family searched, Ω(c) with "
         f"P = M(X(0)) and c from V(0) until r_e(c) leaves the largest tube: the smallest set "
         f"holding the start (V(0) = {pg['V0']:.1f}) has Δ̄ = {pg['delta_bound_on_omega']:.0f} > "
