@@ -183,6 +183,23 @@ def machine_kappas(c: cp.Crusher) -> np.ndarray:
     return np.array([k.min(), k.max()])
 
 
+def gain_grid(kap, delay: int, fcs, ratios=(3.0, 4.0, 6.0), **observer) -> list[dict]:
+    """At 2 kHz, each (ω_c = 2π·fc, ω_o = ratio·ω_c): the smaller phase margin and larger Ms
+    over the machine's κ, and whether they meet PM >= 40° and Ms <= 1.6 (``observer``: the
+    harmonic model's settings of :func:`open_loop`)."""
+    rows = []
+    for fc in fcs:
+        for ratio in ratios:
+            m = [margins(k, 2000.0, delay, omega_c=2 * np.pi * fc,
+                         omega_o=ratio * 2 * np.pi * fc, **observer) for k in kap]
+            pm = min(x["phase_margin_deg"] for x in m)
+            ms = max(x["ms"] for x in m)
+            rows.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
+                         "phase_margin_deg": pm, "ms": ms,
+                         "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
+    return rows
+
+
 def design(c: cp.Crusher, delay: int = 1) -> dict:
     """Part 1 of the module docstring."""
     kap = machine_kappas(c)
@@ -202,27 +219,11 @@ def design(c: cp.Crusher, delay: int = 1) -> dict:
                          margins(k, rate, delay, extra_delay=1)["phase_margin_deg"]
                          for k in kap),
                      "min_lag_hz": max(min_lag_bandwidth(k, rate, delay) for k in kap)})
-    gains = []  # at 2 kHz: which (ω_c, ω_o/ω_c) meet PM >= 40° and Ms <= 1.6
-    for fc in (20.0, 30.0, 40.0, 60.0):
-        for ratio in (3.0, 4.0, 6.0):
-            m = [margins(k, 2000.0, delay, omega_c=2 * np.pi * fc,
-                         omega_o=ratio * 2 * np.pi * fc) for k in kap]
-            pm = min(x["phase_margin_deg"] for x in m)
-            ms = max(x["ms"] for x in m)
-            gains.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
-                          "phase_margin_deg": pm, "ms": ms,
-                          "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
-    harmonic = []  # the same at 356 rpm with the harmonic observer (observer_harmonics [1])
-    w = preset("production")[2]
-    for fc in (20.0, 30.0, 40.0, 60.0, 80.0):
-        for ratio in (3.0, 4.0, 6.0):
-            m = [margins(k, 2000.0, delay, omega_c=2 * np.pi * fc,
-                         omega_o=ratio * 2 * np.pi * fc, harmonics=(1,), omega=w) for k in kap]
-            pm = min(x["phase_margin_deg"] for x in m)
-            ms = max(x["ms"] for x in m)
-            harmonic.append({"omega_c_hz": fc, "omega_o_over_omega_c": ratio,
-                             "phase_margin_deg": pm, "ms": ms,
-                             "meets": bool(pm >= PM_MIN and ms <= MS_MAX)})
+    # at 2 kHz: which (ω_c, ω_o/ω_c) meet PM >= 40° and Ms <= 1.6; the same at 356 rpm with the
+    # harmonic observer (observer_harmonics [1])
+    gains = gain_grid(kap, delay, (20.0, 30.0, 40.0, 60.0))
+    harmonic = gain_grid(kap, delay, (20.0, 30.0, 40.0, 60.0, 80.0), harmonics=(1,),
+                         omega=preset("production")[2])
     return {"omega_c": OMEGA_C, "omega_o": OMEGA_O, "delay": delay,
             "machine_kappa": kap.tolist(), "rates": rows, "gains_2khz": gains,
             "gains_2khz_harmonic_production": harmonic,
@@ -272,6 +273,13 @@ def targets(c: cp.Crusher, duration: float) -> dict:
     return out
 
 
+def _gains_table(rows: list[dict]) -> list[str]:
+    """The Markdown table of a gain grid's margins."""
+    return ["| ω_c [2π·Hz] | ω_o/ω_c | PM [deg] | Ms | meets |", "|---|---|---|---|---|"] + [
+        f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | {g['phase_margin_deg']:.1f} | "
+        f"{g['ms']:.2f} | {'yes' if g['meets'] else 'no'} |" for g in rows]
+
+
 def markdown(res: dict) -> str:
     """The report as Markdown."""
     d = res["design"]
@@ -300,18 +308,10 @@ def markdown(res: dict) -> str:
                      f"{1e3 * m['delay_margin_s']:.2f} | {m['crossover_hz']:.1f} | "
                      f"{r['phase_margin_extra_sample_deg']:.1f} | {r['min_lag_hz']:.0f} |")
     lines += ["", "Gains at 2 kHz against PM >= 40° and Ms <= 1.6:", "",
-              "| ω_c [2π·Hz] | ω_o/ω_c | PM [deg] | Ms | meets |", "|---|---|---|---|---|"]
-    for g in d["gains_2khz"]:
-        lines.append(f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | "
-                     f"{g['phase_margin_deg']:.1f} | {g['ms']:.2f} | "
-                     f"{'yes' if g['meets'] else 'no'} |")
-    lines += ["", "The same at 2 kHz with the harmonic observer (a sinusoid at the 356 rpm "
+              *_gains_table(d["gains_2khz"]),
+              "", "The same at 2 kHz with the harmonic observer (a sinusoid at the 356 rpm "
               "gyration in the disturbance model, `observer_harmonics = [1]`):", "",
-              "| ω_c [2π·Hz] | ω_o/ω_c | PM [deg] | Ms | meets |", "|---|---|---|---|---|"]
-    for g in d["gains_2khz_harmonic_production"]:
-        lines.append(f"| {g['omega_c_hz']:g} | {g['omega_o_over_omega_c']:g} | "
-                     f"{g['phase_margin_deg']:.1f} | {g['ms']:.2f} | "
-                     f"{'yes' if g['meets'] else 'no'} |")
+              *_gains_table(d["gains_2khz_harmonic_production"])]
     lines += ["", "## Targets (measured): 20 s `disturbed`, 2 kHz, 1 µm encoders, one sample "
               "of delay", "",
               "| run | x [µm] | y | z | α [µrad] | β | γ | force range t ≥ 1 s [N] | peak whole run [N] "
