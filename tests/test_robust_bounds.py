@@ -29,7 +29,8 @@ def test_the_page_quotes_the_computed_numbers():
 def test_the_script_runs_and_its_numbers_hang_together(tmp_path):
     rb = _bounds()
     assert rb.main(["--duration", "1.5", "--poses", "100", "--samples", "40",
-                    "--tube-samples", "20", "--out", str(tmp_path)]) == 0
+                    "--tube-samples", "20", "--validate-budget", "300", "--validate-scale", "4",
+                    "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "robust_bounds.json").read_text())
     M, b, g = res["M"], res["bounds"], res["gains"]
     assert 40 < M["trajectory"]["ratio"] < 70 and M["trajectory"]["lambda_min"] > 3
@@ -49,6 +50,37 @@ def test_the_script_runs_and_its_numbers_hang_together(tmp_path):
     assert cg["certified"] is True and cg["omega"]["delta_bound"] < cg["gains"]["rho_f"]
     assert len(cg["rms"]) == 6 and cg["force_range"][0] < cg["force_range"][1]
     assert 0 < cg["ultimate_e_bound"] < cg["omega"]["e_bound"]
+    # boxes this coarse cannot bound M's change on a budget of 300: not proved, and said so
+    assert res["validated"]["proved"] is False and res["validated"]["why_not"]
+    assert cg["validated"] is False and cg["kind"] == "estimated"
+
+
+def test_the_stored_proof_hangs_together():
+    """The stored result at the gains found: validated constants that bound the estimated
+    ones' samples, a decrease condition that holds with them, and a workspace proof."""
+    rb = _bounds()
+    res = json.loads((ROOT / "validation" / "results" / "robust_bounds.json").read_text())
+    v, cg = res["validated"], res["certified_gains"]
+    assert cg["validated"] is v["proved"]
+    assert v["proved"], v.get("why_not")
+    t = v["tube"]
+    est = next(x for x in res["tubes"] if x["radius"] >= t["radius"])
+    for name in rb.ERROR_NAMES:  # a bound lies beyond every sampled value
+        if name in rb.LOWER:
+            assert t[name] <= est["sample_extreme"][name]
+        else:
+            assert t[name] >= est["sample_extreme"][name]
+    om = v["certificate"]["omega"]
+    assert om["e_P_bound"] <= t["radius"] and v["workspace"]["radius"] >= om["e_P_bound"]
+    assert om["delta_bound"] < v["delta_tolerated"] and v["decrease_margin"] > 1e-6
+    ws = v["workspace"]
+    assert ws["proved"] and ws["boxes_failing"] == 0
+    assert ws["stroke"][0] <= ws["leg_length_min"] <= ws["leg_length_max"] <= ws["stroke"][1]
+    assert ws["condition_max"] <= ws["condition_limit"] and ws["tilt_max"] <= ws["cone_limit"]
+    K = v["certificate"]["gains"]["K"]
+    g = cg["gains"]
+    s_star = rb.threshold(om["delta_bound"] + res["d_bar"], K, g["rho_f"], g["eps"])
+    assert math.sqrt(2 * om["c"] / t["lambda_max"]) >= s_star
 
 
 def test_the_decrease_threshold_is_the_root_of_its_quadratic():

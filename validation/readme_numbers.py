@@ -138,22 +138,34 @@ def _bounds(results: Path) -> str:
     dmax = max(r["delta_max"] for r in runs.values())
     emax = max(r["e_max_after_1s"] for r in runs.values())
     pg, cg = rb["paper_gains"], rb["certified_gains"]
+    v = rb.get("validated") or {}
+    proved = bool(v.get("proved"))
     line = (f"- **What the robust controller's Lyapunov argument shows** (`python "
-            f"validation/robust_bounds.py`, docs/robust_control.md): its constants are "
-            f"**estimated** from samples (with a margin), not validated enclosures, so nothing "
-            f"below is a proof. **At the paper's gains it does not close** in the family of "
-            f"sets searched: the smallest candidate holding the start bounds the model error by "
+            f"validation/robust_bounds.py`, docs/robust_control.md). **At the paper's gains it "
+            f"does not close** in the family of sets searched (with estimated constants): the "
+            f"smallest candidate holding the start bounds the model error by "
             f"Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = {pg['rho_f']:.0f}; the stability "
             f"seen with them is measured (‖Δ‖ ≤ {dmax:.0f} along the converged runs, "
             f"‖e‖ ≤ {emax:.2g} after 1 s). ")
     if cg.get("certified"):
         g, dist = cg["gains"], cg["runs"]["disturbed"]
         c_rms, p_rms = dist["certified"]["rms"], dist["paper"]["rms"]
+        if proved:
+            om = v["certificate"]
+            kind = (f"with **validated** constants (enclosed over the whole tube, Ω proved "
+                    f"inside the workspace: a proof, for one plant and model pair, the paper's "
+                    f"disturbance bound, trajectory and start, the continuous law) it gets an "
+                    f"invariant set holding the start (Δ̄ = {om['omega']['delta_bound']:.0f} of "
+                    f"the {v['delta_tolerated']:.0f} tolerated) and ultimately ‖e‖ ≤ "
+                    f"{om['ultimate_e_bound']:.2g} (mixed m/rad)")
+        else:
+            kind = (f"with estimated constants it gets an invariant set holding the start and "
+                    f"ultimately ‖e‖ ≤ {cg['ultimate_e_bound']:.2g} (mixed m/rad); the "
+                    f"validated enclosure did not prove it ({v.get('why_not', 'not run')})")
         line += (f"At {rb['search']['certified']} of {rb['search']['points']} searched gain "
-                 f"sets it closes with the estimated constants; the one with the smallest "
+                 f"sets it closes with the estimated constants; at the one with the smallest "
                  f"robust force, α = {g['alpha']:g}, α1 = {g['alpha1']:g} (ρf, ε as the "
-                 f"paper's), gets an invariant set holding the start and ultimately ‖e‖ ≤ "
-                 f"{cg['ultimate_e_bound']:.2g} (mixed m/rad); its converged disturbed run: RMS "
+                 f"paper's), {kind}; its converged disturbed run: RMS "
                  f"z {1e6 * c_rms[2]:.3g} µm, α {1e6 * c_rms[3]:.3g} µrad, forces "
                  f"{cg['force_range'][0]:.0f} … {cg['force_range'][1]:.0f} N, against z "
                  f"{1e6 * p_rms[2]:.3g} µm, α {1e6 * p_rms[3]:.3g} µrad at the paper's gains "

@@ -30,9 +30,16 @@ import numpy as np
 import crusher_pin as cp
 from crusher_pin import io
 from crusher_pin.control.laws import RobustController
+from crusher_pin.reports import certificate as vc
 
 RESULTS = Path(__file__).with_name("results")
 TUBES = (0.02, 0.05, 0.1, 0.2, 0.4)  # radii of the pose tubes bounded, in ‖e‖_P = √(eᵀ·P·e)
+#: the tube whose constants are validated for the gains found (it must hold Ω's ‖e‖_P bound,
+#: ~0.2 there), and the targets of its branch-and-bound: × the estimated constants of the
+#: smallest estimated tube that holds it (λmin × 0.8; c_C is let go to 2×, it weighs least)
+VALIDATED_RADIUS = 0.25
+VALIDATED_TARGETS = {"dC": 2.0, "lambda_min": 0.8}
+VALIDATED_TARGET = 1.25
 MARGIN_SAFETY = 2.0  # × the largest finite-difference slope: the Lipschitz constant used
 #: the gains searched for a certificate (α [1/s], α1, ρf [N], ε); β = γ = 1, r2 = 0.1 as the
 #: paper's
@@ -258,10 +265,20 @@ class Certificate:
 
 
 SCENARIOS = ("nominal", "uncertain", "disturbed")
-#: what kind of result each number of the argument is (issue 35): none of its constants is a
-#: validated (interval) enclosure yet, so the argument is numerical evidence, not a proof
+#: what kind of result each number of the argument is (issue 35)
 RESULT_KINDS = {
-    "tube constants (lambda_min, lambda_max, q2, dM, a_s, a_e, dC, dG)": {
+    "tube constants (lambda_min, lambda_max, q2, dM, a_s, a_e, dC, dG), 'validated'": {
+        "validated": True, "kind": "proved (validated enclosure)",
+        "how": "crusher_pin/reports/certificate.py: the tube covered by pose boxes (a box is "
+               "dropped only when proved to miss it), the Lagrange terms enclosed on each box "
+               "in affine arithmetic rounded outward, eigenvalues by Weyl and a relative "
+               "bound (1 - eta) M_c <= M <= (1 + eta) M_c; LAPACK's eigenvalues and norms of "
+               "the float centre matrices widened by 1e-9 of their norm"},
+    "Omega in the workspace ('validated.workspace')": {
+        "validated": True, "kind": "proved (validated enclosure)",
+        "how": "leg lengths, hinge tilts and the scaled Jacobian's singular values enclosed "
+               "on a cover of Omega's pose tube (Weyl for the singular values)"},
+    "tube constants of the 'tubes' list (the gain search)": {
         "validated": False, "kind": "estimated",
         "how": "the extreme over 400 random poses of each tube plus 2 x the largest "
                "finite-difference slope along one random direction times the largest "
@@ -274,13 +291,73 @@ RESULT_KINDS = {
                                     "how": "1000 sampled poses of the set"},
     "delta along the runs, s and e along the runs": {"validated": False, "kind": "measured",
                                                      "how": "converged 20 s runs"},
-    "closes (the key 'certified')": {
+    "closes with estimated constants (search, paper_gains)": {
         "validated": False, "kind": "estimated",
-        "how": "the decrease condition holds with the estimated constants above"},
+        "how": "the decrease condition holds with the estimated constants"},
+    "certified_gains.validated": {
+        "validated": True, "kind": "proved",
+        "how": "the decrease condition and the invariance of Omega hold with the validated "
+               "constants, and Omega's poses are proved inside the workspace"},
 }
 #: the one family of sets searched for an invariant one
 FAMILY = ("Omega(c) = {V <= c, ||e||_P <= r_e(c)} with P = M(X(0)), c from V(0) up to where "
           "r_e(c) leaves the largest tube (||e||_P <= 0.4)")
+
+
+def validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args) -> dict:
+    """The argument at ``gains`` again with validated constants: the tube of radius
+    VALIDATED_RADIUS enclosed (crusher_pin/reports/certificate.py), the decrease condition on
+    it, and Ω's pose tube proved inside the machine's workspace."""
+    pb = vc.Problem(true, hat, P, wtraj, tb["xd_dot_max"])
+    est = next(t for t in tubes if "unbounded" not in t and t["radius"] >= VALIDATED_RADIUS)
+    targets = {n: est[n] * VALIDATED_TARGETS.get(n, VALIDATED_TARGET) for n in ERROR_NAMES}
+    half = np.array([0.005] * 3 + [0.03] * 3) * args.validate_scale
+
+    def progress(msg):
+        print(f"  validated constants: {msg}", flush=True)
+
+    tube = vc.validated_constants(pb, VALIDATED_RADIUS, targets, half=half,
+                                  budget=args.validate_budget, progress=progress)
+    out = {"tube": tube, "proved": False}
+    if not tube["validated"]:
+        out["why_not"] = tube["unbounded"]
+        return out
+    vcert = Certificate([tube], cert.tb, cert.s0_of_alpha, P, cert.e0_P, cert.d_bar)
+    check = vcert.check(gains["alpha"], gains["alpha1"], gains["rho_f"], gains["eps"])
+    out["certificate"] = check
+    if not check["certified"]:
+        out["why_not"] = "the decrease condition fails with the validated constants"
+        return out
+    om = check["omega"]
+    K = check["gains"]["K"]
+    need = threshold(om["delta_bound"] + cert.d_bar, K, gains["rho_f"], gains["eps"])
+    have = math.sqrt(2 * om["c"] / vcert.lam_max)
+    out["decrease_margin"] = have / need - 1.0  # > 0: the condition holds, with this margin
+    out["delta_tolerated"] = _tolerated(om["c"], vcert.lam_max, K, gains, cert.d_bar)
+
+    def wprogress(msg):
+        print(f"  validated workspace: {msg}", flush=True)
+
+    ws = vc.validated_workspace(pb, c.params, om["e_P_bound"] * (1 + 1e-9), half=half,
+                                budget=args.validate_budget * 8, progress=wprogress)
+    out["workspace"] = ws
+    out["proved"] = bool(ws["proved"])
+    if not ws["proved"]:
+        out["why_not"] = "Omega's poses are not proved inside the workspace"
+    return out
+
+
+def _tolerated(c: float, lam_max: float, K: float, gains: dict, d_bar: float) -> float:
+    """The largest Δ̄ with which the decrease condition holds on Ω(c) (bisection)."""
+    have = math.sqrt(2 * c / lam_max)
+    lo, hi = 0.0, gains["rho_f"]
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if threshold(mid + d_bar, K, gains["rho_f"], gains["eps"]) <= have:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def certify(c, traj, X0, ref0, args, rng) -> dict:
@@ -328,6 +405,7 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
     gains = {"alpha": g["alpha"], "alpha1": g["alpha1"], "rho_f": g["beta_rho_f"],
              "eps": g["eps"]}
     omega = best["omega"]
+    validated = validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args)
     w, U = np.linalg.eigh(P)
     inside = float(np.mean([c.in_workspace(x) for x in _tube(
         traj, omega["e_P_bound"], 1000, rng, U @ np.diag(w ** -0.5) @ U.T)]))
@@ -340,8 +418,10 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
                 "rms": [m[d]["rms"] for d in ("x", "y", "z", "alpha", "beta", "gamma")],
                 "force_range": m["force_range"], "wall_s": r.meta["wall_time"],
                 "steps": r.meta["steps"]}
+    proved = validated.get("proved", False)
+    out["validated"] = validated
     out["certified_gains"] = dict(
-        best, validated=False, kind="estimated", gains=gains,
+        best, validated=proved, kind="proved" if proved else "estimated", gains=gains,
         omega_fraction_in_workspace=inside,
         rms=runs["disturbed"]["certified"]["rms"],
         force_range=runs["disturbed"]["certified"]["force_range"], runs=runs)
@@ -422,10 +502,10 @@ def certificate_lines(res: dict) -> list[str]:
         f"{res['trajectory_bounds']['sampled_xd_dot_max']:.3f}, "
         f"{res['trajectory_bounds']['sampled_xdd_max']:.3f}).",
         "- What kind of numbers these are: the reference's bounds are proved (closed form); "
-        "every model-error constant above is **estimated** (sample extremes plus a margin that "
-        "is neither a Lipschitz constant nor a covering radius), none is validated; the runs' "
-        "figures are measured. So where the argument closes below, that is numerical "
-        "evidence, not a proof.",
+        "the model-error constants above, which the gain search uses, are **estimated** "
+        "(sample extremes plus a margin that is neither a Lipschitz constant nor a covering "
+        "radius); the constants at the gains found are **validated** (enclosed over the "
+        "whole tube, below); the runs' figures are measured.",
         f"- **Paper's gains: the argument does not close** in the family searched, Ω(c) with "
         f"P = M(X(0)) and c from V(0) until r_e(c) leaves the largest tube: the smallest set "
         f"holding the start (V(0) = {pg['V0']:.1f}) has Δ̄ = {pg['delta_bound_on_omega']:.0f} > "
@@ -447,6 +527,7 @@ def certificate_lines(res: dict) -> list[str]:
             f"< β·ρf; {100 * cg['omega_fraction_in_workspace']:.1f} % of Ω's sampled poses in the "
             f"workspace. Ultimately ‖s‖ <= {cg['ultimate_s_bound']:.3g}, ‖e‖ <= "
             f"{cg['ultimate_e_bound']:.3g} (Δ̄ there {cg['delta_bound_ultimate']:.0f}).",
+            *validated_lines(res.get("validated"), g),
             "- Converged runs, RMS over t ≥ 1 s (x, y, z µm; α, β, γ µrad) and force range "
             "[N], those gains | paper's gains:"]
         for sc in SCENARIOS:
@@ -458,6 +539,47 @@ def certificate_lines(res: dict) -> list[str]:
                 + f", [{b['force_range'][0]:.0f}, {b['force_range'][1]:.0f}]")
     else:
         lines.append("- At no grid point does the argument close.")
+    return lines
+
+
+def validated_lines(v: dict | None, g: dict) -> list[str]:
+    """The lines of the validated argument at the gains found."""
+    if not v:
+        return ["- The constants at these gains were not validated."]
+    t = v["tube"]
+    if not t.get("validated"):
+        return [f"- **Not proved**: the validated enclosure did not close ({v['why_not']})."]
+    lines = [
+        f"- **Validated constants** at α = {g['alpha']:g}, α1 = {g['alpha1']:g} (proved, "
+        f"not sampled; crusher_pin/reports/certificate.py): over the whole tube ‖e‖_P <= "
+        f"{t['radius']:g} around the gyration ({t['boxes']} pose boxes, {t['seconds']:.0f} s): "
+        f"λmin(M) >= {t['lambda_min']:.3f}, λmax(M) <= {t['lambda_max']:.2f}, q² <= "
+        f"{t['q2']:.3f}, ‖M̂ − M‖ <= {t['dM']:.1f}, a_s <= {t['a_s']:.2f}, a_e <= "
+        f"{t['a_e']:.2f}, c_C <= {t['dC']:.1f}, ‖Ĝ − G‖ <= {t['dG']:.0f}."]
+    if "certificate" not in v or not v["certificate"]["certified"]:
+        return lines + [f"- **Not proved**: {v['why_not']}."]
+    om, ck = v["certificate"]["omega"], v["certificate"]
+    ws = v["workspace"]
+    lines.append(
+        f"- With them: Ω with c = {om['c']:.2f}, ‖s‖ <= {om['s_bar']:.2f}, ‖e‖_P <= "
+        f"{om['e_P_bound']:.3f} (‖e‖ <= {om['e_bound']:.3f}) has Δ̄ = {om['delta_bound']:.0f}, "
+        f"below the {v['delta_tolerated']:.0f} the decrease condition tolerates there "
+        f"(√(2c/λmax) exceeds s*(Δ̄ + ‖d‖∞) by {100 * v['decrease_margin']:.0f} %): Ω is "
+        f"invariant, and ultimately ‖s‖ <= {ck['ultimate_s_bound']:.3g}, ‖e‖ <= "
+        f"{ck['ultimate_e_bound']:.3g}.")
+    deg = math.degrees
+    lines.append(
+        (f"- Ω's poses are **proved inside the workspace** ({ws['boxes']} boxes): "
+         if ws["proved"] else f"- Ω's poses are **not proved inside the workspace** "
+         f"({ws['boxes_failing']} of {ws['boxes']} boxes fail): ")
+        + f"every leg within the stroke {ws['stroke'][0]:g} … {ws['stroke'][1]:g} m (the "
+        f"boxes were bisected until their enclosures fit: {ws['leg_length_min']:.5f} … "
+        f"{ws['leg_length_max']:.5f}), tilts <= {deg(ws['tilt_max']):.1f}° "
+        f"(cone {deg(ws['cone_limit']):.0f}°), condition number <= {ws['condition_max']:.2f} "
+        f"(limit {ws['condition_limit']:g}, so J is regular).")
+    if v["proved"]:
+        lines.append("- **So at these gains the argument is a proof**, within the scope stated "
+                     "at the top of the page.")
     return lines
 
 
@@ -478,6 +600,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=2000, help="states per ball for ‖Δ‖")
     ap.add_argument("--tube-samples", type=int, default=400,
                     help="poses per tube for the certificate's model-error bounds")
+    ap.add_argument("--validate-budget", type=int, default=60000,
+                    help="boxes the validated constants' branch-and-bound may evaluate")
+    ap.add_argument("--validate-scale", type=float, default=1.0,
+                    help="× the validated cover's initial box size (tests use coarse boxes)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--write-doc", action="store_true",
                     help="also write the numbers into docs/robust_control.md")
