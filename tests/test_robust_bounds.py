@@ -43,11 +43,11 @@ def test_the_script_runs_and_its_numbers_hang_together(tmp_path):
         assert run["delta_max"] < g["rho"]
         assert run["e_max_after_1s"] < b["e_ultimate"] / 100  # ... far inside its e bound
     assert res["balls"]["s0"]["fraction_over_rho"] > 0.1  # ... which is not global
-    pg, cg = res["paper_gains"], res["certified_gains"]
-    assert pg["certified"] is False and pg["delta_bound_on_omega"] > pg["rho_f"]
+    pg, cg = res["paper_gains"], res["found_gains"]
+    assert pg["closes"] is False and pg["delta_bound_on_omega"] > pg["rho_f"]
     assert pg["c_ult"] == pytest.approx(
         g["rho"] * g["eps"] * max(t["lambda_max"] for t in res["tubes"]) / g["alpha1"] / 2)
-    assert cg["certified"] is True and cg["omega"]["delta_bound"] < cg["gains"]["rho_f"]
+    assert cg["closes"] is True and cg["omega"]["delta_bound"] < cg["gains"]["rho_f"]
     assert len(cg["rms"]) == 6 and cg["force_range"][0] < cg["force_range"][1]
     assert 0 < cg["ultimate_e_bound"] < cg["omega"]["e_bound"]
     # boxes this coarse cannot bound M's change on a budget of 300: not proved, and said so
@@ -60,7 +60,7 @@ def test_the_stored_proof_hangs_together():
     ones' samples, a decrease condition that holds with them, and a workspace proof."""
     rb = _bounds()
     res = json.loads((ROOT / "validation" / "results" / "robust_bounds.json").read_text())
-    v, cg = res["validated"], res["certified_gains"]
+    v, cg = res["validated"], res["found_gains"]
     assert cg["validated"] is v["proved"]
     assert v["proved"], v.get("why_not")
     t = v["tube"]
@@ -95,7 +95,7 @@ def test_the_decrease_threshold_is_the_root_of_its_quadratic():
             assert np.sign(D - K * x - rho * x / (x + eps)) == sign
 
 
-def test_an_exact_model_is_certified_down_to_the_disturbance_alone():
+def test_with_an_exact_model_the_argument_closes_down_to_the_disturbance_alone():
     """With no model error the certificate's Δ̄ is 0: every set is invariant and the ultimate
     bound is the disturbance's, s* = ε·d/(β·ρf − d) to first order (K small)."""
     rb = _bounds()
@@ -105,7 +105,7 @@ def test_an_exact_model_is_certified_down_to_the_disturbance_alone():
     cert = rb.Certificate([tube], {"xd_dot_max": 0.2, "xdd_max": 1.5},
                           lambda a: np.full(6, 0.01 * a), P, 0.05, 20.0)
     out = cert.check(50.0, 1e-6, 2000.0, 0.01)
-    assert out["certified"] and out["delta_bound_on_smallest_omega"] == 0.0
+    assert out["closes"] and out["delta_bound_on_smallest_omega"] == 0.0
     s_star = rb.threshold(20.0, 1e-6 + 0.5 + 0.005, 2000.0, 0.01)
     assert s_star == pytest.approx(0.01 * 20.0 / (2000.0 - 20.0), rel=1e-3)
     assert out["ultimate_s_bound"] == pytest.approx(math.sqrt(100.0 / 4.0) * s_star, rel=1e-9)

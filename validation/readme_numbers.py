@@ -137,7 +137,7 @@ def _bounds(results: Path) -> str:
     runs = rb["runs"]
     dmax = max(r["delta_max"] for r in runs.values())
     emax = max(r["e_max_after_1s"] for r in runs.values())
-    pg, cg = rb["paper_gains"], rb["certified_gains"]
+    pg, cg = rb["paper_gains"], rb["found_gains"]
     v = rb.get("validated") or {}
     proved = bool(v.get("proved"))
     line = (f"- **What the robust controller's Lyapunov argument shows** (`python "
@@ -147,9 +147,9 @@ def _bounds(results: Path) -> str:
             f"Δ̄ = {pg['delta_bound_on_omega']:.0f} > β·ρf = {pg['rho_f']:.0f}; the stability "
             f"seen with them is measured (‖Δ‖ ≤ {dmax:.0f} along the converged runs, "
             f"‖e‖ ≤ {emax:.2g} after 1 s). ")
-    if cg.get("certified"):
+    if cg.get("closes"):
         g, dist = cg["gains"], cg["runs"]["disturbed"]
-        c_rms, p_rms = dist["certified"]["rms"], dist["paper"]["rms"]
+        c_rms, p_rms = dist["found"]["rms"], dist["paper"]["rms"]
         if proved:
             om = v["certificate"]
             kind = (f"with **validated** constants (enclosed over the whole tube, Ω proved "
@@ -162,7 +162,7 @@ def _bounds(results: Path) -> str:
             kind = (f"with estimated constants it gets an invariant set holding the start and "
                     f"ultimately ‖e‖ ≤ {cg['ultimate_e_bound']:.2g} (mixed m/rad); the "
                     f"validated enclosure did not prove it ({v.get('why_not', 'not run')})")
-        line += (f"At {rb['search']['certified']} of {rb['search']['points']} searched gain "
+        line += (f"At {rb['search']['closes']} of {rb['search']['points']} searched gain "
                  f"sets it closes with the estimated constants; at the one with the smallest "
                  f"robust force, α = {g['alpha']:g}, α1 = {g['alpha1']:g} (ρf, ε as the "
                  f"paper's), {kind}; its converged disturbed run: RMS "

@@ -10,12 +10,13 @@ and what the converged runs measure against them. Writes results/robust_bounds.{
   (`uncertain`, `disturbed`) and on states sampled in the balls of the bounds, against ρf;
 - the measured ‖s‖ and ‖e‖ along the runs, against the bounds;
 - the stiffness of the robust term, β·ρf/ε over λmin(M), and h·|λ| at 1 ms;
-- the certificate (docs/robust_control.md, "What is certified"): bounds on ‖M̂ − M‖, on the
+- the invariance argument (docs/robust_control.md, "What the argument shows"): bounds on ‖M̂ − M‖, on the
   Coriolis error per unit velocity squared and on ‖Ĝ − G‖ over tubes of poses around the
   gyration (sampled, with a Lipschitz margin), the bound Δ̄ on ‖Δ‖ over the candidate sets
   Ω(c) = {V ≤ c, ‖e‖ ≤ ē(c)}, whether one of them containing the paper's start is invariant
   (at the paper's gains: no), a search of the gains (α, α1, ρf, ε) for gains where one is,
-  and converged runs of the paper's three scenarios at the best certified gains.
+  and converged runs of the paper's three scenarios at the gains found; at those gains the
+  constants again, validated (crusher_pin/reports/certificate.py), and Ω in the workspace.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ VALIDATED_RADIUS = 0.25
 VALIDATED_TARGETS = {"dC": 2.0, "lambda_min": 0.8}
 VALIDATED_TARGET = 1.25
 MARGIN_SAFETY = 2.0  # × the largest finite-difference slope: the Lipschitz constant used
-#: the gains searched for a certificate (α [1/s], α1, ρf [N], ε); β = γ = 1, r2 = 0.1 as the
+#: the gains searched for a closing argument (α [1/s], α1, ρf [N], ε); β = γ = 1, r2 = 0.1 as the
 #: paper's
 SEARCH = {"alpha": (2.0, 5.0, 10.0, 20.0, 50.0), "alpha1": (10.0, 50.0, 200.0),
           "rho_f": (2e3, 5e3, 1e4, 2e4, 5e4), "eps": (0.01, 0.1, 1.0)}
@@ -91,7 +92,7 @@ def sample_ball(c, traj, ctrl, radius: float, n: int, rng) -> tuple[np.ndarray, 
     return np.array(Xs), np.array(Xds), ref
 
 
-# -- the certificate ---------------------------------------------------------------------------
+# -- the invariance argument ---------------------------------------------------------------------------
 def wide_model(params):
     """The same rigid bodies with the machine's limits relaxed (stroke, hinge cone, condition):
     the equations of motion do not know the stroke, and a candidate set Ω may reach beyond it;
@@ -193,7 +194,7 @@ def threshold(D: float, K: float, rho: float, eps: float) -> float:
 
 
 class Certificate:
-    """The invariance argument of docs/robust_control.md ("What is certified") for gains
+    """The invariance argument of docs/robust_control.md ("What the argument shows") for gains
     (α, α1, β·ρf, ε), over the tube bounds: Ω(c) = {V <= c, ‖e‖_P <= r_e(c)} with
     r_e(c) = max(‖e(0)‖_P, q·√(2c)/α), P = M(X(0))."""
 
@@ -246,7 +247,7 @@ class Certificate:
         out = {"gains": {"alpha": alpha, "alpha1": alpha1, "beta_rho_f": rho, "eps": eps,
                          "gamma": gamma, "r2": r2, "K": K},
                "V0": V0, "s0": float(np.linalg.norm(s0)),
-               "delta_bound_on_smallest_omega": first, "certified": cert is not None,
+               "delta_bound_on_smallest_omega": first, "closes": cert is not None,
                "omega": cert}
         if cert is not None:  # the ultimate set: iterate c <- ½·λmax·s*(Δ̄(c))², r_e = q√(2c)/α
             c = cert["c"]
@@ -294,7 +295,7 @@ RESULT_KINDS = {
     "closes with estimated constants (search, paper_gains)": {
         "validated": False, "kind": "estimated",
         "how": "the decrease condition holds with the estimated constants"},
-    "certified_gains.validated": {
+    "found_gains.validated": {
         "validated": True, "kind": "proved",
         "how": "the decrease condition and the invariance of Omega hold with the validated "
                "constants, and Omega's poses are proved inside the workspace"},
@@ -325,7 +326,7 @@ def validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args) -> dict:
     vcert = Certificate([tube], cert.tb, cert.s0_of_alpha, P, cert.e0_P, cert.d_bar)
     check = vcert.check(gains["alpha"], gains["alpha1"], gains["rho_f"], gains["eps"])
     out["certificate"] = check
-    if not check["certified"]:
+    if not check["closes"]:
         out["why_not"] = "the decrease condition fails with the validated constants"
         return out
     om = check["omega"]
@@ -361,7 +362,8 @@ def _tolerated(c: float, lam_max: float, K: float, gains: dict, d_bar: float) ->
 
 
 def certify(c, traj, X0, ref0, args, rng) -> dict:
-    """The certificate at the paper's gains, the gain search, and runs at the best gains."""
+    """The argument at the paper's gains, the gain search, its validation at the gains found,
+    and runs there."""
     wide = wide_model(c.params)
     true = cp.LagrangeModel(wide, backend="numpy")
     hat = cp.LagrangeModel(wide.scaled(mantle=0.8, legs=0.0), backend="numpy")
@@ -387,18 +389,18 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
     found = []
     for a, a1, rho, eps in itertools.product(*SEARCH.values()):
         r = cert.check(a, a1, rho, eps)
-        if r["certified"]:
+        if r["closes"]:
             found.append(r)
     pg.update(validated=False, kind="estimated", family=FAMILY)
     out = {"tubes": tubes, "trajectory_bounds": tb, "d_bar": math.sqrt(D_INF2),
            "result_kinds": RESULT_KINDS, "paper_gains": pg,
            "search": {"grid": {k: list(v) for k, v in SEARCH.items()},
                       "points": int(np.prod([len(v) for v in SEARCH.values()])),
-                      "certified": len(found),
-                      "certified_points": [[r["gains"][k] for k in (
+                      "closes": len(found),
+                      "closing_points": [[r["gains"][k] for k in (
                           "alpha", "alpha1", "beta_rho_f", "eps")] for r in found]}}
     if not found:
-        out["certified_gains"] = {"certified": False}
+        out["found_gains"] = {"closes": False}
         return out
     best = min(found, key=lambda r: (r["gains"]["beta_rho_f"], r["ultimate_e_bound"]))
     g = best["gains"]
@@ -411,7 +413,7 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
         traj, omega["e_P_bound"], 1000, rng, U @ np.diag(w ** -0.5) @ U.T)]))
     runs = {}
     for scenario in SCENARIOS:
-        for name, kw in (("certified", gains), ("paper", {})):
+        for name, kw in (("found", gains), ("paper", {})):
             r = cp.simulate("robust", scenario, args.duration, crusher=c, gains=kw)
             m = r.metrics()
             runs.setdefault(scenario, {})[name] = {
@@ -420,11 +422,11 @@ def certify(c, traj, X0, ref0, args, rng) -> dict:
                 "steps": r.meta["steps"]}
     proved = validated.get("proved", False)
     out["validated"] = validated
-    out["certified_gains"] = dict(
+    out["found_gains"] = dict(
         best, validated=proved, kind="proved" if proved else "estimated", gains=gains,
         omega_fraction_in_workspace=inside,
-        rms=runs["disturbed"]["certified"]["rms"],
-        force_range=runs["disturbed"]["certified"]["force_range"], runs=runs)
+        rms=runs["disturbed"]["found"]["rms"],
+        force_range=runs["disturbed"]["found"]["force_range"], runs=runs)
     return out
 
 
@@ -486,7 +488,7 @@ def _e(x: float) -> str:
 
 def certificate_lines(res: dict) -> list[str]:
     """The certificate's lines of the report and of the doc's block."""
-    pg, cg, sr = res["paper_gains"], res["certified_gains"], res["search"]
+    pg, cg, sr = res["paper_gains"], res["found_gains"], res["search"]
     t0, tn = res["tubes"][0], res["tubes"][-1]
     lines = [
         f"- Model-error bounds over pose tubes around the gyration (‖e‖_P <= "
@@ -512,10 +514,10 @@ def certificate_lines(res: dict) -> list[str]:
         f"β·ρf = {pg['rho_f']:.0f}, and no larger one in the family is invariant; other "
         f"weights P and larger tubes were not tried. c_ult = β·ρf·ε·λmax/(2α1) = "
         f"{pg['c_ult']:.0f} ({pg['c_ult_with_K']:.0f} with K).",
-        f"- Gain search: at {sr['certified']} of {sr['points']} grid points (α, α1, ρf, ε) "
+        f"- Gain search: at {sr['closes']} of {sr['points']} grid points (α, α1, ρf, ε) "
         f"the argument closes with the estimated constants, with the paper's d (‖d‖ <= "
         f"{res['d_bar']:.1f})."]
-    if cg.get("certified"):
+    if cg.get("closes"):
         g, om = cg["gains"], cg["omega"]
         runs = cg["runs"]
         lines += [
@@ -531,7 +533,7 @@ def certificate_lines(res: dict) -> list[str]:
             "- Converged runs, RMS over t ≥ 1 s (x, y, z µm; α, β, γ µrad) and force range "
             "[N], those gains | paper's gains:"]
         for sc in SCENARIOS:
-            a, b = runs[sc]["certified"], runs[sc]["paper"]
+            a, b = runs[sc]["found"], runs[sc]["paper"]
             lines.append(
                 f"  `{sc}`: " + ", ".join(f"{1e6 * x:.3g}" for x in a["rms"])
                 + f", [{a['force_range'][0]:.0f}, {a['force_range'][1]:.0f}] | "
@@ -556,7 +558,7 @@ def validated_lines(v: dict | None, g: dict) -> list[str]:
         f"λmin(M) >= {t['lambda_min']:.3f}, λmax(M) <= {t['lambda_max']:.2f}, q² <= "
         f"{t['q2']:.3f}, ‖M̂ − M‖ <= {t['dM']:.1f}, a_s <= {t['a_s']:.2f}, a_e <= "
         f"{t['a_e']:.2f}, c_C <= {t['dC']:.1f}, ‖Ĝ − G‖ <= {t['dG']:.0f}."]
-    if "certificate" not in v or not v["certificate"]["certified"]:
+    if "certificate" not in v or not v["certificate"]["closes"]:
         return lines + [f"- **Not proved**: {v['why_not']}."]
     om, ck = v["certificate"]["omega"], v["certificate"]
     ws = v["workspace"]
