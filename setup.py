@@ -59,7 +59,9 @@ setup(
                      "crusher_pin/_ext/engine.h", "crusher_pin/_ext/crusher_chain.h",
                      "crusher_pin/_ext/pychain.h",
                      "crusher_pin/_ext/buffers.h", "crusher_pin/_ext/checks.h"],
-            extra_compile_args=["-O3"],
+            # no errno to set (sqrt inlines) and no trapping floating point (branch-free
+            # selects): the bed's ring loops vectorize; the values are IEEE's either way
+            extra_compile_args=["-O3", "-fno-math-errno", "-fno-trapping-math"],
             optional=True,  # without a C compiler the NumPy implementation is used
         )
     ]

@@ -8,7 +8,8 @@
  *
  * A bed is one vector of doubles:
  *   {n, nseg, k1, k2, bottom, fill, fill_k, closing_speed, scale, refill (0/1), sectors,
- *    points[3n], normals[3n] (mantle frame), areas[n], open[n], seg[4 nseg] = {a, b, z0, z1}}
+ *    points[3n], normals[3n] (mantle frame, by component: x[n], y[n], z[n]), areas[n], open[n],
+ *    seg[4 nseg] = {a, b, z0, z1}}
  * Elements are ring-major: element e is ring e / sectors, sector e % sectors at azimuth
  * (k + 1/2) 2 pi / sectors; open[] is used when refill is 0.
  */

@@ -112,7 +112,8 @@ class MaterialLoad:
                 2.0 / bed.fill_transition, bed.closing_speed, self.scale,
                 float(self.refill), ch.sectors]
         open_e = np.repeat(self.open_setting, ch.sectors)
-        return np.concatenate([head, ch.points.ravel(), ch.normals.ravel(), ch.areas.ravel(),
+        return np.concatenate([head, ch.points.reshape(-1, 3).T.ravel(),  # x[n], y[n], z[n]
+                               ch.normals.reshape(-1, 3).T.ravel(), ch.areas.ravel(),
                                open_e, np.ravel(ch._segments)]).astype(float)
 
     @classmethod
