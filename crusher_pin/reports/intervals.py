@@ -54,12 +54,6 @@ class Interval:
         self.lo, self.hi = lo, hi
 
     # -- construction and shape ---------------------------------------------------------------
-    @classmethod
-    def around(cls, mid, rad) -> Interval:
-        """[mid − rad, mid + rad], rounded outward."""
-        mid, rad = np.asarray(mid, dtype=float), np.asarray(rad, dtype=float)
-        return cls(_down(mid - rad), _up(mid + rad))
-
     @property
     def shape(self) -> tuple:
         """The arrays' shape."""
@@ -77,10 +71,6 @@ class Interval:
         v = _iv(value)
         self.lo[key], self.hi[key] = v.lo, v.hi
 
-    def reshape(self, *shape) -> Interval:
-        """The same intervals in another shape."""
-        return Interval(self.lo.reshape(*shape), self.hi.reshape(*shape))
-
     def swapaxes(self, a: int, b: int) -> Interval:
         """Two axes exchanged."""
         return Interval(np.swapaxes(self.lo, a, b), np.swapaxes(self.hi, a, b))
@@ -93,10 +83,6 @@ class Interval:
         """A float radius r with [lo, hi] ⊂ [mid − r, mid + r] (rounded up)."""
         m = self.mid()
         return _up(np.maximum(_up(self.hi - m), _up(m - self.lo)))
-
-    def mag(self) -> np.ndarray:
-        """max |x| over each interval."""
-        return np.maximum(np.abs(self.lo), np.abs(self.hi))
 
     def contains(self, x, slack: float = 0.0) -> np.ndarray:
         """Whether each float of x lies in its interval (widened by ``slack``)."""
