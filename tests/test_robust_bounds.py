@@ -64,6 +64,7 @@ def test_the_stored_proof_hangs_together():
     assert cg["validated"] is v["proved"]
     assert v["proved"], v.get("why_not")
     t = v["tube"]
+    assert t["validated"] is True and all(x["validated"] is False for x in res["tubes"])
     est = next(x for x in res["tubes"] if x["radius"] >= t["radius"])
     for name in rb.ERROR_NAMES:  # a bound lies beyond every sampled value
         if name in rb.LOWER:

@@ -154,7 +154,8 @@ def tube_bounds(true, hat, traj, machine, radius: float, n: int, rng, P) -> dict
     L = MARGIN_SAFETY * (np.abs(moved - f) / h).max(axis=0)
     test = _tube(traj, radius, max(n // 2, 1), rng, P_inv_half)
     cover = float(max(np.linalg.norm(X - y, axis=1).min() for y in test))
-    out = {"radius": radius, "samples": n, "covering_radius": cover,
+    out = {"radius": radius, "samples": n, "validated": False, "kind": "estimated",
+           "covering_radius": cover,
            "lipschitz": dict(zip(ERROR_NAMES, L.tolist())),
            "sample_extreme": {}, "fraction_in_workspace":
                float(np.mean([machine.in_workspace(x) for x in X]))}
