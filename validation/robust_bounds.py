@@ -311,7 +311,8 @@ def validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args) -> dict:
     VALIDATED_RADIUS enclosed (crusher_pin/reports/certificate.py), the decrease condition on
     it, and Ω's pose tube proved inside the machine's workspace."""
     pb = vc.Problem(true, hat, P, wtraj, tb["xd_dot_max"])
-    est = next(t for t in tubes if "unbounded" not in t and t["radius"] >= VALIDATED_RADIUS)
+    bounded = [t for t in tubes if "unbounded" not in t]  # targets from the nearest estimate
+    est = next((t for t in bounded if t["radius"] >= VALIDATED_RADIUS), bounded[-1])
     targets = {n: est[n] * VALIDATED_TARGETS.get(n, VALIDATED_TARGET) for n in ERROR_NAMES}
     half = np.array([0.005] * 3 + [0.03] * 3) * args.validate_scale
 

@@ -123,7 +123,8 @@ def box_constants(pb: Problem, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return out
 
 
-def box_workspace(model: LagrangeModel, params, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def box_workspace(model: LagrangeModel, params, lo: np.ndarray,
+                  hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(B, 4) validated enclosures over each pose box [lo, hi] (B, 6) of what the workspace
     of ``params`` needs (the geometry is ``model``'s): the shortest and the longest leg [m],
     the smallest cosine of a leg's tilt from its home direction and an upper bound of the
