@@ -175,6 +175,69 @@ def test_a_reading_beyond_the_stroke_is_refused_as_the_python_chain_refuses_it(s
             dc.sample(0.0005, None, None, bad)
 
 
+def _engine_or_python_loop(strong, monkeypatch, engine: bool, before=None, **settings):
+    """A run whose compiled chain the engine calls at its samples (engine True) or the Python
+    loop calls (False); ``before(digital)`` runs where the engine would take over."""
+    from crusher_pin.sim import held
+
+    attach = held.CompiledHeldForces.attach
+
+    def hand_over(self, digital, every, legs_q=None):
+        if before is not None:
+            before(digital)
+        return attach(self, digital, every, legs_q if engine else None)
+
+    monkeypatch.setattr(held.CompiledHeldForces, "attach", hand_over)
+    try:
+        return cp.simulate("adrc", crusher=strong, **settings)
+    finally:
+        monkeypatch.setattr(held.CompiledHeldForces, "attach", attach)
+
+
+ENGINE_CASES = [  # the production chain; a pose sensor; 10 kHz; a sample every two steps
+    dict(duration=0.1, dt=5e-4, control_delay=1, observer_harmonics=[1], bed_feedforward=1.0,
+         **PRODUCTION),
+    dict(duration=0.1, scenario="disturbed", sensing="ideal", control_rate=2000.0),
+    dict(duration=0.05, scenario="disturbed", sensing="encoders", control_rate=10000.0,
+         control_delay=2),
+    dict(duration=0.2, dt=1e-3, scenario="disturbed", sensing="encoders", control_rate=500.0),
+]
+
+
+@pytest.mark.parametrize("settings", ENGINE_CASES)
+def test_the_engine_calling_the_compiled_chain_is_the_python_loop_to_the_bit(
+        strong, monkeypatch, settings):
+    # the same pieces, sample times (t + (j + 1)·h, as the loop computes them), quantisation
+    # and chain: the same numbers, not merely close ones
+    fast = _engine_or_python_loop(strong, monkeypatch, True, **settings)
+    slow = _engine_or_python_loop(strong, monkeypatch, False, **settings)
+    assert fast.meta["chain"] == slow.meta["chain"] == "compiled"
+    assert fast.meta["control_samples"] == slow.meta["control_samples"] > 0
+    for name in ("X", "tau", "tau_cmd", "X_hat", "l_measured"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        if b is None:
+            assert a is None
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+    assert fast.meta["kinematics_iterations_max"] == slow.meta["kinematics_iterations_max"]
+
+
+def test_a_reading_the_engine_refuses_is_refused_as_the_python_loop_refuses_it(strong,
+                                                                               monkeypatch):
+    def offset(digital):  # from the next sample on, leg 2 reads 1 cm beyond the stroke
+        lengths = digital.reading - digital.offsets
+        digital.sensor.offsets = np.zeros(6)
+        digital.sensor.offsets[1] = strong.params.stroke_max + 0.01 - lengths[1]
+
+    kw = dict(duration=0.05, dt=5e-4, control_delay=1, **PRODUCTION)
+    errors = []
+    for engine in (True, False):
+        with pytest.raises(StrokeLimitError, match="leg 2 length") as info:
+            _engine_or_python_loop(strong, monkeypatch, engine, before=offset, **kw)
+        errors.append(str(info.value))
+    assert errors[0] == errors[1]
+
+
 def _settings_file(dc, t, readings, path: Path) -> None:
     """The compiled step's settings and a run's readings as chain_main.c reads them."""
     obs, g, bed = dc.observer, dc.geometry, dc.bed

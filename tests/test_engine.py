@@ -243,7 +243,11 @@ def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
     with pytest.raises(RuntimeError, match="held_reset first"):
         e.held_advance(0.1, 0.0, np.zeros(6), np.zeros(6), -1.0, -1.0, y)
     with pytest.raises(RuntimeError, match="digital_reset first"):
-        e.digital_advance(0.1, 1e-3, y)
+        e.digital_advance(0.1, 1e-3, 1, y)
+    with pytest.raises(ValueError, match="pieces must be >= 1"):
+        e.digital_advance(0.1, 1e-3, 0, y)
+    with pytest.raises(ValueError, match="not a compiled controller"):  # never made
+        e.digital_chain(63, 1, 1e-6, np.zeros(6), np.arange(6.0))
     with pytest.raises(RuntimeError, match="already initialised"):
         e.__init__(*([None] * 17))
     h, ok, _ = e.advance_to(0.01, 1e-3, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)

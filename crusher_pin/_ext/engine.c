@@ -18,6 +18,7 @@
 #include "buffers.h"
 #include "checks.h"
 #include "closure.h"
+#include "crusher_chain.h"
 #include "engine.h"
 #include "laws.h"
 #include "stage.h"
@@ -51,6 +52,11 @@ typedef struct {
     double t0, start[6], applied[6], rate, limit;  /* the actuators */
     double command[6], X[6], Xd[6];          /* the last sample's command and state */
     long samples;
+    /* or the compiled chain (crusher_chain.h) samples: its handle (> 0), what it reads (leg
+     * encoders of resolution [m] with the machine's zero offsets [m], no noise; or the exact
+     * pose), and what the record wants of the last sample */
+    int chain, encoders, legq[6], iterations_max;
+    double resolution, offsets[6], reading[6], f[6];
 } Digital;
 
 typedef struct {
@@ -600,39 +606,69 @@ done:
     return ret;
 }
 
-/* digital_advance(t_end, piece, y_out) -> (drift, steps, h_min, h_max, evaluations, samples,
- * ok): pieces of the held-force plant until t_end, the controller sampling the exact state
- * at the end of every `every`-th piece; ok False: its law was singular */
+/* digital_advance(t, piece, pieces, y_out) -> (drift, steps, h_min, h_max, evaluations,
+ * samples, status): `pieces` pieces of the held-force plant from t, each `piece` [s] long, the
+ * controller sampling at the end of every `every`-th piece (the exact state and the engine's law, or the compiled chain on its
+ * readings); status 0, or the CHAIN_E_* of the sample that failed (the law's singular
+ * Jacobian: CHAIN_E_SINGULAR), which ends the call there */
 static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
     Digital *D = &e->digital;
     Held *h = &e->held;
-    double t_end, g;
+    double t, g;
+    int pieces;
     Py_buffer yo;
-    if (!ready(e) || !PyArg_ParseTuple(args, "ddO&", &t_end, &g, f64_out, &yo)) return NULL;
+    if (!ready(e) || !PyArg_ParseTuple(args, "ddiO&", &t, &g, &pieces, f64_out, &yo)) return NULL;
     PyObject *ret = NULL;
     if (!need_len(&yo, NY, "y_out")) goto done;
-    double vals[2] = {t_end, g};
+    double vals[2] = {t, g};
     if (!finite_args("digital_advance", 2, vals, (int[]){0, 1})) goto done;
+    if (pieces < 1) {
+        PyErr_SetString(PyExc_ValueError, "Engine.digital_advance: pieces must be >= 1");
+        goto done;
+    }
     if (!(h->g > 0) || D->every < 1) {
         PyErr_SetString(PyExc_RuntimeError,
                         "Engine.digital_advance: call held_reset and digital_reset first");
         goto done;
     }
-    double drift = 0.0, eps = 1e-12 * (fabs(t_end) > 1.0 ? fabs(t_end) : 1.0);
-    int ok = 1;
-    while (ok && h->t < t_end - eps) {
-        double te = h->t + g, dr;
-        if (te > t_end) te = t_end;
-        if (held_run(e, te, D->t0, D->start, D->applied, D->rate, D->limit, &dr) < 0) goto done;
+    double drift = 0.0;
+    int status = CHAIN_OK;
+    for (int j = 0; j < pieces; j++) {
+        /* the times as the Python loop computes them: piece j ends at (t + j g) + g, a sample
+         * there is at t + (j + 1) g (the two may differ in the last bit) */
+        double dr, te = t + (j + 1) * g;
+        if (held_run(e, (t + j * g) + g, D->t0, D->start, D->applied, D->rate, D->limit, &dr) < 0)
+            goto done;
         if (dr > drift || isnan(dr)) drift = isnan(dr) ? INFINITY : dr;
         if (++D->pieces < D->every) continue;
         D->pieces = 0;
-        /* a sample at te: the exact state, the law, the delay line, the actuators */
         double R[9], ref[18], tau[6], applied[6], lag = D->rate > 0 ? exp(-D->rate * (te - D->t0)) : 0;
+        if (D->chain > 0) {
+            /* a sample at te: the readings (as EncoderSensor.quantise: round((l + offset) / r)
+             * r, half to even; or the exact pose), the compiled chain (its observer, law,
+             * bed model and delay line), the actuators */
+            const double *y = e->yb.buf;
+            double rd[6], Xd_[6];
+            if (D->encoders)
+                for (int i = 0; i < 6; i++)
+                    rd[i] = nearbyint((y[D->legq[i]] + D->offsets[i]) / D->resolution) * D->resolution;
+            else
+                stage_readout(y, rd, R, Xd_);
+            memcpy(D->reading, rd, sizeof rd);
+            int st = crusher_chain_step(D->chain, te, rd, tau);
+            if (st < 0) {
+                status = st;
+                break;
+            }
+            if (st > D->iterations_max) D->iterations_max = st;
+            memcpy(D->command, tau, sizeof tau);
+            crusher_chain_state(D->chain, D->X, D->Xd, D->f, applied);
+        } else {
+        /* a sample at te: the exact state, the law, the delay line, the actuators */
         stage_readout(e->yb.buf, D->X, R, D->Xd);
         stage_precession(e->traj.buf, te, ref);
         if (law_linearize(&e->stage.model, e->stage.law, D->X, D->Xd, ref, tau, NULL, NULL) < 0) {
-            ok = 0;
+            status = CHAIN_E_SINGULAR;
             break;
         }
         memcpy(D->command, tau, sizeof tau);
@@ -643,6 +679,7 @@ static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
             memcpy(D->ring + 6 * D->head, tau, sizeof tau);
             D->head = (D->head + 1) % D->d;
         }
+        }
         /* the lag starts from where it has got to (unclipped), or at once without one */
         for (int i = 0; i < 6; i++)
             D->start[i] = D->rate > 0 ? D->applied[i] + (D->start[i] - D->applied[i]) * lag
@@ -652,25 +689,69 @@ static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
         D->samples++;
     }
     memcpy(yo.buf, e->yb.buf, NY * sizeof(double));
-    ret = Py_BuildValue("(dlddllO)", drift, h->steps, h->h_min, h->h_max, e->evaluations,
-                        D->samples, ok ? Py_True : Py_False);
+    ret = Py_BuildValue("(dlddlli)", drift, h->steps, h->h_min, h->h_max, e->evaluations,
+                        D->samples, status);
 done:
     PyBuffer_Release(&yo);
     return ret;
 }
 
-/* digital_state() -> (command, X, Xd, applied, start, t0): the last sample's, for the record */
+/* digital_chain(handle, encoders, resolution, offsets, legs): after digital_reset, the
+ * compiled chain `handle` samples instead of the engine's law, reading the legs (y[legs[i]],
+ * float64 indices) through noise-free encoders of `resolution` [m] with zero `offsets` [m]
+ * (6), or the exact pose when `encoders` is 0 */
+static PyObject *Engine_digital_chain(EngineObject *e, PyObject *args) {
+    Digital *D = &e->digital;
+    int handle, encoders;
+    double res;
+    Py_buffer ob, lb;
+    if (!ready(e) || !PyArg_ParseTuple(args, "iidO&O&", &handle, &encoders, &res, f64_in, &ob, f64_in, &lb))
+        return NULL;
+    PyObject *ret = NULL;
+    if (!need_len(&ob, 6, "offsets") || !need_len(&lb, 6, "legs")) goto done;
+    if (crusher_chain_state(handle, NULL, NULL, NULL, NULL) != CHAIN_OK) {
+        PyErr_Format(PyExc_ValueError, "digital_chain: %d is not a compiled controller", handle);
+        goto done;
+    }
+    if (encoders && !(isfinite(res) && res > 0)) {
+        PyErr_SetString(PyExc_ValueError, "digital_chain: the resolution must be finite and > 0");
+        goto done;
+    }
+    const double *off = ob.buf, *legs = lb.buf;
+    for (int i = 0; i < 6; i++) {
+        if (!isfinite(off[i]) || !(legs[i] >= 0 && legs[i] < NQ) || legs[i] != (int)legs[i]) {
+            PyErr_SetString(PyExc_ValueError, "digital_chain: offsets must be finite and legs "
+                                              "indices of q");
+            goto done;
+        }
+        D->offsets[i] = off[i];
+        D->legq[i] = (int)legs[i];
+    }
+    D->chain = handle;
+    D->encoders = encoders != 0;
+    D->resolution = res;
+    D->iterations_max = 0;
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    PyBuffer_Release(&ob); PyBuffer_Release(&lb);
+    return ret;
+}
+
+/* digital_state() -> (command, X, Xd, applied, start, t0, reading, f, iterations_max): the
+ * last sample's, for the record (reading, f: the compiled chain's; zeros otherwise) */
 static PyObject *Engine_digital_state(EngineObject *e, PyObject *noargs) {
     if (!ready(e)) return NULL;
     Digital *D = &e->digital;
-    PyObject *out = PyTuple_New(6);
-    const double *v[5] = {D->command, D->X, D->Xd, D->applied, D->start};
-    for (int k = 0; k < 5; k++) {
+    PyObject *out = PyTuple_New(9);
+    const double *v[7] = {D->command, D->X, D->Xd, D->applied, D->start, D->reading, D->f};
+    for (int k = 0; k < 7; k++) {
         PyObject *l = PyTuple_New(6);
         for (int i = 0; i < 6; i++) PyTuple_SET_ITEM(l, i, PyFloat_FromDouble(v[k][i]));
-        PyTuple_SET_ITEM(out, k, l);
+        PyTuple_SET_ITEM(out, k < 5 ? k : k + 1, l);
     }
     PyTuple_SET_ITEM(out, 5, PyFloat_FromDouble(D->t0));
+    PyTuple_SET_ITEM(out, 8, PyLong_FromLong(D->iterations_max));
     return out;
 }
 
@@ -823,10 +904,14 @@ static PyMethodDef Engine_methods[] = {
      "digital_reset(every, delay, rate, limit, t0, start, applied, queue): an exact-state "
      "digital controller after its first sample."},
     {"digital_advance", (PyCFunction)Engine_digital_advance, METH_VARARGS,
-     "digital_advance(t_end, piece, y_out) -> (drift, steps, h_min, h_max, evaluations, "
-     "samples, ok): held-force pieces and the controller's samples until t_end."},
+     "digital_advance(t, piece, pieces, y_out) -> (drift, steps, h_min, h_max, evaluations, "
+     "samples, status): held-force pieces and the controller's samples from t."},
+    {"digital_chain", (PyCFunction)Engine_digital_chain, METH_VARARGS,
+     "digital_chain(handle, encoders, resolution, offsets, legs): the compiled chain samples "
+     "(after digital_reset)."},
     {"digital_state", (PyCFunction)Engine_digital_state, METH_NOARGS,
-     "digital_state() -> (command, X, Xd, applied, start, t0) of the last sample."},
+     "digital_state() -> (command, X, Xd, applied, start, t0, reading, f, iterations_max) of "
+     "the last sample."},
     {"held_statistics", (PyCFunction)Engine_held_statistics, METH_NOARGS,
      "held_statistics() -> (steps, h_min, h_max, evaluations)."},
     {NULL, NULL, 0, NULL}};

@@ -120,6 +120,13 @@ static PyObject *py_chain_free(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* chain_message(status) -> the status in words */
+static PyObject *py_chain_message(PyObject *self, PyObject *args) {
+    int s;
+    if (!PyArg_ParseTuple(args, "i", &s)) return NULL;
+    return PyUnicode_FromString(crusher_chain_message(s));
+}
+
 static PyMethodDef chain_methods[] = {
     {"chain_new", py_chain_new, METH_VARARGS,
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
@@ -129,6 +136,7 @@ static PyMethodDef chain_methods[] = {
      "iterations (the state outputs filled in the same call)"},
     {"chain_state", py_chain_state, METH_VARARGS, "chain_state(handle, X, Xd, f, applied)"},
     {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
+    {"chain_message", py_chain_message, METH_VARARGS, "chain_message(status) -> str"},
     {NULL, NULL, 0, NULL}};
 
 int chain_register(PyObject *m) { return PyModule_AddFunctions(m, chain_methods); }

@@ -222,44 +222,73 @@ class CompiledHeldForces:
         self._e0 = self._engine.held_statistics()[3]
         self.digital = None
 
-    def attach(self, digital, every: int) -> bool:
+    def attach(self, digital, every: int, legs_q=None) -> bool:
         """Run ``digital`` (a :class:`~crusher_pin.control.chain.DigitalController`, after its first
-        sample) in compiled code too, sampling at the end of every ``every``-th piece, when it
-        reads the exact state with no observer or bed model and its law is this loop's compiled
-        one; True
-        if so (then drive the run with :meth:`advance_sampled`)."""
-        if (digital.sensor.kind != "ideal" or digital.observer is not None
+        sample) in compiled code too, sampling at the end of every ``every``-th piece: either
+        its compiled step (:class:`~crusher_pin.control.chain.compiled.CompiledStep`, reading
+        the exact pose or noise-free leg encoders, the legs at the state's q indices
+        ``legs_q``), or, when it reads the exact state with no observer or bed model, this
+        loop's compiled law. True if so (then drive the run with :meth:`advance_sampled`)."""
+        sensor, step = digital.sensor, digital.compiled
+        chain = (step is not None and step.handle is not None and legs_q is not None
+                 and (sensor.kind == "ideal"
+                      or (sensor.kind == "encoders" and sensor.noise == 0)))
+        if not chain and (
+                sensor.kind != "ideal" or digital.observer is not None
                 or digital.law is not self.loop.controller or digital.takes_disturbance
                 or digital.bed is not None
                 or digital.delay.delay > 64 or not getattr(digital.law, "compiled", False)):
             return False
         act, queue = digital.actuator, list(digital.delay._queue)
-        self._engine.digital_reset(int(every), int(digital.delay.delay),
+        # the compiled chain keeps its own delay line: the engine's is empty then
+        d = 0 if chain else int(digital.delay.delay)
+        self._engine.digital_reset(int(every), d,
                                    -1.0 if act.rate is None else act.rate,
                                    -1.0 if act.limit is None else float(act.limit), act._t0,
                                    act._start, act._command,
-                                   np.concatenate(queue) if queue else np.zeros(0))
-        self.digital = digital
+                                   np.concatenate(queue) if queue and d else np.zeros(0))
+        if chain:
+            encoders = sensor.kind == "encoders"
+            self._engine.digital_chain(step.handle, int(encoders),
+                                       sensor.resolution if encoders else 1.0,
+                                       np.array(sensor.offsets if encoders else np.zeros(6),
+                                                dtype=float),
+                                       np.array(legs_q, dtype=float))
+        self.digital, self._every = digital, int(every)
         self._samples0 = digital.samples
         return True
 
-    def advance_sampled(self, t_end: float) -> np.ndarray:
-        """The state at t_end [s] with the attached controller sampling on the way (a new
-        array); the controller's record (command, estimate, samples) follows."""
-        drift, self.steps, self.h_min, self.h_max, evals, samples, ok = (
-            self._engine.digital_advance(float(t_end), self.g, self._out))
+    def advance_sampled(self, t: float, h: float, pieces: int) -> np.ndarray:
+        """The state after ``pieces`` pieces of h [s] from t [s] with the attached controller
+        sampling on the way (a new array): the pieces end at (t + j·h) + h and the samples
+        are at t + (j + 1)·h, as the Python loop computes them. The controller's record
+        (command, estimate, samples, reading) follows."""
+        drift, self.steps, self.h_min, self.h_max, evals, samples, status = (
+            self._engine.digital_advance(float(t), float(h), int(pieces), self._out))
         self.loop.step_drift = max(self.loop.step_drift, drift)
         self.loop.plant.evaluations = self._base + evals - self._e0
         dg = self.digital
-        if self._samples0 + samples != dg.samples:  # sampled on the way: its record follows
-            command, X, Xd, applied, start, t0 = self._engine.digital_state()
+        if self._samples0 + samples != dg.samples or status != 0:  # the record follows
+            (command, X, Xd, applied, start, t0, reading, f,
+             iterations) = self._engine.digital_state()
             dg.samples = self._samples0 + samples
             dg.command, dg.estimate, dg.rate_estimate = (np.array(command), np.array(X),
                                                          np.array(Xd))
             dg.applied = np.array(applied)
             dg.actuator._t0, dg.actuator._start = t0, np.array(start)
             dg.actuator._command = dg.applied.copy()
-        if not ok:
+            step = dg.compiled
+            if step is not None:  # the compiled chain sampled: its estimates and reading
+                dg.disturbance = np.array(f)
+                if dg.sensor.kind == "encoders":
+                    dg.reading = np.array(reading)
+                step.max_iterations = max(step.max_iterations, iterations)
+                for out, v in zip(step._state, (X, Xd, f, applied)):
+                    out[:] = v
+                step._out[:] = command
+                if status != 0:  # what the Python chain raises for that sample
+                    step.refuse(status, t0 + self._every * self.g, np.array(reading))
+        if status != 0:
             raise SingularityError(float("inf"), dg.model.params.condition_limit)
         return self._out.copy()
 

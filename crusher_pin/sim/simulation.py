@@ -376,7 +376,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                     or HeldForces(system, piece, HELD_STEP, cfg.step_tolerance))
             held.reset(0.0, y)
     compiled_held = isinstance(held, CompiledHeldForces)
-    compiled_chain = compiled_held and held.attach(digital, every)
+    compiled_chain = compiled_held and held.attach(digital, every, legs_q)
     record(0, 0.0, y, 0.0)
     dense = (DenseOutput(integ, system, 0.0, y, companion=system.forces)
              if integ.adaptive and not sampled else None)
@@ -391,7 +391,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
             elif not sampled:
                 y = integ.advance(system, t, y, t + dt)
             elif compiled_chain:  # pieces and samples of this interval in one call
-                y = held.advance_sampled(t + dt)
+                y = held.advance_sampled(t, dt / sub, sub)
             else:
                 h = dt / sub
                 for j in range(sub):

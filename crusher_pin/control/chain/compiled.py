@@ -84,18 +84,24 @@ class CompiledStep:
                                                    np.ascontiguousarray(measured, dtype=float),
                                                    self._out, *self._state)
         except ValueError as exc:
-            text = str(exc)
-            if "stroke" in text:  # the Python check names the leg and the stroke
-                kinematics.check_lengths(self.dc.geometry, measured - self.dc.offsets)
-            if "kinematics" in text:
-                raise ConvergenceError(f"forward kinematics of the readings did not converge "
-                                       f"at t = {t:.6g} s") from None
-            if "singular" in text:
-                raise SingularityError(float("inf"),
-                                       self.dc.model.params.condition_limit) from None
-            raise CrusherError(text) from None
+            self.refuse(str(exc), t, measured)
         self.max_iterations = max(self.max_iterations, self.iterations)
         return self._out.copy()
+
+    def refuse(self, text: str | int, t: float, measured: np.ndarray) -> None:
+        """Raise what the Python chain raises for the compiled step's refusal ``text`` (or
+        its ``crusher_chain.h`` status) of the readings ``measured`` at t [s]."""
+        if not isinstance(text, str):
+            text = _compiled.chain_message(int(text))
+        if "stroke" in text:  # the Python check names the leg and the stroke
+            kinematics.check_lengths(self.dc.geometry, measured - self.dc.offsets)
+        if "kinematics" in text:
+            raise ConvergenceError(f"forward kinematics of the readings did not converge "
+                                   f"at t = {t:.6g} s") from None
+        if "singular" in text:
+            raise SingularityError(float("inf"),
+                                   self.dc.model.params.condition_limit) from None
+        raise CrusherError(text) from None
 
     def state(self):
         """(X̂, Ẋ̂, f̂, the command acting now) after the last sample (new arrays; the step
