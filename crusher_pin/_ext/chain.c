@@ -138,6 +138,7 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         || !finite_n(cfg->fvec, n) || !finite6(cfg->X0) || !finite6(cfg->Xd0))
         return CHAIN_E_NONFINITE;
     if (cfg->bed != NULL && !finite_n(cfg->bed, cfg->bed_length)) return CHAIN_E_NONFINITE;
+    if (cfg->bed != NULL && !bed_check(cfg->bed, cfg->bed_length)) return CHAIN_E_ARGUMENT;
     int slot = -1;
     for (int k = 0; k < CHAIN_MAX_HANDLES; k++)
         if (table[k] == NULL) { slot = k; break; }

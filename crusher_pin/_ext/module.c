@@ -60,21 +60,11 @@ static int all_finite(const Py_buffer *b) {
 
 /* 1 when bed (len doubles) is a packed bed (bed.h) of a sane size; else 0 with a ValueError */
 int bed_ok(const double *b, Py_ssize_t len) {
-    if (len < BED_HEADER) goto bad;
-    for (int i = 0; i < BED_HEADER; i++)
-        if (!isfinite(b[i])) goto bad;
-    if (!(b[0] >= 1 && b[0] <= 1e7 && b[0] == (long)b[0] && b[1] >= 1 && b[1] <= 1e4
-          && b[1] == (long)b[1]))
-        goto bad;
-    if (len != bed_size((long)b[0], (long)b[1])) goto bad;
-    if (!(b[9] == 0.0 || b[9] == 1.0)) goto bad;
-    if (!(b[10] >= 1 && b[10] <= BED_MAX_SECTORS && b[10] == (long)b[10])) goto bad;
-    if ((long)b[0] % (long)b[10] != 0) goto bad;
-    return 1;
-bad:
+    if (bed_check(b, (long)len)) return 1;
     PyErr_SetString(PyExc_ValueError, "bed: not a packed bed vector (see bed.h): 1 <= n <= 1e7 "
                                       "elements, 1 <= nseg <= 1e4 pieces, refill 0 or 1, "
-                                      "1 <= sectors <= 512 dividing n, 11 + 8 n + 4 nseg values");
+                                      "1 <= sectors <= 512 dividing n, 11 + 6 n / sectors + 4 "
+                                      "sectors + 4 nseg values");
     return 0;
 }
 

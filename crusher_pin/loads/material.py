@@ -111,10 +111,11 @@ class MaterialLoad:
         head = [n, len(ch._segments), bed.k1, bed.k2, self._bottom, bed.fill_height,
                 2.0 / bed.fill_transition, bed.closing_speed, self.scale,
                 float(self.refill), ch.sectors]
-        open_e = np.repeat(self.open_setting, ch.sectors)
-        return np.concatenate([head, ch.points.reshape(-1, 3).T.ravel(),  # x[n], y[n], z[n]
-                               ch.normals.reshape(-1, 3).T.ravel(), ch.areas.ravel(),
-                               open_e, np.ravel(ch._segments)]).astype(float)
+        return np.concatenate([head, ch.ring_radius, ch.zeta, ch.ring_normal[:, 0],
+                               ch.ring_normal[:, 1], ch.areas[:, 0], self.open_setting,
+                               np.cos(ch.phi), np.sin(ch.phi), np.cos(2 * ch.phi),
+                               np.sin(2 * ch.phi),
+                               np.ravel(ch._segments)]).astype(float)
 
     @classmethod
     def for_trajectory(cls, chamber: Chamber, bed: Bed, trajectory, scale: float = 1.0,

@@ -92,6 +92,9 @@ class Chamber:
         self.points = np.stack([r[:, None] * cos, r[:, None] * sin,
                                 np.broadcast_to(zeta[:, None], (rings, sectors))], axis=-1)
         k = 1.0 / np.sqrt(1.0 + slope ** 2)
+        # each ring's radius, height and outward normal (k·cos φ, k·sin φ, −slope·k): the grid
+        # is a surface of revolution (the compiled bed, crusher_pin/_ext/bed.h, works on this)
+        self.ring_radius, self.ring_normal = r, np.stack([k, -slope * k], axis=-1)
         self.normals = np.stack([k[:, None] * cos, k[:, None] * sin,
                                  np.broadcast_to((-slope * k)[:, None], (rings, sectors))],
                                 axis=-1)
