@@ -8,7 +8,7 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.cli import main
-from crusher_pin.errors import ConfigurationError
+from crusher_pin.errors import ConfigurationError, CrusherError
 from crusher_pin.sim import closed_loop
 from crusher_pin.sim.integrators import DenseOutput, make_integrator
 from tests.test_integrators import Oscillator
@@ -252,3 +252,58 @@ def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
         e.__init__(*([None] * 17))
     h, ok, _ = e.advance_to(0.01, 1e-3, 1e-7, 5e-3, 0.9, 2.0, 0.2, y, tau, kin)
     assert ok and np.isfinite(y).all() and h > 0
+
+
+def _chunked(chunk: int, *args, **kwargs):
+    from crusher_pin.sim import simulation
+
+    before = simulation.OUTPUT_CHUNK
+    simulation.OUTPUT_CHUNK = chunk
+    try:
+        return cp.simulate(*args, **kwargs)
+    finally:
+        simulation.OUTPUT_CHUNK = before
+
+
+@pytest.mark.parametrize("controller, scenario, settings", [
+    ("robust", "crushing", {}), ("ctc", "disturbed", {"record_every": 3}),
+    ("robust", "nominal", {"project": False})])
+def test_output_steps_in_chunks_are_the_one_at_a_time_steps_to_the_bit(crusher, controller,
+                                                                        scenario, settings):
+    # 250 output steps a compiled call, their checks and records on arrays, against one call
+    # an output step and the loop's own checks and records
+    a = _chunked(250, controller, scenario, 0.3, crusher=crusher, **settings)
+    b = _chunked(0, controller, scenario, 0.3, crusher=crusher, **settings)
+    for name in ("t", "X", "Xd", "tau", "leg_lengths", "loop_residual", "loop_drift", "energy",
+                 "leg_rates", "external_load", "material_load"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    assert a.meta["plant_evaluations"] == b.meta["plant_evaluations"]
+    assert a.meta["steps"] == b.meta["steps"]
+
+
+def test_a_run_stopped_inside_a_chunk_stops_where_the_loop_stops(crusher, monkeypatch):
+    from crusher_pin.errors import ConvergenceError
+    from crusher_pin.sim.closed_loop import FusedSteps
+
+    messages = []
+    for chunk in (250, 0):  # the mantle sinks out of the stroke (a far too weak model)
+        with pytest.raises(CrusherError, match="left the workspace") as info:
+            _chunked(chunk, "ctc", "nominal", 2.0, crusher=crusher, mantle_factor=0.05,
+                     leg_factor=0.0)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+    # the engine giving up on the way to the fourth output step: the three before it are
+    # checked and kept, and the error names the interval of the fourth
+    states_at = FusedSteps.states_at
+
+    def give_up(self, times):
+        out = states_at(self, times[:4])
+        self.failure = ConvergenceError("imex3: step size fell below 1e-12 s")
+        return out
+
+    monkeypatch.setattr(FusedSteps, "states_at", give_up)
+    with pytest.raises(CrusherError, match=r"failed between t = 0\.015 s and 0\.02 s: imex3"):
+        _chunked(250, "robust", "nominal", 0.1, crusher=crusher)

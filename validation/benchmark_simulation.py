@@ -116,25 +116,37 @@ def chain_timing(c: cp.Crusher, duration: float) -> dict:
         n = int(round(duration * cfg.control_rate))
         readings = run.l_measured[1:]
         times = {}
-        for backend in ("auto", "python"):
+        for what in ("step", "auto", "python"):
+            # "step": the compiled controller step alone (readings in, command out, through
+            # its Python call); "auto" and "python": the digital controller's whole sample
+            # (the simulated encoders' quantisation and the actuator's bookkeeping included)
+            # on the compiled step and on the Python chain
             traj, ctrl = reference_and_controller(cfg, plant)
             dc = make_digital_controller(cfg, plant, traj, ctrl)
-            dc.backend = backend
+            dc.backend = "python" if what == "python" else "auto"
             dc.reset(plant.params.home_pose, np.zeros(6), hold=cfg.soft_start > 0)
-            count = n if backend == "auto" else min(n, 4000)
+            count = n if what == "step" else min(n, 4000)
             dt_ns = np.empty(count)
+            step = dc.compiled.step if what == "step" else None
             for k in range(count):
                 r = readings[k % len(readings)]
-                t0 = time.perf_counter_ns()
-                dc.sample(k / cfg.control_rate, None, None, r)
-                dt_ns[k] = time.perf_counter_ns() - t0
-            times[backend] = dt_ns * 1e-9
-            if backend == "auto":
+                t = k / cfg.control_rate
+                if step is not None:
+                    t0 = time.perf_counter_ns()
+                    step(t, r)
+                    dt_ns[k] = time.perf_counter_ns() - t0
+                else:
+                    t0 = time.perf_counter_ns()
+                    dc.sample(t, None, None, r)
+                    dt_ns[k] = time.perf_counter_ns() - t0
+            times[what] = dt_ns * 1e-9
+            if what == "step":
                 iterations = dc.compiled.max_iterations
-        a = times["auto"]
+        a = times["step"]
         out[name] = {"samples": len(a), "median_s": float(np.median(a)),
                      "p999_s": float(np.quantile(a, 0.999)), "max_s": float(a.max()),
                      "kinematics_iterations_max": int(iterations),
+                     "sample_median_s": float(np.median(times["auto"])),
                      "python_median_s": float(np.median(times["python"])),
                      "python_samples": len(times["python"])}
     return out
@@ -212,17 +224,31 @@ def main(argv: list[str] | None = None) -> int:
                      f"(held-force steps up to {m['held_h_max'] * 1e3:.3g} ms); "
                      f"{m['wall_time'] / samples * 1e6:.0f} µs a sample in all, of which the "
                      f"plant's calls are {m['plant_evaluations'] * raw / m['wall_time']:.0%}: the "
-                     f"rest is the signal chain and the held steps in Python, per sample.")
+                     f"rest is the law and the held steps, in the compiled engine "
+                     f"(chain: {m['chain']}).")
+    for name in ("adrc/disturbed at 2 kHz on encoders", "adrc/disturbed at 10 kHz on encoders"):
+        m = runs[name].meta
+        samples = m["control_samples"]
+        lines.append(f"{name}: {m['wall_time'] / samples * 1e6:.1f} µs a sample in all; the "
+                     f"engine calls the compiled chain at each sample (the encoders' "
+                     f"quantisation in C too), Python only at the {m['dt'] * 1e3:g} ms output "
+                     f"steps (chain: {m['chain']}).")
     lines += ["", "The digital controller's compiled step per sample at 2 kHz (ADRC, 1 µm "
-              "encoders, one sample of delay; `perf_counter_ns` around each call, the Python "
-              f"call included; budget {USABLE:.0%} of the period, "
-              f"{USABLE / 2000.0 * 1e6:.0f} µs):", "",
+              "encoders, one sample of delay): the leg readings in, the command out (forward "
+              "kinematics, observer, law, bed model, delay line), `perf_counter_ns` around each "
+              "call of `CompiledStep.step`, its Python call included; budget "
+              f"{USABLE:.0%} of the period, {USABLE / 2000.0 * 1e6:.0f} µs. For comparison, "
+              "the digital controller's whole sample through Python (`DigitalController.sample`,"
+              " which also runs the simulated encoders' quantisation and the actuator's "
+              "bookkeeping), on the compiled step and on the Python chain (the reference):", "",
               "| readings | samples | median [µs] | p99.9 [µs] | max [µs] | Newton iterations "
-              "(max) | the Python chain, median [µs] |", "|---|---|---|---|---|---|---|"]
+              "(max) | whole sample, compiled step, median [µs] | whole sample, the Python "
+              "chain, median [µs] |", "|---|---|---|---|---|---|---|---|"]
     for name, ch in chain.items():
         lines.append(f"| {name} | {ch['samples']:,} | {ch['median_s'] * 1e6:.1f} | "
                      f"{ch['p999_s'] * 1e6:.1f} | {ch['max_s'] * 1e6:.1f} | "
-                     f"{ch['kinematics_iterations_max']} | {ch['python_median_s'] * 1e6:.0f} |")
+                     f"{ch['kinematics_iterations_max']} | {ch['sample_median_s'] * 1e6:.1f} | "
+                     f"{ch['python_median_s'] * 1e6:.0f} |")
     step_checks = []
     for name, ch in chain.items():
         for what, value, bound in (("median", ch["median_s"], STEP_MEDIAN),

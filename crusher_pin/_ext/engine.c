@@ -325,24 +325,18 @@ static int step(EngineObject *e, double *h, double tol, double hmax, double safe
  * companion_at); with projection on, its legs re-closed on the mantle. kin (49) receives
  * X, Xd, the tree velocity v, the loop residual of y_out [m], the external load on X and the
  * bed's part of it [N, N m]. ok False: the step size fell below 1e-12 s. */
-static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
-    double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
-    Py_buffer yo, to, ko;
-    if (!ready(e) || !PyArg_ParseTuple(args, "dddddddO&O&O&", &t_out, &h, &tol, &hmax, &safety, &grow, &shrink, f64_out, &yo, f64_out, &to, f64_out, &ko))
-        return NULL;
-    PyObject *ret = NULL;
-    double vals[7] = {t_out, h, tol, hmax, safety, grow, shrink};
-    if (!finite_args("advance_to", 7, vals, (int[]){0, 1, 1, 1, 1, 1, 1})) goto done;
-    if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 49, "kin"))
-        goto done;
+/* the body of advance_to: 1, 0 when the step size fell below 1e-12 s (y, tau, kin then at
+ * the state reached), -1 with an exception */
+static int advance_one(EngineObject *e, double t_out, double *h, double tol, double hmax,
+                       double safety, double grow, double shrink, double *y, double *tau,
+                       double *kin, double *err) {
     double eps = 1e-12 * (fabs(t_out) > 1.0 ? fabs(t_out) : 1.0);
     int ok = 1;
     while (e->t < t_out - eps) {
-        int rc = step(e, &h, tol, hmax, safety, grow, shrink, &err);
-        if (rc < 0) goto done;
+        int rc = step(e, h, tol, hmax, safety, grow, shrink, err);
+        if (rc < 0) return -1;
         if (rc == 0) { ok = 0; break; }
     }
-    double *y = yo.buf, *tau = to.buf;
     const double *y1 = e->yb.buf, *t1 = e->tub.buf;
     if (!ok || e->t - t_out <= eps || !e->has_prev) {
         memcpy(y, y1, NY * sizeof(double));
@@ -360,19 +354,75 @@ static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
             memcpy(y, q, NQ * sizeof(double));
         }
     }
-    {
-        Stage kinematic = e->stage;
-        double *k = ko.buf, tau_unused[6], qd[NQ], R[9];
-        kinematic.law = NULL;
-        stage_evaluate(&kinematic, NULL, y, tau_unused, k + 12, qd, k, k + 6, R);
-        k[36] = closure_drift(e->geometry.buf, y, y + 18, R);
-        loads(e, t_out, k, k + 6, k + 37, k + 43);
-    }
+    Stage kinematic = e->stage;
+    double tau_unused[6], qd[NQ], R[9];
+    kinematic.law = NULL;
+    stage_evaluate(&kinematic, NULL, y, tau_unused, kin + 12, qd, kin, kin + 6, R);
+    kin[36] = closure_drift(e->geometry.buf, y, y + 18, R);
+    loads(e, t_out, kin, kin + 6, kin + 37, kin + 43);
+    return ok;
+}
+
+static PyObject *Engine_advance_to(EngineObject *e, PyObject *args) {
+    double t_out, h, tol, hmax, safety, grow, shrink, err = 0.0;
+    Py_buffer yo, to, ko;
+    if (!ready(e) || !PyArg_ParseTuple(args, "dddddddO&O&O&", &t_out, &h, &tol, &hmax, &safety, &grow, &shrink, f64_out, &yo, f64_out, &to, f64_out, &ko))
+        return NULL;
+    PyObject *ret = NULL;
+    double vals[7] = {t_out, h, tol, hmax, safety, grow, shrink};
+    if (!finite_args("advance_to", 7, vals, (int[]){0, 1, 1, 1, 1, 1, 1})) goto done;
+    if (!need_len(&yo, NY, "y_out") || !need_len(&to, 6, "tau_out") || !need_len(&ko, 49, "kin"))
+        goto done;
+    int ok = advance_one(e, t_out, &h, tol, hmax, safety, grow, shrink, yo.buf, to.buf, ko.buf,
+                         &err);
+    if (ok < 0) goto done;
     ret = Py_BuildValue("(dOd)", h, ok ? Py_True : Py_False, err);
 done:
     PyBuffer_Release(&yo);
     PyBuffer_Release(&to);
     PyBuffer_Release(&ko);
+    return ret;
+}
+
+/* advance_many(times, h, tolerance, max_step, safety, grow, shrink, Y, TAU, KIN, DRIFT) ->
+ * (h_next, done, ok, err): advance_to at each of the n output times in turn (increasing),
+ * row k of Y (n x NY), TAU (n x 6), KIN (n x 49) receiving its outputs and DRIFT[k] the
+ * largest loop drift of the steps ended on the way to it (each row as one advance_to call
+ * and the statistics() call after it would give). done: the rows filled; ok False: the step
+ * size fell below 1e-12 s on the way to row done - 1 (its row holds the state reached). */
+static PyObject *Engine_advance_many(EngineObject *e, PyObject *args) {
+    double h, tol, hmax, safety, grow, shrink, err = 0.0;
+    Py_buffer tb, yo, to, ko, dr;
+    if (!ready(e) || !PyArg_ParseTuple(args, "O&ddddddO&O&O&O&", f64_in, &tb, &h, &tol, &hmax, &safety, &grow, &shrink, f64_out, &yo, f64_out, &to, f64_out, &ko, f64_out, &dr))
+        return NULL;
+    PyObject *ret = NULL;
+    Py_ssize_t n = tb.len / (Py_ssize_t)sizeof(double), done = 0;
+    double vals[6] = {h, tol, hmax, safety, grow, shrink};
+    if (!finite_args("advance_many", 6, vals, (int[]){1, 1, 1, 1, 1, 1})) goto done;
+    if (!need_len(&yo, n * NY, "Y") || !need_len(&to, n * 6, "TAU") || !need_len(&ko, n * 49, "KIN")
+        || !need_len(&dr, n, "DRIFT"))
+        goto done;
+    const double *times = tb.buf;
+    for (Py_ssize_t k = 0; k < n; k++)
+        if (!isfinite(times[k]) || (k > 0 && !(times[k] > times[k - 1]))) {
+            PyErr_SetString(PyExc_ValueError, "Engine.advance_many: the times must be finite "
+                                              "and increasing");
+            goto done;
+        }
+    int ok = 1;
+    for (Py_ssize_t k = 0; k < n && ok; k++) {
+        ok = advance_one(e, times[k], &h, tol, hmax, safety, grow, shrink,
+                         (double *)yo.buf + k * NY, (double *)to.buf + 6 * k,
+                         (double *)ko.buf + 49 * k, &err);
+        if (ok < 0) goto done;
+        ((double *)dr.buf)[k] = e->drift_max;
+        e->drift_max = 0.0;
+        done = k + 1;
+    }
+    ret = Py_BuildValue("(dnOd)", h, done, ok ? Py_True : Py_False, err);
+done:
+    PyBuffer_Release(&tb); PyBuffer_Release(&yo); PyBuffer_Release(&to);
+    PyBuffer_Release(&ko); PyBuffer_Release(&dr);
     return ret;
 }
 
@@ -903,6 +953,9 @@ static PyMethodDef Engine_methods[] = {
     {"digital_reset", (PyCFunction)Engine_digital_reset, METH_VARARGS,
      "digital_reset(every, delay, rate, limit, t0, start, applied, queue): an exact-state "
      "digital controller after its first sample."},
+    {"advance_many", (PyCFunction)Engine_advance_many, METH_VARARGS,
+     "advance_many(times, h, tolerance, max_step, safety, grow, shrink, Y, TAU, KIN, DRIFT) -> "
+     "(h_next, done, ok, err): advance_to at each output time, the rows filled in turn."},
     {"digital_advance", (PyCFunction)Engine_digital_advance, METH_VARARGS,
      "digital_advance(t, piece, pieces, y_out) -> (drift, steps, h_min, h_max, evaluations, "
      "samples, status): held-force pieces and the controller's samples from t."},

@@ -162,9 +162,9 @@ class Chamber:
         c, s = np.cos(phi), np.sin(phi)
         pts = np.stack([r * c, r * s, np.full(phi.shape, self.discharge)], axis=-1)
         nrm = np.stack([k * c, k * s, np.full(phi.shape, -slope * k)], axis=-1)
-        R = rpy_matrix(X[:, 3:])
-        p = np.einsum("nij,nkj->nki", R, pts) + X[:, None, :3]
-        return self._ray(p, np.einsum("nij,nkj->nki", R, nrm))[0]
+        Rt = rpy_matrix(X[:, 3:]).transpose(0, 2, 1)  # p_k = R·pts_k: (K, 3) @ Rᵀ per pose
+        p = np.matmul(pts, Rt) + X[:, None, :3]
+        return self._ray(p, np.matmul(nrm, Rt))[0]
 
     def closed_side(self, poses: np.ndarray) -> np.ndarray:
         """(N,) the instantaneous closed-side setting [m] at each of ``poses`` (N, 6): the

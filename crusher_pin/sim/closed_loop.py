@@ -413,6 +413,35 @@ class FusedSteps:
             raise StageFailure(f"the controller's Jacobian is singular at t = {t:.6g} s")
         pl.evaluations += 1
 
+    def states_at(self, times: np.ndarray):
+        """:meth:`state_at` at each of the increasing output ``times`` [s] in one compiled
+        call, the same numbers: (Y (n, ny), TAU (n, 6), KIN (n, 49), DRIFT (n,), done). Row k
+        holds what state_at(times[k]) would return and :attr:`kinematics` then, and DRIFT[k]
+        the largest loop drift of the steps ended on the way to it [m]; ``done`` rows are
+        filled (fewer than n only when the step size fell below 1e-12 s on the way to the
+        last of them: :attr:`failure` then holds the ConvergenceError that state_at would
+        raise there, None otherwise)."""
+        sch = self.scheme
+        times = np.ascontiguousarray(times, dtype=float)
+        n, ny = len(times), self._state[0].size
+        Y, TAU, KIN, DRIFT = np.empty((n, ny)), np.empty((n, 6)), np.empty((n, 49)), np.empty(n)
+        sch.h, done, ok, err = self._engine.advance_many(
+            times, sch.h, sch.tolerance, sch.max_step, sch.SAFETY, sch.GROW, sch.SHRINK, Y, TAU,
+            KIN, DRIFT)
+        (t, steps, rejected, h_min, h_max, _, evals, newton,
+         solves) = self._engine.statistics()
+        st, loop, base = sch.stats, self.loop, self._base
+        st.steps, st.rejected = steps, rejected
+        st.h_min, st.h_max = h_min, h_max
+        loop.plant.evaluations = base[0] + evals
+        loop.newton_iterations, loop.implicit_solves = base[1] + newton, base[2] + solves
+        self.failure = None if ok else ConvergenceError(
+            f"{sch.name}: step size fell below 1e-12 s at t = {t:.6g} s (error estimate "
+            f"{err:.3g})")
+        if done:
+            self.kinematics = KIN[done - 1].copy()
+        return Y[:done], TAU[:done], KIN[:done], DRIFT[:done], done
+
     def state_at(self, t_out: float) -> tuple[np.ndarray, np.ndarray]:
         """(state, forces) at t_out [s] (not before the last instant read): steps on as far as
         needed in one compiled call and interpolates as DenseOutput does, the state's legs

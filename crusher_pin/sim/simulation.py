@@ -307,6 +307,11 @@ def _check_initial_state(c, X0: np.ndarray, V0: np.ndarray) -> None:
                                  f"beyond the actuators' {limit:g} m/s")
 
 
+#: output steps the compiled engine takes in one call (their checks and records on arrays;
+#: 0: one call an output step, the loop's own checks and records)
+OUTPUT_CHUNK = 250
+
+
 def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
          digital: DigitalController | None = None) -> SimulationResult:
     bed = material_load(cfg, c, traj)
@@ -380,7 +385,57 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     record(0, 0.0, y, 0.0)
     dense = (DenseOutput(integ, system, 0.0, y, companion=system.forces)
              if integ.adaptive and not sampled else None)
-    for k in range(n):
+
+    def batch(k: int, Y, TAU, KIN, DRIFT, failure) -> None:
+        """Output steps k, k + 1, ... (the rows) as the loop below takes them one at a time:
+        the same checks in the same order and the same records, the work on whole arrays."""
+        drift_ok = np.isfinite(DRIFT) & (DRIFT < 1e-3) & np.isfinite(Y).all(axis=1)
+        L = Y[:, legs_q]
+        inside = (L.min(axis=1) >= stroke[0]) & (L.max(axis=1) <= stroke[1])
+        rows = len(Y) - (failure is not None)  # the failing row raised before its checks
+        bad = np.flatnonzero(~(drift_ok & inside)[:rows])
+        end = int(bad[0]) if bad.size else rows
+        ks = k + np.arange(end)
+        keep = np.flatnonzero((ks + 1) % cfg.record_every == 0)
+        if keep.size:
+            js = (ks[keep] + 1) // cfg.record_every
+            K = KIN[keep]
+            rec["X"][js], rec["Xd"][js], resid_rec[js] = K[:, :6], K[:, 6:12], K[:, 36]
+            rec["load"][js], rec["bed"][js] = K[:, 37:43], K[:, 43:49]
+            rec["legs"][js], rec["tau"][js] = Y[keep][:, legs_q], TAU[keep]
+            rec["rates"][js] = K[:, 12:36][:, legs_v]
+            t_rec[js], drift_rec[js] = (ks[keep] + 1) * dt, DRIFT[keep]
+            for j, q, v in zip(js, Y[keep][:, :nq], K[:, 12:36]):
+                T, V = c.energy(q, v)
+                energy_rec[j] = T + V
+        bar.update(k + end)
+        if bad.size:
+            tk, drift, lengths = (k + end + 1) * dt, DRIFT[end], L[end]
+            bar.close()
+            if not drift_ok[end]:
+                raise CrusherError(f"the simulation diverged at t = {tk:.4g} s (loop drift "
+                                   f"{drift:.3g} m in one step)")
+            i = int(np.argmax(np.maximum(stroke[0] - lengths, lengths - stroke[1])))
+            raise WorkspaceError(f"the mantle left the workspace at t = {tk:.3f} s: "
+                                 f"leg {i + 1} length {lengths[i]:.6g} m outside stroke "
+                                 f"[{stroke[0]:.6g}, {stroke[1]:.6g}] m")
+        if failure is not None:
+            t = (k + rows) * dt
+            bar.close()
+            raise CrusherError(f"the simulation failed between t = {t:.4g} s and "
+                               f"{t + dt:.4g} s: {failure}") from None
+
+    k0 = 0
+    if OUTPUT_CHUNK > 0 and dense is not None and dense.fused is not None:  # chunks, one call each
+        fused = dense.fused
+        chunk = min(OUTPUT_CHUNK, bar.every) if bar.enabled else OUTPUT_CHUNK  # the bar moves
+        while k0 < n:
+            k1 = min(n, k0 + chunk)
+            Y, TAU, KIN, DRIFT, _ = fused.states_at(np.arange(k0, k1) * dt + dt)
+            batch(k0, Y, TAU, KIN, DRIFT, fused.failure)
+            k0 = k1
+        dense.t = (n - 1) * dt + dt if n else dense.t
+    for k in range(k0, n):
         system.step_drift = 0.0
         t = k * dt
         try:
