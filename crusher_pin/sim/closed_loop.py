@@ -407,6 +407,7 @@ class FusedSteps:
         self._state = state  # the engine writes into these
         state[0][:] = y
         self.kinematics = np.zeros(49)
+        self.failure = None  # a ConvergenceError of the last call (see _follow)
         pl = loop.plant
         self._base = (pl.evaluations, loop.newton_iterations, loop.implicit_solves)
         if not self._engine.start(float(t)):
@@ -428,16 +429,7 @@ class FusedSteps:
         sch.h, done, ok, err = self._engine.advance_many(
             times, sch.h, sch.tolerance, sch.max_step, sch.SAFETY, sch.GROW, sch.SHRINK, Y, TAU,
             KIN, DRIFT)
-        (t, steps, rejected, h_min, h_max, _, evals, newton,
-         solves) = self._engine.statistics()
-        st, loop, base = sch.stats, self.loop, self._base
-        st.steps, st.rejected = steps, rejected
-        st.h_min, st.h_max = h_min, h_max
-        loop.plant.evaluations = base[0] + evals
-        loop.newton_iterations, loop.implicit_solves = base[1] + newton, base[2] + solves
-        self.failure = None if ok else ConvergenceError(
-            f"{sch.name}: step size fell below 1e-12 s at t = {t:.6g} s (error estimate "
-            f"{err:.3g})")
+        self._follow(ok, err)  # the drift of each row is in DRIFT
         if done:
             self.kinematics = KIN[done - 1].copy()
         return Y[:done], TAU[:done], KIN[:done], DRIFT[:done], done
@@ -454,15 +446,24 @@ class FusedSteps:
         sch.h, ok, err = self._engine.advance_to(float(t_out), sch.h, sch.tolerance,
                                                  sch.max_step, sch.SAFETY, sch.GROW, sch.SHRINK,
                                                  y, tau, self.kinematics)
+        drift = self._follow(ok, err)
+        self.loop.step_drift = max(self.loop.step_drift, drift)
+        if self.failure is not None:
+            raise self.failure
+        return y, tau
+
+    def _follow(self, ok: bool, err: float) -> float:
+        """After an engine call: the scheme's statistics and the loop's counters follow the
+        engine's, :attr:`failure` is the ConvergenceError of a step size that fell below
+        1e-12 s (None if ``ok``); returns the largest loop drift since the last call [m]."""
         (t, steps, rejected, h_min, h_max, drift, evals, newton,
          solves) = self._engine.statistics()
-        st, loop, base = sch.stats, self.loop, self._base
-        st.steps, st.rejected = steps, rejected
-        st.h_min, st.h_max = h_min, h_max
+        sch, loop, base = self.scheme, self.loop, self._base
+        sch.stats.steps, sch.stats.rejected = steps, rejected
+        sch.stats.h_min, sch.stats.h_max = h_min, h_max
         loop.plant.evaluations = base[0] + evals
         loop.newton_iterations, loop.implicit_solves = base[1] + newton, base[2] + solves
-        loop.step_drift = max(loop.step_drift, drift)
-        if not ok:
-            raise ConvergenceError(f"{sch.name}: step size fell below 1e-12 s at t = {t:.6g} s "
-                                   f"(error estimate {err:.3g})")
-        return y, tau
+        self.failure = None if ok else ConvergenceError(
+            f"{sch.name}: step size fell below 1e-12 s at t = {t:.6g} s (error estimate "
+            f"{err:.3g})")
+        return drift
