@@ -212,6 +212,7 @@ def test_the_engine_calling_the_compiled_chain_is_the_python_loop_to_the_bit(
     fast = _engine_or_python_loop(strong, monkeypatch, True, **settings)
     slow = _engine_or_python_loop(strong, monkeypatch, False, **settings)
     assert fast.meta["chain"] == slow.meta["chain"] == "compiled"
+    assert (fast.meta["sampled_by"], slow.meta["sampled_by"]) == ("engine", "python")
     assert fast.meta["control_samples"] == slow.meta["control_samples"] > 0
     for name in ("X", "tau", "tau_cmd", "X_hat", "l_measured"):
         a, b = getattr(fast, name), getattr(slow, name)

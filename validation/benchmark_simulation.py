@@ -153,6 +153,16 @@ def chain_timing(c: cp.Crusher, duration: float) -> dict:
 AIM = 30_000  # raw calls, robust/disturbed
 
 
+def _sampling(meta: dict) -> str:
+    """Who ran a sampled run's samples and with what code, from its metadata."""
+    code = {"compiled": "the compiled controller step", "engine": "the engine's own law",
+            "python": "the Python chain"}[meta["chain"]]
+    if meta["sampled_by"] == "engine":
+        return (f"the compiled engine ran the samples ({code}) inside its calls, Python only "
+                f"at the {meta['dt'] * 1e3:g} ms output steps")
+    return f"the Python loop ran each sample ({code})"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Time the cases (default 20 s, the default engine) in one process and report."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -223,16 +233,12 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"{name}: {m['plant_evaluations'] / samples:.2f} plant evaluations a sample "
                      f"(held-force steps up to {m['held_h_max'] * 1e3:.3g} ms); "
                      f"{m['wall_time'] / samples * 1e6:.0f} µs a sample in all, of which the "
-                     f"plant's calls are {m['plant_evaluations'] * raw / m['wall_time']:.0%}: the "
-                     f"rest is the law and the held steps, in the compiled engine "
-                     f"(chain: {m['chain']}).")
+                     f"plant's calls are {m['plant_evaluations'] * raw / m['wall_time']:.0%}; "
+                     f"{_sampling(m)}.")
     for name in ("adrc/disturbed at 2 kHz on encoders", "adrc/disturbed at 10 kHz on encoders"):
         m = runs[name].meta
-        samples = m["control_samples"]
-        lines.append(f"{name}: {m['wall_time'] / samples * 1e6:.1f} µs a sample in all; the "
-                     f"engine calls the compiled chain at each sample (the encoders' "
-                     f"quantisation in C too), Python only at the {m['dt'] * 1e3:g} ms output "
-                     f"steps (chain: {m['chain']}).")
+        lines.append(f"{name}: {m['wall_time'] / m['control_samples'] * 1e6:.1f} µs a sample "
+                     f"in all; {_sampling(m)}.")
     lines += ["", "The digital controller's compiled step per sample at 2 kHz (ADRC, 1 µm "
               "encoders, one sample of delay): the leg readings in, the command out (forward "
               "kinematics, observer, law, bed model, delay line), `perf_counter_ns` around each "

@@ -500,6 +500,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                 # (exact-state laws without an observer), or the Python reference
                 chain=(None if not sampled else "compiled" if digital.compiled is not None
                        else "engine" if compiled_chain else "python"),
+                # who ran the samples: the compiled engine inside its interval calls, or the
+                # Python loop (calling the compiled step, or the Python chain)
+                sampled_by=(None if not sampled else "engine" if compiled_chain else "python"),
                 kinematics_iterations_max=(digital.compiled.max_iterations if sampled and
                                            digital.compiled is not None else None),
                 observer_bandwidth_used=(digital.observer.omega_o if sampled and
