@@ -10,6 +10,7 @@ ends with a manifest listing every member's size and SHA-256, written last:
 
 from __future__ import annotations
 
+import contextvars
 import hashlib
 import json
 import os
@@ -18,7 +19,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import ResultError
+from .errors import CrusherError, ResultError
 
 MANIFEST_SUFFIX = ".manifest.json"
 
@@ -45,8 +46,12 @@ def atomic_path(path: str | Path, suffix: str | None = None):
     """Yield a temporary path beside ``path``; on success fsync it, give it the umask's
     permissions and rename it onto ``path``."""
     path = Path(path)
+    missing = [p for p in path.parents if not p.exists()]
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        made = _MADE.get()
+        if made is not None:
+            made.extend(missing)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix,
                                    dir=path.parent)
     except OSError as exc:
@@ -66,19 +71,65 @@ def atomic_path(path: str | Path, suffix: str | None = None):
             os.unlink(tmp)
 
 
+#: the folders :func:`output_folder` made inside the innermost :func:`removing_empty_folders`
+_MADE: contextvars.ContextVar[list | None] = contextvars.ContextVar("made_folders", default=None)
+
+
+@contextmanager
+def removing_empty_folders():
+    """Inside it, every folder :func:`output_folder` makes is noted; if the block raises, those
+    still empty are removed again (deepest first), so a command that fails after making its
+    output folder — a run refused by the engine, a design that cannot be made — leaves nothing
+    behind. The command line runs every command inside it."""
+    made: list[Path] = []
+    token = _MADE.set(made)
+    try:
+        yield made
+    except BaseException:
+        for folder in sorted(made, key=lambda p: len(p.parts), reverse=True):
+            try:
+                folder.rmdir()  # only an empty folder goes
+            except OSError:
+                pass
+        raise
+    finally:
+        _MADE.reset(token)
+
+
 def output_folder(path: str | Path) -> Path:
     """``path`` as a folder results can be written into (made if missing), checked before any
     work: :class:`ResultError` when it is a file, or cannot be made or written."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ResultError(f"output folder {path} is a file, not a folder")
+    missing = [p for p in (path, *path.parents) if not p.exists()]
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ResultError(f"cannot make the output folder {path}: {exc.strerror or exc}") from None
+    made = _MADE.get()
+    if made is not None:
+        made.extend(missing)
     if not os.access(path, os.W_OK | os.X_OK):
         raise ResultError(f"cannot write into the output folder {path}: permission denied")
     return path
+
+
+def read_text(path: str | Path, what: str, error: type[CrusherError] = ResultError) -> str:
+    """The text of the file ``path`` (UTF-8), or one line of ``error`` naming ``what`` the file
+    was to be, the path and why it cannot be read: missing, unreadable, or not text (the
+    first byte that is not UTF-8, and its offset). Every reader of a text file in the package
+    starts here, so a binary file where a text is expected is a message, never a traceback."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {path} is not text: byte 0x{data[exc.start]:02x} at offset "
+                    f"{exc.start} is not UTF-8 (a binary file, or the wrong file?)") from None
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -143,5 +143,5 @@ def test_a_urdf_inconsistent_with_the_parameters_is_refused(tmp_path, old, new, 
 def test_a_file_of_random_bytes_is_not_a_urdf(tmp_path):
     path = tmp_path / "random.urdf"
     path.write_bytes(np.random.default_rng(1).bytes(512))
-    with pytest.raises(URDFError, match=f"cannot read {path} as a URDF"):
+    with pytest.raises(URDFError, match=f"URDF {path} is not text: byte 0x.. at offset"):
         cp.load(path, with_visuals=False)

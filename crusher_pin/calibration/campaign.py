@@ -28,7 +28,7 @@ import numpy as np
 from .. import io
 from ..control.chain.sensors import EncoderSensor
 from ..control.trajectory import PrecessionTrajectory
-from ..errors import ConfigurationError
+from ..errors import ConfigurationError, WorkspaceError
 from ..machine import kinematics
 from ..machine.parameters import CrusherParameters
 from . import model
@@ -201,8 +201,11 @@ def simulate(machine: CrusherParameters, poses: np.ndarray,
     geom = kinematics.geometry_from_params(machine)
     for j, X in enumerate(poses):
         if not kinematics.in_workspace(geom, X):
-            raise ConfigurationError(f"campaign pose {j} {np.round(X, 6).tolist()} is outside "
-                                     f"the machine's workspace")
+            raise WorkspaceError(f"campaign pose {j} {np.round(X, 6).tolist()} is outside the "
+                                 f"machine's workspace (the candidates keep {MARGIN[0]:g} m of "
+                                 f"stroke and {np.degrees(MARGIN[1]):g} deg of cone inside the "
+                                 f"drawing's: this machine is further off its drawing than "
+                                 f"that)")
     rng = np.random.default_rng(seed)
     sensor = EncoderSensor(encoder_resolution, encoder_noise, seed + 1,
                            offsets=machine.encoder_offsets)
@@ -220,20 +223,36 @@ def read_csv(path: str | Path, pose_noise: tuple[float, float] = POSE_NOISE,
     """A real campaign from a CSV file with the header :data:`HEADER` (SI units), taken with
     an instrument of ``pose_noise`` and encoders of ``reading_noise`` (σ)."""
     path = Path(path)
+    text = io.read_text(path, "campaign file", ConfigurationError)
     try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise ConfigurationError(f"cannot read campaign file {path}: {exc}") from None
+        rows = list(csv.reader(text.splitlines()))
+    except csv.Error as exc:  # a NUL byte: text, but not a table
+        raise ConfigurationError(f"campaign file {path} is not a CSV table: {exc}") from None
     if not rows or tuple(c.strip() for c in rows[0]) != HEADER:
         raise ConfigurationError(f"{path}: the first line must be the header "
                                  f"{','.join(HEADER)}")
-    try:
-        data = np.array([[float(c) for c in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as exc:
-        raise ConfigurationError(f"{path}: a value is not a number ({exc})") from None
-    if data.ndim != 2 or data.shape[1:] != (12,):
-        raise ConfigurationError(f"{path}: every row must hold 12 numbers")
+    data = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != len(HEADER):
+            raise ConfigurationError(f"{path}: line {line} has {len(row)} values, the header "
+                                     f"{len(HEADER)}")
+        values = []
+        for name, cell in zip(HEADER, row):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise ConfigurationError(f"{path}: line {line}, {name} = {cell.strip()!r} is "
+                                         f"not a number") from None
+            if not math.isfinite(v):
+                raise ConfigurationError(f"{path}: line {line}, {name} = {cell.strip()!r} is "
+                                         f"not finite")
+            values.append(v)
+        data.append(values)
+    if not data:
+        raise ConfigurationError(f"{path}: the header has no rows of poses below it")
+    data = np.array(data)
     return Campaign(poses=data[:, :6], readings=data[:, 6:], pose_noise=pose_noise,
                     reading_noise=reading_noise)
 

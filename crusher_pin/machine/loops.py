@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .. import io
 from ..errors import ConvergenceError, URDFError
 from .urdf_values import check_urdf_values
 
@@ -121,10 +122,7 @@ class ClosedChainModel:
         if text is None:
             if not path.is_file():
                 raise URDFError(f"URDF file not found: {path}")
-            try:
-                text = path.read_text()
-            except (OSError, UnicodeDecodeError) as exc:
-                raise URDFError(f"cannot read {path} as a URDF (XML text): {exc}") from None
+            text = io.read_text(path, "URDF", URDFError)
         check_urdf_values(text, str(path))  # what a parser would drop or take silently
         try:
             self.model = pin.buildModelFromXML(text)

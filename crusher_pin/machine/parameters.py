@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..errors import ParameterError
 from .chamber import Bed, Chamber, check_profile
 
@@ -208,10 +209,11 @@ class CrusherParameters:
         ``path`` defaults to the repository's ``crusher_pin/data/crusher.toml``.
         """
         path = Path(path) if path is not None else DEFAULT_PARAMETER_FILE
+        text = io.read_text(path, "parameter file", ParameterError)
         try:
-            raw = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ParameterError(f"cannot read parameter file {path}: {exc}") from exc
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"cannot read parameter file {path}: {exc}") from None
         try:
             m, a, h, ws, env = (raw[k] for k in ("mantle", "actuator", "hinges", "workspace",
                                                  "environment"))

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..control.chain.observer import check_harmonics
 from ..control.trajectory import SOFT_START, TRAJECTORIES
 from ..errors import ConfigurationError
@@ -45,6 +46,11 @@ TOLERANCE_RANGE = (1e-12, 1e-4)  # [m] what error control can honour: below, rou
 #: CHOSEN, the weak bed of 40 / 80 kPa under which the paper's robust law still tracks
 #: (docs/crushing.md); at the production operating point the scenario runs the calibrated bed, 1
 PAPER_MATERIAL_SCALE = 1.0 / 71.0
+#: the largest material_scale and bed_feedforward a run takes: × the calibrated bed (CHOSEN, a
+#: plausibility bound: the calibrated bed is the production point's full chamber; a feed surge
+#: is ~3× it, and 10× is beyond any feed, so a larger factor is a typo, e.g. 1e9, that would
+#: otherwise run until a leg leaves its stroke)
+MAX_BED_SCALE = 10.0
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
 _COSINE = np.array([False, True, False, True, False, False])  # 15·cos ωt on y and α
 RECORD_BYTES = 62 * 8  # per recorded sample: t, X, Ẋ, X_d, Ẋ_d, τ, legs, leg rates, loads, drift,
@@ -68,6 +74,15 @@ def _number(name: str, value: object, unit: str = "", *, positive: bool = False,
     if nonnegative and v < 0:
         raise ConfigurationError(f"{name} = {value!r}{suffix} must be finite and >= 0")
     return v
+
+
+def _bed_bound(name: str, value: float | None) -> None:
+    """Refuse a bed factor beyond the plausibility bound :data:`MAX_BED_SCALE`."""
+    if value is not None and value > MAX_BED_SCALE:
+        unit = "the calibrated bed" if name == "material_scale" else "the run's own bed"
+        raise ConfigurationError(f"{name} = {value:g} is implausible: at most {MAX_BED_SCALE:g} "
+                                 f"× {unit} (a feed surge is ~3×; the bound is "
+                                 f"crusher_pin.sim.config.MAX_BED_SCALE)")
 
 
 def _boolean(name: str, value: object) -> bool:
@@ -200,7 +215,7 @@ class SimulationConfig:
         self.theta = _number("theta", theta if self.theta is None else self.theta, "rad",
                              nonnegative=True)
         self.omega = _number("omega", omega if self.omega is None else self.omega, "rad/s")
-        harmonics = check_harmonics(self.observer_harmonics, self.omega)
+        harmonics = check_harmonics(self.observer_harmonics, self.omega, self.control_rate)
         self.observer_harmonics = list(harmonics) or None
         if harmonics and self.control_rate is None:
             raise ConfigurationError(f"observer_harmonics = {list(harmonics)} needs a "
@@ -210,6 +225,7 @@ class SimulationConfig:
                                         optional=True))
         self.material_scale = _number("material_scale", self.material_scale, nonnegative=True,
                                       optional=True)
+        _bed_bound("material_scale", self.material_scale)
         self.actuator_limits = _boolean("actuator_limits", self.actuator_limits)
         self.disturbance_frequency = _number("disturbance_frequency", self.disturbance_frequency,
                                              "rad/s", optional=True)
@@ -253,6 +269,7 @@ class SimulationConfig:
                                      f"run (duration = {self.duration:g} s)")
         self.bed_feedforward = _number("bed_feedforward", self.bed_feedforward, nonnegative=True,
                                        optional=True)
+        _bed_bound("bed_feedforward", self.bed_feedforward)
         if self.bed_feedforward is not None and self.control_rate is None:
             raise ConfigurationError(f"bed_feedforward = {self.bed_feedforward:g} needs a "
                                      f"control_rate [Hz]: the bed model runs in the digital "
@@ -355,10 +372,11 @@ class SimulationConfig:
         """Read a config file: a ``[simulation]`` table and an optional ``[gains]`` table, or
         the settings at the top level. Anything else in the file is refused."""
         path = Path(path)
+        text = io.read_text(path, "config", ConfigurationError)
         try:
-            raw = tomllib.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise ConfigurationError(f"cannot read config {path}: {exc}") from exc
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigurationError(f"cannot read config {path}: {exc}") from None
         names = {f.name for f in dataclasses.fields(cls)}
         if "simulation" in raw:
             if not isinstance(raw["simulation"], dict):

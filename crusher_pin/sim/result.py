@@ -5,8 +5,6 @@ from __future__ import annotations
 import csv
 import io as _io
 import json
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -351,9 +349,11 @@ class SimulationResult:
                 meta = json.loads(str(f["meta"]))
         except ResultError:
             raise
-        except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile,
-                zlib.error) as exc:
-            raise ResultError(f"{path} is not a readable crusher-pin result ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 - a foreign or damaged zip can raise anything
+            # (BadZipFile, zlib.error, NotImplementedError for an unknown compression or zip
+            # version, RuntimeError for an "encrypted" member, tokenize's error in a header)
+            raise ResultError(f"{path} is not a readable crusher-pin result "
+                              f"({type(exc).__name__}: {str(exc)[:120]})") from None
         n = arrays["t"].shape
         for k, v in arrays.items():  # the optional arrays are (N, 6) too, css (N, 2)
             width = _WIDTH.get(k, 6)

@@ -43,10 +43,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import io
 from ..control.laws.custom import law_identity
 from ..errors import ConfigurationError
 from ..sim.config import CONTROLLERS, LAW_PATH, SimulationConfig
-from .names import DOFS, PLANT_SCALARS, salib
+from .names import DOFS, PLANT_DERIVED, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,14 +56,6 @@ else:  # pragma: no cover
 
 KINDS = ("grid", "monte_carlo", "sobol", "list")
 DISTRIBUTIONS = ("uniform", "normal")
-PLANT_DERIVED = {
-    "mantle_mass_factor": "× the nominal mantle mass [-]",
-    "mantle_inertia_factor": "× the nominal mantle inertia [-]",
-    "mantle_com_offset": "added to the nominal mantle CoM height [m]",
-    "leg_mass_factor": "× the nominal cylinder and rod masses [-]",
-    "hinge_error": "standard deviation of a random offset of every hinge point [m]",
-    "encoder_offset": "standard deviation of each encoder's random zero offset [m]",
-}
 PLANT_NAMES = tuple(f"plant.{n}" for n in (*PLANT_SCALARS, *PLANT_DERIVED))
 #: SimulationConfig fields a study may vary or fix (the controller is the study's axis)
 CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
@@ -203,9 +196,10 @@ class StudySpec:
         path = Path(path)
         if not path.is_file():
             raise ConfigurationError(f"study spec not found: {path}")
+        text = io.read_text(path, "study spec", ConfigurationError)
         try:
-            raw = tomllib.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
             raise ConfigurationError(f"cannot read study spec {path}: {exc}") from None
         return cls.from_dict(raw, source=str(path), name=path.stem)
 
