@@ -11,6 +11,15 @@ class CrusherError(Exception):
     """Base class of every error crusher-pin raises."""
 
 
+def prefixed(exc: CrusherError, cause: str) -> CrusherError:
+    """The same kind of error as ``exc`` with ``cause`` said first: "cause: message" (for a
+    caller that knows which of the user's settings led to it). Its own attributes are kept."""
+    new = type(exc).__new__(type(exc))
+    new.__dict__.update(exc.__dict__)
+    Exception.__init__(new, f"{cause}: {exc}")
+    return new
+
+
 class InvalidInputError(CrusherError, ValueError):
     """An argument has the wrong shape, is not finite, or is out of its domain."""
 
@@ -61,6 +70,11 @@ class SingularityError(WorkspaceError):
 
 class ConvergenceError(CrusherError, RuntimeError):
     """An iterative solver did not reach its tolerance."""
+
+
+class ControllerError(CrusherError, RuntimeError):
+    """A control law failed during a run: it raised, or its forces (or their derivatives) are
+    not six finite numbers. The message names the law, the time and what it returned."""
 
 
 class ConfigurationError(CrusherError, ValueError):

@@ -31,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from ..control.laws.base import guarded
 from ..errors import ConvergenceError
 from ..machine.dynamics import disturbance_wrench
 from .integrators import StageFailure
@@ -204,9 +205,13 @@ class ClosedLoop:
         X = np.array([q[mq], q[mq + 1], q[mq + 2], *theta])
         Xd = np.concatenate([R @ vm[:3], EiR @ vm[3:]])
         tau = (self._held_force(t) if self.held is not None
-               else self.controller(t, X, Xd, self._reference(t)[0]))
+               else guarded(self.controller, self.controller, t, X, Xd, self._reference(t)[0]))
         v = self.plant.tree_velocity(q, vm, R)
         return tau, v, self.plant.qdot(q, v, R), X, Xd, R
+
+    def _linearize(self, t: float, X: np.ndarray, Xd: np.ndarray, ref):
+        """The controller's (τ, ∂τ/∂X, ∂τ/∂Ẋ), each checked finite (:func:`guarded`)."""
+        return guarded(self.controller, self.controller.linearize, t, X, Xd, ref)
 
     def forces(self, t: float, y: np.ndarray) -> np.ndarray:
         """The actuator forces τ [N] acting at state y: the controller's, or the held ones."""
@@ -215,7 +220,7 @@ class ClosedLoop:
     def control(self, t: float, y: np.ndarray) -> np.ndarray:
         """The controller's forces τ [N] at state y (what a sample reads), held or not."""
         X, Xd = self.task_state(y)
-        return self.controller(t, X, Xd, self._reference(t)[0])
+        return guarded(self.controller, self.controller, t, X, Xd, self._reference(t)[0])
 
     # -- the split right-hand side --------------------------------------------------------
     def _acceleration(self, t, y, tau, v, X, Xd, R) -> np.ndarray:
@@ -278,7 +283,7 @@ class ClosedLoop:
             else:
                 B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
                 b = np.concatenate([R @ r[self.nq:self.nq + 3], EiR @ r[self.nq + 3:]])
-                Xd, tau, it = solve_feedback(self.controller.linearize, t, X,
+                Xd, tau, it = solve_feedback(self._linearize, t, X,
                                              self._reference(t)[0], B, c, b,
                                              self._first_guess(t))
                 self._guess(t, Xd)
@@ -343,7 +348,7 @@ class ClosedLoop:
         X, Xd = self.task_state(y)
         R, theta, EiR = self._pose(y[:self.nq])
         B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
-        _, _, dtau = self.controller.linearize(t, X, Xd, self.reference(t))
+        _, _, dtau = self._linearize(t, X, Xd, self.reference(t))
         self._stage = None
         return float(np.abs(np.linalg.eigvals(B @ dtau)).max())
 

@@ -37,7 +37,13 @@ from ..control.laws import (
 )
 from ..control.laws.custom import build_law, check_law, law_path
 from ..control.trajectory import PrecessionTrajectory
-from ..errors import ConfigurationError, ConvergenceError, CrusherError, WorkspaceError
+from ..errors import (
+    ConfigurationError,
+    ControllerError,
+    ConvergenceError,
+    CrusherError,
+    WorkspaceError,
+)
 from ..machine import kinematics
 from ..machine.lagrange import LagrangeModel
 from .closed_loop import ClosedLoop
@@ -461,7 +467,7 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                             system.hold(digital.force)
         except (np.linalg.LinAlgError, FloatingPointError, CrusherError) as exc:
             bar.close()
-            if isinstance(exc, WorkspaceError):
+            if isinstance(exc, (WorkspaceError, ControllerError)):  # they name their time
                 raise
             raise CrusherError(f"the simulation failed between t = {t:.4g} s and "
                                f"{t + dt:.4g} s: {exc}") from None

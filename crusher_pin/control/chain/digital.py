@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...machine import kinematics
+from ..laws.base import guarded
 from .actuators import DelayLine, ForceActuator
 from .compiled import compiled_step
 from .observer import ExtendedStateObserver
@@ -140,10 +141,9 @@ class DigitalController:
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
-        if self.takes_disturbance:
-            tau = self.law(t, self.estimate, self.rate_estimate, ref, self.disturbance)
-        else:
-            tau = self.law(t, self.estimate, self.rate_estimate, ref)
+        args = (self.estimate, self.rate_estimate, ref) + (
+            (self.disturbance,) if self.takes_disturbance else ())
+        tau = guarded(self.law, self.law, t, *args)
         terms = None
         if self.bed is not None:  # the bed model's wrench at the reference, fed forward
             terms = self.model.terms(self.estimate, self.rate_estimate, check=False)

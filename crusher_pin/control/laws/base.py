@@ -6,7 +6,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ...errors import ConfigurationError, SingularityError
+from ...errors import ConfigurationError, ControllerError, CrusherError, SingularityError
 from ...machine.lagrange import LagrangeModel
 from ...machine.parameters import CrusherParameters
 
@@ -43,6 +43,40 @@ def positive(value: object, name: str) -> float:
     if not (np.isfinite(x) and x > 0):
         raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
     return x
+
+
+def law_label(law) -> str:
+    """How a message names a law: its class's import path "module:Class"."""
+    return f"{type(law).__module__}:{type(law).__qualname__}"
+
+
+def guarded(law, method, t: float, *args):
+    """``method(t, *args)`` — a law's ``__call__`` or ``linearize`` — as the closed loop takes
+    it (continuous or digital): whatever the law raises but a :class:`CrusherError` becomes a
+    :class:`ControllerError` naming the law and the time, and forces (the first of a tuple;
+    with ``linearize`` its derivatives too) that are not six finite numbers stop the run at
+    once, naming the law, the time t [s] and the values, instead of reaching the plant."""
+    try:
+        out = method(t, *args)
+    except CrusherError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a user's law may raise anything
+        raise ControllerError(f"controller {law_label(law)} raised {type(exc).__name__} at "
+                              f"t = {t:.6g} s: {exc}") from None
+    parts = out if isinstance(out, tuple) else (out,)
+    for k, (what, shape) in enumerate((("forces", (6,)), ("dtau/dX", (6, 6)),
+                                       ("dtau/dXd", (6, 6)))[:len(parts)]):
+        try:
+            v = np.asarray(parts[k], dtype=float)
+        except (TypeError, ValueError):  # not numbers at all
+            v = np.full(1, np.nan)
+        if v.shape != shape or not np.isfinite(v).all():
+            shown = (np.array2string(v, precision=4, max_line_width=400, threshold=12)
+                     if v.size > 1 or v.shape == shape else f"{parts[k]!r:.80}")
+            raise ControllerError(f"controller {law_label(law)} returned {what} that are not "
+                                  f"{'six' if k == 0 else '6 x 6'} finite numbers at t = "
+                                  f"{t:.6g} s: {shown}" + (" N" if k == 0 else ""))
+    return out
 
 
 class Controller(ABC):
