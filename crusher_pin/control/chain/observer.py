@@ -85,9 +85,13 @@ def current_gains(omega_o: float, period: float) -> np.ndarray:
     return np.array([1.0 - b**3, 1.5 * (1.0 - b) ** 2 * (1.0 + b) / T, (1.0 - b) ** 3 / T**2])
 
 
-def check_harmonics(harmonics, omega: float | None) -> tuple[int, ...]:
+def check_harmonics(harmonics, omega: float | None, rate: float | None = None) -> tuple[int, ...]:
     """Harmonics of the gyration for the observer: distinct positive whole numbers, with a
-    gyration to be harmonics of (ω ≠ 0)."""
+    gyration to be harmonics of (ω ≠ 0), and, with the sample ``rate`` [Hz], each strictly
+    below the Nyquist frequency: k·|ω| < π·rate. A sinusoid at or above it is sampled as
+    another frequency (one below Nyquist, another harmonic's, or DC at a multiple of the
+    rate), so its internal model is not observable from the samples and no gains place the
+    poles (at exactly Nyquist the model's transition matrix has the double eigenvalue −1)."""
     if harmonics is None:
         return ()
     if isinstance(harmonics, (int, float)) and not isinstance(harmonics, bool):
@@ -100,6 +104,17 @@ def check_harmonics(harmonics, omega: float | None) -> tuple[int, ...]:
     if items and not (omega is not None and math.isfinite(omega) and omega != 0.0):
         raise ConfigurationError(f"observer_harmonics = {items!r} need a gyration: omega = "
                                  f"{omega!r} rad/s has no frequency to be harmonics of")
+    if items and rate is not None:
+        nyquist = 0.5 * float(rate)  # [Hz]
+        for k in items:
+            f = k * abs(float(omega)) / (2 * math.pi)
+            if not f < nyquist:
+                raise ConfigurationError(
+                    f"observer_harmonics = {items!r}: harmonic {k} of the gyration is at "
+                    f"{f:.6g} Hz, not below the {nyquist:.6g} Hz Nyquist frequency of the "
+                    f"{float(rate):g} Hz control rate (the rule: k·f_gyration < rate/2; above it "
+                    f"the sinusoid aliases onto another frequency, another harmonic or DC and "
+                    f"the observer cannot be designed): drop it or sample faster")
     return tuple(int(k) for k in items)
 
 
@@ -121,10 +136,19 @@ class ExtendedStateObserver:
             raise ConfigurationError(f"observer bandwidth omega_o = {omega_o!r} rad/s must be "
                                      f"finite and > 0")
         self.period, self.omega_o, self.n = 1.0 / float(rate), float(omega_o), int(n)
-        self.harmonics = check_harmonics(harmonics, omega)
+        self.harmonics = check_harmonics(harmonics, omega, rate)
         if self.harmonics:
             self.Phi, self.Gamma = harmonic_model(self.period, float(omega), self.harmonics)
-            self.L = pole_placement(self.Phi, math.exp(-self.omega_o * self.period))
+            try:
+                self.L = pole_placement(self.Phi, math.exp(-self.omega_o * self.period))
+            except np.linalg.LinAlgError:
+                self.L = np.full(len(self.Phi), np.nan)
+            if not np.isfinite(self.L).all():  # below Nyquist, yet too close to it to invert
+                raise ConfigurationError(
+                    f"observer_harmonics = {list(self.harmonics)} at omega = {omega:g} rad/s "
+                    f"and {rate:g} Hz: the harmonics' internal model is not observable from "
+                    f"the samples (a harmonic too close to the Nyquist frequency {rate / 2:g} "
+                    f"Hz): drop it or sample faster")
         else:
             self.Phi, self.Gamma = transition(self.period)
             self.L = current_gains(self.omega_o, self.period)
