@@ -16,7 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from . import io
-from .errors import ConfigurationError, CrusherError, StudyInterrupted
+from .errors import (
+    ConfigurationError,
+    CrusherError,
+    ParameterError,
+    StudyInterrupted,
+    WorkspaceError,
+    prefixed,
+)
 
 PROG = "crusher-pin"
 
@@ -121,12 +128,20 @@ def _simulate(args) -> int:
 
         believed = CrusherParameters.from_file(args.controller_params)
     crusher = None
-    if args.plant_params is not None:  # the real machine; the controller keeps the drawing
+    if args.effort_limit is not None and not (np.isfinite(args.effort_limit)
+                                              and args.effort_limit > 0):
+        raise ConfigurationError(f"--effort-limit {args.effort_limit!r} N must be finite and > 0")
+    if args.plant_params is not None or args.effort_limit is not None:
         from .machine.model import build
         from .machine.parameters import CrusherParameters, default_parameters
 
-        crusher = build(CrusherParameters.from_file(args.plant_params))
-        believed = believed or default_parameters()
+        plant = (CrusherParameters.from_file(args.plant_params) if args.plant_params is not None
+                 else default_parameters())
+        if args.plant_params is not None:  # the real machine; the controller keeps the drawing
+            believed = believed or default_parameters()
+        if args.effort_limit is not None:  # the legs' rating: the machine's, not a belief
+            plant = plant.replace(effort_limit=float(args.effort_limit))
+        crusher = build(plant)
     out = io.output_folder(args.out)  # then the folder: a refused run leaves none behind
     r = simulate(config=cfg, progress=not args.quiet, crusher=crusher, model_params=believed)
     name = f"{r.meta['controller']}_{r.meta['scenario']}"
@@ -147,7 +162,8 @@ def _simulate(args) -> int:
     rating, peak = r.meta["effort_limit"], m["max_actuator_force"]
     print(f"  actuator forces: {lo:.0f} … {hi:.0f} N for t >= {m['t_from']:g} s; peak "
           f"{peak:.0f} N over the whole run (the start-up at t = 0 included)"
-          + (f" — ABOVE the {rating:.0f} N rating ({peak / rating:.1f}×)" if peak > rating
+          + (f" — ABOVE the {rating:.0f} N rating ({peak / rating:.1f}×; a machine with "
+             f"stronger legs: --effort-limit N)" if peak > rating
              else f", within the {rating:.0f} N rating"))
     if "css" in m:
         css = m["css"]
@@ -216,12 +232,19 @@ def _calibrate(args) -> int:
                                          f"be finite and >= 0")
         if args.machine_seed < 0:
             raise ConfigurationError(f"--machine-seed {args.machine_seed} must be >= 0")
+        flags = {"hinge_error": "--hinge-error", "encoder_offset": "--encoder-offset",
+                 "seed": "--machine-seed"}
         machine = plant_parameters(nominal, {"hinge_error": args.hinge_error,
                                              "encoder_offset": args.encoder_offset,
-                                             "seed": args.machine_seed})
-        run = calibration.calibrate(machine, nominal, poses=args.poses, rule=args.design,
-                                    pose_noise=noise, encoder_resolution=resolution,
-                                    seed=args.machine_seed)
+                                             "seed": args.machine_seed}, label=flags.get)
+        try:
+            run = calibration.calibrate(machine, nominal, poses=args.poses, rule=args.design,
+                                        pose_noise=noise, encoder_resolution=resolution,
+                                        seed=args.machine_seed)
+        except (WorkspaceError, ParameterError) as exc:  # the cause first: the machine's errors
+            raise prefixed(exc, f"the machine of --hinge-error {args.hinge_error:g} m, "
+                                f"--encoder-offset {args.encoder_offset:g} m, --machine-seed "
+                                f"{args.machine_seed}") from None
         result, campaign = run.calibration, run.campaign
     report = calibration.report(result, nominal, machine, resolution)
     report.update(design=None if args.measurements else args.design,
@@ -474,7 +497,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
     p.add_argument("--trajectory", default=None,
-                   help="operating point: paper (default, 1 Hz) or production (356 rpm)")
+                   help="operating point: paper (default, 1 Hz) or production (356 rpm; the "
+                        "README's production figures are for 50 kN legs: --effort-limit 5e4)")
+    p.add_argument("--effort-limit", type=float, default=None, metavar="N",
+                   help="[N] the legs' force rating of the simulated machine (default: the "
+                        "parameter file's 10 kN; the production machine: 5e4)")
     p.add_argument("--material-scale", type=float, default=None,
                    help="× the calibrated material bed (crushing: 1/71 at paper, 1 at "
                         "production)")
@@ -610,7 +637,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     try:
         args = build_parser().parse_args(argv)
-        code = args.func(args)
+        with io.removing_empty_folders():  # a command that fails leaves no empty folder
+            code = args.func(args)
         sys.stdout.flush()  # a reader that left shows here, not in the interpreter's last flush
         return code
     except BrokenPipeError:  # `crusher-pin info | head -1`: the reader left; go quietly
