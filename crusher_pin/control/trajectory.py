@@ -23,10 +23,11 @@ gyration X_g itself from T_s on.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-from ..errors import ConfigurationError, WorkspaceError
+from ..errors import ConfigurationError, InvalidInputError, WorkspaceError
 from ..machine import kinematics
 from ..machine.parameters import CrusherParameters, default_parameters
 from ..machine.rotations import euler_rate_matrix_dot, euler_rates, matrix_rpy
@@ -84,7 +85,9 @@ class PrecessionTrajectory:
                  check: bool = True, soft_start: float = 0.0, start=None) -> None:
         for name, value in (("d", d), ("theta", theta), ("omega", omega),
                             ("soft_start", soft_start)):
-            if not np.isfinite(value):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+                raise ConfigurationError(f"trajectory {name} = {value!r:.60} must be a number")
+            if not math.isfinite(value):
                 raise ConfigurationError(f"trajectory {name} = {value!r} must be finite")
         if d <= 0:
             raise ConfigurationError(f"trajectory d = {d!r} m must be > 0")
@@ -147,14 +150,19 @@ class PrecessionTrajectory:
         return peak
 
     def __call__(self, t):
-        """(X_d, Ẋ_d, Ẍ_d) at time(s) t: shape (6,) for a scalar, (N, 6) for an array."""
+        """(X_d, Ẋ_d, Ẍ_d) at time(s) t [s]: shape (6,) for a scalar, (N, 6) for an array;
+        :class:`InvalidInputError` for a time that is not a finite number."""
         if isinstance(t, float):
+            if not math.isfinite(t):
+                raise InvalidInputError(f"reference time t = {t!r} s must be finite")
             if _compiled is None:
                 return self._blend(t, *self._at(t))
             ref = np.empty(18)
             _compiled.precession(self.compiled_parameters, t, ref)
             return ref[:6], ref[6:12], ref[12:]
-        t = np.asarray(t, dtype=float)
+        t = kinematics.float_array(t, "reference time t", "a time or times [s]")
+        if not np.isfinite(t).all():
+            raise InvalidInputError(f"reference time t = {t.tolist()!r:.80} s must be finite")
         return self._blend(t, *self.gyration(t))
 
     def _blend(self, t, X, Xd, Xdd):

@@ -56,12 +56,18 @@ def geometry_from_params(params) -> LegGeometry:
     )
 
 
+def float_array(x: object, name: str, what: str = "numbers") -> np.ndarray:
+    """``x`` as a float array, or :class:`InvalidInputError` naming ``name`` and the value
+    (text, None, ragged lists, objects: what NumPy cannot read as numbers)."""
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(f"{name} must be {what}, got {x!r:.80}") from None
+
+
 def as_vector(x: object, n: int, name: str) -> np.ndarray:
     """``x`` as a finite float array of shape (n,), else :class:`InvalidInputError`."""
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be {n} numbers, got {x!r}") from None
+    arr = float_array(x, name, f"{n} numbers")
     if arr.shape != (n,):
         raise InvalidInputError(f"{name} must have shape ({n},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):

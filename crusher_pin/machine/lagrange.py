@@ -232,13 +232,13 @@ class LagrangeModel:
         makes: finite, shape (..., 6), every pose inside the workspace of this model's
         parameters (stroke, hinge cone, singularity). ``others`` are (name, array) pairs
         that must be finite and broadcast to X's shape (rates, forces)."""
-        X = np.asarray(X, dtype=float)
+        X = kinematics.float_array(X, "X")
         if X.ndim == 0 or X.shape[-1] != 6:
             raise InvalidInputError(f"X must have shape (..., 6), got {X.shape}")
         if not np.all(np.isfinite(X)):
             raise InvalidInputError(f"X must be finite, got {X.tolist()}")
         for name, a in others:
-            a = np.asarray(a, dtype=float)
+            a = kinematics.float_array(a, name)
             try:
                 np.broadcast_to(a, X.shape)
             except ValueError:

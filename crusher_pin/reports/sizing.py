@@ -19,7 +19,7 @@ import numpy as np
 from ..control.trajectory import PrecessionTrajectory, preset
 from ..errors import ConfigurationError
 from ..loads import MaterialLoad
-from ..sim.config import SimulationConfig
+from ..sim.config import MAX_BED_SCALE, SimulationConfig
 
 SAMPLES_PER_CYCLE = 720  # instants of one gyration (the periodic trapezoid rule)
 FEED_CYCLES = 2  # gyrations before the sized one: the feed ramp is over
@@ -40,6 +40,9 @@ def size(crusher, trajectory: str = "production", material_scale: float | None =
     if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating)) or not (
             math.isfinite(scale) and scale >= 0):
         raise ConfigurationError(f"material_scale = {scale!r} must be finite and >= 0")
+    if scale > MAX_BED_SCALE:
+        raise ConfigurationError(f"material_scale = {scale:g} is implausible: at most "
+                                 f"{MAX_BED_SCALE:g} × the calibrated bed (a feed surge is ~3×)")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 24:
         raise ConfigurationError(f"samples = {samples!r} must be an integer >= 24")
     p = crusher.params
