@@ -166,6 +166,9 @@ class _WarmUp(WorkerPlugin):
 
     name = "crusher-pin-warm-up"
 
+    def __init__(self, local: bool = False) -> None:
+        self.local = local  # a worker of our own LocalCluster (its log is ours to quiet)
+
     def setup(self, worker) -> None:  # noqa: D102
         import signal
         import threading
@@ -177,6 +180,11 @@ class _WarmUp(WorkerPlugin):
         # traceback first
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # a local worker's own log is not the user's: a loaded machine's late heartbeat, or the
+        # scheduler closing first at the end, is logged by distributed with a traceback; what
+        # matters of a worker (a run it lost) reaches the study's result and report instead
+        if self.local:
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
         warm_up()
 
 
@@ -226,7 +234,7 @@ def connect(workers: int | None = None, scheduler: str | None = None, quiet: boo
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                    dashboard_address="127.0.0.1:0",  # no fixed 8787 to clash over
-                                   silence_logs=logging.CRITICAL if quiet else logging.WARNING)
+                                   silence_logs=logging.CRITICAL if quiet else logging.ERROR)
         except RuntimeError as exc:  # a worker process could not start
             raise StudyError(
                 f"the local Dask cluster did not start ({exc}); a script that calls "
@@ -256,7 +264,7 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
     try:
         if progress:
             print(f"Dask dashboard: {client.dashboard_link}", file=sys.stderr)
-        client.register_plugin(_WarmUp(), name=_WarmUp.name)
+        client.register_plugin(_WarmUp(local=scheduler is None), name=_WarmUp.name)
         tp.workers = _connected(client)
         tp.startup = time.perf_counter() - t0
         by_key = {}
@@ -306,8 +314,18 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
         raise StudyInterrupted(f"interrupted: {done} of {len(runs)} runs are stored in {out}; "
                                f"run the same study again to compute the rest") from None
     finally:
-        if interrupted:  # what is left to say is the one line above: no shutdown chatter
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        _close(closing, interrupted)
+    return rows, tp
+
+
+def _close(closing: list, interrupted: bool) -> None:
+    """Close the client and the cluster without a word from distributed: a heartbeat that
+    finds the scheduler gone, or a connection refused while the workers stop, is logged with
+    a traceback on a loaded machine, and says nothing the study's own output does not."""
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
         with warnings.catch_warnings():
             if interrupted:
                 warnings.simplefilter("ignore")
@@ -316,7 +334,9 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
                     c.close()
                 except (Exception, KeyboardInterrupt):  # noqa: BLE001, S110 - going away anyway
                     pass
-    return rows, tp
+    finally:
+        if not interrupted:  # after Ctrl-C the process is ending: its one line is said
+            log.setLevel(level)
 
 
 POLL = 2.0  # [s] how often a study that waits for results looks at its cluster
