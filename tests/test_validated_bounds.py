@@ -182,3 +182,84 @@ def test_the_workspace_enclosures_contain_the_leg_lengths(setup):
                 geom, y)[1::3], y[3:])) for y in Y]
         assert max(conds) <= v[b, 3]
     assert math.isfinite(v[:, 3].max())
+
+
+def test_the_eigenvalue_enclosure_holds_for_every_symmetric_member():
+    """Weyl + Ostrowski on LAPACK's eigenvectors: every member's eigenvalues inside, tight."""
+    from crusher_pin.reports.intervals import norm2_bound, sym_eigenvalues
+
+    A = RNG.normal(size=(200, 6, 6))
+    A = A + np.swapaxes(A, -1, -2)
+    E = sym_eigenvalues(A)
+    w = np.linalg.eigvalsh(A)
+    assert (E.lo <= w).all() and (w <= E.hi).all() and (E.hi - E.lo).max() < 1e-11
+    r = np.abs(RNG.normal(size=(200, 6, 6))) * 1e-3
+    r = r + np.swapaxes(r, -1, -2)
+    E = sym_eigenvalues(Interval(A - r, A + r))
+    for _ in range(20):  # symmetric members of the interval matrix
+        D = RNG.uniform(-1, 1, A.shape) * r
+        D = np.triu(D) + np.swapaxes(np.triu(D, 1), -1, -2)
+        w = np.linalg.eigvalsh(A + D)
+        assert (E.lo <= w).all() and (w <= E.hi).all()
+    B = RNG.normal(size=(200, 6, 4))
+    assert (np.linalg.norm(B, 2, axis=(-2, -1)) <= norm2_bound(B)).all()
+
+
+def test_atan_and_asin_contain_every_point_value():
+    lo = RNG.uniform(-3, 3, 500)
+    x = Interval(lo, lo + RNG.uniform(0, 0.5, 500))
+    pts = x.lo + RNG.uniform(0, 1, 500) * (x.hi - x.lo)
+    assert x.atan().contains(np.arctan(pts)).all()
+    y = Interval(np.clip(lo / 3, -1, 0.9), np.clip(lo / 3, -1, 0.9) + 0.05)
+    py = y.lo + RNG.uniform(0, 1, 500) * (y.hi - y.lo)
+    assert y.asin().contains(np.arcsin(py)).all()
+
+
+def test_the_reference_slices_hold_the_gyration_at_every_time_in_them(setup):
+    rb, p, true, hat, pb = setup
+    T = pb.traj.period
+    edges = np.linspace(0.0, T, 721)
+    ref = vc.reference_boxes(pb.traj, edges[:-1], edges[1:])
+    t = edges[:-1, None] + RNG.uniform(0, 1, (720, 8)) * np.diff(edges)[:, None]
+    X = pb.traj(t.ravel())[0].reshape(720, 8, 6)
+    assert ref[:, None].contains(X, slack=1e-15).all()
+    width = (ref.hi - ref.lo).max(0)
+    assert width[0] < 4 * pb.xd_dot_max * T / 720  # as tight as the motion over a slice
+
+
+def test_every_box_of_a_cover_holds_its_bounds_at_its_own_points(setup):
+    """The whole cover of a small tube (every box, not a sample of boxes): each box's eight
+    bounds against the model at its centre and at two random points of it."""
+    rb, p, true, hat, pb = setup
+    est = {n: 1e9 for n in vc.NAMES}
+    est["lambda_min"] = 0.0
+    r = vc.validated_constants(pb, 0.02, est, half=np.array([0.003] * 3 + [0.015] * 3),
+                               keep_cover=True)
+    lo, hi, v = r["cover"]["lo"], r["cover"]["hi"], r["cover"]["values"]
+    assert len(lo) == r["boxes"] and len(lo) >= 50
+    low = np.array([n in vc.LOWER for n in vc.NAMES])
+    pts = np.concatenate([(0.5 * (lo + hi))[:, None], _inside(lo, hi, 2)], 1)
+    for b in range(len(lo)):
+        f = _dense_constants(rb, true, hat, pb, pts[b])
+        assert (np.where(low, f >= v[b], f <= v[b])).all(), (b, f, v[b])
+
+
+def test_the_validated_argument_rounds_every_step_the_safe_way(setup):
+    """V(0) from above encloses the float value, the start lies inside the Ω found, and the
+    threshold from above is above the float root."""
+    rb, p, true, hat, pb = setup
+    e0, ed0 = rb.start_error(pb.traj, p.home_pose)
+    X_d, Xd_d, _ = pb.traj(0.0)
+    assert e0.contains(p.home_pose - X_d, slack=1e-15).all()
+    assert ed0.contains(-Xd_d, slack=1e-15).all()
+    tube = {"radius": 0.25, "dM": 40.0, "a_s": 3.5, "a_e": 3.3, "dC": 20.0, "dG": 400.0,
+            "lambda_min": 2.8, "lambda_max": 190.0, "q2": 1.5}
+    tb = rb.reference_bounds(pb.traj.d, pb.traj.theta, pb.traj.omega)
+    cert = rb.ValidatedCertificate(tube, tb, e0, ed0, pb.P, rb.D_BAR)
+    s0 = (-Xd_d) + 20.0 * (p.home_pose - X_d)
+    assert cert.V0(20.0) >= 0.5 * s0 @ pb.P @ s0
+    out = cert.check(20.0, 200.0, 2000.0, 0.01)
+    assert out["closes"] and out["omega"]["c"] >= out["V0"]
+    K = rb._iv(200.5)
+    assert rb.threshold_upper(1000.0, K, 2000.0, 0.01) >= rb.threshold(1000.0, 200.5, 2000.0,
+                                                                        0.01)

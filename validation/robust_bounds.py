@@ -32,6 +32,7 @@ import crusher_pin as cp
 from crusher_pin import io
 from crusher_pin.control.laws import RobustController
 from crusher_pin.reports import certificate as vc
+from crusher_pin.reports.intervals import Interval, stack, sym_eigenvalues
 
 RESULTS = Path(__file__).with_name("results")
 TUBES = (0.02, 0.05, 0.1, 0.2, 0.4)  # radii of the pose tubes bounded, in ‖e‖_P = √(eᵀ·P·e)
@@ -49,6 +50,10 @@ SEARCH = {"alpha": (2.0, 5.0, 10.0, 20.0, 50.0), "alpha1": (10.0, 50.0, 200.0),
 #: max over t of ‖d(t)‖² for the paper's disturbance: 400·sin² + 450·cos² -> 450
 D_INF2 = float(np.max(np.sum(cp.SimulationConfig().disturbance(np.linspace(0, 1, 2001)) ** 2,
                              axis=1)))
+#: the validated argument's ‖d‖∞: ‖d(t)‖² = 4·10²·sin² ωt + 2·15²·cos² ωt <= 450 for every t
+#: (closed form), so ‖d‖ <= √450, rounded up
+D_BAR = float(Interval(450.0).sqrt().hi)
+assert D_INF2 <= 450.0
 
 
 def eig_bounds(model: cp.LagrangeModel, X: np.ndarray) -> tuple[float, float]:
@@ -177,14 +182,17 @@ def reference_bounds(d: float, theta: float, omega: float) -> dict:
     [0, 1, 0], [−sin β, 0, 1]] (eigenvalues 1, 1 ± sin β), so ‖E⁻¹‖ = 1/√(1 − |sin β|) and
     |sin β| = sin θ·|sin ωt| ≤ sin θ. Θ̈ = E⁻¹·(ω̇_m − Ė·Θ̇), and the columns of E that move
     have unit-bounded derivatives in β and γ, so ‖Ė·Θ̇‖ ≤ |α̇β̇| + |α̇γ̇| + |β̇γ̇| ≤ ‖Θ̇‖². Hence
-    ‖Θ̇‖ ≤ k·ω·√(2 − 2cos θ) and ‖Θ̈‖ ≤ k·(ω²·sin θ + ‖Θ̇‖²max), k = 1/√(1 − sin θ)."""
-    st, ct = math.sin(theta), math.cos(theta)
-    k = 1.0 / math.sqrt(1.0 - st)
-    rates = k * abs(omega) * math.sqrt(2.0 - 2.0 * ct)
-    accel = k * (omega * omega * st + rates * rates)
-    return {"xd_dot_max": math.hypot(d * abs(omega) * st, rates),
-            "xdd_max": math.hypot(d * omega * omega * st, accel), "validated": True,
-            "kind": "proved (closed form)"}
+    ‖Θ̇‖ ≤ k·ω·√(2 − 2cos θ) and ‖Θ̈‖ ≤ k·(ω²·sin θ + ‖Θ̇‖²max), k = 1/√(1 − sin θ).
+
+    Evaluated in interval arithmetic (the trajectory's float d, θ, ω exact): upper bounds."""
+    th, w, dd = Interval(float(theta)), Interval(abs(float(omega))), Interval(float(d))
+    st, ct = th.sin(), th.cos()
+    k = 1.0 / (1.0 - st).sqrt()
+    rates = k * w * (2.0 - 2.0 * ct).sqrt()
+    accel = k * (w.square() * st + rates.square())
+    return {"xd_dot_max": float(((dd * w * st).square() + rates.square()).sqrt().hi),
+            "xdd_max": float(((dd * w.square() * st).square() + accel.square()).sqrt().hi),
+            "validated": True, "kind": "proved (closed form, interval arithmetic)"}
 
 
 def threshold(D: float, K: float, rho: float, eps: float) -> float:
@@ -266,6 +274,107 @@ class Certificate:
         return out
 
 
+def _iv(x) -> Interval:
+    return x if isinstance(x, Interval) else Interval(float(x))
+
+
+def threshold_upper(D: float, K: Interval, rho: float, eps: float) -> float:
+    """:func:`threshold` rounded up (interval arithmetic; the root grows with D, so D an upper
+    bound gives an upper bound)."""
+    D, rho, eps = _iv(D), _iv(rho), _iv(eps)
+    b = K * eps + rho - D
+    return float(((-b + (b.square() + 4.0 * K * D * eps).sqrt()) / (2.0 * K)).hi)
+
+
+class ValidatedCertificate:
+    """The argument of :class:`Certificate` for one validated tube, in directed rounding: λmin
+    of P, ‖e(0)‖_P, V(0), Δ̄(c), the threshold and the decrease condition are interval
+    arithmetic (upper bounds where the argument needs them from above, lower where from below),
+    c is chosen above V(0)'s upper bound, so the start lies inside Ω(c) with nothing left to a
+    float margin."""
+
+    def __init__(self, tube: dict, traj_bounds: dict, e0: Interval, ed0: Interval,
+                 P: np.ndarray, d_bar: float) -> None:
+        self.t, self.tb, self.e0, self.ed0, self.P, self.d_bar = (tube, traj_bounds, e0, ed0,
+                                                                  P, d_bar)
+        self.p_min = float(sym_eigenvalues(P).lo[0])  # λmin(P), rounded down
+        Pe = (Interval(P) * e0[None, :]).sum(-1)
+        self.e0_P = float((Pe * e0).sum(-1).sqrt().hi)
+        self.lam_min, self.lam_max = tube["lambda_min"], tube["lambda_max"]
+        self.q = float(Interval(tube["q2"]).sqrt().hi)
+
+    def V0(self, alpha: float) -> float:
+        """½·s(0)ᵀ·P·s(0), s(0) = ė(0) + α·e(0), rounded up."""
+        s0 = self.ed0 + alpha * self.e0
+        return float((0.5 * ((Interval(self.P) * s0[None, :]).sum(-1) * s0).sum(-1)).hi)
+
+    def delta_bound(self, c: float, alpha: float, e_floor: float):
+        """(Δ̄, s̄, r_e) on Ω(c) as :meth:`Certificate.delta_bound`, each rounded up; Δ̄ = inf
+        when r_e leaves the tube."""
+        t, two_c = self.t, 2.0 * Interval(c)
+        s_bar = float((two_c / self.lam_min).sqrt().hi)
+        r_e = max(e_floor, float((self.q * two_c.sqrt() / alpha).hi))
+        if r_e > t["radius"]:
+            return math.inf, s_bar, r_e
+        vr = Interval(self.tb["xd_dot_max"]) + alpha * Interval(r_e) / Interval(
+            self.p_min).sqrt()
+        D = (t["dM"] * Interval(self.tb["xdd_max"]) + alpha * t["a_s"] * two_c.sqrt()
+             + alpha ** 2 * t["a_e"] * Interval(r_e) + t["dC"] * (s_bar + vr) * vr + t["dG"])
+        return float(D.hi), s_bar, r_e
+
+    def check(self, alpha: float, alpha1: float, rho: float, eps: float,
+              gamma: float = 1.0, r2: float = 0.1) -> dict:
+        """Whether some Ω(c) with c >= V(0) (rounded up) is proved invariant, and the
+        ultimate bounds then (each step rounded the safe way)."""
+        K = alpha1 + 0.5 / _iv(gamma).square() + 0.5 * _iv(r2).square()
+        V0 = self.V0(alpha)
+        cert = None
+        for f in np.logspace(0, 6, 600):
+            c = float((Interval(V0) * float(f)).hi)
+            D, s_bar, r_e = self.delta_bound(c, alpha, self.e0_P)
+            if not math.isfinite(D):
+                break
+            have = float((2.0 * Interval(c) / self.lam_max).sqrt().lo)
+            need = threshold_upper(float((Interval(D) + self.d_bar).hi), K, rho, eps)
+            if have >= need:
+                cert = {"c": c, "s_bar": s_bar, "e_P_bound": r_e,
+                        "e_bound": float((Interval(r_e) / Interval(self.p_min).sqrt()).hi),
+                        "delta_bound": D, "decrease_have": have, "decrease_need": need}
+                break
+        out = {"gains": {"alpha": alpha, "alpha1": alpha1, "beta_rho_f": rho, "eps": eps,
+                         "gamma": gamma, "r2": r2, "K": float(K.hi)},
+               "V0": V0, "closes": cert is not None, "omega": cert,
+               "arithmetic": "interval (directed rounding)"}
+        if cert is not None:  # the ultimate set: c <- ½·λmax·s*(Δ̄(c))², rounded up
+            c = cert["c"]
+            for _ in range(500):
+                D = self.delta_bound(c, alpha, 0.0)[0]
+                s_star = threshold_upper(float((Interval(D) + self.d_bar).hi), K, rho, eps)
+                new = float((0.5 * self.lam_max * Interval(s_star).square()).hi)
+                if new >= c:
+                    break
+                c = new
+            out.update(c_ultimate=c,
+                       ultimate_s_bound=float((2.0 * Interval(c) / self.lam_min).sqrt().hi),
+                       ultimate_e_bound=float((self.q * (2.0 * Interval(c)).sqrt() / alpha
+                                               / Interval(self.p_min).sqrt()).hi),
+                       delta_bound_ultimate=self.delta_bound(c, alpha, 0.0)[0])
+        return out
+
+
+def start_error(traj, X0: np.ndarray) -> tuple[Interval, Interval]:
+    """(e(0), ė(0)) of a start at rest at X0 against the gyration at t = 0, enclosed: X_d(0)
+    from :func:`~crusher_pin.reports.certificate.reference_boxes` at [0, 0], and Ẋ_d(0) =
+    (−d·ω·sθ, 0, 0, 0, ω·sθ, ω·(1 − cθ)) (φ = 0: β = γ = 0, E = I)."""
+    Xd0 = vc.reference_boxes(traj, np.zeros(1), np.zeros(1))[0]
+    th, w = Interval(float(traj.theta)), Interval(float(traj.omega))
+    st, ct = th.sin(), th.cos()
+    zero = Interval(0.0)
+    rate = stack([-(Interval(float(traj.d)) * w * st), zero, zero, zero, w * st,
+                  w * (1.0 - ct)], -1)
+    return Interval(X0) - Xd0, -rate
+
+
 SCENARIOS = ("nominal", "uncertain", "disturbed")
 #: what kind of result each number of the argument is (issue 35)
 RESULT_KINDS = {
@@ -274,8 +383,10 @@ RESULT_KINDS = {
         "how": "crusher_pin/reports/certificate.py: the tube covered by pose boxes (a box is "
                "dropped only when proved to miss it), the Lagrange terms enclosed on each box "
                "in affine arithmetic rounded outward, eigenvalues by Weyl and a relative "
-               "bound (1 - eta) M_c <= M <= (1 + eta) M_c; LAPACK's eigenvalues and norms of "
-               "the float centre matrices widened by 1e-9 of their norm"},
+               "bound (1 - eta) M_c <= M <= (1 + eta) M_c; every eigenvalue and norm of the "
+               "centre matrices enclosed by Weyl and Ostrowski around LAPACK's eigenvectors "
+               "in interval arithmetic, the reference enclosed over 720 time slices: no float "
+               "margin"},
     "Omega in the workspace ('validated.workspace')": {
         "validated": True, "kind": "proved (validated enclosure)",
         "how": "leg lengths, hinge tilts and the scaled Jacobian's singular values enclosed "
@@ -299,7 +410,9 @@ RESULT_KINDS = {
     "found_gains.validated": {
         "validated": True, "kind": "proved",
         "how": "the decrease condition and the invariance of Omega hold with the validated "
-               "constants, and Omega's poses are proved inside the workspace"},
+               "constants, lambda_min(P), V(0), Delta-bar and the threshold in interval "
+               "arithmetic (c above V(0) rounded up), and Omega's poses are proved inside the "
+               "workspace"},
 }
 #: the one family of sets searched for an invariant one
 FAMILY = ("Omega(c) = {V <= c, ||e||_P <= r_e(c)} with P = M(X(0)), c from V(0) up to where "
@@ -325,23 +438,24 @@ def validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args) -> dict:
     if not tube["validated"]:
         out["why_not"] = tube["unbounded"]
         return out
-    vcert = Certificate([tube], cert.tb, cert.s0_of_alpha, P, cert.e0_P, cert.d_bar)
+    e0, ed0 = start_error(wtraj, c.params.home_pose)
+    vcert = ValidatedCertificate(tube, cert.tb, e0, ed0, P, D_BAR)
     check = vcert.check(gains["alpha"], gains["alpha1"], gains["rho_f"], gains["eps"])
     out["certificate"] = check
     if not check["closes"]:
         out["why_not"] = "the decrease condition fails with the validated constants"
         return out
     om = check["omega"]
-    K = check["gains"]["K"]
-    need = threshold(om["delta_bound"] + cert.d_bar, K, gains["rho_f"], gains["eps"])
-    have = math.sqrt(2 * om["c"] / vcert.lam_max)
+    K = Interval(check["gains"]["alpha1"]) + 0.5 / Interval(check["gains"]["gamma"]).square() \
+        + 0.5 * Interval(check["gains"]["r2"]).square()
+    have, need = om["decrease_have"], om["decrease_need"]
     out["decrease_margin"] = have / need - 1.0  # > 0: the condition holds, with this margin
-    out["delta_tolerated"] = _tolerated(om["c"], vcert.lam_max, K, gains, cert.d_bar)
+    out["delta_tolerated"] = _tolerated(om["c"], vcert.lam_max, K, gains, D_BAR)
 
     def wprogress(msg):
         print(f"  validated workspace: {msg}", flush=True)
 
-    ws = vc.validated_workspace(pb, c.params, om["e_P_bound"] * (1 + 1e-9), half=half,
+    ws = vc.validated_workspace(pb, c.params, om["e_P_bound"], half=half,
                                 budget=args.validate_budget * 8, progress=wprogress)
     out["workspace"] = ws
     out["proved"] = bool(ws["proved"])
@@ -350,13 +464,15 @@ def validate(c, true, hat, wtraj, P, tb, tubes, cert, gains, args) -> dict:
     return out
 
 
-def _tolerated(c: float, lam_max: float, K: float, gains: dict, d_bar: float) -> float:
-    """The largest Δ̄ with which the decrease condition holds on Ω(c) (bisection)."""
-    have = math.sqrt(2 * c / lam_max)
+def _tolerated(c: float, lam_max: float, K: Interval, gains: dict, d_bar: float) -> float:
+    """A Δ̄ with which the decrease condition is proved on Ω(c), the largest a bisection finds
+    (the condition in interval arithmetic)."""
+    have = float((2.0 * Interval(c) / lam_max).sqrt().lo)
     lo, hi = 0.0, gains["rho_f"]
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if threshold(mid + d_bar, K, gains["rho_f"], gains["eps"]) <= have:
+        if threshold_upper(float((Interval(mid) + d_bar).hi), K, gains["rho_f"],
+                           gains["eps"]) <= have:
             lo = mid
         else:
             hi = mid
@@ -454,8 +570,9 @@ def render(res: dict) -> list[str]:
         f"- M(X): λ ∈ [{lo_w:.3f}, {hi_w:.2f}] over the workspace samples, "
         f"[{lo_t:.3f}, {hi_t:.2f}] along the gyration (λmax/λmin = {kappa:.1f}); "
         f"‖M̂ − M‖ = {dM:.1f} (the `uncertain` model).",
-        f"- Ultimate bound (valid inside an invariant set where ‖Δ‖ <= β·ρf; none exists at "
-        f"these gains, below), d = 0: ‖s‖ <= √((λmax/λmin)·β·ρf·ε/α1) = {s_bound:.2f} with "
+        f"- Ultimate bound (valid inside an invariant set where ‖Δ‖ <= β·ρf; none was found at "
+        f"these gains in the family searched, with estimated constants, below), d = 0: "
+        f"‖s‖ <= √((λmax/λmin)·β·ρf·ε/α1) = {s_bound:.2f} with "
         f"λmax/λmin along the gyration, {s_bound_w:.2f} with the workspace's; with the paper's "
         f"disturbance (‖d‖∞² = {D:g}): ‖s‖ <= {s_bound_d:.2f}. Guaranteed rate 2α1/λmax = "
         f"{2 * a1 / hi_t:.3f} 1/s. Implied ‖e‖ <= limsup‖s‖/α = {s_bound / alpha:.3f} and "

@@ -44,11 +44,20 @@ class Inertials:
                    model.m2 * model.s2, model._gn, model.g)
 
     def minus(self, other: Inertials) -> Inertials:
-        """self − other (same g)."""
-        return Inertials(self.mass - other.mass,
-                         tuple(a - b for a, b in zip(self.inertia, other.inertia)),
-                         self.k1 - other.k1, self.m2 - other.m2, self.m2s2 - other.m2s2,
-                         self.gn - other.gn, self.g)
+        """self − other (same g), every difference exact in floating point (checked: the
+        rounding error of a − b, by Knuth's TwoSum, is zero; Sterbenz's lemma makes it so for
+        the 0.8 × model and a model without legs), so M̂ − M = M(q̂ − q) holds exactly."""
+        def exact(a: float, b: float) -> float:
+            d = a - b
+            bb = d - a
+            if (a - (d - bb)) + (-b - bb) != 0.0:
+                raise ValueError(f"the inertial difference {a!r} - {b!r} is not exact in "
+                                 f"floating point: the validated model error needs intervals")
+            return d
+        return Inertials(exact(self.mass, other.mass),
+                         tuple(exact(a, b) for a, b in zip(self.inertia, other.inertia)),
+                         exact(self.k1, other.k1), exact(self.m2, other.m2),
+                         exact(self.m2s2, other.m2s2), exact(self.gn, other.gn), self.g)
 
 
 def _skew(v: Interval) -> Interval:

@@ -10,7 +10,13 @@ exact operation takes on its operands' intervals:
   (n − 1)·u·Σ|xᵢ| with u = 2⁻⁵³, before the ulp step;
 - ``sin`` and ``cos`` use the Taylor form at the midpoint with its Lagrange remainder,
   f(m + h) ∈ f(m) + f'(m)·[−r, r] + [−r²/2, r²/2], plus an absolute 4·2⁻⁵³ for the library's
-  own error (glibc's sin and cos are within 1 ulp, and |f| <= 1).
+  own error (glibc's sin and cos are within 1 ulp, and |f| <= 1);
+- ``atan`` and ``asin`` are increasing: the library's values at the ends, widened by a
+  relative 4·2⁻⁵³ (glibc's are within 1 ulp, 2·2⁻⁵³ relative) and one ulp outward.
+
+:func:`sym_eigenvalues` encloses the eigenvalues of every symmetric matrix of an interval
+matrix (LAPACK's eigenvectors of the midpoint made rigorous by Weyl's and Ostrowski's
+theorems, every product in this module's arithmetic), so a proof needs no float margin.
 
 This is the "naive" interval extension: an expression that uses a variable twice is enclosed
 by more than its range (the dependency effect), so enclosures shrink linearly with the boxes
@@ -23,6 +29,7 @@ import numpy as np
 
 _U = 2.0 ** -53  # unit roundoff of IEEE double
 _TRIG_ABS = 4 * _U  # absolute allowance for libm's sin/cos (|value| <= 1, error < 1 ulp)
+_LIBM = 4 * _U  # relative allowance for libm's atan and asin (within 1 ulp)
 
 
 def _down(x: np.ndarray) -> np.ndarray:
@@ -176,6 +183,24 @@ class Interval:
     def cos(self) -> Interval:
         """cos x [rad]."""
         return self._trig(np.cos, np.sin)
+
+    def _increasing(self, f) -> Interval:
+        lo, hi = f(self.lo), f(self.hi)
+        return Interval(_down(lo - _LIBM * np.abs(lo)), _up(hi + _LIBM * np.abs(hi)))
+
+    def atan(self) -> Interval:
+        """atan x [rad]."""
+        return self._increasing(np.arctan)
+
+    def asin(self) -> Interval:
+        """asin x [rad] for x in [−1, 1]."""
+        if np.any(self.lo < -1.0) or np.any(self.hi > 1.0):
+            raise ValueError("interval asin outside [-1, 1]")
+        return self._increasing(np.arcsin)
+
+    def magnitude(self) -> np.ndarray:
+        """max |x| over each interval (a float, exact)."""
+        return np.maximum(np.abs(self.lo), np.abs(self.hi))
 
 
 def _iv(x) -> Interval:
@@ -448,3 +473,39 @@ def norm2_upper(R: np.ndarray) -> np.ndarray:
     one = R.sum(-2).max(-1) * g
     inf = R.sum(-1).max(-1) * g
     return _up(np.sqrt(_up(one * inf)) * (1 + 2 * _U))
+
+
+def sym_eigenvalues(A) -> Interval:
+    """(..., n) ascending enclosures of the eigenvalues of every symmetric matrix in the
+    interval matrix (or float matrix) ``A`` (..., n, n).
+
+    With U the eigenvectors LAPACK gives for the midpoint C (symmetrised) and its eigenvalues
+    w, every symmetric S in A has UᵀSU = diag(w) + R, R in the interval Uᵀ·A·U − diag(w)
+    (computed in this module's arithmetic), so by Weyl λ_k(UᵀSU) ∈ w_k ± ‖R‖₂; and by
+    Ostrowski's theorem λ_k(UᵀSU) = θ_k·λ_k(S) with θ_k in [λmin(UᵀU), λmax(UᵀU)] ⊂ 1 ± ‖E‖₂,
+    E in the interval UᵀU − I. Both norms by :func:`norm2_upper` of the magnitudes."""
+    A = _iv(A)
+    C = A.mid()
+    C = 0.5 * (C + np.swapaxes(C, -1, -2))
+    w, U = np.linalg.eigh(C)
+    Ut = np.swapaxes(U, -1, -2)
+    n = C.shape[-1]
+    eye = np.eye(n)
+    R = matmul(matmul(Ut, A), U) - w[..., :, None] * eye
+    E = matmul(Interval(Ut), U) - eye
+    rho = norm2_upper(R.magnitude())
+    eps = norm2_upper(E.magnitude())
+    if np.any(eps >= 0.5):
+        raise ValueError("sym_eigenvalues: LAPACK's eigenvectors are far from orthogonal")
+    mu = Interval(_down(w - rho[..., None]), _up(w + rho[..., None]))
+    theta = Interval(_down(1.0 - eps), _up(1.0 + eps))[..., None]
+    return mu / theta
+
+
+def norm2_bound(A) -> np.ndarray:
+    """An upper bound of the spectral norm of every matrix in the interval (or float) matrix
+    ``A`` (..., n, m): the smaller of √(‖·‖₁‖·‖∞) of its magnitudes and √λmax(AᵀA), AᵀA
+    enclosed in interval arithmetic (:func:`sym_eigenvalues`)."""
+    A = _iv(A)
+    gram = sym_eigenvalues(matmul(A.swapaxes(-1, -2), A)).hi[..., -1]
+    return np.minimum(norm2_upper(A.magnitude()), _up(np.sqrt(np.maximum(gram, 0.0))))
