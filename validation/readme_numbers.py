@@ -153,8 +153,10 @@ def _bounds(results: Path) -> str:
         if proved:
             om = v["certificate"]
             kind = (f"with **validated** constants (enclosed over the whole tube, Ω proved "
-                    f"inside the workspace: a proof, for one plant and model pair, the paper's "
-                    f"disturbance bound, trajectory and start, the continuous law) it gets an "
+                    f"inside the workspace, every step in directed rounding: a proof, for the "
+                    f"Lagrange model with point-mass legs against the 0.8 × model, the paper's "
+                    f"disturbance bound, trajectory and start, the continuous law, resting on "
+                    f"IEEE arithmetic and libm's sin, cos, atan and asin within 1 ulp) it gets an "
                     f"invariant set holding the start (Δ̄ = {om['omega']['delta_bound']:.0f} of "
                     f"the {v['delta_tolerated']:.0f} tolerated) and ultimately ‖e‖ ≤ "
                     f"{om['ultimate_e_bound']:.2g} (mixed m/rad)")

@@ -10,9 +10,10 @@ With the true plant M·ṡ + C·s = −K·s − β·ρf·s/(‖s‖ + ε) + Δ +
 Δ = (M̂ − M)·Ẍ_r + (Ĉ − C)(X, Ẋ)·Ẋ_r + Ĝ − G is the model error at the actual state
 acting on the reference rates. V = ½·sᵀ·M·s and the skew-symmetry of Ṁ − 2C give
 V̇ + ½‖z‖² − ½γ²‖d‖² <= −α1·‖s‖² + β·ρf·ε wherever ‖Δ‖ <= β·ρf, with the
-penalty z = r1·e + r2·ė = r2·s (r1 = α·r2). At the paper's gains no invariant set holding
-the paper's start satisfies that hypothesis, so nothing is certified there; the stability
-seen is measured (docs/robust_control.md, "What is certified").
+penalty z = r1·e + r2·ė = r2·s (r1 = α·r2). At the paper's gains the argument does not close
+in the one family of sets searched, with estimated constants (no invariant set holding the
+paper's start was found there), so nothing is proved at those gains; the stability seen is
+measured (docs/robust_control.md, "What is proved and what is measured").
 """
 
 from __future__ import annotations
