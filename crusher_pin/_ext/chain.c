@@ -259,10 +259,16 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         Xd[i] = z[1][i];
         f[i] = s;
     }
-    /* the law, and the model terms at the estimate (one evaluation for everything) */
+    /* the law, and the model terms at the estimate (one evaluation for everything: the law
+     * and the observer's known input share the pose, M, G, J and C(X, Xd) Xd) */
     double ref[18], M[36], cw[6], G[6], J[36], JT[36], tau[6], w[6] = {0}, w_now[6], u[6];
+    Pose pose;
     stage_precession(c->traj, t, ref);
-    lagrange_terms(&c->p, X, Xd, NULL, M, cw, G, J);
+    lagrange_pose(&c->p, X, &pose);
+    lagrange_mass(&c->p, &pose, M);
+    lagrange_gravity(&c->p, &pose, G);
+    lagrange_jacobian(&pose, J);
+    lagrange_quadratic(&c->p, &pose, Xd, cw);
     transpose6(J, JT);
     if (c->law == CHAIN_LAW_ADRC) {
         double a[6], F[6];
@@ -277,7 +283,7 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         if (c->limit > 0.0)
             for (int i = 0; i < 6; i++)
                 if (fabs(tau[i]) > c->limit) tau[i] = tau[i] > 0.0 ? c->limit : -c->limit;
-    } else if (law_linearize(&c->p, c->lawv, X, Xd, ref, tau, NULL, NULL) < 0) {
+    } else if (law_forces(&c->p, c->lawv, &pose, M, G, J, cw, X, Xd, ref, tau) < 0) {
         return CHAIN_E_SINGULAR;
     }
     if (c->has_bed) { /* the bed model's wrench at the hold the command will act in */

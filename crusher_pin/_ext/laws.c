@@ -61,12 +61,13 @@ typedef struct {
     Pose st;
     double M[36], G[6], JT[36];
     int piv[6];
+    const double *cxd;  /* C(X, Xd) Xd already evaluated at the Xd asked for, or NULL */
 } LawContext;
 
 static int law_prepare(LawContext *ctx, const Params *p, const double *law, const double *X,
                        const double *ref) {
     double J[36];
-    ctx->p = p; ctx->law = law; ctx->X = X; ctx->ref = ref;
+    ctx->p = p; ctx->law = law; ctx->X = X; ctx->ref = ref; ctx->cxd = NULL;
     ctx->limit = law[(int)law[0] == LAW_CTC ? LAW_NPARAM_CTC - 1 : LAW_NPARAM_ROBUST - 1];
     lagrange_pose(p, X, &ctx->st);
     lagrange_mass(p, &ctx->st, ctx->M);
@@ -86,7 +87,10 @@ static void task_linearization(const LawContext *ctx, const double *Xd, double *
     if ((int)law[0] == LAW_CTC) {
         const double *Kp = law + 1, *Kd = law + 7;
         double a[6];
-        lagrange_quadratic(ctx->p, &ctx->st, Xd, cw);
+        if (ctx->cxd != NULL)
+            memcpy(cw, ctx->cxd, sizeof cw);
+        else
+            lagrange_quadratic(ctx->p, &ctx->st, Xd, cw);
         for (int i = 0; i < 6; i++)
             a[i] = Xddr[i] + Kd[i] * (Xdr[i] - Xd[i]) + Kp[i] * (Xr[i] - X[i]);
         for (int i = 0; i < 6; i++) {
@@ -153,6 +157,22 @@ static void law_eval(const LawContext *ctx, const double *Xd, double *tau, doubl
             if (dtau_dXd) dtau_dXd[6 * i + j] = held ? 0.0 : rhs[m * i + oxd + j];
         }
     }
+}
+
+int law_forces(const Params *p, const double *law, const Pose *st, const double *M,
+               const double *G, const double *J, const double *cxd, const double *X,
+               const double *Xd, const double *ref, double *tau) {
+    LawContext ctx;
+    ctx.p = p; ctx.law = law; ctx.X = X; ctx.ref = ref; ctx.cxd = cxd;
+    ctx.limit = law[(int)law[0] == LAW_CTC ? LAW_NPARAM_CTC - 1 : LAW_NPARAM_ROBUST - 1];
+    ctx.st = *st;
+    memcpy(ctx.M, M, sizeof ctx.M);
+    memcpy(ctx.G, G, sizeof ctx.G);
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) ctx.JT[6 * i + j] = J[6 * j + i];
+    if (lu_factor(6, ctx.JT, ctx.piv) < 0) return -1;
+    law_eval(&ctx, Xd, tau, NULL, NULL);
+    return 0;
 }
 
 int law_linearize(const Params *p, const double *law, const double *X, const double *Xd,

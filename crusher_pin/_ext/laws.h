@@ -24,6 +24,14 @@
 int law_linearize(const Params *p, const double *law, const double *X, const double *Xd,
                   const double *ref, double *tau, double *dtau_dX, double *dtau_dXd);
 
+/* tau = J^-T F of the law at (X, Xd) from the model terms already evaluated there (the pose
+ * st, M, G, J and cxd = C(X, Xd) Xd): the same numbers as law_linearize, without evaluating the
+ * pose terms again (the digital controller's step needs them for its observer too). Returns 0,
+ * or -1 when J is singular. */
+int law_forces(const Params *p, const double *law, const Pose *st, const double *M,
+               const double *G, const double *J, const double *cxd, const double *X,
+               const double *Xd, const double *ref, double *tau);
+
 /* Solve Xd - c B tau(Xd) = b by damped Newton from the guess in Xd (overwritten); tau
  * receives the forces. Returns the number of iterations, or -1 when it did not converge. */
 int feedback_solve(const Params *p, const double *law, const double *X, const double *ref,
