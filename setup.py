@@ -52,16 +52,20 @@ setup(
             "crusher_pin._compiled",
             ["crusher_pin/_ext/module.c", "crusher_pin/_ext/closure.c", "crusher_pin/_ext/lagrange.c",
              "crusher_pin/_ext/laws.c", "crusher_pin/_ext/stage.c", "crusher_pin/_ext/bed.c",
-             "crusher_pin/_ext/engine.c", "crusher_pin/_ext/chain.c",
+             "crusher_pin/_ext/engine.c", "crusher_pin/_ext/chain.c", "crusher_pin/_ext/css.c",
              "crusher_pin/_ext/pychain.c"],
             depends=["crusher_pin/_ext/closure.h", "crusher_pin/_ext/lagrange.h",
                      "crusher_pin/_ext/laws.h", "crusher_pin/_ext/stage.h", "crusher_pin/_ext/bed.h",
+                     "crusher_pin/_ext/css.h",
                      "crusher_pin/_ext/engine.h", "crusher_pin/_ext/crusher_chain.h",
                      "crusher_pin/_ext/pychain.h",
                      "crusher_pin/_ext/buffers.h", "crusher_pin/_ext/checks.h"],
             # no errno to set (sqrt inlines) and no trapping floating point (branch-free
-            # selects): the bed's ring loops vectorize; the values are IEEE's either way
-            extra_compile_args=["-O3", "-fno-math-errno", "-fno-trapping-math"],
+            # selects): the bed's ring loops vectorize; the values are IEEE's either way. No
+            # contraction of a·b + c into one FMA: the bed's AVX-512 build (which implies FMA)
+            # then gives the baseline's bits
+            extra_compile_args=["-O3", "-fno-math-errno", "-fno-trapping-math",
+                                "-ffp-contract=off"],
             optional=True,  # without a C compiler the NumPy implementation is used
         )
     ]

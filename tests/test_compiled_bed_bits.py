@@ -1,10 +1,11 @@
 """The compiled bed gives the same bits however it is built: unoptimised, vectorized for the
-baseline CPU, its AVX2 build (chosen at load time where the CPU has it), and the installed
-extension. What makes that hold (no fused multiply-add, the sums in the elements' order, the
+baseline CPU, its AVX2 and AVX-512 builds (chosen at load time where the CPU has them), and the
+installed extension. What makes that hold (no fused multiply-add, the sums in the elements' order, the
 smooth steps in plain IEEE arithmetic) is what lets results not depend on the machine."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,7 +19,7 @@ from crusher_pin.loads import MaterialLoad
 from crusher_pin.loads import material as material_module
 
 EXT = Path(cp.__file__).parent / "_ext"
-FLAGS = ["-O3", "-fno-math-errno", "-fno-trapping-math"]  # as setup.py
+FLAGS = ["-O3", "-fno-math-errno", "-fno-trapping-math", "-ffp-contract=off"]  # as setup.py
 
 
 def _fnv(data: bytes) -> str:
@@ -49,8 +50,11 @@ def test_every_build_of_the_bed_gives_the_same_bits(case, tmp_path):
     np.ascontiguousarray(states, dtype=float).tofile(tmp_path / "states.bin")
     baseline = tmp_path / "bed_baseline.c"  # the same source without its AVX2 clone
     text = (EXT / "bed.c").read_text()
-    assert "target_clones" in text
-    baseline.write_text(text.replace('__attribute__((target_clones("avx2", "default")))', ""))
+    setup = (Path(__file__).parents[1] / "setup.py").read_text()
+    assert all(f'"{f}"' in setup for f in FLAGS)  # the package is built with these flags
+    clones = re.search(r"__attribute__\(\(target_clones\([^)]*\)\)\)", text)
+    assert clones is not None
+    baseline.write_text(text.replace(clones.group(0), ""))
     builds = {"-O0": (["-O0"], EXT / "bed.c"), "package": (FLAGS, EXT / "bed.c"),
               "baseline only": (FLAGS, baseline)}
     hashes = {}

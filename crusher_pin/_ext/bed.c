@@ -90,7 +90,7 @@ static inline double sum4(const double *a, const double *b, long m) {
 #if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
 /* an AVX2 build of the whole call beside the baseline one, chosen at load time; the same
  * operations in the same order (no FMA, sums in a fixed order), so the same bits */
-__attribute__((target_clones("avx2", "default")))
+__attribute__((target_clones("avx512f", "avx2", "default")))
 #endif
 void bed_load(const double *bed, const double *X, const double *Xd, double *Q,
               double *pressure) {
