@@ -59,6 +59,8 @@ SCRIPT = textwrap.dedent(r'''
         ("readout", C.readout, [y, z(6), z(9), z(6)]),
         ("close_loops", C.close_loops, [geom, y[:25], z(25)]),
         ("bed_load", C.bed_load, [bed, X, Xd, z(6), None]),
+        ("closed_side", C.closed_side, [c.params.chamber.compiled_parameters,
+                                        np.concatenate([X, X]), z(2)]),
         ("Kernel", C.Kernel, [geom, par, law_r, tr]),
         ("Kernel.evaluate", kernel.evaluate, [ref, y, z(6), z(24), z(25), z(6), z(6), z(9)]),
         ("Kernel.implicit", kernel.implicit, [ref, y, 1e-3, np.eye(6).ravel(), Xd.copy(), z(31),

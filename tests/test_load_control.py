@@ -10,6 +10,7 @@ import crusher_pin as cp
 from crusher_pin.control.chain import DelayLine, DigitalController, ForceActuator, IdealSensor
 from crusher_pin.control.trajectory import PrecessionTrajectory, blend, preset
 from crusher_pin.errors import ConfigurationError
+from crusher_pin.machine import chamber as chamber_module
 from crusher_pin.machine import kinematics
 from crusher_pin.machine.chamber import radius
 
@@ -114,6 +115,19 @@ def test_the_closed_side_setting_of_a_tilted_pose_is_the_smallest_gap_found_dens
     found = ch.closed_side(X)
     assert np.all(found <= dense + 1e-12)  # never above a gap that exists
     np.testing.assert_allclose(found, dense, rtol=0, atol=1e-10)
+
+
+@pytest.mark.skipif(chamber_module._compiled is None, reason="built without the C twins")
+def test_the_compiled_closed_side_is_the_numpy_search(params):
+    """css.c runs the same search as Chamber.closed_side: the same settings to round-off, on
+    poses across the workspace and along a run."""
+    tr = PrecessionTrajectory(*preset("production"), params=params)
+    rng = np.random.default_rng(42)
+    X = np.concatenate([tr(rng.uniform(0, 1, 300))[0] + rng.normal(0, 2e-3, (300, 6)),
+                        params.home_pose + rng.normal(0, [0.01] * 3 + [0.02] * 3, (300, 6))])
+    ch = params.chamber
+    np.testing.assert_allclose(ch.closed_side(X), ch.closed_side(X, backend="numpy"), rtol=0,
+                               atol=1e-14)
 
 
 def test_a_gyration_holds_one_closed_side_setting(params):

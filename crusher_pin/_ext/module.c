@@ -15,6 +15,7 @@
 #include "buffers.h"
 #include "checks.h"
 #include "closure.h"
+#include "css.h"
 #include "engine.h"
 #include "lagrange.h"
 #include "laws.h"
@@ -412,7 +413,27 @@ done:
     return ret;
 }
 
+static PyObject *py_closed_side(PyObject *self, PyObject *args) {
+    Py_buffer ch, X, out;
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "O&O&O&", f64_in, &ch, f64_in, &X, f64_out, &out)) return NULL;
+    Py_ssize_t n = X.len / (Py_ssize_t)(6 * sizeof(double));
+    if (!css_check(ch.buf, ch.len / (Py_ssize_t)sizeof(double))) {
+        PyErr_SetString(PyExc_ValueError, "closed_side: not a chamber vector (css.h)");
+    } else if (X.len != n * (Py_ssize_t)(6 * sizeof(double))) {
+        PyErr_SetString(PyExc_ValueError, "closed_side: X must hold whole poses of 6 values");
+    } else if (need(&out, n, "out")) {
+        css_closed_side(ch.buf, (long)n, X.buf, out.buf);
+        ret = Py_None;
+        Py_INCREF(ret);
+    }
+    PyBuffer_Release(&ch); PyBuffer_Release(&X); PyBuffer_Release(&out);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"closed_side", py_closed_side, METH_VARARGS,
+     "closed_side(chamber, X, out): the closed-side setting [m] at each pose of X (n x 6)."},
     {"bed_load", py_bed_load, METH_VARARGS,
      "bed_load(bed, X, Xd, Q, pressure or None): the material bed's generalized force on X."},
     {"close_loops", py_close_loops, METH_VARARGS,

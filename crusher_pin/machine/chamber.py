@@ -25,6 +25,11 @@ import numpy as np
 from ..errors import ConfigurationError
 from .rotations import rpy_matrix
 
+try:  # the compiled closed-side search (crusher_pin/_ext/css.c)
+    from .. import _compiled
+except ImportError:  # pragma: no cover - no C compiler at install time
+    _compiled = None
+
 MAX_SECTORS = 512  # azimuths of the mantle grid (the compiled bed keeps one ring on its stack)
 CSS_AZIMUTHS = 72  # the closed-side search's first azimuths, refined by parabolas (closed_side)
 CSS_REFINEMENTS = 5  # parabola steps, each 8× finer: the azimuth to ~1e-6 rad, the gap exact
@@ -166,14 +171,27 @@ class Chamber:
         p = np.matmul(pts, Rt) + X[:, None, :3]
         return self._ray(p, np.matmul(nrm, Rt))[0]
 
-    def closed_side(self, poses: np.ndarray) -> np.ndarray:
+    @property
+    def compiled_parameters(self) -> np.ndarray:
+        """The closed-side search for the compiled twin (crusher_pin/_ext/css.h)."""
+        r, slope = radius(self.mantle, self.discharge)
+        seg = np.array(self._segments, dtype=float).ravel()
+        return np.concatenate([[CSS_AZIMUTHS, CSS_REFINEMENTS, float(r), float(slope),
+                                self.discharge, len(self._segments)], seg])
+
+    def closed_side(self, poses: np.ndarray, backend: str = "auto") -> np.ndarray:
         """(N,) the instantaneous closed-side setting [m] at each of ``poses`` (N, 6): the
         smallest gap of the discharge ring (mantle height :attr:`discharge`) over the whole
         circumference. Found on :data:`CSS_AZIMUTHS` azimuths, then refined by parabolas
         through three gaps about the smallest, each step 8× narrower (tested against a dense
-        search)."""
+        search). ``backend="auto"`` runs the compiled twin (crusher_pin/_ext/css.c, the same
+        steps, ~30× faster) where it was built; ``"numpy"`` this method's own code."""
         X = np.atleast_2d(np.asarray(poses, dtype=float))
         n = len(X)
+        if backend == "auto" and _compiled is not None:
+            out = np.empty(n)
+            _compiled.closed_side(self.compiled_parameters, np.ascontiguousarray(X), out)
+            return out
         h = 2 * np.pi / CSS_AZIMUTHS
         phi = np.broadcast_to(h * np.arange(CSS_AZIMUTHS), (n, CSS_AZIMUTHS))
         best = phi[np.arange(n), np.argmin(self.discharge_gaps(X, phi), axis=1)]

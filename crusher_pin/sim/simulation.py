@@ -281,10 +281,12 @@ def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
     return PlantLoad(cfg, material)
 
 
-def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray) -> np.ndarray:
+def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray,
+                       backend: str = "auto") -> np.ndarray:
     """(N, 2) the closed-side setting [m] at the poses X and at the reference's X_d (N, 6), in
     the plant's chamber (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`)."""
-    return np.stack([chamber.closed_side(X), chamber.closed_side(X_d)], axis=1)
+    return np.stack([chamber.closed_side(X, backend), chamber.closed_side(X_d, backend)],
+                    axis=1)
 
 
 def _check_step(c, cfg: SimulationConfig, system: ClosedLoop) -> None:
@@ -516,7 +518,8 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
                 **integ.stats.as_dict())
     chain = {k: rec[k] for k in ("tau_cmd", "X_hat", "l_measured")} if sampled else {}
     if bed is not None:  # the closed-side setting of the run and of the reference motion
-        chain["css"] = closed_side_record(c.params.chamber, rec["X"], Xr)
+        chain["css"] = closed_side_record(c.params.chamber, rec["X"], Xr,
+                                          "numpy" if cfg.backend == "numpy" else "auto")
     if sampled and cfg.sensing != "encoders":
         chain["l_measured"] = None
     return SimulationResult(t=t_rec, X=rec["X"], Xd=rec["Xd"], X_d=Xr, Xd_d=Xdr,
