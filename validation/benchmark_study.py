@@ -56,7 +56,7 @@ def _bare(samples: int, part: int, parts: int) -> None:
     from crusher_pin.study.task import execute
 
     s = study.load_spec(spec(samples))
-    jobs = [r.job(s.t_from, False) for r in s.runs()][part::parts]
+    jobs = [r.job() for r in s.runs()][part::parts]
     execute(jobs[0])  # load and warm up, as a Dask worker does before its clock starts
     t0 = time.perf_counter()
     for job in jobs:
