@@ -184,3 +184,11 @@ def test_the_production_machine_is_one_flag_away(tmp_path, capsys):
     assert "within the 50000 N rating" in out or "ABOVE the 50000 N rating" in out
     assert main(["simulate", "--effort-limit", "-1", "--out", str(tmp_path / "x")]) == 2
     assert "--effort-limit -1.0 N must be finite and > 0" in capsys.readouterr().err
+
+
+def test_a_benchmark_names_the_machine_it_ran_on():
+    from crusher_pin.reports import host
+
+    h = host.describe()
+    assert h["cores"] >= 1 and h["vector"] in ("avx512", "avx2", "baseline") and h["cpu"]
+    assert host.sentence(h).startswith(f"on a {h['cores']}-core {h['cpu']} (")

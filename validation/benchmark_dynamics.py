@@ -11,7 +11,7 @@ import pinocchio as pin
 
 import crusher_pin as cp
 from crusher_pin import io
-from crusher_pin.reports import crossval
+from crusher_pin.reports import crossval, host
 
 RESULTS = Path(__file__).with_name("results")
 
@@ -56,7 +56,8 @@ def run(n: int = 500, out: Path = RESULTS) -> dict:
     rows[f"NumPy-only LagrangeModel terms, batched ({n} states), per state"] = per_call(
         lambda: ln.terms(Xb, Xdb), [()] * 3) / n
     lines = ["# Dynamics benchmark", "",
-             f"{n} random states, one run, median of 5 repeats; ratio = cost / raw call.", "",
+             f"{n} random states, one run {host.sentence(host.describe())}, median of 5 repeats; "
+             f"ratio = cost / raw call.", "",
              "| path | µs per call | ratio to raw |", "|---|---|---|"]
     for name, t in rows.items():
         lines.append(f"| {name} | {t * 1e6:.1f} | {t / raw:.2f} |")
@@ -72,6 +73,7 @@ def run(n: int = 500, out: Path = RESULTS) -> dict:
     report["batch_speedup"] = single / batch
     report["batch_speedup_numpy"] = np_single / np_batch
     report["lagrange_backend"] = lm.backend
+    report["host"] = host.describe()
     io.write_json(out / "benchmark_dynamics.json", report)
     return report
 

@@ -4,6 +4,10 @@ the digital controller's compiled step timed per sample (issue 33)."""
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +16,7 @@ import pinocchio as pin
 import crusher_pin as cp
 from crusher_pin import io
 from crusher_pin.control.trajectory import preset
+from crusher_pin.reports import host
 from crusher_pin.sim.config import DEFAULT_TOLERANCE
 
 RESULTS = Path(__file__).with_name("results")
@@ -58,6 +63,27 @@ USABLE = 0.75  # of a sample period a real-time loop can give the controller
 
 
 BED_CALL = 15e-6  # [s] issue 33's target for one call of the compiled bed
+CRUSHING_WHOLE = 1.5  # issue 42: the whole simulate() call, warm and first, ÷ disturbed's
+
+FIRST_CALL = """import json, time, crusher_pin as cp
+c = cp.load(with_visuals=False)
+t0 = time.perf_counter()
+cp.simulate("robust", {scenario!r}, {duration!r}, crusher=c)
+print(json.dumps(time.perf_counter() - t0))"""
+
+
+def first_calls(duration: float, rounds: int = 3) -> dict:
+    """The whole simulate() call [s] of robust/disturbed and robust/crushing as the first run
+    of a fresh process (the machine loaded before the clock: what a user's first run costs
+    beyond the import), the median of ``rounds`` processes each, interleaved."""
+    times: dict = {"disturbed": [], "crushing": []}
+    for _ in range(rounds):
+        for scenario in times:
+            out = subprocess.run([sys.executable, "-c", FIRST_CALL.format(
+                scenario=scenario, duration=duration)], capture_output=True, text=True,
+                check=True)
+            times[scenario].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {k: float(np.median(v)) for k, v in times.items()}
 
 
 def bed_timing(c: cp.Crusher, n: int = 4000) -> dict:
@@ -173,13 +199,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     c = cp.load(with_visuals=False)
     raw_before = raw_call_cost(c)
-    runs = {}
+    runs, whole = {}, {}
     for name, controller, scenario, settings in CASES:
+        t0 = time.perf_counter()
         r = cp.simulate(controller, scenario, args.duration, crusher=c, **settings)
+        whole[name] = time.perf_counter() - t0  # the whole call: set-up and records too
         runs[name] = r
     raw_after = raw_call_cost(c)
     chain = chain_timing(c, args.duration)
     bed = bed_timing(c)
+    first = first_calls(args.duration)
+    where = host.describe()
+    crushing = {"warm_whole": whole["robust/crushing"] / whole["robust/disturbed"],
+                "first_whole": first["crushing"] / first["disturbed"],
+                "first_call_s": first, "bound": CRUSHING_WHOLE}
+    crushing["met"] = max(crushing["warm_whole"], crushing["first_whole"]) <= CRUSHING_WHOLE
     raw = 0.5 * (raw_before + raw_after)
     cost = {k: r.meta["wall_time"] / raw for k, r in runs.items()}
     py = None
@@ -197,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
         "# Simulation benchmark", "",
         f"Written by `python validation/benchmark_simulation.py`: {args.duration:g} s runs with "
         f"the defaults ({r.meta['integrator']}, dt = {r.meta['dt']:g} s, tolerance "
-        f"{DEFAULT_TOLERANCE:g}), one after the other in one process on this machine, priced in "
+        f"{DEFAULT_TOLERANCE:g}), one after the other in one process "
+        f"{host.sentence(where)}, priced in "
         f"raw `pin.constraintDynamics` calls measured in the same process: "
         f"{raw * 1e6:.1f} µs a call (before {raw_before * 1e6:.1f}, after "
         f"{raw_after * 1e6:.1f}).", "",
@@ -217,6 +252,11 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"- {ch['case']}: {what}: " + ("met" if ch["met"] else
                      f"NOT met ({ch['value'] / ch['bound']:.2f}× the target)"))
     lines += [
+        f"- robust/crushing, the whole `simulate` call (set-up and the closed-side record "
+        f"included) ÷ robust/disturbed's: {crushing['warm_whole']:.2f}× warm, "
+        f"{crushing['first_whole']:.2f}× as the first run of a fresh process "
+        f"({first['crushing']:.2f} s against {first['disturbed']:.2f} s; target <= "
+        f"{CRUSHING_WHOLE:g}× both): " + ("met" if crushing["met"] else "NOT met"),
         f"- aim for robust/disturbed: <= {AIM:,} raw calls: "
         f"{'met' if cost['robust/disturbed'] <= AIM else 'not met'}", "",
         f"robust/disturbed in detail: {steps} steps ({r.meta['rejected_steps']} rejected; from "
@@ -295,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
         "max_loop_drift": r.max_loop_drift, "python_path_raw_calls": py,
         "cases": {k: {"wall_time": v.meta["wall_time"], "raw_calls": cost[k],
                       "plant_evaluations": v.meta["plant_evaluations"]} for k, v in runs.items()},
-        "targets": checks, "chain_step": chain, "chain_targets": step_checks, "bed": bed})
+        "targets": checks, "chain_step": chain, "chain_targets": step_checks, "bed": bed,
+        "crushing_whole_call": crushing, "host": where})
     return 0
 
 

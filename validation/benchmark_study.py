@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from crusher_pin import io, study
+from crusher_pin.reports import host
 
 RESULTS = Path(__file__).with_name("results")
 SPEEDUP, OVERHEAD = 1.7, 0.05
@@ -104,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="interleaved repetitions (this host's speed drifts by ±20 %%)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
-    rounds = []
+    rounds, where = [], host.describe()
     for k in range(args.rounds):
         one, two, bare = measure(1, args.samples), measure(2, args.samples), ceiling(args.samples)
         b = two["breakdown"]
@@ -136,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     two = rounds[-1]["two"]
     lines = [
         "# Study engine benchmark", "",
-        f"Written by `python validation/benchmark_study.py` on this machine: a plant Monte "
+        f"Written by `python validation/benchmark_study.py` {host.sentence(where)}: a plant Monte "
         f"Carlo of {args.samples} machines × 2 controllers = {two['runs']} runs of 2 s (every run "
         "builds its own plant), on a Dask LocalCluster of one and of two worker processes (one "
         "thread each), and the same runs as plain processes without Dask, in "
@@ -175,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         "of_plain_processes": med["of_bare"], "plain_speedup": _median(bare_speed),
         "plain_speedup_range": [min(bare_speed), max(bare_speed)], "runs": two["runs"],
         "run_s": two["run_s"], "simulated_s_per_wall_s": two["simulated_s_per_wall_s"],
-        "passed": ok})
+        "passed": ok, "host": where})
     print(text)
     return 0 if ok else 1
 

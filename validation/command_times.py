@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from crusher_pin import io
+from crusher_pin.reports import host
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -86,15 +87,16 @@ def main(argv: list[str] | None = None) -> int:
     skip = ({"tests"} if args.skip_tests else set()) | ({"install"} if args.skip_install else set())
     names = [n for n in COMMANDS if n not in skip]
     times = measure(names)
-    report = {"cores": os.cpu_count(), "machine": platform.machine(),
+    where = host.describe()
+    report = {"cores": os.cpu_count(), "machine": platform.machine(), "cpu": where["cpu"],
               "python": platform.python_version(), "load": "one process spinning on a core",
               "seconds": times,
               "adrc_over_robust": {s: round(times["adrc_encoders_20s"][s]
                                             / times["robust_20s"][s], 1)
                                    for s in ("idle", "loaded")}}
     md = ["# How long the README's commands take", "",
-          f"Written by `python validation/command_times.py` on {report['cores']} cores "
-          f"({report['machine']}, Python {report['python']}); loaded = {report['load']}.", "",
+          f"Written by `python validation/command_times.py` {host.sentence(where)}; loaded = "
+          f"{report['load']}.", "",
           "| command | idle [s] | loaded [s] |", "|---|---|---|"]
     md += [f"| {n} | {t['idle']:g} | {t['loaded']:g} |" for n, t in times.items()]
     io.write_text(RESULTS / "command_times.json", json.dumps(report, indent=2) + "\n")
