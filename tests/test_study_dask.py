@@ -268,3 +268,36 @@ def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
     assert again.returncode == 0, again.stderr
     assert f"({16 - kept} computed, {kept} reused, 0 failed)" in again.stdout
     assert pd.read_parquet(out / "runs.parquet")["run_id"].is_unique
+
+
+def test_a_local_cluster_closes_without_a_word_from_distributed(capfd):
+    """What distributed logs while the study's client and cluster close (on a loaded machine: a
+    heartbeat that finds the scheduler gone, a refused connection, with a traceback) is not
+    printed, and its log level is back afterwards; a local worker's own log is quiet."""
+    import logging
+
+    from crusher_pin.study import engine
+
+    log = logging.getLogger("distributed")
+    before = log.level
+
+    class Noisy:
+        def close(self):
+            logging.getLogger("distributed.worker").error(
+                "Failed to communicate with scheduler during heartbeat.\nTraceback ...")
+
+    engine._close([Noisy()], interrupted=False)
+    assert "heartbeat" not in capfd.readouterr().err
+    assert log.level == before
+    import signal
+
+    sigint = signal.getsignal(signal.SIGINT)  # the plugin ignores Ctrl-C in a worker
+    try:
+        engine._WarmUp(local=True).setup(None)
+        assert log.level == logging.CRITICAL  # in a worker process of our own cluster
+        log.setLevel(before)
+        engine._WarmUp(local=False).setup(None)  # a user's cluster: its workers' logs are theirs
+        assert log.level == before
+    finally:
+        log.setLevel(before)
+        signal.signal(signal.SIGINT, sigint)
