@@ -9,8 +9,10 @@ The count of cases per entry point is ``CRUSHER_PIN_FUZZ_EXAMPLES`` (CI: the def
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import io as _io
+import json
 import os
 from pathlib import Path
 
@@ -45,6 +47,26 @@ ANY = st.one_of(st.none(), st.booleans(), NUMBER, st.text(max_size=6),
                 st.lists(NUMBER, max_size=8),
                 st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
 SETTINGS = [f for f in SimulationConfig.__dataclass_fields__ if f != "backend"]
+#: (test, outcome) -> cases, written to CRUSHER_PIN_FUZZ_REPORT (a JSON file) when it is set
+OUTCOMES: collections.Counter = collections.Counter()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report():
+    yield
+    path = os.environ.get("CRUSHER_PIN_FUZZ_REPORT")
+    if path:
+        table: dict = {}
+        for (test, outcome), n in sorted(OUTCOMES.items()):
+            table.setdefault(test, {})[outcome] = n
+        Path(path).write_text(json.dumps({"examples_per_test": N, "outcomes": table},
+                                         indent=2) + "\n")
+
+
+def _note(outcome: str) -> None:
+    event(outcome)
+    test = os.environ.get("PYTEST_CURRENT_TEST", "?").split("::")[-1].split(" ")[0]
+    OUTCOMES[(test, outcome)] += 1
 
 
 def refused_or_ran(call, *names: str):
@@ -52,10 +74,10 @@ def refused_or_ran(call, *names: str):
     ``names`` (when given). Anything else propagates and fails the property."""
     try:
         out = call()
-        event("ran")
+        _note("ran")
         return out
     except cp.CrusherError as exc:
-        event(f"refused: {type(exc).__name__}")
+        _note(f"refused: {type(exc).__name__}")
         text = str(exc)
         assert text.strip() and "\n" not in text.strip(), repr(text)
         assert "Traceback" not in text
@@ -86,7 +108,7 @@ SPEC_VALUES = {
     "kind": st.sampled_from(["grid", "monte_carlo", "sobol", "list", "grdi"]),
     "controllers": st.sampled_from([["robust"], ["ctc", "adrc"], [], ["pkg.mod:Law"], "robust"]),
     "scenario": st.sampled_from(["disturbed", "crushing", "nominal", "windy"]),
-    "duration": st.sampled_from([0.5, 1.0, 3.0, -1.0, 0.0]),
+    "duration": st.sampled_from([1.5, 2.0, 3.0, 0.5, -1.0, 0.0]),
     "samples": st.sampled_from([2, 4, 8, 0, -3, 7]),
     "seed": st.sampled_from([0, 1, -1, 2**70]),
     "control_rate": st.sampled_from([2000.0, 1e4, 0.0, 1e9]),
@@ -113,7 +135,7 @@ VARY_VALUES = {
        st.fixed_dictionaries({}, optional={k: st.one_of(v, v, v, ANY)
                                            for k, v in VARY_VALUES.items()}))
 def test_a_study_spec_takes_any_dict(study, vary):
-    raw = {"study": {"kind": "grid", "controllers": ["robust"], "duration": 1.0, **study},
+    raw = {"study": {"kind": "grid", "controllers": ["robust"], "duration": 2.0, **study},
            "vary": vary or {"disturbance_amplitude": [1.0, 2.0]}}
     refused_or_ran(lambda: load_spec(raw).runs())
 
@@ -258,7 +280,7 @@ def test_a_config_file_may_hold_anything(tmp_path_factory, content):
 
 
 SPEC_TEXT = ('[study]\nkind = "grid"\ncontrollers = ["robust", "ctc"]\nscenario = "disturbed"\n'
-             'duration = 1.0\n"plant.hinge_error" = 0.0005\n[vary]\n'
+             'duration = 2.0\n"plant.hinge_error" = 0.0005\n[vary]\n'
              'disturbance_amplitude = [0.5, 1.0]\n')
 
 
@@ -383,7 +405,7 @@ def test_the_command_line_never_tracebacks_nor_leaves_an_empty_folder(tmp_path_f
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(_io.StringIO()):
         code = main(argv)
     text = err.getvalue()
-    event(f"{argv[0]} exit {code}")
+    _note(f"{argv[0]} exit {code}")
     assert "Traceback" not in text, (argv, text)
     assert code in (0, 1, 2), (argv, code)
     if code == 2:

@@ -12,6 +12,7 @@ import json
 import math
 from pathlib import Path
 
+from crusher_pin.reports import host
 from crusher_pin.sim.config import PAPER_MATERIAL_SCALE
 from crusher_pin.sim.result import CONVERGENCE_TOLERANCE, ENGINE_AGREEMENT
 
@@ -92,8 +93,9 @@ def render(results: Path = RESULTS) -> str:
         f"forces, ideal sensing) against RK4 at 0.1 ms: "
         f"{sum(r['passed'] for r in sampled)}/{len(sampled)} cases pass.",
         f"- **Speed** (`python validation/benchmark_simulation.py`, {bench['duration']:g} s "
-        f"runs in one process, priced in raw `pin.constraintDynamics` calls of "
-        f"{bench['raw_us']:.1f} µs): robust/disturbed {bench['raw_calls']:,.0f} "
+        f"runs in one process {host.sentence(bench['host'])}, priced in raw "
+        f"`pin.constraintDynamics` calls of {bench['raw_us']:.1f} µs, a price that moves "
+        f"with the CPU and its load, so compare ratios): robust/disturbed {bench['raw_calls']:,.0f} "
         f"({bench['wall_time']:.2f} s, {bench['real_time_factor']:.1f}× faster than real "
         f"time; steps from {1e6 * bench['h_min']:.3g} µs in the start-up transient to "
         f"{1e3 * bench['h_max']:.3g} ms, {1e3 * bench['mean_step']:.3g} ms on average; "
@@ -316,7 +318,8 @@ def _studies(results: Path) -> list[str]:
     bs = json.loads((results / "benchmark_study.json").read_text())
     met = "met" if bs["speedup"] >= 1.7 else "NOT met"
     out.append(
-        f"- **The study engine** (`python validation/benchmark_study.py`, {bs['runs']} runs of "
+        f"- **The study engine** (`python validation/benchmark_study.py` "
+        f"{host.sentence(bs['host'])}, {bs['runs']} runs of "
         f"2 s on a Dask LocalCluster, {len(bs['rounds'])} interleaved rounds, medians): two "
         f"workers give {bs['speedup']:.2f}× the runs per second of one "
         f"({bs['speedup_range'][0]:.2f}–{bs['speedup_range'][1]:.2f}; target 1.7×, {met}); two "
