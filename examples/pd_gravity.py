@@ -27,7 +27,9 @@ class PDGravity(cp.Controller):
         return M @ (self.kp * (X_d - X) + self.kd * (Xd_d - Xd)) + G, J
 
     def task_linearization(self, t, X, Xd, ref):
-        """Optional: ∂F/∂X = −M̂·Kp, ∂F/∂Ẋ = −M̂·Kd (else finite differences are taken)."""
-        F, J = self.task_force(t, X, Xd, ref)
-        M = self.model.mass_matrix(X)
-        return F, J, -M * self.kp, -M * self.kd
+        """Optional: ∂F/∂X = −M̂·Kp, ∂F/∂Ẋ = −M̂·Kd (the engine then treats the law
+        implicitly; without it, explicitly). The model's terms once, for F and its slope."""
+        X_d, Xd_d, _ = ref
+        M, _, G, J = self.model.terms(X, Xd)
+        return (M @ (self.kp * (X_d - X) + self.kd * (Xd_d - Xd)) + G, J, -M * self.kp,
+                -M * self.kd)

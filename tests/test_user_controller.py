@@ -56,17 +56,46 @@ def test_an_object_a_class_and_a_study_by_import_path_give_the_same_run(
         assert abs(row[f"rms_{d}"] - rms) <= 1e-12 * rms
 
 
+class _Stiff(cp.Controller):
+    """A boundary-layer law (the paper's robust term alone, gain 2e5 near s = 0) without
+    task_linearization: too stiff to run explicitly (it would chatter in the rates)."""
+
+    def task_force(self, t, X, Xd, ref):
+        M, _, G, J = self.model.terms(X, Xd, check=False)
+        s = (Xd - ref[1]) + 20.0 * (X - ref[0])
+        return M @ (ref[2] - 20.0 * (Xd - ref[1])) + G - 2000.0 * s / (np.linalg.norm(s)
+                                                                        + 0.01), J
+
+
 def test_a_law_without_derivatives_is_within_the_engine_criterion_of_one_with_them(
         pd_module, model, crusher):
+    """The compiled engine calls a user's law back: with task_linearization implicitly, without
+    it explicitly (no finite differences); both within the engine's criterion, and of the
+    Python reference path's (implicit, finite differences)."""
     class NoDerivatives(pd_module.PDGravity):
-        task_linearization = cp.Controller.task_linearization  # the finite-difference default
+        task_linearization = cp.Controller.task_linearization
 
-    with pytest.warns(UserWarning, match="finite differences"):
-        fd = cp.simulate(controller=NoDerivatives(model), scenario="disturbed", duration=1.5,
-                         crusher=crusher)
+    explicit = cp.simulate(controller=NoDerivatives(model), scenario="disturbed", duration=1.5,
+                           crusher=crusher)
     exact = cp.simulate(controller=pd_module.PDGravity(model), scenario="disturbed",
                         duration=1.5, crusher=crusher)
-    assert fd.deviations(exact) == []
+    assert explicit.meta["law_called"] == "explicit" and exact.meta["law_called"] == "implicit"
+    assert explicit.deviations(exact) == []
+    with pytest.warns(UserWarning, match="finite differences"):  # the Python path
+        python = cp.simulate(controller=NoDerivatives(model), scenario="disturbed",
+                             duration=1.5, crusher=crusher, backend="numpy")
+    assert python.meta["law_called"] is None and explicit.deviations(python) == []
+
+
+def test_a_stiff_law_without_derivatives_runs_implicitly_and_converged(model, crusher):
+    """Measured stiff before the run, it is solved implicitly with finite differences (and
+    says so): the tolerance divided by ten moves nothing beyond the engine's criterion."""
+    with pytest.warns(UserWarning, match="finite differences"):
+        r = cp.simulate(controller=_Stiff(model), scenario="disturbed", duration=0.3,
+                        crusher=crusher)
+    ref = cp.simulate(controller=_Stiff(model), scenario="disturbed", duration=0.3,
+                      crusher=crusher, tolerance=1e-8)
+    assert r.meta["law_called"] == "implicit" and r.deviations(ref) == []
 
 
 def test_a_study_runs_a_law_by_import_path_with_its_keyword_arguments(pd_module, tmp_path):

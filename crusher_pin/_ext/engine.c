@@ -88,8 +88,30 @@ typedef struct {
     long steps, rejected;
     Held held;
     Digital digital;
+    /* a called law (a user's own, in Python): fn(t, derivative) reads X, Xd, ref from the
+     * shared buffers and writes tau (and dtau/dXd); explicit: it gives no derivative, so it
+     * acts in the explicit part (A held at 0: the scheme's explicit tableau) */
+    PyObject *lawfn;
+    Py_buffer lX, lXd, lref, ltau, ldtau;
+    int explicit_law;
     int ready; /* set by a successful __init__; every method checks it */
 } EngineObject;
+
+/* StageLawFn of a called law: the state into the shared buffers, fn(t, derivative), the
+ * forces (and their derivative) out; -2 when fn raised */
+static int call_law(void *ctx, double t, const double *X, const double *Xd, const double *ref,
+                    double *tau, double *dtau) {
+    EngineObject *e = ctx;
+    memcpy(e->lX.buf, X, 6 * sizeof(double));
+    memcpy(e->lXd.buf, Xd, 6 * sizeof(double));
+    memcpy(e->lref.buf, ref, 18 * sizeof(double));
+    PyObject *r = PyObject_CallFunction(e->lawfn, "dO", t, dtau ? Py_True : Py_False);
+    if (r == NULL) return -2;
+    Py_DECREF(r);
+    memcpy(tau, e->ltau.buf, 6 * sizeof(double));
+    if (dtau) memcpy(dtau, e->ldtau.buf, 36 * sizeof(double));
+    return 0;
+}
 
 /* 1, or 0 with an exception when the engine was never (successfully) initialised */
 static int ready(EngineObject *e) {
@@ -208,7 +230,7 @@ static void split(const double *A, const double *tau, const double *qd, const do
 static int first_stage(EngineObject *e, double t, const double *tau, const double *v,
                        const double *qd, const double *X, const double *Xd, const double *R) {
     double a[6], *A = e->Ab.buf;
-    if (plant(e, t, e->yb.buf, v, tau, X, Xd, R, a, A) < 0) return -1;
+    if (plant(e, t, e->yb.buf, v, tau, X, Xd, R, a, e->explicit_law ? NULL : A) < 0) return -1;
     split(A, tau, qd, a, e->feb.buf, e->fib.buf);
     memcpy(e->xdb.buf, Xd, 6 * sizeof(double));
     double ref[18];
@@ -224,8 +246,10 @@ static PyObject *Engine_start(EngineObject *e, PyObject *args) {
     if (!ready(e) || !PyArg_ParseTuple(args, "d", &t)) return NULL;
     if (!finite_args("start", 1, &t, (int[]){0})) return NULL;
     stage_precession(e->traj.buf, t, ref);
-    if (stage_evaluate(&e->stage, ref, e->yb.buf, tau, v, qd, X, Xd, R) < 0)
-        return PyBool_FromLong(0);
+    e->stage.t = t;
+    int rc = stage_evaluate(&e->stage, ref, e->yb.buf, tau, v, qd, X, Xd, R);
+    if (rc == -2) return NULL;
+    if (rc < 0) return PyBool_FromLong(0);
     if (first_stage(e, t, tau, v, qd, X, Xd, R) < 0) return NULL;
     e->t = t;
     e->has_prev = 0;
@@ -253,8 +277,10 @@ static int try_step(EngineObject *e, double t, double h, double *yn, double *tau
         stage_precession(e->traj.buf, ti, ref);
         /* Newton's guess: the last rates solved for, moved as the reference moved since */
         for (int k = 0; k < 6; k++) Xd[k] = guess[k] + ref[6 + k] - e->guess_ref[k];
+        e->stage.t = ti;
         int it = stage_implicit(&e->stage, ref, r, h * e->AI[i * s + i], A, Xd, yn, tau, v, qd,
                                 X, R);
+        if (it == -2) return -1; /* the called law raised: the exception goes up */
         if (it < 0) {
             *err = INFINITY;
             return 0;
@@ -357,6 +383,7 @@ static int advance_one(EngineObject *e, double t_out, double *h, double tol, dou
     Stage kinematic = e->stage;
     double tau_unused[6], qd[NQ], R[9];
     kinematic.law = NULL;
+    kinematic.call = NULL;
     stage_evaluate(&kinematic, NULL, y, tau_unused, kin + 12, qd, kin, kin + 6, R);
     kin[36] = closure_drift(e->geometry.buf, y, y + 18, R);
     loads(e, t_out, kin, kin + 6, kin + 37, kin + 43);
@@ -470,6 +497,7 @@ static int held_open(EngineObject *e, const double *y) {
     Held *h = &e->held;
     double tau[6] = {0}, v[NV], X[6], Xd[6], zero[6] = {0};
     Stage kin = e->stage;
+    kin.call = NULL;
     kin.law = NULL;
     stage_evaluate(&kin, NULL, y, tau, v, h->qd, X, Xd, h->R);
     if (plant(e, h->t, y, v, zero, X, Xd, h->R, h->alpha, h->A) < 0) return -1;
@@ -717,6 +745,10 @@ static PyObject *Engine_digital_advance(EngineObject *e, PyObject *args) {
         /* a sample at te: the exact state, the law, the delay line, the actuators */
         stage_readout(e->yb.buf, D->X, R, D->Xd);
         stage_precession(e->traj.buf, te, ref);
+        if (e->stage.law == NULL) { /* a called law samples in Python, not here */
+            status = CHAIN_E_ARGUMENT;
+            break;
+        }
         if (law_linearize(&e->stage.model, e->stage.law, D->X, D->Xd, ref, tau, NULL, NULL) < 0) {
             status = CHAIN_E_SINGULAR;
             break;
@@ -807,9 +839,11 @@ static PyObject *Engine_digital_state(EngineObject *e, PyObject *noargs) {
 
 static void Engine_dealloc(EngineObject *e) {
     Py_buffer *bufs[] = {&e->geometry, &e->model, &e->law, &e->traj, &e->bed, &e->qb, &e->vb,
-                         &e->taub, &e->yb, &e->feb, &e->fib, &e->Ab, &e->xdb, &e->tub};
+                         &e->taub, &e->yb, &e->feb, &e->fib, &e->Ab, &e->xdb, &e->tub,
+                         &e->lX, &e->lXd, &e->lref, &e->ltau, &e->ldtau};
     for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; i++)
         if (bufs[i]->obj) PyBuffer_Release(bufs[i]);
+    Py_XDECREF(e->lawfn);
     Py_XDECREF(e->cd);
     Py_XDECREF(e->cd_args);
     Py_XDECREF(e->solve);
@@ -839,11 +873,33 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
         || !get(par, &e->model, LAGRANGE_NPARAM, "params", 0)
         || !get(trj, &e->traj, STAGE_NTRAJ, "precession", 0))
         return -1;
-    if (!get_f64(law, &e->law, 0, "law") || !law_ok(e->law.buf, e->law.len / 8)) return -1;
-    memcpy(e->lawc, e->law.buf, e->law.len); /* a copy: the caller's array may change */
     e->stage.geometry = e->geometry.buf;
     lagrange_unpack(e->model.buf, &e->stage.model);
-    e->stage.law = e->lawc;
+    if (PyTuple_Check(law)) { /* (fn, X, Xd, ref, tau, dtau, implicit): a called law */
+        int implicit;
+        PyObject *fn, *bx, *bxd, *bref, *btau, *bdtau;
+        if (!PyArg_ParseTuple(law, "OOOOOOp", &fn, &bx, &bxd, &bref, &btau, &bdtau, &implicit))
+            return -1;
+        if (!PyCallable_Check(fn)) {
+            PyErr_SetString(PyExc_ValueError, "Engine: a called law needs a callable fn");
+            return -1;
+        }
+        if (!get(bx, &e->lX, 6, "law X", 1) || !get(bxd, &e->lXd, 6, "law Xd", 1)
+            || !get(bref, &e->lref, 18, "law ref", 1) || !get(btau, &e->ltau, 6, "law tau", 1)
+            || !get(bdtau, &e->ldtau, 36, "law dtau", 1))
+            return -1;
+        Py_INCREF(fn);
+        e->lawfn = fn;
+        e->stage.law = NULL;
+        e->stage.call = call_law;
+        e->stage.ctx = e;
+        e->stage.implicit = implicit;
+        e->explicit_law = !implicit;
+    } else {
+        if (!get_f64(law, &e->law, 0, "law") || !law_ok(e->law.buf, e->law.len / 8)) return -1;
+        memcpy(e->lawc, e->law.buf, e->law.len); /* a copy: the caller's array may change */
+        e->stage.law = e->lawc;
+    }
     /* the tableau */
     if (!PyTuple_Check(tab) || PyTuple_GET_SIZE(tab) != 4) {
         PyErr_SetString(PyExc_ValueError, "Engine: tableau must be (AE, AI, c, eb)");

@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.laws.base import guarded
+from ..control.laws.called import EXPLICIT_LIMIT, CalledLaw, can_call
 from ..errors import ConvergenceError
 from ..machine.dynamics import disturbance_wrench
 from .integrators import StageFailure
@@ -122,13 +123,20 @@ class ClosedLoop:
         self.implicit_solves = 0
         law = controller.law_vector() if getattr(controller, "compiled", False) else None
         self._kernel = None
+        self._called = None  # a law from outside, called back by the compiled engine
+        #: how an engine made on this loop calls the law back ("implicit": with its
+        #: task_linearization; "explicit": without), None while none does
+        self.law_called: str | None = None
         self._compiled_reference = False
-        if (backend != "numpy" and law is not None and self.plant.standard_layout
-                and self.plant.backend == "c"):
-            traj = getattr(reference, "compiled_parameters", None)
+        compiled = backend != "numpy" and self.plant.standard_layout and self.plant.backend == "c"
+        traj = getattr(reference, "compiled_parameters", None)
+        if compiled and law is not None:
             self._compiled_reference = traj is not None
             self._kernel = _compiled.Kernel(crusher.closure_geometry,
                                             controller.model.compiled_parameters, law, traj)
+        elif compiled and traj is not None and can_call(controller):
+            self._compiled_reference = True
+            self._called = CalledLaw(controller)
         self.backend = "c" if self._kernel is not None else "numpy"
         self._Xd = np.zeros(6)  # last solved Ẋ: Newton's first guess (see _first_guess)
         self._Xd_ref = np.zeros(6)  # the reference's Ẋ at the time _Xd was solved
@@ -338,17 +346,19 @@ class ClosedLoop:
             return out
         return y
 
-    def stiffness(self, crusher, t: float = 0.0) -> float:
+    def stiffness(self, crusher, t: float = 0.0, rate_derivative=None) -> float:
         """The largest rate |λ| [1/s] of the feedback's closed-loop modes while tracking: the
         spectral radius of B·∂τ/∂Ẋ at the reference state of time t (where ‖s‖ = 0 and a
-        boundary-layer law is at its stiffest)."""
+        boundary-layer law is at its stiffest); ``rate_derivative(t, X, Ẋ, ref) -> ∂τ/∂Ẋ``
+        (default: the controller's linearize)."""
         X_d, Xd_d, _ = self.reference(t)
         y = self.state(crusher, X_d, Xd_d)
         self.start(t, y)
         X, Xd = self.task_state(y)
         R, theta, EiR = self._pose(y[:self.nq])
         B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
-        _, _, dtau = self._linearize(t, X, Xd, self.reference(t))
+        dtau = (self._linearize(t, X, Xd, self.reference(t))[2] if rate_derivative is None
+                else rate_derivative(t, X, Xd, self.reference(t)))
         self._stage = None
         return float(np.abs(np.linalg.eigvals(B @ dtau)).max())
 
@@ -359,6 +369,10 @@ class ClosedLoop:
         forces)."""
         if self.held is not None or not getattr(scheme, "adaptive", False) or not self.fuse:
             return None
+        if self._called is not None and not self._called.implicit:  # is the law stiff?
+            lam = self.stiffness(self.plant.c, t, self._called.rate_derivative)
+            if lam * scheme.max_step > EXPLICIT_LIMIT:
+                self._called.implicit = True  # with the base class's finite differences
         state = tuple(np.zeros(n) for n in (y.size, y.size, y.size, 36, 6, 6))
         engine = self.compiled_engine(scheme.tab, scheme._eb, state)
         return None if engine is None else FusedSteps(self, scheme, t, y, engine, state)
@@ -368,7 +382,8 @@ class ClosedLoop:
         f_E, f_I, A, Ẋ guess, τ), or None where it does not apply: no compiled kernel or
         trajectory, or a load it does not know (the paper's disturbance and the material
         bed are known)."""
-        if self._kernel is None or not self._compiled_reference or not self.fuse:
+        if (self._kernel is None and self._called is None) or not self._compiled_reference \
+                or not self.fuse:
             return None
         dist, bed, ramp = None, None, 0.0
         if self.load is not None:
@@ -381,8 +396,11 @@ class ClosedLoop:
         args = (pl.model, pl.data, q, v, tau, pl.cms, pl.cds, pl.prox)
         eb = np.zeros(len(tab.c))
         eb[:-1] = error_weights[:-1]
+        law = ctrl.law_vector() if self._called is None else self._called.engine_argument()
+        if self._called is not None and self.held is None:
+            self.law_called = "implicit" if self._called.implicit else "explicit"
         return _compiled.Engine(
-            pl.c.closure_geometry, ctrl.model.compiled_parameters, ctrl.law_vector(),
+            pl.c.closure_geometry, ctrl.model.compiled_parameters, law,
             self.reference.compiled_parameters,
             (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
              np.ascontiguousarray(tab.c, dtype=float), eb), tab.order,

@@ -497,7 +497,9 @@ def _run(c, cfg: SimulationConfig, traj, ctrl, progress: bool,
     meta = dataclasses.asdict(cfg)
     meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit,
                 law_name=getattr(ctrl, "name", type(ctrl).__name__),
-                law_class=law_path(type(ctrl)))
+                law_class=law_path(type(ctrl)),
+                # a law from outside called back by the compiled engine, and how
+                law_called=system.law_called)
     meta.update(wall_time=wall, plant_evaluations=system.plant.evaluations,
                 newton_iterations=system.newton_iterations, implicit_solves=system.implicit_solves,
                 held_steps=None if held is None else held.steps,
