@@ -49,6 +49,7 @@ class CalledLaw:
         self.tau, self.dtau = np.zeros(6), np.zeros(36)
 
     def __call__(self, t: float, derivative: bool) -> None:
+        """The engine's call at a stage of time t [s] (the buffers hold its state)."""
         ref = self.ref.copy()
         r = (ref[:6], ref[6:12], ref[12:])  # the law may keep what it is given: copies
         if derivative:
