@@ -192,3 +192,25 @@ def test_a_benchmark_names_the_machine_it_ran_on():
     h = host.describe()
     assert h["cores"] >= 1 and h["vector"] in ("avx512", "avx2", "baseline") and h["cpu"]
     assert host.sentence(h).startswith(f"on a {h['cores']}-core {h['cpu']} (")
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda c: c.leg_lengths([0, 0, 1e154, 0, 0, 0]), r"X = \[.*\] is beyond any value"),
+    (lambda c: c.forward_dynamics(c.params.home_pose, np.zeros(6), np.full(6, 1e300)),
+     "tau = .* is beyond any value"),
+    (lambda c: cp.LagrangeModel(c.params).forward_dynamics(c.params.home_pose, np.zeros(6),
+                                                          np.full(6, 1e300)),
+     "tau = .* is beyond any value"),
+    (lambda c: cp.LagrangeModel(c.params).forward_dynamics(c.params.home_pose, [0.0], [0.0]),
+     r"Xd must have shape \(6,\)"),
+    (lambda c: cp.PrecessionTrajectory(d=1e154), "trajectory d = 1e.154 is beyond any motion"),
+    (lambda c: cp.PrecessionTrajectory()(1e300), "within ±1e.09 s"),
+    (lambda c: ExtendedStateObserver(1e-252, 1.0, n=1), r"observer rate = .* must be finite and in"),
+    (lambda c: ExtendedStateObserver(1e161, 1.0, n=1), r"observer rate = .* must be finite and in"),
+    (lambda c: SimulationConfig(duration=9e305), "more steps than a number holds"),
+])
+def test_a_finite_value_beyond_the_machine_is_refused_before_it_overflows(crusher, call, match):
+    """Finite but absurd magnitudes (what overflowed to inf or NaN inside, found by the
+    property test at 10,000 cases) are refused at the entry, naming the value and the bound."""
+    with pytest.raises(cp.CrusherError, match=match):
+        call(crusher)

@@ -89,6 +89,10 @@ class PrecessionTrajectory:
                 raise ConfigurationError(f"trajectory {name} = {value!r:.60} must be a number")
             if not math.isfinite(value):
                 raise ConfigurationError(f"trajectory {name} = {value!r} must be finite")
+            if abs(value) > kinematics.MAX_MAGNITUDE:
+                raise ConfigurationError(f"trajectory {name} = {value!r} is beyond any motion "
+                                         f"of this machine (at most {kinematics.MAX_MAGNITUDE:g} "
+                                         f"in SI units)")
         if d <= 0:
             raise ConfigurationError(f"trajectory d = {d!r} m must be > 0")
         if not 0 <= theta < np.pi / 2:
@@ -153,16 +157,18 @@ class PrecessionTrajectory:
         """(X_d, Ẋ_d, Ẍ_d) at time(s) t [s]: shape (6,) for a scalar, (N, 6) for an array;
         :class:`InvalidInputError` for a time that is not a finite number."""
         if isinstance(t, float):
-            if not math.isfinite(t):
-                raise InvalidInputError(f"reference time t = {t!r} s must be finite")
+            if not (math.isfinite(t) and abs(t) <= kinematics.MAX_MAGNITUDE):
+                raise InvalidInputError(f"reference time t = {t!r} s must be finite and within "
+                                        f"±{kinematics.MAX_MAGNITUDE:g} s")
             if _compiled is None:
                 return self._blend(t, *self._at(t))
             ref = np.empty(18)
             _compiled.precession(self.compiled_parameters, t, ref)
             return ref[:6], ref[6:12], ref[12:]
         t = kinematics.float_array(t, "reference time t", "a time or times [s]")
-        if not np.isfinite(t).all():
-            raise InvalidInputError(f"reference time t = {t.tolist()!r:.80} s must be finite")
+        if not (np.isfinite(t).all() and np.all(np.abs(t) <= kinematics.MAX_MAGNITUDE)):
+            raise InvalidInputError(f"reference time t = {t.tolist()!r:.80} s must be finite "
+                                    f"and within ±{kinematics.MAX_MAGNITUDE:g} s")
         return self._blend(t, *self.gyration(t))
 
     def _blend(self, t, X, Xd, Xdd):

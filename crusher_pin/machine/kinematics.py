@@ -65,13 +65,22 @@ def float_array(x: object, name: str, what: str = "numbers") -> np.ndarray:
         raise InvalidInputError(f"{name} must be {what}, got {x!r:.80}") from None
 
 
+#: the largest magnitude an input of the machine may have in SI units (m, rad, m/s, N, ...):
+#: far beyond any value of a 1 m machine, and small enough that its square cannot overflow
+MAX_MAGNITUDE = 1e9
+
+
 def as_vector(x: object, n: int, name: str) -> np.ndarray:
-    """``x`` as a finite float array of shape (n,), else :class:`InvalidInputError`."""
+    """``x`` as a finite float array of shape (n,) within ±:data:`MAX_MAGNITUDE`, else
+    :class:`InvalidInputError`."""
     arr = float_array(x, name, f"{n} numbers")
     if arr.shape != (n,):
         raise InvalidInputError(f"{name} must have shape ({n},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{name} must be finite, got {arr.tolist()}")
+    if np.abs(arr).max() > MAX_MAGNITUDE:
+        raise InvalidInputError(f"{name} = {arr.tolist()} is beyond any value of this machine "
+                                f"(|{name}_i| <= {MAX_MAGNITUDE:g} in SI units)")
     return arr
 
 

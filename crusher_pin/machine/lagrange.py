@@ -237,9 +237,17 @@ class LagrangeModel:
             raise InvalidInputError(f"X must have shape (..., 6), got {X.shape}")
         if not np.all(np.isfinite(X)):
             raise InvalidInputError(f"X must be finite, got {X.tolist()}")
+        for name, arr in (("X", X),) + tuple(others):
+            arr = kinematics.float_array(arr, name)
+            if arr.size and np.all(np.isfinite(arr)) and np.abs(arr).max() > kinematics.MAX_MAGNITUDE:
+                raise InvalidInputError(f"{name} = {arr.tolist()!r:.120} is beyond any value of "
+                                        f"this machine (|{name}_i| <= "
+                                        f"{kinematics.MAX_MAGNITUDE:g} in SI units)")
         for name, a in others:
             a = kinematics.float_array(a, name)
             try:
+                if a.ndim == 0 or a.shape[-1] != 6:  # six components, as X's
+                    raise ValueError
                 np.broadcast_to(a, X.shape)
             except ValueError:
                 raise InvalidInputError(f"{name} must have shape {X.shape}, got {a.shape}") \

@@ -321,6 +321,9 @@ class SimulationConfig:
             raise ConfigurationError(f"dt = {self.dt:g} s is longer than the {MAX_STEP:g} s the "
                                      f"schemes are checked for (the explicit part's accuracy)")
         steps = self.duration / self.dt
+        if not math.isfinite(steps):
+            raise ConfigurationError(f"duration = {self.duration:g} s in steps of dt = "
+                                     f"{self.dt:g} s is more steps than a number holds")
         if abs(steps - round(steps)) > 1e-6 * steps:  # float32 inputs round to ~6e-8
             raise ConfigurationError(f"duration = {self.duration:g} s is not a whole number of "
                                      f"steps dt = {self.dt:g} s ({steps:.6g} steps)")

@@ -39,6 +39,10 @@ import numpy as np
 
 from ...errors import ConfigurationError
 
+#: [Hz] the sample rates an observer is designed for: beyond them its gains' T² and 1/T²
+#: leave the floating-point range (the runs' own limit is the config's 1e5 Hz)
+RATE_RANGE = (1e-3, 1e7)
+
 
 def transition(period: float) -> tuple[np.ndarray, np.ndarray]:
     """(Φ (3, 3), Γ (3,)) of the extended double integrator held over ``period`` [s]."""
@@ -130,8 +134,9 @@ class ExtendedStateObserver:
 
     def __init__(self, rate: float, omega_o: float, n: int = 6, harmonics=(),
                  omega: float | None = None) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ConfigurationError(f"observer rate = {rate!r} Hz must be finite and > 0")
+        if not (math.isfinite(rate) and RATE_RANGE[0] <= rate <= RATE_RANGE[1]):
+            raise ConfigurationError(f"observer rate = {rate!r} Hz must be finite and in "
+                                     f"[{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}] Hz")
         if not (math.isfinite(omega_o) and omega_o > 0):
             raise ConfigurationError(f"observer bandwidth omega_o = {omega_o!r} rad/s must be "
                                      f"finite and > 0")
