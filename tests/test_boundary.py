@@ -11,7 +11,7 @@ import textwrap
 
 import pytest
 
-from crusher_pin.sim.plant import _compiled
+from crusher_pin.sim.tree import _compiled
 
 pytestmark = pytest.mark.skipif(_compiled is None, reason="built without the C twins")
 
@@ -29,7 +29,7 @@ SCRIPT = textwrap.dedent(r'''
     _, ctc = reference_and_controller(resolve_config(None, controller="ctc"), c)
     geom, par = c.closure_geometry, robust.model.compiled_parameters
     law_r, law_c, tr = robust.law_vector(), ctc.law_vector(), traj.compiled_parameters
-    bed = MaterialLoad.for_trajectory(c.params.chamber, c.params.bed, traj)._packed
+    bed = MaterialLoad.for_trajectory(c.params.chamber, c.params.bed, traj).packed
     X, Xd, Xdd = traj(0.3)
     ref = np.concatenate([X, Xd, Xdd])
     y = np.concatenate([c.configuration(X), np.zeros(6)])

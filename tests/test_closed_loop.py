@@ -10,8 +10,8 @@ import crusher_pin as cp
 from crusher_pin import _compiled
 from crusher_pin.machine.rotations import euler_rate_matrix, rpy_matrix
 from crusher_pin.sim.closed_loop import ClosedLoop
-from crusher_pin.sim.plant import Plant
 from crusher_pin.sim.simulation import SimulationConfig, make_controller, plant_load
+from crusher_pin.sim.tree import TreeDynamics as Plant
 
 pytestmark = pytest.mark.skipif(_compiled is None, reason="the compiled twins are not built")
 

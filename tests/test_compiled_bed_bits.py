@@ -45,7 +45,7 @@ def case():
 @pytest.mark.skipif(material_module._compiled is None, reason="built without the C twin")
 def test_every_build_of_the_bed_gives_the_same_bits(case, tmp_path):
     bed, states = case
-    packed = np.ascontiguousarray(bed._packed, dtype=float)
+    packed = np.ascontiguousarray(bed.packed, dtype=float)
     packed.tofile(tmp_path / "bed.bin")
     np.ascontiguousarray(states, dtype=float).tofile(tmp_path / "states.bin")
     baseline = tmp_path / "bed_baseline.c"  # the same source without its AVX2 clone

@@ -249,8 +249,8 @@ def _settings_file(dc, t, readings, path: Path) -> None:
                0.0 if bed is None else bed.ramp, dc.lead, 0.0]
     arrays = {"scalars": scalars, "law_vector": law, "model": dc.model.compiled_parameters,
               "trajectory": dc.reference.compiled_parameters, "offsets": dc.offsets,
-              "Phi": obs.Phi.ravel(), "Gamma": obs.Gamma, "L": obs.L, "fvec": obs._f,
-              "bed": [] if bed is None else bed._packed, "X0": dc.estimate,
+              "Phi": obs.Phi.ravel(), "Gamma": obs.Gamma, "L": obs.L, "fvec": obs.disturbance_weights,
+              "bed": [] if bed is None else bed.packed, "X0": dc.estimate,
               "Xd0": dc.rate_estimate, "times": t, "readings": np.ravel(readings)}
     path.write_text("\n".join(f"{k} {len(v)} " + " ".join(repr(float(x)) for x in v)
                               for k, v in arrays.items()) + "\n")

@@ -85,7 +85,7 @@ def test_the_compiled_bed_equals_the_numpy_one(params, trajectory, load, rng):
         X = trajectory(rng.uniform(0, 1))[0] + rng.normal(0, 2e-3, 6)
         Xd = rng.normal(0, 0.05, 6)
         Q = np.empty(6)
-        material_module._compiled.bed_load(load._packed, X, Xd, Q, pressure)
+        material_module._compiled.bed_load(load.packed, X, Xd, Q, pressure)
         f = ref.field(X, Xd)
         assert np.allclose(pressure, f["pressure"].ravel(), rtol=1e-12, atol=1e-9)
         scale = np.sum(f["pressure"] * params.chamber.areas)  # the load before cancelling

@@ -72,7 +72,7 @@ def open_loop(kappa: float, rate: float, delay: int, omega_c: float = OMEGA_C,
 
     T = 1.0 / rate
     eso = ExtendedStateObserver(rate, omega_o, n=1, harmonics=harmonics, omega=omega)
-    Phi, Gamma, L, fvec = eso.Phi, eso.Gamma, eso.L, eso._f
+    Phi, Gamma, L, fvec = eso.Phi, eso.Gamma, eso.L, eso.disturbance_weights
     nz = eso.size
     kp, kd = omega_c**2, 2.0 * omega_c
     q = delay + extra_delay + 1  # the commands c_k … c_{k−d−e}

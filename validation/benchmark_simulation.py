@@ -103,10 +103,10 @@ def bed_timing(c: cp.Crusher, n: int = 4000) -> dict:
     for _ in range(5):
         t0 = time.perf_counter()
         for k in range(n):
-            _compiled.bed_load(bed._packed, X[k % 64], Xd[k % 64], Q, None)
+            _compiled.bed_load(bed.packed, X[k % 64], Xd[k % 64], Q, None)
         rounds.append((time.perf_counter() - t0) / n)
     call = float(np.median(rounds))
-    elements = int(bed._packed[0])
+    elements = int(bed.packed[0])
     return {"call_s": call, "elements": elements, "per_element_s": call / elements,
             "target_s": BED_CALL, "met": call <= BED_CALL}
 

@@ -181,7 +181,7 @@ def closed_loop(c: cp.Crusher, duration: float, progress: bool) -> tuple[dict, d
 
 def speed(c: cp.Crusher, duration: float, progress: bool) -> dict:
     """Check 5: one step against one plant evaluation, and a 20 s robust run on each."""
-    from crusher_pin.sim.plant import Plant
+    from crusher_pin.sim.tree import TreeDynamics as Plant
 
     plant = MujocoPlant(c)
     X = c.params.home_pose + np.array([0.01, -0.01, 0.005, 0.02, -0.01, 0.01])

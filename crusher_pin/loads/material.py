@@ -101,21 +101,21 @@ class MaterialLoad:
                 f"it must lie above the concave's lower edge ({1e3 * lo:.1f} mm) and at most "
                 f"at its top ({1e3 * hi:.1f} mm)")
         self._bottom = lo
-        self._packed = self._pack() if backend != "numpy" and _compiled is not None else None
+        self.packed = self._pack() if backend != "numpy" and _compiled is not None else None
         self._Q = np.empty(6)
 
     def _pack(self) -> np.ndarray:
         """The bed as the compiled kernel's vector (see crusher_pin/_ext/bed.h)."""
         ch, bed = self.chamber, self.bed
         n = ch.rings * ch.sectors
-        head = [n, len(ch._segments), bed.k1, bed.k2, self._bottom, bed.fill_height,
+        head = [n, len(ch.segments), bed.k1, bed.k2, self._bottom, bed.fill_height,
                 2.0 / bed.fill_transition, bed.closing_speed, self.scale,
                 float(self.refill), ch.sectors]
         return np.concatenate([head, ch.ring_radius, ch.zeta, ch.ring_normal[:, 0],
                                ch.ring_normal[:, 1], ch.areas[:, 0], self.open_setting,
                                np.cos(ch.phi), np.sin(ch.phi), np.cos(2 * ch.phi),
                                np.sin(2 * ch.phi),
-                               np.ravel(ch._segments)]).astype(float)
+                               np.ravel(ch.segments)]).astype(float)
 
     @classmethod
     def for_trajectory(cls, chamber: Chamber, bed: Bed, trajectory, scale: float = 1.0,
@@ -151,7 +151,7 @@ class MaterialLoad:
         ch, bed = self.chamber, self.bed
         X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
         p, n, _ = ch.surface(X)
-        g, z_hit, _ = ch._ray(p, n)
+        g, z_hit, _ = ch.ray(p, n)
         w = euler_rate_matrix(X[3:]) @ Xd[3:]
         vel = Xd[:3] + np.cross(w, p - X[:3])
         rate = -np.sum(vel * n, axis=-1)  # the surface's approach to the concave along n
@@ -174,9 +174,9 @@ class MaterialLoad:
     def pressures(self, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
         """(rings, sectors) pressure [Pa] at (X, Ẋ) before the feed ramp (the compiled twin
         when built)."""
-        if self._packed is not None:
+        if self.packed is not None:
             out, Q = np.empty(self.chamber.rings * self.chamber.sectors), np.empty(6)
-            _compiled.bed_load(self._packed, np.ascontiguousarray(X, dtype=float),
+            _compiled.bed_load(self.packed, np.ascontiguousarray(X, dtype=float),
                                np.ascontiguousarray(Xd, dtype=float), Q, out)
             return out.reshape(self.chamber.rings, self.chamber.sectors)
         return self.field(X, Xd)["pressure"]
@@ -190,9 +190,9 @@ class MaterialLoad:
 
     def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
         """The generalized force on X at time t: feed(t)·(f, E(Θ)ᵀ·m) [N, N·m]."""
-        if self._packed is not None:
+        if self.packed is not None:
             Q = np.empty(6)
-            _compiled.bed_load(self._packed, np.ascontiguousarray(X, dtype=float),
+            _compiled.bed_load(self.packed, np.ascontiguousarray(X, dtype=float),
                                np.ascontiguousarray(Xd, dtype=float), Q, None)
         else:
             F, M = self.wrench(X, Xd)

@@ -106,7 +106,7 @@ class Chamber:
         self.areas = (r * dz / k)[:, None] * (2 * np.pi / sectors) * np.ones(sectors)
         c = self.concave  # its pieces as cones ρ = a + b·z over [z0, z1]
         b = np.diff(c[:, 1]) / np.diff(c[:, 0])
-        self._segments = [(c[i, 1] - b[i] * c[i, 0], b[i], c[i, 0], c[i + 1, 0])
+        self.segments = [(c[i, 1] - b[i] * c[i, 0], b[i], c[i, 0], c[i + 1, 0])
                           for i in range(len(c) - 1)]
 
     # -- geometry at a pose ----------------------------------------------------------------
@@ -122,16 +122,16 @@ class Chamber:
         concave liner, with the hit points' heights [m] and the concave's inward normals
         there: ((rings, sectors), (rings, sectors), (rings, sectors, 3))."""
         p, n, _ = self.surface(X)
-        return self._ray(p, n)
+        return self.ray(p, n)
 
-    def _ray(self, p: np.ndarray, n: np.ndarray):
+    def ray(self, p: np.ndarray, n: np.ndarray):
         """Distance t along n from p to the concave surface ρ = r_c(z): each piece of the
         profile is a cone ρ = a + b·z, whose intersection with the ray is the positive root
         of a quadratic; the piece whose heights hold the hit (the end pieces extended) wins."""
         px, py, pz = p[..., 0], p[..., 1], p[..., 2]
         nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
         t = np.full(pz.shape, np.nan)
-        seg = self._segments
+        seg = self.segments
         for k, (a, b, z0, z1) in enumerate(seg):
             e = a + b * pz
             A = nx * nx + ny * ny - b * b * nz * nz
@@ -169,15 +169,15 @@ class Chamber:
         nrm = np.stack([k * c, k * s, np.full(phi.shape, -slope * k)], axis=-1)
         Rt = rpy_matrix(X[:, 3:]).transpose(0, 2, 1)  # p_k = R·pts_k: (K, 3) @ Rᵀ per pose
         p = np.matmul(pts, Rt) + X[:, None, :3]
-        return self._ray(p, np.matmul(nrm, Rt))[0]
+        return self.ray(p, np.matmul(nrm, Rt))[0]
 
     @property
     def compiled_parameters(self) -> np.ndarray:
         """The closed-side search for the compiled twin (crusher_pin/_ext/css.h)."""
         r, slope = radius(self.mantle, self.discharge)
-        seg = np.array(self._segments, dtype=float).ravel()
+        seg = np.array(self.segments, dtype=float).ravel()
         return np.concatenate([[CSS_AZIMUTHS, CSS_REFINEMENTS, float(r), float(slope),
-                                self.discharge, len(self._segments)], seg])
+                                self.discharge, len(self.segments)], seg])
 
     def closed_side(self, poses: np.ndarray, backend: str = "auto") -> np.ndarray:
         """(N,) the instantaneous closed-side setting [m] at each of ``poses`` (N, 6): the

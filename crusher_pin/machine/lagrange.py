@@ -113,7 +113,7 @@ class LagrangeModel:
         # gravity of the mantle CoM, and the constant part of each leg's (force g·e_z per point)
         self._gm = np.array([0.0, 0.0, self.g * self.mass])
         self._gl = np.array([0.0, 0.0, self.g * self.m2])
-        self._gn = self.g * (self.m1 * self.s1 - self.m2 * self.s2)
+        self.gravity_moment = self.g * (self.m1 * self.s1 - self.m2 * self.s2)
         #: the parameter vector of the compiled twin (crusher_pin/_ext/lagrange.h)
         self.compiled_parameters = np.concatenate([
             self.b.ravel(), self.points.ravel(),
@@ -161,7 +161,7 @@ class LagrangeModel:
         st.L = L
         # gravity: the generalized force of g·e_z on every point mass (G = ∂V/∂X)
         F = np.empty(B + (7, 3))
-        F[..., :6, :] = self._gl + self._gn * (self._eye[2] - st.u[..., 2:3] * st.u) / st.l
+        F[..., :6, :] = self._gl + self.gravity_moment * (self._eye[2] - st.u[..., 2:3] * st.u) / st.l
         F[..., 6, :] = self._gm
         st.G = self._wrench_to_X(st, F.sum(-2), _mv(st.S, F).sum(-2))
         st.J = np.empty(B + (6, 6))  # leg Jacobian rows [u_iᵀ, (R·a_i × u_i)ᵀ·E]

@@ -41,7 +41,7 @@ class Inertials:
     def of(cls, model: LagrangeModel) -> Inertials:
         """The numbers of a model."""
         return cls(model.mass, tuple(np.diag(model.inertia)), model.k1, model.m2,
-                   model.m2 * model.s2, model._gn, model.g)
+                   model.m2 * model.s2, model.gravity_moment, model.g)
 
     def minus(self, other: Inertials) -> Inertials:
         """self − other (same g), every difference exact in floating point (checked: the

@@ -1,7 +1,7 @@
 """The crusher under feedback, written as the split ODE the integrators advance.
 
 State y = (q, v_m): the tree configuration (nq,) and the mantle's twist (6,)
-(:mod:`crusher_pin.sim.plant`). With τ = κ(t, X, Ẋ) the controller's actuator
+(:mod:`crusher_pin.sim.tree`). With τ = κ(t, X, Ẋ) the controller's actuator
 forces and a = a_m(q, v, τ, w) the plant's mantle acceleration, which is
 affine in τ with the response A = ∂a_m/∂τ,
 
@@ -36,7 +36,7 @@ from ..control.laws.called import EXPLICIT_LIMIT, CalledLaw, can_call
 from ..errors import ConvergenceError
 from ..machine.dynamics import disturbance_wrench
 from .integrators import StageFailure
-from .plant import BAUMGARTE, Plant, quaternion_matrix, unit_quaternion
+from .tree import BAUMGARTE, TreeDynamics, quaternion_matrix, unit_quaternion
 
 try:  # the compiled stage kernel (crusher_pin/_ext/stage.c)
     from .. import _compiled
@@ -112,7 +112,8 @@ class ClosedLoop:
     def __init__(self, crusher, controller, reference: Reference, load: Load | None = None,
                  baumgarte: tuple[float, float] | None = BAUMGARTE, project: bool = True,
                  backend: str = "auto", fuse: bool = True) -> None:
-        self.plant = Plant(crusher, baumgarte, backend="numpy" if backend == "numpy" else None)
+        self.plant = TreeDynamics(crusher, baumgarte,
+                                  backend="numpy" if backend == "numpy" else None)
         self.controller, self.reference, self.load = controller, reference, load
         self.project, self.fuse = project, fuse
         self.nq = self.plant.nq
@@ -169,7 +170,7 @@ class ClosedLoop:
         self.held = None if tau is None else tau if callable(tau) else np.array(tau, dtype=float)
         self._stage = None
 
-    def _held_force(self, t: float) -> np.ndarray:
+    def held_force(self, t: float) -> np.ndarray:
         """The held forces at time t [N] (a fresh array)."""
         return self.held(t) if callable(self.held) else self.held.copy()
 
@@ -201,7 +202,7 @@ class ClosedLoop:
         if self._stage is not None and self._stage[0] is y and self._stage[1] == t:
             return self._stage[2]
         if self._kernel is not None:
-            tau = np.empty(6) if self.held is None else self._held_force(t)
+            tau = np.empty(6) if self.held is None else self.held_force(t)
             v, qd = np.empty(self.plant.nv), np.empty(self.nq)
             X, Xd, R = np.empty(6), np.empty(6), np.empty(9)
             if not self._kernel.evaluate(self._ref(t), y, tau, v, qd, X, Xd, R):
@@ -212,7 +213,7 @@ class ClosedLoop:
         mq = self.plant.mq
         X = np.array([q[mq], q[mq + 1], q[mq + 2], *theta])
         Xd = np.concatenate([R @ vm[:3], EiR @ vm[3:]])
-        tau = (self._held_force(t) if self.held is not None
+        tau = (self.held_force(t) if self.held is not None
                else guarded(self.controller, self.controller, t, X, Xd, self._reference(t)[0]))
         v = self.plant.tree_velocity(q, vm, R)
         return tau, v, self.plant.qdot(q, v, R), X, Xd, R
@@ -231,7 +232,7 @@ class ClosedLoop:
         return guarded(self.controller, self.controller, t, X, Xd, self._reference(t)[0])
 
     # -- the split right-hand side --------------------------------------------------------
-    def _acceleration(self, t, y, tau, v, X, Xd, R) -> np.ndarray:
+    def acceleration(self, t, y, tau, v, X, Xd, R) -> np.ndarray:
         """The plant's mantle acceleration a_m at y under τ and the load."""
         wrench = None
         if self.load is not None:
@@ -246,7 +247,7 @@ class ClosedLoop:
     def start(self, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(f_E, f_I) at a step's first stage; freezes A_n there."""
         tau, v, qd, X, Xd, R = self.evaluate(t, y)
-        am = self._acceleration(t, y, tau, v, X, Xd, R)
+        am = self.acceleration(t, y, tau, v, X, Xd, R)
         self.A = self.plant.response()
         fE, fI = np.empty(y.size), np.zeros(y.size)
         fI[self.nq:] = self.A @ tau
@@ -269,7 +270,7 @@ class ClosedLoop:
     def implicit(self, t: float, r: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
         """(y, f_I) with y = r + c·f_I(t, y): Newton on the six mantle rates."""
         if self._kernel is not None:
-            y, tau = np.empty(r.size), np.empty(6) if self.held is None else self._held_force(t)
+            y, tau = np.empty(r.size), np.empty(6) if self.held is None else self.held_force(t)
             v, qd = np.empty(self.plant.nv), np.empty(self.nq)
             X, R = np.empty(6), np.empty(9)
             Xd = self._first_guess(t) if self.held is None else self._Xd.copy()
@@ -287,7 +288,7 @@ class ClosedLoop:
             X = np.array([q[mq], q[mq + 1], q[mq + 2], *theta])
             it = 0
             if self.held is not None:
-                tau = self._held_force(t)
+                tau = self.held_force(t)
             else:
                 B = np.vstack([R @ self.A[:3], EiR @ self.A[3:]])
                 b = np.concatenate([R @ r[self.nq:self.nq + 3], EiR @ r[self.nq + 3:]])
@@ -314,7 +315,7 @@ class ClosedLoop:
     def explicit(self, t: float, y: np.ndarray) -> np.ndarray:
         """f_E at the stage the last :meth:`implicit` call returned (or any state)."""
         tau, v, qd, X, Xd, R = self.evaluate(t, y)
-        am = self._acceleration(t, y, tau, v, X, Xd, R)
+        am = self.acceleration(t, y, tau, v, X, Xd, R)
         f = np.empty(y.size)
         f[:self.nq] = qd
         f[self.nq:] = am - self.A @ tau
@@ -325,7 +326,7 @@ class ClosedLoop:
         tau, v, qd, X, Xd, R = self.evaluate(t, y)
         f = np.empty(y.size)
         f[:self.nq] = qd
-        f[self.nq:] = self._acceleration(t, y, tau, v, X, Xd, R)
+        f[self.nq:] = self.acceleration(t, y, tau, v, X, Xd, R)
         return f
 
     def error_norm(self, err: np.ndarray) -> float:
@@ -374,7 +375,7 @@ class ClosedLoop:
             if lam * scheme.max_step > EXPLICIT_LIMIT:
                 self._called.implicit = True  # with the base class's finite differences
         state = tuple(np.zeros(n) for n in (y.size, y.size, y.size, 36, 6, 6))
-        engine = self.compiled_engine(scheme.tab, scheme._eb, state)
+        engine = self.compiled_engine(scheme.tab, scheme.error_weights, state)
         return None if engine is None else FusedSteps(self, scheme, t, y, engine, state)
 
     def compiled_engine(self, tableau, error_weights, state):
@@ -404,8 +405,9 @@ class ClosedLoop:
             self.reference.compiled_parameters,
             (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
              np.ascontiguousarray(tab.c, dtype=float), eb), tab.order,
-            pin.constraintDynamics, args, pl.data.constraint_chol.solve, pl._unit,
-            pl._rows.start, np.asarray(pl._act, dtype=float), dist, bed, float(ramp),
+            pin.constraintDynamics, args, pl.data.constraint_chol.solve, pl.unit_forces,
+            pl.mantle_rows.start, np.asarray(pl.actuator_indices, dtype=float), dist, bed,
+            float(ramp),
             bool(self.project), state)
 
     # -- states --------------------------------------------------------------------------

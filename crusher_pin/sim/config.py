@@ -26,7 +26,7 @@ from ..control.trajectory import SOFT_START, TRAJECTORIES
 from ..errors import ConfigurationError
 from .closed_loop import BACKENDS
 from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
-from .plant import BAUMGARTE
+from .tree import BAUMGARTE
 
 if sys.version_info >= (3, 11):
     import tomllib

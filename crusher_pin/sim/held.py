@@ -8,7 +8,7 @@ implicit step per sample would waste three quarters of its plant evaluations. Th
 
 α the mantle's acceleration without actuator forces (loads, gravity, the loops' Baumgarte
 term) and A = ∂v̇_m/∂τ, both from one ``pin.constraintDynamics`` call and its factorization
-(:class:`~crusher_pin.sim.plant.Plant`). :class:`HeldForces` takes plant steps of size H with one
+(:class:`~crusher_pin.sim.tree.TreeDynamics`). :class:`HeldForces` takes plant steps of size H with one
 evaluation each, at the step's start:
 
 - α and A are extrapolated linearly over the step from this evaluation and the last (a
@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import SingularityError
 from .integrators import TABLEAUX
-from .plant import unit_quaternion
+from .tree import unit_quaternion
 
 #: two-point Gauss-Legendre nodes on [0, 1] and their weight
 _GAUSS = (0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))
@@ -87,7 +87,7 @@ class HeldForces:
         loop, pl = self.loop, self.plant
         _, v, qd, X, Xd, R = loop.evaluate(t, y)
         zero = np.zeros(6)
-        alpha = loop._acceleration(t, y, zero, v, X, Xd, R)
+        alpha = loop.acceleration(t, y, zero, v, X, Xd, R)
         return alpha, pl.response(), qd, R
 
     def _twist_rates(self, q: np.ndarray, R: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -150,7 +150,7 @@ class HeldForces:
 
     def advance(self, t_end: float) -> np.ndarray:
         """The state at t_end [s] under the loop's held forces, on the loops (a new array)."""
-        force = self.loop._held_force
+        force = self.loop.held_force
         while self.t < t_end - 1e-12 * max(1.0, abs(t_end)):
             if self._open is None:
                 self._open_step()
@@ -239,13 +239,14 @@ class CompiledHeldForces:
                 or digital.bed is not None
                 or digital.delay.delay > 64 or not getattr(digital.law, "compiled", False)):
             return False
-        act, queue = digital.actuator, list(digital.delay._queue)
+        act, queue = digital.actuator, digital.delay.contents()
+        t0, start, command = act.state()
         # the compiled chain keeps its own delay line: the engine's is empty then
         d = 0 if chain else int(digital.delay.delay)
         self._engine.digital_reset(int(every), d,
                                    -1.0 if act.rate is None else act.rate,
-                                   -1.0 if act.limit is None else float(act.limit), act._t0,
-                                   act._start, act._command,
+                                   -1.0 if act.limit is None else float(act.limit), t0,
+                                   start, command,
                                    np.concatenate(queue) if queue and d else np.zeros(0))
         if chain:
             encoders = sensor.kind == "encoders"
@@ -275,17 +276,14 @@ class CompiledHeldForces:
             dg.command, dg.estimate, dg.rate_estimate = (np.array(command), np.array(X),
                                                          np.array(Xd))
             dg.applied = np.array(applied)
-            dg.actuator._t0, dg.actuator._start = t0, np.array(start)
-            dg.actuator._command = dg.applied.copy()
+            dg.actuator.restore(t0, start, dg.applied)
             step = dg.compiled
             if step is not None:  # the compiled chain sampled: its estimates and reading
                 dg.disturbance = np.array(f)
                 if dg.sensor.kind == "encoders":
                     dg.reading = np.array(reading)
                 step.max_iterations = max(step.max_iterations, iterations)
-                for out, v in zip(step._state, (X, Xd, f, applied)):
-                    out[:] = v
-                step._out[:] = command
+                step.restore(X, Xd, f, applied, command)
                 if status != 0:  # what the Python chain raises for that sample
                     step.refuse(status, t0 + self._every * self.g, np.array(reading))
         if status != 0:
@@ -295,9 +293,10 @@ class CompiledHeldForces:
     def advance(self, t_end: float) -> np.ndarray:
         """The state at t_end [s] under the actuators' forces, on the loops (a new array)."""
         act = self.actuator
-        start = act._command if act._start is None else act._start
+        t0, start, command = act.state()
+        start = command if start is None else start
         drift, self.steps, self.h_min, self.h_max, evals = self._engine.held_advance(
-            float(t_end), act._t0, start, act._command, -1.0 if act.rate is None else act.rate,
+            float(t_end), t0, start, command, -1.0 if act.rate is None else act.rate,
             -1.0 if act.limit is None else float(act.limit), self._out)
         self.loop.step_drift = max(self.loop.step_drift, drift)
         self.loop.plant.evaluations = self._base + evals - self._e0

@@ -206,6 +206,11 @@ class IMEX(Integrator):
         self._rows = [(tableau.AE[i, :i].copy(), tableau.AI[i, :i].copy(), tableau.AI[i, i])
                       for i in range(len(tableau.c))]
 
+    @property
+    def error_weights(self) -> np.ndarray:
+        """The explicit stages' weights of the error estimate (what the compiled engine takes)."""
+        return self._eb
+
     def step(self, system: SplitSystem, t: float, y: np.ndarray, h: float, first=None):
         """One step of size h; returns (y_new, error estimate). ``first`` = (f_E, f_I) of
         :meth:`SplitSystem.start` at (t, y) when the caller already has it."""

@@ -267,7 +267,7 @@ class PlantLoad:
                           self.cfg.disturbance_frequency) if self.disturbed else None)
         if self.material is None:
             return dist, None, 0.0
-        packed = getattr(self.material, "_packed", None)
+        packed = getattr(self.material, "packed", None)
         if packed is None:
             return None
         return dist, packed, self.material.ramp

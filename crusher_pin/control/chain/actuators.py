@@ -46,6 +46,10 @@ class DelayLine:
         self._queue.append(np.array(command, dtype=float))
         return self._queue.popleft()
 
+    def contents(self) -> list[np.ndarray]:
+        """The commands in the line, oldest first (copies): what a compiled twin takes over."""
+        return [q.copy() for q in self._queue]
+
 
 class ForceActuator:
     """Six force-controlled legs: first-order lag of ``bandwidth`` [Hz] (None: ideal), then
@@ -87,6 +91,19 @@ class ForceActuator:
         if self.rate is None:
             return self._command.copy()
         return self._command + (self._start - self._command) * math.exp(-self.rate * (t - self._t0))
+
+    def state(self) -> tuple[float, np.ndarray | None, np.ndarray | None]:
+        """(t0 [s], start [N], command [N]): the lag runs from ``start`` at t0 towards
+        ``command`` (None before the first command; start None without a start force). What a
+        compiled engine that runs the actuators takes over, and gives back by :meth:`restore`."""
+        return (self._t0, None if self._start is None else self._start.copy(),
+                None if self._command is None else self._command.copy())
+
+    def restore(self, t0: float, start: np.ndarray, command: np.ndarray) -> None:
+        """Continue from a :meth:`state` another implementation reached."""
+        self._t0 = float(t0)
+        self._start = np.array(start, dtype=float)
+        self._command = np.array(command, dtype=float)
 
     def force(self, t: float) -> np.ndarray:
         """The forces the legs apply at time t [N] (t within the current command's hold)."""

@@ -64,14 +64,14 @@ class CompiledStep:
         self.close()
         dc, obs = self.dc, self.dc.observer
         bed = dc.bed
-        packed = None if bed is None else bed._packed
+        packed = None if bed is None else bed.packed
         g = dc.geometry
         self.handle = _compiled.chain_new(
             dc.rate, self.kind, self.vector, dc.model.compiled_parameters, g.stroke_min,
             g.stroke_max, dc.reference.compiled_parameters, np.ascontiguousarray(dc.offsets),
             dc.sensor.kind == "ideal", dc.delay.delay, np.ascontiguousarray(obs.Phi),
             np.ascontiguousarray(obs.Gamma), np.ascontiguousarray(obs.L),
-            np.ascontiguousarray(obs._f), packed, 0.0 if bed is None else float(bed.ramp),
+            np.ascontiguousarray(obs.disturbance_weights), packed, 0.0 if bed is None else float(bed.ramp),
             float(dc.lead), np.array(X0, dtype=float), np.array(Xd0, dtype=float), bool(hold))
         self.max_iterations = 0
 
@@ -109,6 +109,13 @@ class CompiledStep:
         X, Xd, f, applied = self._state
         return X.copy(), Xd.copy(), f.copy(), applied.copy()
 
+    def restore(self, X, Xd, f, applied, command) -> None:
+        """What :meth:`state` and :meth:`step` return after samples the compiled engine ran
+        with this step's handle (its C state already moved on with them)."""
+        for out, v in zip(self._state, (X, Xd, f, applied)):
+            out[:] = v
+        self._out[:] = command
+
     def close(self) -> None:
         """Release the compiled controller (safe to call twice)."""
         if self.handle is not None and _compiled is not None:
@@ -132,7 +139,7 @@ def compiled_step(dc) -> CompiledStep | None:
         return None
     if dc.observer.size > MAX_STATES or dc.observer.n != 6:
         return None
-    if dc.bed is not None and getattr(dc.bed, "_packed", None) is None:
+    if dc.bed is not None and getattr(dc.bed, "packed", None) is None:
         return None
     if not _same_geometry(kinematics.geometry_from_params(dc.model.params), dc.geometry):
         return None

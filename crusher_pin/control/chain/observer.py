@@ -158,9 +158,9 @@ class ExtendedStateObserver:
             self.Phi, self.Gamma = transition(self.period)
             self.L = current_gains(self.omega_o, self.period)
         self.size = len(self.Phi)
-        self._f = np.zeros(self.size)  # f̂ = d̂₀ + Σ ĥ_k: (x, ẋ, d₀, h₁, ḣ₁, h₂, ḣ₂, …)
-        self._f[2] = 1.0
-        self._f[3::2] = 1.0
+        self.disturbance_weights = np.zeros(self.size)  # f̂ = d̂₀ + Σ ĥ_k: (x, ẋ, d₀, h₁, ḣ₁, h₂, ḣ₂, …)
+        self.disturbance_weights[2] = 1.0
+        self.disturbance_weights[3::2] = 1.0
         self.z = np.zeros((self.size, self.n))
 
     @property
@@ -183,4 +183,4 @@ class ExtendedStateObserver:
         z = self.Phi @ self.z + np.outer(self.Gamma, u_prev)
         z += np.outer(self.L, np.asarray(y, dtype=float) - z[0])
         self.z = z
-        return z[0], z[1], (z[2] if not self.harmonics else self._f @ z)
+        return z[0], z[1], (z[2] if not self.harmonics else self.disturbance_weights @ z)

@@ -1,4 +1,5 @@
-"""The simulated machine: Pinocchio's constrained dynamics of the whole crusher tree.
+"""Pinocchio's constrained dynamics of the whole crusher tree (the Pinocchio plant's engine,
+:mod:`crusher_pin.sim.plants.pinocchio`).
 
 State of a run: the tree configuration q (nq,) — every leg joint and the
 mantle free-flyer, all integrated — and the mantle's free-flyer twist
@@ -7,8 +8,8 @@ not integrated: at every evaluation they follow from the mantle's pose and
 twist through the loop closures in closed form (velocity-level coordinate
 partitioning), so the tree velocity handed to Pinocchio is always consistent.
 Because the leg *positions* are integrated like the mantle's, the loop
-residual of a new state before :meth:`Plant.project` re-closes it
-(:meth:`Plant.loop_drift`) is what one integration step left behind.
+residual of a new state before :meth:`TreeDynamics.close_loops` re-closes it
+(:meth:`TreeDynamics.loop_drift`) is what one integration step left behind.
 
 The plant answers ``pin.constraintDynamics`` for the mantle's acceleration
 and, from the same factorization, the mantle's response to the actuator
@@ -53,7 +54,7 @@ def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
     ])
 
 
-class Plant:
+class TreeDynamics:
     """Pinocchio's constrained dynamics of the crusher tree with its six loop constraints.
 
     ``baumgarte`` = (Kp, Kd) sets the drift corrector inside the constrained
@@ -86,6 +87,21 @@ class Plant:
         self.evaluations = 0
 
     # -- kinematics of the state ----------------------------------------------------------
+    @property
+    def unit_forces(self) -> np.ndarray:
+        """The KKT right-hand sides of unit actuator forces (nc + nv, 6) (for ∂a/∂τ)."""
+        return self._unit
+
+    @property
+    def mantle_rows(self) -> slice:
+        """The mantle's rows in the factorization's solution."""
+        return self._rows
+
+    @property
+    def actuator_indices(self) -> np.ndarray:
+        """The six legs' actuated joints in the tree velocity v."""
+        return self._act
+
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(p, R): the mantle's position [m] and rotation in the base frame."""
         return q[self.mq:self.mq + 3], quaternion_matrix(*unit_quaternion(q, self.mq + 3))
