@@ -71,7 +71,9 @@ def test_the_digital_chain_runs_on_drake_as_on_ours(crusher):
               control_rate=2000.0, sensing="encoders", control_delay=1, soft_start=0.5)
     dk = simulate_drake(DrakePlant(crusher, timestep=1e-4), **kw)
     ours = cp.simulate(crusher=crusher, **kw)
-    assert dk.meta["control_samples"] == 2400  # t = 0 … 1.1995 s (ours also reads at 1.2 s)
+    # one loop, one schedule: t = 0 … 1.2 s on both engines
+    assert dk.meta["control_samples"] == ours.meta["control_samples"] == 2401
+    assert dk.meta["engine"] == "drake" and ours.meta["engine"] == "pinocchio"
     assert dk.tau_cmd is not None and dk.X_hat is not None
     rms = [d for d in dk.deviations(ours, t_from=1.0, tolerance=ENGINE_AGREEMENT)
            if d.split()[1] == "rms"]

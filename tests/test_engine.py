@@ -115,16 +115,16 @@ def test_held_steps_follow_the_error_estimate_and_end_on_sample_instants(crusher
 def test_a_force_changing_inside_a_plant_step_moves_the_positions_at_once(crusher):
     # 10 kHz: ten samples share one plant evaluation; the forces of every sample act on the
     # positions inside the step. The result matches plant steps of one sample.
-    from crusher_pin.sim import simulation
+    from crusher_pin.sim.plants import pinocchio
 
     kw = dict(control_rate=10000.0, crusher=crusher)
     coarse = cp.simulate("adrc", "disturbed", 0.3, **kw)
-    saved = simulation.HELD_STEP
-    simulation.HELD_STEP = 1e-4
+    saved = pinocchio.HELD_STEP
+    pinocchio.HELD_STEP = 1e-4
     try:
         fine = cp.simulate("adrc", "disturbed", 0.3, **kw)
     finally:
-        simulation.HELD_STEP = saved
+        pinocchio.HELD_STEP = saved
     assert coarse.meta["plant_evaluations"] * 5 < fine.meta["plant_evaluations"]
     late = coarse.t >= 0.1  # after the 51 kN start (2.5e-7 m apart there, held to 1e-7 a step)
     assert np.abs(coarse.X - fine.X)[late].max() < 1e-9
@@ -255,14 +255,14 @@ def test_a_live_engine_refuses_bad_steps_and_calls_out_of_order(crusher):
 
 
 def _chunked(chunk: int, *args, **kwargs):
-    from crusher_pin.sim import simulation
+    from crusher_pin.sim import loop
 
-    before = simulation.OUTPUT_CHUNK
-    simulation.OUTPUT_CHUNK = chunk
+    before = loop.OUTPUT_CHUNK
+    loop.OUTPUT_CHUNK = chunk
     try:
         return cp.simulate(*args, **kwargs)
     finally:
-        simulation.OUTPUT_CHUNK = before
+        loop.OUTPUT_CHUNK = before
 
 
 @pytest.mark.parametrize("controller, scenario, settings", [

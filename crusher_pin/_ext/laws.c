@@ -197,12 +197,11 @@ static double residual(const double *Xd, const double *B, double c, const double
     return nr;
 }
 
-int feedback_solve(const Params *p, const double *law, const double *X, const double *ref,
-                   const double *B, double c, const double *b, double *Xd, double *tau) {
-    LawContext ctx;
+int newton_feedback(RateLaw law, void *ctx, const double *B, double c, const double *b,
+                    double *Xd, double *tau) {
     double dtau[36], r[6];
-    if (law_prepare(&ctx, p, law, X, ref) < 0) return -1;
-    law_eval(&ctx, Xd, tau, NULL, dtau);
+    int rc = law(ctx, Xd, tau, dtau);
+    if (rc < 0) return rc;
     double nr = residual(Xd, B, c, tau, b, r);
     for (int it = 0; it < FEEDBACK_MAX_ITER; it++) {
         double scale = 0.0;
@@ -221,7 +220,8 @@ int feedback_solve(const Params *p, const double *law, const double *X, const do
         double lam = 1.0, Xn[6], tn[6], dn[36], rn[6], nn;
         for (;;) {
             for (int i = 0; i < 6; i++) Xn[i] = Xd[i] - lam * step[i];
-            law_eval(&ctx, Xn, tn, NULL, dn);
+            rc = law(ctx, Xn, tn, dn);
+            if (rc < 0) return rc;
             nn = residual(Xn, B, c, tn, b, rn);
             if (nn < nr || lam < 1e-6) break;
             lam *= 0.5;
@@ -233,4 +233,17 @@ int feedback_solve(const Params *p, const double *law, const double *X, const do
         nr = nn;
     }
     return -1;
+}
+
+/* the rate law of a compiled law at its pose and reference */
+static int compiled_rate_law(void *ctx, const double *Xd, double *tau, double *dtau) {
+    law_eval((const LawContext *)ctx, Xd, tau, NULL, dtau);
+    return 0;
+}
+
+int feedback_solve(const Params *p, const double *law, const double *X, const double *ref,
+                   const double *B, double c, const double *b, double *Xd, double *tau) {
+    LawContext ctx;
+    if (law_prepare(&ctx, p, law, X, ref) < 0) return -1;
+    return newton_feedback(compiled_rate_law, &ctx, B, c, b, Xd, tau);
 }

@@ -32,6 +32,17 @@ int law_forces(const Params *p, const double *law, const Pose *st, const double 
                const double *G, const double *J, const double *cxd, const double *X,
                const double *Xd, const double *ref, double *tau);
 
+/* A law's forces as a function of the rates alone (the pose and the reference held): tau (6)
+ * at Xd and, when dtau is not NULL, dtau/dXd (6x6 row major). Returns 0, or a negative status
+ * of its own (which the solve below returns as it is). */
+typedef int (*RateLaw)(void *ctx, const double *Xd, double *tau, double *dtau);
+
+/* Solve Xd - c B tau(Xd) = b by damped Newton from the guess in Xd (overwritten), for any
+ * rate law; tau receives the forces. Returns the number of iterations, -1 when it did not
+ * converge, or the law's own negative status. */
+int newton_feedback(RateLaw law, void *ctx, const double *B, double c, const double *b,
+                    double *Xd, double *tau);
+
 /* Solve Xd - c B tau(Xd) = b by damped Newton from the guess in Xd (overwritten); tau
  * receives the forces. Returns the number of iterations, or -1 when it did not converge. */
 int feedback_solve(const Params *p, const double *law, const double *X, const double *ref,

@@ -84,57 +84,15 @@ int stage_evaluate(const Stage *s, const double *ref, const double *y, double *t
     return 0;
 }
 
-/* max |Xd - c B tau - b| (inf when not a number), r receiving the residual */
-static double residual(const double *Xd, const double *B, double c, const double *tau,
-                       const double *b, double *r) {
-    double nr = 0.0;
-    for (int i = 0; i < 6; i++) {
-        double s = 0.0;
-        for (int j = 0; j < 6; j++) s += B[6 * i + j] * tau[j];
-        r[i] = Xd[i] - c * s - b[i];
-        if (isnan(r[i])) return INFINITY;
-        nr = fmax(nr, fabs(r[i]));
-    }
-    return nr;
-}
+/* the rate law of a called law at the stage's pose and reference */
+typedef struct {
+    const Stage *s;
+    const double *X, *ref;
+} Called;
 
-/* feedback_solve (laws.c) for a called law: damped Newton on Xd - c B tau(Xd) = b */
-static int called_solve(const Stage *s, const double *X, const double *ref, const double *B,
-                        double c, const double *b, double *Xd, double *tau) {
-    double dtau[36], r[6];
-    int rc = s->call(s->ctx, s->t, X, Xd, ref, tau, dtau);
-    if (rc < 0) return rc;
-    double nr = residual(Xd, B, c, tau, b, r);
-    for (int it = 0; it < FEEDBACK_MAX_ITER; it++) {
-        double scale = 0.0;
-        for (int i = 0; i < 6; i++) scale = fmax(scale, fabs(Xd[i]));
-        if (nr <= FEEDBACK_TOLERANCE * (1.0 + scale)) return it;
-        double A[36], step[6];
-        for (int i = 0; i < 6; i++) {
-            for (int j = 0; j < 6; j++) {
-                double acc = 0.0;
-                for (int k = 0; k < 6; k++) acc += B[6 * i + k] * dtau[6 * k + j];
-                A[6 * i + j] = (i == j ? 1.0 : 0.0) - c * acc;
-            }
-            step[i] = r[i];
-        }
-        if (solve_small(6, 1, A, step) < 0) return -1;
-        double lam = 1.0, Xn[6], tn[6], dn[36], rn[6], nn;
-        for (;;) {
-            for (int i = 0; i < 6; i++) Xn[i] = Xd[i] - lam * step[i];
-            rc = s->call(s->ctx, s->t, X, Xn, ref, tn, dn);
-            if (rc < 0) return rc;
-            nn = residual(Xn, B, c, tn, b, rn);
-            if (nn < nr || lam < 1e-6) break;
-            lam *= 0.5;
-        }
-        memcpy(Xd, Xn, sizeof Xn);
-        memcpy(tau, tn, sizeof tn);
-        memcpy(dtau, dn, sizeof dn);
-        memcpy(r, rn, sizeof rn);
-        nr = nn;
-    }
-    return -1;
+static int called_rate_law(void *ctx, const double *Xd, double *tau, double *dtau) {
+    const Called *k = ctx;
+    return k->s->call(k->s->ctx, k->s->t, k->X, Xd, k->ref, tau, dtau);
 }
 
 int stage_implicit(const Stage *s, const double *ref, const double *r, double c,
@@ -160,8 +118,9 @@ int stage_implicit(const Stage *s, const double *ref, const double *r, double c,
             }
         }
         rates(R, EiR, r + NQ, b);
+        Called k = {s, X, ref};
         it = s->law != NULL ? feedback_solve(&s->model, s->law, X, ref, B, c, b, Xd, tau)
-                            : called_solve(s, X, ref, B, c, b, Xd, tau);
+                            : newton_feedback(called_rate_law, &k, B, c, b, Xd, tau);
         if (it < 0) return it == -2 ? -2 : -1;
     }
     memcpy(y, r, STAGE_NY * sizeof(double));

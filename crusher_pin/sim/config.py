@@ -34,6 +34,8 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 SCENARIOS = ("nominal", "uncertain", "disturbed", "crushing")
+#: the engines a run may take its plant from (crusher_pin.sim.plants)
+ENGINES = ("pinocchio", "lagrange", "mujoco", "drake")
 CONTROLLERS = ("ctc", "robust", "adrc")
 SENSING = ("ideal", "encoders")
 MAX_CONTROL_RATE = 1e5  # [Hz] the fastest sampled controller a run may ask for
@@ -189,12 +191,25 @@ class SimulationConfig:
     project: bool = True
     record_every: int = 1  # keep every n-th output step
     backend: str = "auto"  # "numpy": the pure-Python path (controller model, law, stage kernel)
+    #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
+    #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
+    engine: str = "pinocchio"
+    #: [s] the fixed step of MuJoCo or Drake (None: the engine's default, 2e-5 s for MuJoCo,
+    #: 1e-4 s for Drake's SAP); not for the error-controlled engines
+    engine_timestep: float | None = None
 
     def __post_init__(self) -> None:
         self.controller = _controller(self.controller)
         self.scenario = _choice("scenario", self.scenario, SCENARIOS)
         self.integrator = _choice("integrator", self.integrator, INTEGRATORS)
         self.backend = _choice("backend", self.backend, BACKENDS)
+        self.engine = _choice("engine", self.engine, ENGINES)
+        self.engine_timestep = _number("engine_timestep", self.engine_timestep, "s",
+                                       positive=True, optional=True)
+        if self.engine_timestep is not None and self.engine not in ("mujoco", "drake"):
+            raise ConfigurationError(f"engine_timestep = {self.engine_timestep:g} s: engine "
+                                     f"{self.engine!r} chooses its own steps (error-controlled)"
+                                     f"; a fixed step is MuJoCo's or Drake's")
         self.duration = _number("duration", self.duration, "s", positive=True)
         self.dt = _number("dt", self.dt, "s", positive=True)
         self.tolerance = _number("tolerance", self.tolerance, positive=True, optional=True)

@@ -1,0 +1,44 @@
+"""The engines a run's plant comes from, behind one protocol (:mod:`.base`): Pinocchio's
+constrained tree (:mod:`.pinocchio`, the default and the compiled engine), the paper's Lagrange
+model (:mod:`.lagrange`, the independent check as a plant), MuJoCo (:mod:`.mujoco`) and Drake
+(:mod:`.drake`). MuJoCo and Drake are optional: their modules import them on first use, and
+asking for one that is not installed says which extra to install."""
+
+from __future__ import annotations
+
+from ...errors import ConfigurationError
+from ..config import ENGINES, SimulationConfig
+from .base import Plant, PlantCaps, PlantOutputs, PlantStatus, check_settings
+
+#: the extra that installs an optional engine
+EXTRAS = {"mujoco": "mujoco", "drake": "drake"}
+
+
+def make_plant(cfg: SimulationConfig, crusher) -> Plant:
+    """The plant of ``cfg.engine`` for ``crusher``, its settings checked against what the
+    engine takes (:func:`~.base.check_settings`)."""
+    engine = cfg.engine
+    if engine == "pinocchio":
+        from .pinocchio import PinocchioPlant
+
+        return PinocchioPlant(crusher, cfg)
+    if engine == "lagrange":
+        from .lagrange import LagrangePlant
+
+        plant = LagrangePlant(crusher, cfg)
+    elif engine == "mujoco":
+        from .mujoco import TIMESTEP, MujocoPlant
+
+        plant = MujocoPlant(crusher, timestep=cfg.engine_timestep or TIMESTEP)
+    elif engine == "drake":
+        from .drake import TIMESTEP, DrakePlant
+
+        plant = DrakePlant(crusher, timestep=cfg.engine_timestep or TIMESTEP)
+    else:  # pragma: no cover - the config refuses it first
+        raise ConfigurationError(f"unknown engine {engine!r} (choose from {', '.join(ENGINES)})")
+    check_settings(plant.caps, cfg, SimulationConfig())
+    return plant
+
+
+__all__ = ["ENGINES", "EXTRAS", "Plant", "PlantCaps", "PlantOutputs", "PlantStatus",
+           "make_plant"]

@@ -1,0 +1,193 @@
+"""The Drake export as a plant: set a task state, read the mantle's motion, and run our
+controllers on Drake's discrete SAP plant (needs ``drake``, the ``[drake]`` extra).
+
+:class:`DrakePlant` maps our task coordinates X = (x, y, z, α, β, γ) to Drake's state: the
+mantle's floating joint is its pose in the world (the base frame) and its spatial velocity
+(ω and the origin's velocity, world axes); the legs' joints are the URDF's, looked up by name.
+A generalized force d on X (the paper's disturbance) is the force d[:3] at the mantle frame's
+origin O1 and the moment E⁻ᵀ·d[3:] (world axes), an externally applied spatial force.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import CrusherError
+from ...machine.rotations import euler_moment, euler_rate_matrix, euler_rates, matrix_rpy, rpy_matrix
+from .fixed import FixedStepPlant, leg_joint_map
+
+DRAKE_MISSING = ("Drake is not installed: checking or simulating the Drake export needs the "
+                 "extra (pip install -e \".[drake]\")")
+TIMESTEP = 1e-4  # [s] the default SAP step
+
+
+def import_drake():
+    """pydrake's multibody modules, or a :class:`CrusherError` saying how to install it."""
+    try:
+        from pydrake.multibody import parsing, plant, tree
+        from pydrake.systems import analysis
+    except ImportError:
+        raise CrusherError(DRAKE_MISSING) from None
+    return parsing, plant, tree, analysis
+
+
+def parse(path: str | Path, timestep: float = TIMESTEP, near_rigid: float | None = None):
+    """A finalized discrete ``MultibodyPlant`` of the Drake URDF at ``path`` (its parser's
+    refusal as one-line :class:`CrusherError`); ``near_rigid`` SAP's near-rigid threshold β
+    (Drake's default 1: the constraints' regularisation, a compliance ∝ β², see
+    validation/drake_crosscheck.py)."""
+    parsing, plant_mod, _, _ = import_drake()
+    plant = plant_mod.MultibodyPlant(time_step=float(timestep))
+    if near_rigid is not None:
+        plant.set_sap_near_rigid_threshold(float(near_rigid))
+    try:
+        parsing.Parser(plant).AddModels(str(path))
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CrusherError(f"Drake's parser refuses {path}: {first}") from None
+    plant.Finalize()
+    return plant
+
+
+class DrakePlant(FixedStepPlant):
+    """Drake's discrete (SAP) plant of the crusher with our task coordinates, a :class:`Plant`
+    of the one loop (:class:`~.fixed.FixedStepPlant`).
+
+    ``crusher`` supplies the closure (the legs' joint values of a consistent state); ``path``
+    a Drake URDF (default: written from ``crusher.params`` into a temporary folder);
+    ``timestep`` [s] SAP's step; ``near_rigid`` its near-rigid threshold (:func:`parse`).
+    """
+
+    def __init__(self, crusher, path: str | Path | None = None,
+                 timestep: float = TIMESTEP, near_rigid: float | None = None) -> None:
+        from pydrake.math import RigidTransform, RotationMatrix
+        from pydrake.multibody.math import SpatialForce, SpatialVelocity
+
+        self._RT, self._RM, self._SV, self._SF = (RigidTransform, RotationMatrix,
+                                                  SpatialVelocity, SpatialForce)
+        parsing, plant_mod, _, analysis = import_drake()
+        self.c = crusher
+        if path is None:
+            from ...machine.drake import DRAKE_NAME, export_drake
+
+            self._dir = tempfile.TemporaryDirectory(prefix="crusher_pin_drake_")
+            path = Path(self._dir.name) / DRAKE_NAME
+            export_drake(path, crusher.params)
+        self.plant = parse(path, timestep, near_rigid)
+        self.context = self.plant.CreateDefaultContext()
+        self.simulator = analysis.Simulator(self.plant, self.context)
+        self.mantle = self.plant.GetBodyByName("mantle")
+        self._pin_q, self._dk_q, self._pin_v, self._dk_v = leg_joint_map(
+            crusher, lambda name: (self.plant.GetJointByName(name).position_start(),
+                                   self.plant.GetJointByName(name).velocity_start()))
+        self.legs_q = [self.plant.GetJointByName(f"leg{i}_actuator").position_start()
+                       for i in range(1, 7)]
+        self.legs_v = [self.plant.GetJointByName(f"leg{i}_actuator").velocity_start()
+                       for i in range(1, 7)]
+        # actuation is in the plant's actuator order; ours is leg 1 … 6
+        self._order = [self.plant.GetJointActuatorByName(f"leg{i}").input_start()
+                       for i in range(1, 7)]
+        self._u = np.zeros(self.plant.num_actuated_dofs())
+        self._act = self.plant.get_actuation_input_port().FixValue(self.context, self._u)
+        self._force = self.plant.get_applied_spatial_force_input_port()
+        from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+        self._ext = ExternallyAppliedSpatialForce()
+        self._ext.body_index = self.mantle.index()
+        self._force_value = self._force.FixValue(self.context, [])
+
+    @property
+    def timestep(self) -> float:
+        """SAP's step [s]."""
+        return float(self.plant.time_step())
+
+    def set_state(self, X: np.ndarray, Xd: np.ndarray, t: float = 0.0) -> None:
+        """Put Drake at pose X and rate Ẋ with every leg closed on the mantle."""
+        c, plant, ctx = self.c, self.plant, self.context
+        X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
+        q, v = c.configuration(X), c.velocity(X, Xd)
+        pos, vel = plant.GetPositions(ctx), plant.GetVelocities(ctx)
+        pos[self._dk_q], vel[self._dk_v] = q[self._pin_q], v[self._pin_v]
+        plant.SetPositions(ctx, pos)
+        plant.SetVelocities(ctx, vel)
+        R = rpy_matrix(X[3:])
+        plant.SetFreeBodyPose(ctx, self.mantle, self._RT(self._RM(R), X[:3]))
+        omega = euler_rate_matrix(X[3:]) @ Xd[3:]
+        plant.SetFreeBodySpatialVelocity(ctx, self.mantle, self._SV(omega, Xd[:3]))
+        ctx.SetTime(float(t))
+        self.simulator.Initialize()
+
+    def task_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(X, Ẋ) of the mantle [m, rad, m/s, rad/s]."""
+        pose = self.plant.EvalBodyPoseInWorld(self.context, self.mantle)
+        twist = self.plant.EvalBodySpatialVelocityInWorld(self.context, self.mantle)
+        R = pose.rotation().matrix()
+        theta = matrix_rpy(R)
+        X = np.concatenate([pose.translation(), theta])
+        Xd = np.concatenate([twist.translational(), euler_rates(theta, twist.rotational())])
+        return X, Xd
+
+    def apply(self, tau: np.ndarray, disturbance: np.ndarray | None = None,
+              X: np.ndarray | None = None) -> None:
+        """Hold the leg forces τ [N] (and a generalized force on X, at pose X) until the next
+        step."""
+        self._u[self._order] = np.asarray(tau, dtype=float)
+        self._act.GetMutableData().set_value(self._u)
+        if disturbance is None:
+            self._force_value.GetMutableData().set_value([])
+            return
+        X = self.task_state()[0] if X is None else X
+        d = np.asarray(disturbance, dtype=float)
+        self._ext.F_Bq_W = self._SF(euler_moment(X[3:], d[3:]), d[:3])
+        self._force_value.GetMutableData().set_value([self._ext])
+
+    def step(self, tau: np.ndarray, disturbance: np.ndarray | None = None,
+             X: np.ndarray | None = None) -> None:
+        """Advance one SAP step with τ (and a disturbance) held over it."""
+        self.apply(tau, disturbance, X)
+        self.simulator.AdvanceTo(self.context.get_time() + self.timestep)
+
+    def leg_lengths(self) -> np.ndarray:
+        """(6,) the slide joints' positions [m]."""
+        return self.plant.GetPositions(self.context)[self.legs_q]
+
+    def loop_violation(self) -> float:
+        """Largest distance between a rod's origin and its mantle anchor [m]."""
+        plant, ctx = self.plant, self.context
+        pose = plant.EvalBodyPoseInWorld(ctx, self.mantle)
+        gap = 0.0
+        for i in range(1, 7):
+            rod = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(f"leg{i}_rod"))
+            anchor = pose.multiply(self.c.params.mantle_points[i - 1])
+            gap = max(gap, float(np.abs(rod.translation() - anchor).max()))
+        return gap
+
+
+
+    # -- the one loop's plant (FixedStepPlant's hooks) ----------------------------------------
+    engine = "drake"
+
+    def _state(self, X, Xd, t: float) -> None:
+        self.set_state(X, Xd, t)
+
+    def _step(self, tau, load, X) -> None:
+        self.step(tau, load, X)
+
+    def _legs(self):
+        return (self.leg_lengths(),
+                self.plant.GetVelocities(self.context)[self.legs_v].copy())
+
+    def _finite(self) -> bool:
+        plant, ctx = self.plant, self.context
+        return bool(np.all(np.isfinite(plant.GetPositions(ctx)))
+                    and np.all(np.isfinite(plant.GetVelocities(ctx))))
+
+    def _energy(self) -> float:
+        plant, ctx = self.plant, self.context
+        return float(plant.CalcKineticEnergy(ctx) + plant.CalcPotentialEnergy(ctx))
+
+
+__all__ = ["DRAKE_MISSING", "TIMESTEP", "DrakePlant", "import_drake", "parse"]

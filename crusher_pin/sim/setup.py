@@ -1,0 +1,257 @@
+"""Everything a run is built from, once, from its configuration (:class:`RunParts`): the
+controller's model and law, the reference, the digital controller, the plant's load and its
+start, checked before any engine is touched. The one loop (:mod:`crusher_pin.sim.loop`) runs
+these parts on any plant (:mod:`crusher_pin.sim.plants`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..control.chain import (
+    DelayLine,
+    DigitalController,
+    EncoderSensor,
+    ExtendedStateObserver,
+    ForceActuator,
+    IdealSensor,
+)
+from ..control.laws import (
+    ADRCController,
+    ComputedTorqueController,
+    Controller,
+    RobustController,
+)
+from ..control.laws.custom import build_law, check_law, law_path
+from ..control.trajectory import PrecessionTrajectory
+from ..errors import ConfigurationError, WorkspaceError
+from ..machine import kinematics
+from ..machine.lagrange import LagrangeModel
+from .config import (
+    CONTROLLERS,
+    DEFAULT_OBSERVER_BANDWIDTH,
+    PAPER_DISTURBANCE,
+    SimulationConfig,
+)
+
+
+def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
+    """The Lagrange model a run's controller holds: ``params`` with the factors of the
+    config's (or the named scenario's) model on the mantle and the legs (``uncertain`` and
+    ``disturbed``: 0.8 × the mantle, no legs). Build your own law on it to run it as the
+    built-ins run: ``MyLaw(cp.controller_model("disturbed", params))``."""
+    if isinstance(config, str):
+        config = resolve_config(scenario=config)
+    return LagrangeModel(params.scaled(mantle=config.mantle_factor, legs=config.leg_factor),
+                         backend="numpy" if config.backend == "numpy" else "auto")
+
+
+def make_controller(config: SimulationConfig, params) -> Controller:
+    """The configured controller with its (possibly wrong) Lagrange model: a built-in by name,
+    or a law by import path, both built as ``cls(model, **config.gains)``."""
+    model = controller_model(config, params)
+    if config.controller not in CONTROLLERS:
+        return build_law(config.controller, model, config.gains)
+    cls = {"ctc": ComputedTorqueController, "robust": RobustController,
+           "adrc": ADRCController}[config.controller]
+    try:
+        return cls(model, **config.gains)
+    except TypeError as exc:
+        raise ConfigurationError(f"bad gains for {config.controller}: {exc}") from None
+
+
+def resolve_config(config: str | Path | SimulationConfig | None = None,
+                   **settings) -> SimulationConfig:
+    """The run's settings: ``config`` (a TOML file, a config or None) with ``settings``, which
+    must be :class:`SimulationConfig` fields, overriding it."""
+    names = {f.name for f in dataclasses.fields(SimulationConfig)}
+    unknown = sorted(set(settings) - names)
+    if unknown:
+        raise ConfigurationError(f"unknown simulation setting(s): {', '.join(unknown)}")
+    if isinstance(config, SimulationConfig):
+        return dataclasses.replace(config, **settings)
+    if config is not None:
+        return SimulationConfig.from_toml(config, **settings)
+    return SimulationConfig(**settings)
+
+
+def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None,
+                             instance: Controller | None = None):
+    """(trajectory, controller) of a run on ``crusher``: both from the parameters the
+    controller believes (``model_params``, default the plant's), the forces saturated at the
+    effort limit when the config asks; ``instance`` a law to run as it is. A law from outside
+    is checked at the start (six finite forces) and reset."""
+    believed = crusher.params if model_params is None else model_params
+    X0 = np.asarray(cfg.X0 if cfg.X0 is not None else crusher.params.home_pose, float)
+    traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed,
+                                soft_start=cfg.soft_start, start=X0)
+    ctrl = instance if instance is not None else make_controller(cfg, believed)
+    if cfg.controller not in CONTROLLERS:
+        check_law(ctrl, X0, traj(0.0))
+        ctrl.reset()
+    if cfg.actuator_limits:
+        ctrl.limit_forces(crusher.params.effort_limit)
+    return traj, ctrl
+
+
+def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controller,
+                            model_params=None) -> DigitalController:
+    """The sampled controller of a run with a control rate: its sensor, estimator (the
+    controller's own geometry for the forward kinematics of readings; an extended state
+    observer unless the law gets the exact state), delay line and actuators."""
+    believed = crusher.params if model_params is None else model_params
+    if cfg.sensing == "encoders":
+        sensor = EncoderSensor(cfg.encoder_resolution, cfg.encoder_noise, cfg.noise_seed,
+                               offsets=crusher.params.encoder_offsets)  # the machine's
+    else:
+        sensor = IdealSensor()
+    omega_o = getattr(controller, "omega_o", None) or cfg.observer_bandwidth \
+        or DEFAULT_OBSERVER_BANDWIDTH
+    needs_observer = cfg.sensing == "encoders" or cfg.controller == "adrc"
+    observer = (ExtendedStateObserver(cfg.control_rate, omega_o,
+                                      harmonics=cfg.observer_harmonics or (), omega=cfg.omega)
+                if needs_observer else None)
+    limit = crusher.params.effort_limit if cfg.actuator_limits else None
+    bed = None
+    if cfg.bed_feedforward is not None and cfg.material_scale:
+        from ..loads import MaterialLoad  # the controller's own chamber and bed
+
+        bed = MaterialLoad.for_trajectory(believed.chamber, believed.bed, trajectory,
+                                          cfg.material_scale * cfg.bed_feedforward,
+                                          backend="numpy" if cfg.backend == "numpy" else "auto")
+    return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
+                             kinematics.geometry_from_params(believed),
+                             DelayLine(cfg.control_delay),
+                             ForceActuator(cfg.actuator_bandwidth, limit),
+                             offsets=believed.encoder_offsets,  # what the controller believes
+                             bed=bed, backend="python" if cfg.backend == "numpy" else "auto")
+
+
+def material_load(cfg: SimulationConfig, crusher, trajectory):
+    """The material bed of the real machine (the plant's chamber and bed, the run's gyration
+    for its open-side settings), or None when the configuration has no bed."""
+    if not cfg.material_scale:
+        return None
+    from ..loads import MaterialLoad
+
+    p = crusher.params
+    return MaterialLoad.for_trajectory(p.chamber, p.bed, trajectory, cfg.material_scale,
+                                       backend="numpy" if cfg.backend == "numpy" else "auto")
+
+
+class PlantLoad:
+    """The plant's external load, a generalized force on X [N, N·m]: the paper's disturbance
+    d(t) of a config and the material bed (either may be absent). Callable as (t, X, Ẋ)."""
+
+    def __init__(self, cfg: SimulationConfig, material=None) -> None:
+        self.cfg, self.material = cfg, material
+        self.disturbed = cfg.disturbance_amplitude != 0
+
+    def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """d(t) + the bed's load at (t, X, Ẋ)."""
+        if self.material is None:
+            return self.cfg.disturbance(t)
+        if not self.disturbed:
+            return self.material(t, X, Xd)
+        return self.cfg.disturbance(t) + self.material(t, X, Xd)
+
+    def parts(self, t: float, X: np.ndarray, Xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the whole load, the bed's part of it) at (t, X, Ẋ), the bed evaluated once."""
+        if self.material is None:
+            return self.cfg.disturbance(t), np.zeros(6)
+        bed = self.material(t, X, Xd)
+        return bed + (self.cfg.disturbance(t) if self.disturbed else 0.0), bed
+
+    @property
+    def compiled_parameters(self):
+        """(disturbance (7,): amplitudes and frequency, or None; packed bed or None; the bed's
+        feed ramp [s]) for the compiled engine, or None when the bed has no compiled twin."""
+        dist = (np.append(self.cfg.disturbance_amplitude * PAPER_DISTURBANCE,
+                          self.cfg.disturbance_frequency) if self.disturbed else None)
+        if self.material is None:
+            return dist, None, 0.0
+        packed = getattr(self.material, "packed", None)
+        if packed is None:
+            return None
+        return dist, packed, self.material.ramp
+
+
+def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
+    """The plant's external load: the paper's disturbance and the material bed (either may be
+    absent), a generalized force on X; None without either."""
+    if cfg.disturbance_amplitude == 0 and material is None:
+        return None
+    return PlantLoad(cfg, material)
+
+
+def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray,
+                       backend: str = "auto") -> np.ndarray:
+    """(N, 2) the closed-side setting [m] at the poses X and at the reference's X_d (N, 6), in
+    the plant's chamber (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`)."""
+    return np.stack([chamber.closed_side(X, backend), chamber.closed_side(X_d, backend)],
+                    axis=1)
+
+
+def check_initial_state(c, X0: np.ndarray, V0: np.ndarray) -> None:
+    """Refuse a start outside the workspace or with legs faster than the actuators."""
+    try:
+        c.check_workspace(X0)
+    except WorkspaceError as exc:
+        raise WorkspaceError(f"X0 = {X0.tolist()} is outside the workspace: {exc}") from None
+    speeds = np.abs(c.jacobian(X0) @ V0)
+    k = int(np.argmax(speeds))
+    limit = c.params.velocity_limit
+    if speeds[k] > limit:
+        raise ConfigurationError(f"Xd0 = {V0.tolist()} moves leg {k + 1} at {speeds[k]:.3g} m/s, "
+                                 f"beyond the actuators' {limit:g} m/s")
+
+
+
+
+@dataclass
+class RunParts:
+    """A run's pieces, built once from its config by :meth:`from_config`: ``cfg``, the plant's
+    ``crusher``, the ``trajectory`` (the reference), the ``law`` (the controller), its
+    ``digital`` controller (None: continuous), the plant's ``load`` (None: none) and its
+    ``bed``, the start ``X0``, ``V0`` [m, rad, m/s, rad/s]."""
+
+    cfg: SimulationConfig
+    crusher: object
+    trajectory: PrecessionTrajectory
+    law: Controller
+    digital: DigitalController | None
+    load: PlantLoad | None
+    bed: object
+    X0: np.ndarray
+    V0: np.ndarray
+
+    @classmethod
+    def from_config(cls, cfg: SimulationConfig, crusher, model_params=None,
+                    instance: Controller | None = None) -> RunParts:
+        """The parts of ``cfg`` on ``crusher``: the controller believes ``model_params``
+        (default: the plant's); ``instance`` a law to run as it is."""
+        traj, law = reference_and_controller(cfg, crusher, model_params, instance)
+        digital = (None if cfg.control_rate is None
+                   else make_digital_controller(cfg, crusher, traj, law, model_params))
+        bed = material_load(cfg, crusher, traj)
+        X0 = crusher.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
+        V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
+        check_initial_state(crusher, X0, V0)
+        return cls(cfg, crusher, traj, law, digital, plant_load(cfg, bed), bed, X0, V0)
+
+    @property
+    def label(self) -> str:
+        """What a progress bar calls the run."""
+        return f"{self.cfg.controller}/{self.cfg.scenario}"
+
+    def meta(self) -> dict:
+        """The run's settings and what it ran, for the result's metadata."""
+        cfg, c, law = self.cfg, self.crusher, self.law
+        meta = dataclasses.asdict(cfg)
+        meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit,
+                    law_name=getattr(law, "name", type(law).__name__),
+                    law_class=law_path(type(law)))
+        return meta
