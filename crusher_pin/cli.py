@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from .errors import (
     WorkspaceError,
     prefixed,
 )
+from .sim.config import ENGINES
 
 PROG = "crusher-pin"
 
@@ -106,7 +108,8 @@ def _simulate(args) -> int:
     from .sim.simulation import resolve_config, simulate
 
     settings = {}
-    for name in ("control_rate", "integrator", "tolerance", "control_delay", "sensing",
+    for name in ("engine", "engine_timestep", "control_rate", "integrator", "tolerance",
+                 "control_delay", "sensing",
                  "encoder_resolution", "encoder_noise", "noise_seed", "observer_bandwidth",
                  "actuator_bandwidth", "observer_harmonics", "soft_start", "bed_feedforward"):
         if getattr(args, name) is not None:
@@ -144,7 +147,9 @@ def _simulate(args) -> int:
         crusher = build(plant)
     out = io.output_folder(args.out)  # then the folder: a refused run leaves none behind
     r = simulate(config=cfg, progress=not args.quiet, crusher=crusher, model_params=believed)
-    name = f"{r.meta['controller']}_{r.meta['scenario']}"
+    name = f"{_law_stem(r.meta)}_{r.meta['scenario']}"
+    if r.meta.get("engine", "pinocchio") != "pinocchio":
+        name += f"_{r.meta['engine']}"
     paths = r.save(out / name, metrics=True, figure=True)
     m = r.metrics()
     print(f"{name}: {r.meta['duration']:g} s simulated in {r.meta['wall_time']:.1f} s")
@@ -157,8 +162,9 @@ def _simulate(args) -> int:
                                                              "gamma"))
             + f"  [m, rad]; {r.meta['control_samples']} samples at {r.meta['control_rate']:g} Hz")
     lo, hi = m["force_range"]
-    print(f"  loop drift per step {m['max_loop_drift']:.2e} m (before projection); "
-          + _integrated(r.meta))
+    drift = ("loop drift per step {:.2e} m (before projection)" if r.meta.get("timestep") is None
+             else "loop-closure error {:.2e} m at most (the engine's own constraints)")
+    print("  " + drift.format(m["max_loop_drift"]) + "; " + _integrated(r.meta))
     rating, peak = r.meta["effort_limit"], m["max_actuator_force"]
     print(f"  actuator forces: {lo:.0f} … {hi:.0f} N for t >= {m['t_from']:g} s; peak "
           f"{peak:.0f} N over the whole run (the start-up at t = 0 included)"
@@ -189,6 +195,16 @@ def _simulate(args) -> int:
     return 0
 
 
+def _law_stem(meta: dict) -> str:
+    """A law's name fit for a file: a built-in's own; a law from outside its ``name`` or its
+    class's ("examples/pd_gravity.py:PDGravity" -> "pd_gravity"), letters, digits, ".", "-"
+    and "_" only."""
+    if ":" not in meta["controller"]:
+        return meta["controller"]
+    name = meta.get("law_name") or meta["controller"].rpartition(":")[2]
+    return re.sub(r"[^\w.-]", "_", str(name)).strip("._") or "law"
+
+
 def _integrated(meta: dict) -> str:
     """What a run integrated: the continuous engine's steps, or a sampled run's control
     samples and the plant's steps under each held force."""
@@ -199,7 +215,11 @@ def _integrated(meta: dict) -> str:
         return (f"{meta['control_samples']} control samples at {meta['control_rate']:g} Hz on "
                 f"{chain}" + ("" if iterations is None else
                              f" (forward kinematics: at most {iterations} Newton iterations)")
-                + f", {meta['held_steps']} plant steps under the held forces")
+                + f", {meta.get('held_steps') or meta['steps']} plant steps under the held "
+                  f"forces")
+    if meta.get("timestep") is not None:  # a fixed-step engine
+        return (f"{meta['steps']} {meta['engine']} steps of {meta['timestep']:g} s "
+                f"({meta['integrator']})")
     return f"{meta['steps']} {meta['integrator']} steps"
 
 
@@ -493,7 +513,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the parameter file of the real machine (default: the published "
                         "design); the controller then believes the published design unless "
                         "--controller-params says otherwise")
-    p.add_argument("--controller", choices=("ctc", "robust", "adrc"), default=None)
+    p.add_argument("--controller", default=None, metavar="LAW",
+                   help="robust (default), ctc, adrc, or a law of your own: its import path "
+                        "module:Class or its file path/to/file.py:Class (docs/controllers.md)")
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="the plant's engine: pinocchio (default, the compiled constrained "
+                        "tree), lagrange (the paper's model), mujoco or drake (their extras)")
+    p.add_argument("--engine-timestep", type=float, default=None, metavar="S",
+                   help="[s] MuJoCo's or Drake's fixed step (default 2e-5 and 1e-4)")
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
     p.add_argument("--trajectory", default=None,

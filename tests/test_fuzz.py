@@ -4,7 +4,9 @@ was wrong, whatever it is given; the command line never prints a traceback and n
 an empty folder behind (hypothesis, seeded: the same cases every run).
 
 The count of cases per entry point is ``CRUSHER_PIN_FUZZ_EXAMPLES`` (CI: the default below;
-``python validation/fuzz_entry_points.py`` runs 10,000 and writes what it found).
+the short simulations an eighth of it and the command line a quarter, unless
+``CRUSHER_PIN_FUZZ_FULL=1``); ``python validation/fuzz_entry_points.py`` runs 10,000 of every
+one and writes what it found.
 """
 
 from __future__ import annotations
@@ -37,7 +39,10 @@ from crusher_pin.study import load_spec  # noqa: E402
 N = int(os.environ.get("CRUSHER_PIN_FUZZ_EXAMPLES", "40"))
 FUZZ = settings(max_examples=N, derandomize=True, database=None, deadline=None,
                 suppress_health_check=list(HealthCheck))
-SLOW = settings(FUZZ, max_examples=max(4, N // 8))  # each case runs a (short) simulation
+#: CRUSHER_PIN_FUZZ_FULL=1: the simulations and the command line at the full count too
+FULL = os.environ.get("CRUSHER_PIN_FUZZ_FULL") == "1"
+SLOW = settings(FUZZ, max_examples=N if FULL else max(4, N // 8))  # each runs a simulation
+CLI_CASES = N if FULL else max(8, N // 4)
 
 #: what a user might type or a file might hold where a number, a list or a name is expected
 NUMBER = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
@@ -332,14 +337,17 @@ def test_a_result_file_may_hold_anything(tmp_path_factory, result_bytes, at, jun
 # -- the command line ----------------------------------------------------------------------
 TOKENS = ["nan", "inf", "-1", "0", "1e300", "1e-300", "abc", "", "2000", "0.02", "1", "3",
           "production", "paper", "encoders", "ideal", "adrc", "ctc", "robust", "crushing",
-          "disturbed", "greedy", "random", "mjcf", "urdf", "drake", "9", "5e4", "0.001"]
+          "disturbed", "greedy", "random", "mjcf", "urdf", "drake", "9", "5e4", "0.001",
+          "mujoco", "lagrange", "pinocchio", "2e-05", "crusher_pin:Controller", "x.py:Law",
+          "no_module:Law", str(Path(__file__).resolve().parent.parent / "examples"
+                               / "pd_gravity.py") + ":PDGravity"]
 OPTIONS = {
     "simulate": ["--controller", "--scenario", "--trajectory", "--material-scale",
                  "--effort-limit", "--dt", "--integrator", "--tolerance", "--control-rate",
                  "--control-delay", "--sensing", "--encoder-resolution", "--encoder-noise",
                  "--noise-seed", "--observer-bandwidth", "--actuator-bandwidth",
                  "--observer-harmonics", "--soft-start", "--bed-feedforward", "--config",
-                 "--plant-params", "--controller-params"],
+                 "--plant-params", "--controller-params", "--engine", "--engine-timestep"],
     "calibrate": ["--hinge-error", "--encoder-offset", "--machine-seed", "--poses",
                   "--design", "--pose-noise", "--encoder-resolution", "--measurements",
                   "--params"],
@@ -391,7 +399,7 @@ def bad_files(tmp_path_factory, result_bytes):
             d / "run.npz", d / "nowhere.toml", DEFAULT_PARAMETER_FILE, d]
 
 
-@settings(FUZZ, max_examples=max(8, N // 4))
+@settings(FUZZ, max_examples=CLI_CASES)
 @given(st.data())
 def test_the_command_line_never_tracebacks_nor_leaves_an_empty_folder(tmp_path_factory,
                                                                       bad_files, data):

@@ -30,6 +30,8 @@ CALIBRATION_DOC = README.parent / "docs" / "calibration.md"
 DK_BEGIN, DK_END = "<!-- drake:begin (validation/readme_numbers.py) -->", "<!-- drake:end -->"
 TI_BEGIN, TI_END = "<!-- times:begin (validation/readme_numbers.py) -->", "<!-- times:end -->"
 LO_BEGIN, LO_END = "<!-- load:begin (validation/readme_numbers.py) -->", "<!-- load:end -->"
+EN_BEGIN = "<!-- engines:begin (validation/readme_numbers.py) -->"
+EN_END = "<!-- engines:end -->"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -846,10 +848,75 @@ def render_times(results: Path = RESULTS) -> str:
         TI_END])
 
 
+def _sig(v: float) -> str:
+    """Three significant digits, never in exponent form."""
+    return f"{v:,.0f}" if abs(v) >= 1000 else f"{v:.3g}"
+
+
+def render_engines(results: Path = RESULTS) -> str:
+    """The one loop on four engines (engines_crosscheck.json): the RMS errors of each case on
+    each plant, their differences sized against the ensemble, and the speed against before."""
+    e = _load(results, "engines_crosscheck")
+    engines = ("pinocchio", "lagrange", "mujoco", "drake")
+    titles = {"ctc": "CTC, continuous", "adrc": "ADRC, 2 kHz, encoders, 1 sample delay",
+              "crushing": "robust, `crushing`"}
+    lines = [EN_BEGIN,
+             f"Measured by `python validation/engines_crosscheck.py` {host.sentence(e['host'])}"
+             f" (MuJoCo {e['mujoco']}, Drake {e['drake']}; "
+             f"`validation/results/engines_crosscheck.md`, `.png`): {e['duration_s']:g} s "
+             f"`disturbed` unless said, RMS over t ≥ 1 s, x [µm] / α [µrad], and the largest "
+             f"difference of the six RMS errors from Pinocchio's.", "",
+             "| case | " + " | ".join(engines) + " |", "|---|" + "---|" * len(engines)]
+    for name, case in e["cases"].items():
+        cells = []
+        for eng in engines:
+            row = case["rows"][eng]
+            cell = f"{_sig(1e6 * row['rms'][0])} / {_sig(1e6 * row['rms'][3])}"
+            if eng != "pinocchio":
+                cell += f" ({100 * max(row['rms_relative']):.2g} %)"
+            cells.append(cell)
+        lines.append(f"| {titles.get(name, name)} | " + " | ".join(cells) + " |")
+    notes = []
+    for name, case in e["cases"].items():
+        ex, ens = case["explained"], case["rows"]["ensemble"]
+        off = {k: v for k, v in ex.items() if isinstance(v, dict) and k in engines
+               and v["verdict"] != "within 5 %"}
+        if not off:
+            notes.append(f"{titles.get(name, name)}: every engine within 5 % of Pinocchio")
+            continue
+        parts = [f"{k} {100 * v['max_rms_relative']:.2g} % on {v['worst_dof']} (at most "
+                 f"{v['max_sigma']:.1f} σ from the ensemble's mean, on {v['sigma_dof']}: "
+                 f"{v['verdict']})" for k, v in off.items()]
+        extra = [f"{k} {100 * v['max_rms_relative']:.2g} %, {v['verdict']}"
+                 for k, v in ex.items()
+                 if isinstance(v, dict) and k not in engines and not k.startswith("pinocchio")]
+        notes.append(
+            f"{titles.get(name, name)}: these errors are below the encoders' 1 µm resolution and "
+            f"a statistic of their quantisation — Pinocchio alone, from {ens['members']} starts "
+            f"moved by {ens['perturbation'] * 1e9:g} nm, moves its RMS by up to "
+            f"{100 * ex['ensemble_max_relative']:.2g} % ({ex['ensemble_worst_dof']}); "
+            + "; ".join(parts)
+            + (f"; at shorter steps the differences shrink ({'; '.join(extra)}): they are "
+               f"the fixed-step engines' steps'" if extra else "")
+            + f"; the loops' largest closure error, MuJoCo "
+              f"{case['rows']['mujoco']['max_loop_residual']:.0e} m, Drake "
+              f"{case['rows']['drake']['max_loop_residual']:.0e} m")
+    lines += ["", "- " + ".\n- ".join(notes) + "."]
+    sp = e.get("speed")
+    if sp:
+        ok = {k: v for k, v in sp.items() if "error" not in v}
+        lines.append(
+            f"- Speed against the runners before the one loop (`--before`, smallest of "
+            f"{e['repeats']} fresh processes each): "
+            + ", ".join(f"{k} {v['ratio']:.2f}×" for k, v in ok.items())
+            + " (the crushing run gains the compiled closed-side setting of issue 42).")
+    return "\n".join(lines + [EN_END])
+
+
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
           (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
-          (LO_BEGIN, LO_END, render_load))
+          (LO_BEGIN, LO_END, render_load), (EN_BEGIN, EN_END, render_engines))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),

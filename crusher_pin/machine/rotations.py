@@ -88,6 +88,24 @@ def euler_rates(theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
     return out
 
 
+def angles_and_rates(R: list, omega: list) -> tuple[float, ...]:
+    """(α, β, γ, α̇, β̇, γ̇) of a rotation matrix given as its nine entries row by row
+    (``R.ravel().tolist()``) and an angular velocity ω [rad/s] in base axes: the angles by
+    Pinocchio's ``matrixToRpy`` formulas (β = atan2(−R₂₀, √(R₂₁² + R₂₂²))) and the rates by
+    :func:`euler_rates`, in scalar arithmetic (an engine's task state at every step). At
+    β = ±90° (outside any workspace) Pinocchio's own treatment of the singular case."""
+    r00, _, _, r10, _, _, r20, r21, r22 = R
+    wx, wy, wz = omega
+    cb = math.sqrt(r21 * r21 + r22 * r22)
+    if cb < 1e-9:
+        theta = matrix_rpy(np.reshape(np.asarray(R, dtype=float), (3, 3)))
+        return (*theta.tolist(), *euler_rates(theta, np.asarray(omega, dtype=float)).tolist())
+    beta, gamma = math.atan2(-r20, cb), math.atan2(r10, r00)
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    ad = (cg * wx + sg * wy) / math.cos(beta)
+    return (math.atan2(r21, r22), beta, gamma, ad, cg * wy - sg * wx, wz + math.sin(beta) * ad)
+
+
 def euler_moment(theta: np.ndarray, d: np.ndarray) -> np.ndarray:
     """m = E(Θ)⁻ᵀ·d: the moment [N·m, base axes] whose generalized force on Θ is d."""
     b, g = theta[1], theta[2]

@@ -93,7 +93,8 @@ def _boolean(name: str, value: object) -> bool:
     return bool(value)
 
 
-LAW_PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")  # "package.module:Class"
+#: a law's import path "package.module:Class", or its file "path/to/file.py:Class"
+LAW_PATH = re.compile(r"^([A-Za-z_][\w.]*|.+\.py):[A-Za-z_][\w.]*$")
 
 
 def _controller(value: object) -> str:
@@ -102,7 +103,7 @@ def _controller(value: object) -> str:
         return value
     raise ConfigurationError(f"unknown controller {value!r} (choose from "
                              f"{', '.join(CONTROLLERS)}, or give a law's import path "
-                             f"\"module:Class\")")
+                             f"\"module:Class\" or its file \"path/to/file.py:Class\")")
 
 
 def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:

@@ -62,7 +62,7 @@ def run(plant, parts, progress: bool = False) -> SimulationResult:
         plant.start()
     k0 = 0
     try:
-        if not sampled and getattr(plant, "batches", False) and OUTPUT_CHUNK > 0:
+        if not sampled and plant.batches and OUTPUT_CHUNK > 0:
             chunk = min(OUTPUT_CHUNK, bar.every) if bar.enabled else OUTPUT_CHUNK
             while k0 < n:  # chunks of output steps, one call each
                 k1 = min(n, k0 + chunk)

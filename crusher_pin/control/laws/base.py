@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -63,6 +64,9 @@ def guarded(law, method, t: float, *args):
     except Exception as exc:  # noqa: BLE001 - a user's law may raise anything
         raise ControllerError(f"controller {law_label(law)} raised {type(exc).__name__} at "
                               f"t = {t:.6g} s: {exc}") from None
+    if type(out) is np.ndarray and out.shape == (6,) and math.isfinite(out @ out):
+        return out  # six finite forces, the common case, in one product (an overflow of the
+        # squares of finite forces beyond 1e154 N falls to the full check below)
     parts = out if isinstance(out, tuple) else (out,)
     for k, (what, shape) in enumerate((("forces", (6,)), ("dtau/dX", (6, 6)),
                                        ("dtau/dXd", (6, 6)))[:len(parts)]):

@@ -46,7 +46,7 @@ class PlantCaps:
     settings: tuple = ()
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: built at every record, frozen costs 3x
 class PlantOutputs:
     """What a plant reports of its state at time ``t`` [s], by name (the same for every
     engine; a field an engine does not have is None). Each array is (6,) for one instant or
@@ -71,7 +71,7 @@ class PlantOutputs:
     energy: float | np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PlantStatus:
     """What the loop checks after an output interval: the legs' lengths [m] now, the largest
     loop drift the engine's steps left in the interval before its projection [m] (0 for an
@@ -134,6 +134,11 @@ class Plant(ABC):
         """A digital sample changed the held forces (an engine that caches them drops them)."""
 
     # -- optional ----------------------------------------------------------------------------
+    @property
+    def batches(self) -> bool:
+        """Whether :meth:`advance_many` runs now (``caps.batch`` and a continuous run started)."""
+        return False
+
     def advance_many(self, times: np.ndarray):
         """(outputs at each of the output ``times``, (n,) drifts, (n,) finite flags, rows done,
         failure or None): the continuous run to each instant in one call (``caps.batch``)."""

@@ -16,11 +16,17 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CrusherError
-from ...machine.rotations import euler_moment, euler_rate_matrix, euler_rates, matrix_rpy, rpy_matrix
+from ...machine.rotations import (
+    angles_and_rates,
+    euler_moment,
+    euler_rate_matrix,
+    rpy_matrix,
+)
 from .fixed import FixedStepPlant, leg_joint_map
 
-DRAKE_MISSING = ("Drake is not installed: checking or simulating the Drake export needs the "
-                 "extra (pip install -e \".[drake]\")")
+DRAKE_MISSING = ("Drake is not installed: the Drake engine, checking or simulating the Drake "
+                 "export need the extra (pip install \"crusher-pin[drake]\"; from a clone "
+                 "pip install -e \".[drake]\")")
 TIMESTEP = 1e-4  # [s] the default SAP step
 
 
@@ -34,11 +40,13 @@ def import_drake():
     return parsing, plant, tree, analysis
 
 
-def parse(path: str | Path, timestep: float = TIMESTEP, near_rigid: float | None = None):
+def parse(path: str | Path, timestep: float = TIMESTEP, near_rigid: float | None = None,
+          effort_limits: bool = True):
     """A finalized discrete ``MultibodyPlant`` of the Drake URDF at ``path`` (its parser's
     refusal as one-line :class:`CrusherError`); ``near_rigid`` SAP's near-rigid threshold β
     (Drake's default 1: the constraints' regularisation, a compliance ∝ β², see
-    validation/drake_crosscheck.py)."""
+    validation/drake_crosscheck.py); ``effort_limits=False`` clears the actuators' effort
+    limits, which SAP enforces (the one loop enforces the rating itself, on every engine)."""
     parsing, plant_mod, _, _ = import_drake()
     plant = plant_mod.MultibodyPlant(time_step=float(timestep))
     if near_rigid is not None:
@@ -48,6 +56,9 @@ def parse(path: str | Path, timestep: float = TIMESTEP, near_rigid: float | None
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise CrusherError(f"Drake's parser refuses {path}: {first}") from None
+    if not effort_limits:
+        for i in plant.GetJointActuatorIndices():
+            plant.get_mutable_joint_actuator(i).set_effort_limit(float("inf"))
     plant.Finalize()
     return plant
 
@@ -59,16 +70,18 @@ class DrakePlant(FixedStepPlant):
     ``crusher`` supplies the closure (the legs' joint values of a consistent state); ``path``
     a Drake URDF (default: written from ``crusher.params`` into a temporary folder);
     ``timestep`` [s] SAP's step; ``near_rigid`` its near-rigid threshold (:func:`parse`).
+    The actuators' effort limits are cleared: the rating is the loop's to enforce
+    (``actuator_limits``), as on every engine.
     """
 
     def __init__(self, crusher, path: str | Path | None = None,
                  timestep: float = TIMESTEP, near_rigid: float | None = None) -> None:
+        parsing, plant_mod, _, analysis = import_drake()  # first: a missing Drake, in words
         from pydrake.math import RigidTransform, RotationMatrix
         from pydrake.multibody.math import SpatialForce, SpatialVelocity
 
         self._RT, self._RM, self._SV, self._SF = (RigidTransform, RotationMatrix,
                                                   SpatialVelocity, SpatialForce)
-        parsing, plant_mod, _, analysis = import_drake()
         self.c = crusher
         if path is None:
             from ...machine.drake import DRAKE_NAME, export_drake
@@ -76,10 +89,12 @@ class DrakePlant(FixedStepPlant):
             self._dir = tempfile.TemporaryDirectory(prefix="crusher_pin_drake_")
             path = Path(self._dir.name) / DRAKE_NAME
             export_drake(path, crusher.params)
-        self.plant = parse(path, timestep, near_rigid)
+        self.plant = parse(path, timestep, near_rigid, effort_limits=False)
+        self._h = float(self.plant.time_step())
         self.context = self.plant.CreateDefaultContext()
         self.simulator = analysis.Simulator(self.plant, self.context)
         self.mantle = self.plant.GetBodyByName("mantle")
+        self._rods = [self.plant.GetBodyByName(f"leg{i}_rod") for i in range(1, 7)]
         self._pin_q, self._dk_q, self._pin_v, self._dk_v = leg_joint_map(
             crusher, lambda name: (self.plant.GetJointByName(name).position_start(),
                                    self.plant.GetJointByName(name).velocity_start()))
@@ -102,7 +117,7 @@ class DrakePlant(FixedStepPlant):
     @property
     def timestep(self) -> float:
         """SAP's step [s]."""
-        return float(self.plant.time_step())
+        return self._h
 
     def set_state(self, X: np.ndarray, Xd: np.ndarray, t: float = 0.0) -> None:
         """Put Drake at pose X and rate Ẋ with every leg closed on the mantle."""
@@ -124,11 +139,10 @@ class DrakePlant(FixedStepPlant):
         """(X, Ẋ) of the mantle [m, rad, m/s, rad/s]."""
         pose = self.plant.EvalBodyPoseInWorld(self.context, self.mantle)
         twist = self.plant.EvalBodySpatialVelocityInWorld(self.context, self.mantle)
-        R = pose.rotation().matrix()
-        theta = matrix_rpy(R)
-        X = np.concatenate([pose.translation(), theta])
-        Xd = np.concatenate([twist.translational(), euler_rates(theta, twist.rotational())])
-        return X, Xd
+        a, b, g, ad, bd, gd = angles_and_rates(pose.rotation().matrix().ravel().tolist(),
+                                               twist.rotational().tolist())
+        return (np.array([*pose.translation().tolist(), a, b, g]),
+                np.array([*twist.translational().tolist(), ad, bd, gd]))
 
     def apply(self, tau: np.ndarray, disturbance: np.ndarray | None = None,
               X: np.ndarray | None = None) -> None:
@@ -148,7 +162,7 @@ class DrakePlant(FixedStepPlant):
              X: np.ndarray | None = None) -> None:
         """Advance one SAP step with τ (and a disturbance) held over it."""
         self.apply(tau, disturbance, X)
-        self.simulator.AdvanceTo(self.context.get_time() + self.timestep)
+        self.simulator.AdvanceTo(self.context.get_time() + self._h)
 
     def leg_lengths(self) -> np.ndarray:
         """(6,) the slide joints' positions [m]."""
@@ -159,9 +173,9 @@ class DrakePlant(FixedStepPlant):
         plant, ctx = self.plant, self.context
         pose = plant.EvalBodyPoseInWorld(ctx, self.mantle)
         gap = 0.0
-        for i in range(1, 7):
-            rod = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(f"leg{i}_rod"))
-            anchor = pose.multiply(self.c.params.mantle_points[i - 1])
+        for i, body in enumerate(self._rods):
+            rod = plant.EvalBodyPoseInWorld(ctx, body)
+            anchor = pose.multiply(self.c.params.mantle_points[i])
             gap = max(gap, float(np.abs(rod.translation() - anchor).max()))
         return gap
 
@@ -169,12 +183,12 @@ class DrakePlant(FixedStepPlant):
 
     # -- the one loop's plant (FixedStepPlant's hooks) ----------------------------------------
     engine = "drake"
+    scheme = "SAP, discrete"
 
     def _state(self, X, Xd, t: float) -> None:
         self.set_state(X, Xd, t)
 
-    def _step(self, tau, load, X) -> None:
-        self.step(tau, load, X)
+    _step = step  # the hook is the public step itself (one call less at every step)
 
     def _legs(self):
         return (self.leg_lengths(),

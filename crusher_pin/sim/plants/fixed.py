@@ -43,6 +43,8 @@ class FixedStepPlant(Plant):
 
     implicit_feedback = False
     engine = "fixed"
+    #: the engine's own scheme, named in a run's meta["integrator"]
+    scheme = "fixed step"
 
     @property
     def caps(self) -> PlantCaps:
@@ -53,12 +55,13 @@ class FixedStepPlant(Plant):
         self.law, self.reference, self.load = law, reference, load
         self.held = None
         self._next = None  # (step, τ): the law's force at the start of that step
+        self._viol = None  # (step, the loops' closure error there [m])
         self.n = self.steps_taken = self.law_evaluations = 0
 
     def reset(self, t: float, X: np.ndarray, Xd: np.ndarray) -> None:  # noqa: D102
         self._state(np.asarray(X, dtype=float), np.asarray(Xd, dtype=float), t)
         self.n = int(round(t / self.timestep))
-        self._next = None
+        self._next = self._viol = None
 
     def hold(self, digital, piece: float) -> None:  # noqa: D102
         self.held, self._next = digital.force, None
@@ -86,18 +89,26 @@ class FixedStepPlant(Plant):
     def advance(self, t_end: float, t: float | None = None) -> None:  # noqa: D102
         h = self.timestep
         target = int(round(t_end / h))
+        n0, load, state, force, step = self.n, self.load, self.task_state, self._step_force, \
+            self._step
         while self.n < target:
             t = self.n * h
-            X, Xd = self.task_state()
-            tau = self._step_force(t, X, Xd)
-            self._step(tau, None if self.load is None else self.load(t, X, Xd), X)
+            X, Xd = state()
+            step(force(t, X, Xd), None if load is None else load(t, X, Xd), X)
             self.n += 1
-            self.steps_taken += 1
+        self.steps_taken += self.n - n0
+
+    def _violation(self) -> float:
+        """:meth:`loop_violation` of the state now, once a step (status and outputs both
+        read it)."""
+        if self._viol is None or self._viol[0] != self.n:
+            self._viol = (self.n, self.loop_violation())
+        return self._viol[1]
 
     def status(self) -> PlantStatus:  # noqa: D102
         finite = self._finite()
         legs = self._legs()[0] if finite else np.full(6, np.nan)
-        return PlantStatus(legs, self.loop_violation() if finite else np.inf, finite)
+        return PlantStatus(legs, self._violation() if finite else np.inf, finite)
 
     def outputs(self, t: float) -> PlantOutputs:  # noqa: D102
         X, Xd = self.task_state()
@@ -105,7 +116,7 @@ class FixedStepPlant(Plant):
         tau = self._step_force(self.n * self.timestep, X, Xd) if self.held is None else self.held(t)
         load, bed = (np.zeros(6), np.zeros(6)) if self.load is None else self.load.parts(
             t, X, Xd)
-        viol = self.loop_violation()
+        viol = self._violation()
         return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=legs, leg_rates=rates,
                             force=np.array(tau), load=np.array(load), bed=np.array(bed),
                             loop_residual=viol, energy=self._energy())
@@ -118,7 +129,7 @@ class FixedStepPlant(Plant):
         return X, Xd, lambda: legs
 
     def statistics(self) -> dict:  # noqa: D102
-        return {"timestep": self.timestep, "steps": self.steps_taken,
+        return {"integrator": self.scheme, "timestep": self.timestep, "steps": self.steps_taken,
                 "law_evaluations": self.law_evaluations,
                 "feedback": "implicit" if self.implicit_feedback else "explicit",
                 "plant_evaluations": self.steps_taken, "law_called": None}

@@ -22,17 +22,18 @@ import numpy as np
 from ...errors import CrusherError
 from ...machine.mjcf import TIMESTEP  # noqa: F401 - the default step, for make_plant
 from ...machine.rotations import (
+    angles_and_rates,
     euler_moment,
     euler_rate_matrix,
     euler_rate_matrix_dot,
     euler_rates,
-    matrix_rpy,
     rpy_matrix,
 )
 from .fixed import FixedStepPlant, leg_joint_map
 
-MUJOCO_MISSING = ("MuJoCo is not installed: checking or simulating the MJCF needs the extra "
-                  "(pip install -e \".[mujoco]\")")
+MUJOCO_MISSING = ("MuJoCo is not installed: the MuJoCo engine, checking or simulating the MJCF "
+                  "need the extra (pip install \"crusher-pin[mujoco]\"; from a clone "
+                  "pip install -e \".[mujoco]\")")
 
 
 def import_mujoco():
@@ -52,7 +53,9 @@ class MujocoPlant(FixedStepPlant):
     put MuJoCo into a state consistent with the loops; ``path`` is an MJCF file (default:
     generated from ``crusher.params`` in memory, meshes included) — or, with ``timestep``
     [s] or ``feedback=True``, the generated model at that step and with the six feedback
-    actuators of ``simulate_mujoco(..., feedback="implicit")``.
+    actuators of ``simulate_mujoco(..., feedback="implicit")``. The legs' force ranges of
+    the MJCF are lifted: the rating is the loop's to enforce (``actuator_limits``), as on every
+    engine.
     """
 
     def __init__(self, crusher, path: str | Path | None = None, timestep: float | None = None,
@@ -84,6 +87,10 @@ class MujocoPlant(FixedStepPlant):
         self._R9 = np.empty(9)
         self.actuators = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"leg{i}")
                           for i in range(1, 7)]
+        # the legs' rating is the loop's to enforce (actuator_limits, before any engine), so
+        # MuJoCo does not clip the forces on its own: the MJCF's ranges are for its users
+        m.actuator_ctrllimited[self.actuators] = 0
+        m.actuator_forcelimited[self.actuators] = 0
         fb = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"fb{i}") for i in range(1, 7)]
         self.feedback = fb if all(k >= 0 for k in fb) else None
         self._lq = [self._mj_q[3 * i + 2] for i in range(6)]  # the legs' slide joints
@@ -143,14 +150,20 @@ class MujocoPlant(FixedStepPlant):
         return self._R9.reshape(3, 3).copy()
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(X, Ẋ) of the mantle [m, rad, m/s, rad/s]."""
-        d = self.data
-        R = self.rotation()
-        theta = matrix_rpy(R)
-        X = np.concatenate([d.qpos[self.fq:self.fq + 3], theta])
-        Xd = np.concatenate([d.qvel[self.fv:self.fv + 3],
-                             euler_rates(theta, R @ d.qvel[self.fv + 3:self.fv + 6])])
-        return X, Xd
+        """(X, Ẋ) of the mantle [m, rad, m/s, rad/s]: the free joint's unit quaternion to its
+        rotation matrix and its body-frame angular velocity to base axes, then
+        :func:`angles_and_rates` (scalar arithmetic: it runs at every MuJoCo step)."""
+        f, v = self.fq, self.fv
+        px, py, pz, w, x, y, z = self.data.qpos[f:f + 7].tolist()
+        vx, vy, vz, ox, oy, oz = self.data.qvel[v:v + 6].tolist()
+        s = 2.0 / (w * w + x * x + y * y + z * z)
+        R = (1.0 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y),
+             s * (x * y + w * z), 1.0 - s * (x * x + z * z), s * (y * z - w * x),
+             s * (x * z - w * y), s * (y * z + w * x), 1.0 - s * (x * x + y * y))
+        omega = (R[0] * ox + R[1] * oy + R[2] * oz, R[3] * ox + R[4] * oy + R[5] * oz,
+                 R[6] * ox + R[7] * oy + R[8] * oz)
+        a, b, g, ad, bd, gd = angles_and_rates(R, omega)
+        return np.array([px, py, pz, a, b, g]), np.array([vx, vy, vz, ad, bd, gd])
 
     def task_acceleration(self) -> np.ndarray:
         """Ẍ [m/s², rad/s²] from MuJoCo's last qacc (after :meth:`forward` or a step)."""
@@ -198,6 +211,7 @@ class MujocoPlant(FixedStepPlant):
 
     # -- the one loop's plant (FixedStepPlant's hooks) ----------------------------------------
     engine = "mujoco"
+    scheme = "implicitfast"
 
     def use_implicit_feedback(self, on: bool = True) -> None:
         """Integrate the continuous law's velocity feedback implicitly in MuJoCo
@@ -210,8 +224,7 @@ class MujocoPlant(FixedStepPlant):
     def _state(self, X, Xd, t: float) -> None:
         self.set_state(X, Xd, t)
 
-    def _step(self, tau, load, X) -> None:
-        self.step(tau, load, X)
+    _step = step  # the hook is the public step itself (one call less at every step)
 
     def _legs(self):
         d = self.data
