@@ -229,7 +229,10 @@ def _calibrate(args) -> int:
     from .machine.parameters import DEFAULT_PARAMETER_FILE, CrusherParameters, default_parameters
 
     nominal = CrusherParameters.from_file(args.params) if args.params else default_parameters()
-    noise = calibration.campaign.check_noise(args.pose_noise or calibration.POSE_NOISE)
+    try:
+        noise = calibration.campaign.check_noise(args.pose_noise or calibration.POSE_NOISE)
+    except ConfigurationError as exc:
+        raise prefixed(exc, "--pose-noise") from None
     if args.encoder_resolution is not None and not (np.isfinite(args.encoder_resolution)
                                                     and args.encoder_resolution > 0):
         raise ConfigurationError(f"--encoder-resolution {args.encoder_resolution!r} m must be "

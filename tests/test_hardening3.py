@@ -9,12 +9,17 @@ import pytest
 
 import crusher_pin as cp
 from crusher_pin.calibration import read_csv
-from crusher_pin.calibration.campaign import HEADER
+from crusher_pin.calibration.campaign import HEADER, MAX_POSE_NOISE, check_noise
 from crusher_pin.cli import main
 from crusher_pin.control.chain.observer import ExtendedStateObserver
 from crusher_pin.errors import ConfigurationError, ControllerError, ParameterError, URDFError
 from crusher_pin.machine.as_built import MAX_HINGE_ERROR_FRACTION
-from crusher_pin.sim.config import MAX_BED_SCALE, SimulationConfig
+from crusher_pin.sim.config import (
+    MAX_BED_SCALE,
+    MAX_DISTURBANCE,
+    MAX_MODEL_FACTOR,
+    SimulationConfig,
+)
 from crusher_pin.study import load_spec
 
 READERS = [
@@ -102,6 +107,30 @@ def test_a_bed_factor_beyond_the_bound_is_refused(name):
     with pytest.raises(ConfigurationError, match=f"{name} = 1e\\+09 is implausible: at most "
                                                  f"{MAX_BED_SCALE:g}"):
         SimulationConfig(scenario="crushing", **{name: 1e9}, **extra)
+
+
+@pytest.mark.parametrize("name, bound", [("mantle_factor", MAX_MODEL_FACTOR),
+                                         ("leg_factor", MAX_MODEL_FACTOR),
+                                         ("disturbance_amplitude", MAX_DISTURBANCE)])
+def test_a_model_factor_or_disturbance_beyond_the_bound_is_refused(name, bound):
+    """Found at 10,000 cases: a model believing 9e150 × the mantle's mass ran into an
+    overflow inside the law."""
+    SimulationConfig(scenario="disturbed", **{name: bound})
+    with pytest.raises(ConfigurationError, match=rf"{name} = 9.3e\+150 is implausible: at most "
+                                                 f"{bound:g}"):
+        SimulationConfig(scenario="disturbed", **{name: 9.3e150})
+
+
+def test_an_instruments_noise_beyond_the_bound_is_refused_naming_the_flag(capsys, tmp_path):
+    """Found at 10,000 cases: --pose-noise 0 1e300 overflowed the covariance."""
+    check_noise(MAX_POSE_NOISE)
+    with pytest.raises(ConfigurationError, match=r"pose noise \(0 m, 1e\+300 rad\) is "
+                                                 r"implausible"):
+        check_noise((0.0, 1e300))
+    assert main(["calibrate", "--pose-noise", "0", "1e300", "--poses", "8",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.startswith("crusher-pin: error: --pose-noise: pose noise")
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("row, match", [

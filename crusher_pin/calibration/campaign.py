@@ -88,6 +88,12 @@ def gyration_poses(n: int = GYRATION_SAMPLES) -> np.ndarray:
     return traj(np.linspace(0.0, 2 * np.pi / traj.omega, n, endpoint=False))[0]
 
 
+#: the largest instrument noise (σ_position [m], σ_orientation [rad]) a campaign takes
+#: (CHOSEN, a plausibility bound: 10 mm and 0.1 rad are a quarter to one of the poses' span
+#: about home, SPAN, so a larger σ measures nothing; 1e300 would overflow the covariance)
+MAX_POSE_NOISE = (0.01, 0.1)
+
+
 def check_noise(pose_noise: tuple[float, float]) -> tuple[float, float]:
     """The instrument's (σ_position [m], σ_orientation [rad]): two finite values >= 0."""
     try:
@@ -97,6 +103,10 @@ def check_noise(pose_noise: tuple[float, float]) -> tuple[float, float]:
             from None
     if not (math.isfinite(sp) and math.isfinite(so) and sp >= 0 and so >= 0):
         raise ConfigurationError(f"pose noise ({sp!r} m, {so!r} rad) must be finite and >= 0")
+    if sp > MAX_POSE_NOISE[0] or so > MAX_POSE_NOISE[1]:
+        raise ConfigurationError(f"pose noise ({sp:g} m, {so:g} rad) is implausible: an "
+                                 f"instrument's σ is at most {MAX_POSE_NOISE[0]:g} m and "
+                                 f"{MAX_POSE_NOISE[1]:g} rad (calibration.campaign.MAX_POSE_NOISE)")
     return sp, so
 
 

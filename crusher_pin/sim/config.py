@@ -54,6 +54,13 @@ PAPER_MATERIAL_SCALE = 1.0 / 71.0
 #: otherwise run until a leg leaves its stroke)
 MAX_BED_SCALE = 10.0
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
+#: the largest mantle_factor and leg_factor (× the plant's masses the controller's model
+#: believes; CHOSEN, a plausibility bound: the paper's uncertain model is 0.8×, and a model
+#: ten times the machine is no longer a model of it, so a larger factor is a typo)
+MAX_MODEL_FACTOR = 10.0
+#: the largest disturbance_amplitude (× the paper's 10-15 N disturbance; CHOSEN: 1000× is
+#: 15 kN, beyond the legs' 10 kN rating, so a larger factor is no machine's load)
+MAX_DISTURBANCE = 1000.0
 _COSINE = np.array([False, True, False, True, False, False])  # 15·cos ωt on y and α
 RECORD_BYTES = 62 * 8  # per recorded sample: t, X, Ẋ, X_d, Ẋ_d, τ, legs, leg rates, loads, drift,
 # residual, energy
@@ -236,9 +243,15 @@ class SimulationConfig:
         if harmonics and self.control_rate is None:
             raise ConfigurationError(f"observer_harmonics = {list(harmonics)} needs a "
                                      f"control_rate [Hz]: the observer is discrete")
-        for name in ("mantle_factor", "leg_factor", "disturbance_amplitude"):
-            setattr(self, name, _number(name, getattr(self, name), nonnegative=True,
-                                        optional=True))
+        for name, bound in (("mantle_factor", "MAX_MODEL_FACTOR"),
+                            ("leg_factor", "MAX_MODEL_FACTOR"),
+                            ("disturbance_amplitude", "MAX_DISTURBANCE")):
+            value = _number(name, getattr(self, name), nonnegative=True, optional=True)
+            if value is not None and value > globals()[bound]:
+                raise ConfigurationError(f"{name} = {value:g} is implausible: at most "
+                                         f"{globals()[bound]:g} (the bound is "
+                                         f"crusher_pin.sim.config.{bound})")
+            setattr(self, name, value)
         self.material_scale = _number("material_scale", self.material_scale, nonnegative=True,
                                       optional=True)
         _bed_bound("material_scale", self.material_scale)

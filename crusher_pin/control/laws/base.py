@@ -64,9 +64,8 @@ def guarded(law, method, t: float, *args):
     except Exception as exc:  # noqa: BLE001 - a user's law may raise anything
         raise ControllerError(f"controller {law_label(law)} raised {type(exc).__name__} at "
                               f"t = {t:.6g} s: {exc}") from None
-    if type(out) is np.ndarray and out.shape == (6,) and math.isfinite(out @ out):
-        return out  # six finite forces, the common case, in one product (an overflow of the
-        # squares of finite forces beyond 1e154 N falls to the full check below)
+    if type(out) is np.ndarray and out.shape == (6,) and all(map(math.isfinite, out.tolist())):
+        return out  # six finite forces: the common case, checked in 0.2 µs
     parts = out if isinstance(out, tuple) else (out,)
     for k, (what, shape) in enumerate((("forces", (6,)), ("dtau/dX", (6, 6)),
                                        ("dtau/dXd", (6, 6)))[:len(parts)]):
