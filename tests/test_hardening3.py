@@ -243,3 +243,11 @@ def test_a_finite_value_beyond_the_machine_is_refused_before_it_overflows(crushe
     property test at 10,000 cases) are refused at the entry, naming the value and the bound."""
     with pytest.raises(cp.CrusherError, match=match):
         call(crusher)
+
+
+def test_a_bed_without_a_gyration_is_refused_before_it_divides_by_zero():
+    """Found at 10,000 cases: omega = 0 with the crushing scenario divided by zero in the
+    bed's feed period."""
+    assert SimulationConfig(scenario="disturbed", omega=0.0).omega == 0.0  # a mantle at rest
+    with pytest.raises(ConfigurationError, match="omega = 0 rad/s with a material bed"):
+        SimulationConfig(scenario="crushing", omega=0.0)

@@ -9,6 +9,7 @@ import crusher_pin as cp
 from crusher_pin.errors import CrusherError, InvalidInputError
 from crusher_pin.machine import known_answers as ka
 from crusher_pin.reports import crossval
+from crusher_pin.reports.paper import SKEW_TOLERANCE
 
 
 @pytest.fixture(scope="module")
@@ -34,9 +35,10 @@ def test_mass_matrix_is_symmetric_positive_definite(lm, poses):
 
 
 def test_mdot_minus_2c_is_skew(lm, poses, rng):
-    # Ṁ from central differences (h = 1e-6): truncation ~1e-12, rounding ~1e-10 of ‖Ṁ‖
+    # Ṁ from extrapolated central differences along Ẋ (crossval.SKEW_STEP): rounding-limited,
+    # ~1e-10 measured; the report's tolerance SKEW_TOLERANCE
     worst = max(crossval.skew_residual(lm, X, rng.normal(size=6)) for X in poses[:50])
-    assert worst <= 1e-8
+    assert worst <= SKEW_TOLERANCE
 
 
 def test_coriolis_matrix_reproduces_the_coriolis_vector(lm, poses, rng):

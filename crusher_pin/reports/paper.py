@@ -21,7 +21,7 @@ from ..sim.simulation import DEFAULT_TOLERANCE
 from . import crossval
 
 TOLERANCE = 1e-10  # max relative error, every quantity
-SKEW_TOLERANCE = 1e-8  # Ṁ − 2C skew part, limited by the O(h²) finite difference of Ṁ
+SKEW_TOLERANCE = 1e-9  # Ṁ − 2C skew part, limited by Ṁ's finite differences (1.3e-10 measured)
 ENERGY_TOLERANCE = 1e-8  # [J] over 5 s at 1 ms (kinetic energy ~0.15 J)
 LOOP_TOLERANCE = 1e-9  # [m]
 
@@ -84,7 +84,8 @@ def cross_validation(out: Path, n: int = 2000, seed: int = 0, passive: bool = Tr
         "|ṗ| <= 0.3 m/s, |Θ̇| <= 1 rad/s, actuator forces 392 ± 300 N. "
         "Relative error per state = max|Pinocchio − Lagrange| / max|Lagrange|.", "",
         crossval.markdown_table(results, TOLERANCE), "",
-        f"Skew-symmetry of Ṁ − 2C (200 states, Ṁ by central differences, h = 1e-6): "
+        f"Skew-symmetry of Ṁ − 2C (200 states, Ṁ by central differences along Ẋ at "
+        f"{crossval.SKEW_STEP:g} and half of it, extrapolated): "
         f"max ‖N + Nᵀ‖/‖N‖ = {max(skew):.2e} (tolerance {SKEW_TOLERANCE:g}).",
     ]
     if passive:

@@ -284,6 +284,10 @@ class SimulationConfig:
                 setattr(self, name, value)
         if self.mantle_factor <= 0:
             raise ConfigurationError(f"mantle_factor = {self.mantle_factor!r} must be > 0")
+        if self.material_scale > 0 and self.omega == 0:
+            raise ConfigurationError(f"omega = 0 rad/s with a material bed (material_scale = "
+                                     f"{self.material_scale:g}): the bed is fed and crushed by "
+                                     f"the gyration, and a mantle at rest has none")
         if self.disturbance_frequency is None:
             self.disturbance_frequency = self.omega
         self._check_start()
