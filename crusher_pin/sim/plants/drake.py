@@ -134,6 +134,7 @@ class DrakePlant(FixedStepPlant):
         plant.SetFreeBodySpatialVelocity(ctx, self.mantle, self._SV(omega, Xd[:3]))
         ctx.SetTime(float(t))
         self.simulator.Initialize()
+        self._n0, self._k = int(round(float(t) / self._h)), 0  # SAP's updates fall at n·h
 
     def task_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(X, Ẋ) of the mantle [m, rad, m/s, rad/s]."""
@@ -160,9 +161,13 @@ class DrakePlant(FixedStepPlant):
 
     def step(self, tau: np.ndarray, disturbance: np.ndarray | None = None,
              X: np.ndarray | None = None) -> None:
-        """Advance one SAP step with τ (and a disturbance) held over it."""
+        """Advance one SAP step with τ (and a disturbance) held over it: to half a step past
+        the next update's time n·h, so that each call takes exactly one update (advancing to
+        the accumulated time + h let rounding skip an update at some steps and take two at
+        the next: 3 in the first 22,000 steps, each a kick of ~1e-5 in the mantle's state)."""
         self.apply(tau, disturbance, X)
-        self.simulator.AdvanceTo(self.context.get_time() + self._h)
+        self._k += 1
+        self.simulator.AdvanceTo((self._n0 + self._k - 0.5) * self._h)
 
     def leg_lengths(self) -> np.ndarray:
         """(6,) the slide joints' positions [m]."""
