@@ -230,3 +230,21 @@ def test_the_cli_refuses_bad_engine_options_in_one_line(argv, match, tmp_path, c
     code = main(["simulate", *argv, "--duration", "0.01", "--quiet", "--out", str(out)])
     assert_one_line_error(code, capsys.readouterr().err, match)
     assert not out.exists()
+
+
+def test_drake_takes_exactly_one_sap_update_a_step(crusher):
+    """Advancing to the accumulated time + h skipped an update at step 20 (and took two at
+    the next): every step must change the state, and n steps end at n updates."""
+    pytest.importorskip("pydrake", reason="Drake is the [drake] extra (in [test])")
+    from crusher_pin.sim.plants.drake import DrakePlant
+
+    plant = DrakePlant(crusher)
+    X = crusher.params.home_pose
+    tau = crusher.inverse_dynamics(X, np.zeros(6), np.zeros(6))
+    plant.set_state(X, np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    before = plant.plant.GetPositionsAndVelocities(plant.context).copy()
+    for k in range(300):
+        plant.step(tau)
+        now = plant.plant.GetPositionsAndVelocities(plant.context).copy()
+        assert not np.array_equal(now, before), f"step {k + 1} took no update"
+        before = now
