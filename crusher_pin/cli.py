@@ -25,7 +25,7 @@ from .errors import (
     WorkspaceError,
     prefixed,
 )
-from .sim.config import ENGINES
+from .sim.config import ENCODER_RANGE, ENGINES
 
 PROG = "crusher-pin"
 
@@ -233,10 +233,11 @@ def _calibrate(args) -> int:
         noise = calibration.campaign.check_noise(args.pose_noise or calibration.POSE_NOISE)
     except ConfigurationError as exc:
         raise prefixed(exc, "--pose-noise") from None
+    lo, hi = ENCODER_RANGE
     if args.encoder_resolution is not None and not (np.isfinite(args.encoder_resolution)
-                                                    and args.encoder_resolution > 0):
-        raise ConfigurationError(f"--encoder-resolution {args.encoder_resolution!r} m must be "
-                                 f"finite and > 0")
+                                                    and lo <= args.encoder_resolution <= hi):
+        raise ConfigurationError(f"--encoder-resolution {args.encoder_resolution!r} m must lie "
+                                 f"in [{lo:g}, {hi:g}] m (crusher_pin.sim.config.ENCODER_RANGE)")
     resolution = args.encoder_resolution or 1e-6
     machine = None
     if args.measurements is not None:  # a real campaign: the machine is not known

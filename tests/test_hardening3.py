@@ -15,6 +15,7 @@ from crusher_pin.control.chain.observer import ExtendedStateObserver
 from crusher_pin.errors import ConfigurationError, ControllerError, ParameterError, URDFError
 from crusher_pin.machine.as_built import MAX_HINGE_ERROR_FRACTION
 from crusher_pin.sim.config import (
+    ENCODER_RANGE,
     MAX_BED_SCALE,
     MAX_DISTURBANCE,
     MAX_MODEL_FACTOR,
@@ -251,3 +252,22 @@ def test_a_bed_without_a_gyration_is_refused_before_it_divides_by_zero():
     assert SimulationConfig(scenario="disturbed", omega=0.0).omega == 0.0  # a mantle at rest
     with pytest.raises(ConfigurationError, match="omega = 0 rad/s with a material bed"):
         SimulationConfig(scenario="crushing", omega=0.0)
+
+
+@pytest.mark.parametrize("settings, match", [
+    ({"encoder_resolution": 2.2e-311}, "encoder_resolution = 2.2e-311 m is implausible"),
+    ({"encoder_resolution": 0.5}, "encoder_resolution = 0.5 m is implausible"),
+    ({"encoder_noise": 1.0}, "encoder_noise = 1 m is implausible"),
+])
+def test_an_encoder_beyond_the_bounds_is_refused(settings, match):
+    """Found at 10,000 cases: a subnormal quantum (2e-311 m) overflowed the readings."""
+    SimulationConfig(sensing="encoders", control_rate=1000.0, encoder_resolution=ENCODER_RANGE[0])
+    with pytest.raises(ConfigurationError, match=match):
+        SimulationConfig(sensing="encoders", control_rate=1000.0, **settings)
+
+
+def test_calibrate_takes_the_same_encoder_bounds(tmp_path, capsys):
+    assert main(["calibrate", "--encoder-resolution", "1e-300", "--poses", "8",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "--encoder-resolution 1e-300 m must lie in [1e-12, 0.01] m" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

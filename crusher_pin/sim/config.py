@@ -54,6 +54,10 @@ PAPER_MATERIAL_SCALE = 1.0 / 71.0
 #: otherwise run until a leg leaves its stroke)
 MAX_BED_SCALE = 10.0
 PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
+#: [m] the encoders' quantum and the largest σ of their noise (CHOSEN, plausibility bounds: a
+#: picometre is finer than an interferometer, 10 mm is a tenth of the stroke; a subnormal
+#: quantum overflowed the readings)
+ENCODER_RANGE = (1e-12, 1e-2)
 #: the largest mantle_factor and leg_factor (× the plant's masses the controller's model
 #: believes; CHOSEN, a plausibility bound: the paper's uncertain model is 0.8×, and a model
 #: ten times the machine is no longer a model of it, so a larger factor is a typo)
@@ -314,6 +318,15 @@ class SimulationConfig:
         self.encoder_resolution = _number("encoder_resolution", self.encoder_resolution, "m",
                                           positive=True)
         self.encoder_noise = _number("encoder_noise", self.encoder_noise, "m", nonnegative=True)
+        lo, hi = ENCODER_RANGE
+        if not lo <= self.encoder_resolution <= hi:
+            raise ConfigurationError(f"encoder_resolution = {self.encoder_resolution:g} m is "
+                                     f"implausible: an encoder's quantum lies in [{lo:g}, {hi:g}] m "
+                                     f"(crusher_pin.sim.config.ENCODER_RANGE)")
+        if self.encoder_noise > hi:
+            raise ConfigurationError(f"encoder_noise = {self.encoder_noise:g} m is implausible: at "
+                                     f"most {hi:g} m (a reading that noisy measures nothing; "
+                                     f"crusher_pin.sim.config.ENCODER_RANGE)")
         for name in ("control_delay", "noise_seed"):
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) \
