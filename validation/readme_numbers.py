@@ -887,17 +887,23 @@ def render_engines(results: Path = RESULTS) -> str:
         parts = [f"{k} {100 * v['max_rms_relative']:.2g} % on {v['worst_dof']} (at most "
                  f"{v['max_sigma']:.1f} σ from the ensemble's mean, on {v['sigma_dof']}: "
                  f"{v['verdict']})" for k, v in off.items()]
-        extra = [f"{k} {100 * v['max_rms_relative']:.2g} %, {v['verdict']}"
-                 for k, v in ex.items()
-                 if isinstance(v, dict) and k not in engines and not k.startswith("pinocchio")]
+        extra = {k: v for k, v in ex.items()
+                 if isinstance(v, dict) and k not in engines and not k.startswith("pinocchio")}
+        shorter = [f"{k} {100 * v['max_rms_relative']:.2g} % ({v['verdict']})"
+                   for k, v in extra.items()]
+        # an engine beyond the ensemble that comes within it at a shorter step: its step's
+        steps = [f"{k.split()[0]}'s excess is its step's: at {k.split(maxsplit=1)[1]} it is "
+                 f"{v['verdict']}" for k, v in extra.items()
+                 if k.split()[0] in off and off[k.split()[0]]["verdict"] == "beyond the ensemble"
+                 and v["verdict"] != "beyond the ensemble"]
         notes.append(
             f"{titles.get(name, name)}: these errors are below the encoders' 1 µm resolution and "
             f"a statistic of their quantisation — Pinocchio alone, from {ens['members']} starts "
             f"moved by {ens['perturbation'] * 1e9:g} nm, moves its RMS by up to "
             f"{100 * ex['ensemble_max_relative']:.2g} % ({ex['ensemble_worst_dof']}); "
             + "; ".join(parts)
-            + (f"; at shorter steps the differences shrink ({'; '.join(extra)}): they are "
-               f"the fixed-step engines' steps'" if extra else "")
+            + (f"; at shorter steps {', '.join(shorter)}" if shorter else "")
+            + ("; " + "; ".join(steps) if steps else "")
             + f"; the loops' largest closure error, MuJoCo "
               f"{case['rows']['mujoco']['max_loop_residual']:.0e} m, Drake "
               f"{case['rows']['drake']['max_loop_residual']:.0e} m")
