@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import ConfigurationError, ParameterError
-from .parameters import CrusherParameters
+from .parameters import CrusherParameters, six_values
 
 #: plant-side names: scalar parameters of the real machine that a plant setting replaces (SI)
 _SCALAR_UNITS = {"mantle_mass": "kg", "mantle_com_height": "m", "cylinder_mass": "kg",
@@ -33,9 +33,13 @@ PLANT_DERIVED = {
     "hinge_error": "standard deviation of a random offset of every hinge point [m]",
     "encoder_offset": "standard deviation of each encoder's random zero offset [m]",
 }
-#: every key of a plant's settings: the scalars, the derived ones and the seed of the random
-#: offsets (a whole number >= 0, needed by hinge_error and encoder_offset when they are > 0)
-PLANT_KEYS = (*PLANT_SCALARS, *PLANT_DERIVED, "seed")
+#: the machine's compliance (docs/elasticity.md): a number or six (one a leg) [unit]
+PLANT_COMPLIANCE = {"leg_stiffness": "N/m", "leg_damping": "N·s/m", "drive_mass": "kg",
+                    "hinge_stiffness": "N/m", "hinge_damping": "N·s/m"}
+#: every key of a plant's settings: the scalars, the derived ones, the compliance and the seed
+#: of the random offsets (a whole number >= 0, needed by hinge_error and encoder_offset when
+#: they are > 0)
+PLANT_KEYS = (*PLANT_SCALARS, *PLANT_DERIVED, *PLANT_COMPLIANCE, "seed")
 #: a hinge_error above this fraction of the smaller hinge-circle radius is refused (CHOSEN: a
 #: machine whose hinges sit centimetres off the drawing is a different design, not a
 #: manufacturing error; 0.1 × 0.28 m = 28 mm, 50× the 0.5 mm the studies use)
@@ -85,6 +89,20 @@ def check_plant(plant: dict, nominal_params: CrusherParameters,
                                          f"number >= 0")
             out[key] = int(value)
             continue
+        if key in PLANT_COMPLIANCE:
+            unit = PLANT_COMPLIANCE[key]
+            try:
+                if key == "drive_mass":
+                    v = _value(label, key, value, unit)
+                    if v <= 0:
+                        raise ConfigurationError(f"{label(key)} = {value!r} kg must be > 0 (the "
+                                                 f"moving mass on a leg spring's drive side)")
+                    out[key] = v
+                else:
+                    out[key] = six_values(label(key), value, key.endswith("stiffness"), unit)
+            except ParameterError as exc:
+                raise ConfigurationError(str(exc)) from None
+            continue
         unit = _SCALAR_UNITS.get(key) or PLANT_DERIVED[key].rpartition("[")[2].rstrip("]")
         v = _value(label, key, value, unit)
         if key in ("hinge_error", "encoder_offset") and v < 0:
@@ -128,13 +146,16 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict,
     ``plant["seed"]`` (so one seed is one pattern of offsets, scaled by the error);
     ``encoder_offset`` [m] (>= 0) is the σ of each encoder's constant zero offset (an
     incremental encoder homed against a reference), drawn from the seed's own second stream.
+    The compliance (:data:`PLANT_COMPLIANCE`: ``leg_stiffness`` [N/m], ``leg_damping``
+    [N·s/m], ``drive_mass`` [kg], ``hinge_stiffness`` [N/m], ``hinge_damping`` [N·s/m]; a
+    number or six) makes the elastic machine (docs/elasticity.md).
     The keys are :data:`PLANT_KEYS`; each is checked first (:func:`check_plant`, messages name
     it as ``label(key)``). Raises :class:`~crusher_pin.errors.ConfigurationError` for a setting
     and :class:`~crusher_pin.errors.ParameterError` for a machine that cannot be built, naming
     the settings that made it.
     """
     plant = check_plant(plant, nominal_params, label)
-    changes: dict = {n: plant[n] for n in PLANT_SCALARS if n in plant}
+    changes: dict = {n: plant[n] for n in (*PLANT_SCALARS, *PLANT_COMPLIANCE) if n in plant}
     if "mantle_mass_factor" in plant:
         changes["mantle_mass"] = plant["mantle_mass_factor"] * changes.get(
             "mantle_mass", nominal_params.mantle_mass)
@@ -161,6 +182,7 @@ def plant_parameters(nominal_params: CrusherParameters, plant: dict,
     try:
         return nominal_params.replace(**changes)
     except (ParameterError, ConfigurationError) as exc:  # name the cause, then the consequence
-        given = ", ".join(f"{label(k)} = {v:g}" for k, v in plant.items())
+        given = ", ".join(f"{label(k)} = {v:g}" if isinstance(v, (int, float)) else
+                          f"{label(k)} = {list(v)}" for k, v in plant.items())
         raise type(exc)(f"the plant settings {given} give a machine that cannot be built: "
                         f"{exc}") from None

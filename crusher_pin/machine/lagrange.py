@@ -352,6 +352,37 @@ class LagrangeModel:
             f = f - disturbance
         return np.linalg.solve(np.swapaxes(J, -1, -2), f[..., None])[..., 0]
 
+    def elastic_forward(self, X: np.ndarray, Xd: np.ndarray, u: np.ndarray, ud: np.ndarray,
+                        tau: np.ndarray, disturbance: np.ndarray | None = None):
+        """(Ẍ, ü) of the machine with leg springs (docs/elasticity.md, the Lagrange side): the
+        paper's equations on the load side with the spring's force in place of τ, and the
+        drive side a mass on the spring,
+
+            M·Ẍ + C·Ẋ + G = Jᵀ·f + d,   m_d·ü = τ − f,   f = −k·(l − u) − c·(l̇ − u̇),
+
+        u the drives' lengths [m], m_d = ``drive_mass`` [kg], k and c the legs' stiffness and
+        damping (leg springs only: compliant hinges are the Pinocchio model's alone)."""
+        p = self.params
+        if p.leg_stiffness is None or p.hinge_stiffness is not None:
+            raise ConfigurationError("elastic_forward needs leg springs (leg_stiffness, "
+                                     "drive_mass) and rigid hinges (no hinge_stiffness)")
+        X = self.check(X, ("Xd", Xd), ("u", u), ("ud", ud), ("tau", tau),
+                       *(() if disturbance is None else (("disturbance", disturbance),)))
+        M, c, G, J = self.terms(X, Xd, check=False)
+        l = self.leg_lengths(X)
+        ld = (J @ np.asarray(Xd, dtype=float)[..., None])[..., 0]
+        k, damping = np.asarray(p.leg_stiffness), np.asarray(p.leg_damping or (0.0,) * 6)
+        f = -k * (l - u) - damping * (ld - ud)
+        rhs = (f[..., None, :] @ J)[..., 0, :] - c - G
+        if disturbance is not None:
+            rhs = rhs + disturbance
+        Xdd = np.linalg.solve(M, rhs[..., None])[..., 0]
+        return Xdd, (np.asarray(tau, dtype=float) - f) / p.drive_mass
+
+    def leg_lengths(self, X: np.ndarray) -> np.ndarray:
+        """(..., 6) hinge-to-hinge lengths ‖p + R·a_i − b_i‖ [m]."""
+        return self._pose(X).l[..., 0]
+
     def energy(self, X: np.ndarray, Xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(kinetic ½·ẊᵀMẊ, gravitational potential) [J], potential zero at the base plane."""
         X = self.check(X, ("Xd", Xd))

@@ -14,6 +14,7 @@ import pinocchio as pin
 
 from ..errors import ConfigurationError, URDFError
 from . import dynamics, kinematics
+from .elastic import ElasticMachine, rigid_only
 from .files import URDF_NAME, machine_dir
 from .kinematics import LegGeometry, as_vector
 from .loops import ClosedChainModel
@@ -37,13 +38,16 @@ class Crusher:
     Attributes: ``params`` (:class:`CrusherParameters`), ``chain``
     (:class:`ClosedChainModel`), ``model``/``data``/``visual_model`` (Pinocchio),
     ``geometry`` (:class:`LegGeometry`), index arrays ``mantle_q``/``mantle_v``
-    (slices of the free-flyer), ``leg_q``/``leg_v`` (6, 3) and ``actuator_v`` (6,).
+    (slices of the free-flyer), ``leg_q``/``leg_v`` (6, 3) and ``actuator_v`` (6,), and
+    ``elastic``: None for the rigid machine, else its :class:`~.elastic.ElasticMachine` (the
+    compliant freedoms, their coordinates and dynamics; docs/elasticity.md).
     """
 
     def __init__(self, chain: ClosedChainModel, params: CrusherParameters) -> None:
         self.chain, self.params = chain, params
         self.model, self.data, self.visual_model = chain.model, chain.data, chain.visual_model
         model = self.model
+        model.gravity.linear = np.array([0.0, 0.0, -params.gravity])  # the parameters' g
         names = [f"leg{i}_{j}" for i in range(1, 7) for j in ("hinge_x", "hinge_y", "actuator")]
         missing = [n for n in names + ["mantle_joint"] if not model.existJointName(n)]
         if missing:
@@ -63,6 +67,9 @@ class Crusher:
             raise URDFError(f"{chain.path}: expected 6 loop joints, found {len(chain.loops)}")
         hinge = [model.jointPlacements[int(j)] for j in ids[:, 0]]
         mantle_pts = np.array([lj.placement2.translation for lj in chain.loops])
+        if params.hinge_stiffness is not None:  # a socket's springs sit at its hinge point
+            mantle_pts = mantle_pts + [model.jointPlacements[model.getJointId(
+                f"leg{i}_socket_x")].translation for i in range(1, 7)]
         self.geometry = LegGeometry(
             base_points=np.array([m.translation for m in hinge]),
             hinge_rotations=np.array([m.rotation for m in hinge]),
@@ -72,6 +79,7 @@ class Crusher:
             cone_limit=params.cone_limit, condition_limit=params.condition_limit,
             length_scale=params.mantle_radius,
         )
+        self.elastic = ElasticMachine(self) if params.elastic else None
         self._check_against(params)
         self._q0 = pin.neutral(model)
         self._hinge_T = np.ascontiguousarray(np.swapaxes(self.geometry.hinge_rotations, 1, 2))
@@ -95,16 +103,18 @@ class Crusher:
         every body's mass, centre of mass and inertia, and the actuators' limits."""
         g, model = self.geometry, self.model
         mantle = model.inertias[self.mantle_joint]
+        mass, com, inertia = p.mantle_body  # the published mantle (less compliant sockets)
         checks = {
             "base hinge points [m]": np.abs(g.base_points - p.base_points).max(),
             "mantle hinge points [m]": np.abs(g.mantle_points - p.mantle_points).max(),
-            "mantle mass [kg]": abs(mantle.mass - p.mantle_mass),
-            "mantle centre of mass [m]": np.abs(mantle.lever - [0, 0, p.mantle_com_height]).max(),
-            "mantle inertia [kg·m²]": np.abs(mantle.inertia - np.diag(p.mantle_inertia)).max(),
+            "mantle mass [kg]": abs(mantle.mass - mass),
+            "mantle centre of mass [m]": np.abs(mantle.lever - com).max(),
+            "mantle inertia [kg·m²]": np.abs(mantle.inertia - inertia).max(),
         }
+        rod = "actuator" if p.leg_stiffness is None else "spring"  # the rod's own joint
         legs = [("hinge_x", "cross", 0.0, 0.0), ("hinge_y", "cylinder", p.cylinder_mass,
                                                  p.cylinder_com),
-                ("actuator", "rod", p.rod_mass, -p.rod_com)]  # (joint, body moved, m, CoM)
+                (rod, "rod", p.rod_mass, -p.rod_com)]  # (joint, body moved, m, CoM)
         for i in range(1, 7):
             for joint, part, mass, com in legs:
                 body = model.inertias[model.getJointId(f"leg{i}_{joint}")]
@@ -215,17 +225,23 @@ class Crusher:
             _compiled.closure(self.closure_geometry, p, np.ascontiguousarray(R), pd, omega,
                               legs, rates)
             return legs, rates
-        g = self.geometry
-        Ra = g.mantle_points @ R.T
-        dl = (self._hinge_T @ (p + Ra - g.base_points)[:, :, None])[:, :, 0]
+        Ra = self.geometry.mantle_points @ R.T
+        if pd is None:
+            return self.closure_from_tips(p + Ra, None)
+        wx = (omega @ self._skew_basis).reshape(3, 3)  # [ω]×
+        return self.closure_from_tips(p + Ra, pd + Ra @ wx.T)
+
+    def closure_from_tips(self, tips: np.ndarray, tip_rates: np.ndarray | None = None):
+        """(legs, rates) of :meth:`leg_closure` for the rods' tips at ``tips`` (6, 3) [m] moving
+        at ``tip_rates`` (6, 3) [m/s] (base frame; rates None without them), in NumPy."""
+        dl = (self._hinge_T @ (tips - self.geometry.base_points)[:, :, None])[:, :, 0]
         l = np.sqrt((dl * dl).sum(1))
         ul = dl / l[:, None]
         ux, uy, uz = ul[:, 0], ul[:, 1], ul[:, 2]
         legs = np.stack([np.arctan2(-uy, uz), np.arcsin(ux), l], axis=1)
-        if pd is None:
+        if tip_rates is None:
             return legs, None
-        wx = (omega @ self._skew_basis).reshape(3, 3)  # [ω]×
-        ddl = (self._hinge_T @ (pd + Ra @ wx.T)[:, :, None])[:, :, 0]
+        ddl = (self._hinge_T @ tip_rates[:, :, None])[:, :, 0]
         ldot = (ul * ddl).sum(1)
         ud = (ddl - ldot[:, None] * ul) / l[:, None]
         rates = np.stack([(uy * ud[:, 2] - uz * ud[:, 1]) / (uy * uy + uz * uz),
@@ -236,7 +252,10 @@ class Crusher:
                    omega: np.ndarray | None = None):
         """(q, v) of the tree for mantle position p, rotation R and, optionally, the
         mantle's velocity ṗ and angular velocity ω (base axes); v is None without them.
-        Every leg is closed exactly (:meth:`leg_closure`)."""
+        Every leg is closed exactly (:meth:`leg_closure`); on the elastic machine every spring
+        is at its free length (:meth:`ElasticMachine.tree_state` takes the deflections)."""
+        if self.elastic is not None:
+            return self.elastic.tree_state(p, R, pd, omega)
         legs, rates = self.leg_closure(p, R, pd, omega)
         q = self._q0.copy()
         q[self.mantle_q] = np.concatenate([p, pin.Quaternion(R).coeffs()])
@@ -264,8 +283,11 @@ class Crusher:
         (rod tip b_i + R_h,i·Rx(qx)·Ry(qy)·(0, 0, l)) and the mantle anchors p + R·a_i.
 
         Equal to :meth:`loop_residual` (which asks Pinocchio), at a fraction of the cost.
-        ``rotation`` is the mantle's rotation matrix when the caller has it already.
+        ``rotation`` is the mantle's rotation matrix when the caller has it already. On the
+        elastic machine it is :meth:`loop_residual`.
         """
+        if self.elastic is not None:
+            return self.loop_residual(q)
         qm = q[self.mantle_q]
         R = pin.Quaternion(qm[3:]).normalized().matrix() if rotation is None else rotation
         if (backend or self.backend) == "c":
@@ -298,6 +320,7 @@ class Crusher:
         tau = as_vector(tau, 6, "tau")
         dist = None if disturbance is None else as_vector(disturbance, 6, "disturbance")
         kinematics.check_workspace(self.geometry, X)
+        rigid_only(self, "forward_dynamics")
         return self.dynamics.forward(X, Xd, tau, dist)
 
     def inverse_dynamics(self, X: np.ndarray, Xd: np.ndarray, Xdd: np.ndarray,
@@ -310,6 +333,7 @@ class Crusher:
         X, Xd, Xdd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd"), as_vector(Xdd, 6, "Xdd")
         dist = None if disturbance is None else as_vector(disturbance, 6, "disturbance")
         kinematics.check_workspace(self.geometry, X)
+        rigid_only(self, "inverse_dynamics")
         return self.dynamics.inverse(X, Xd, Xdd, dist)
 
     def task_dynamics(self, X: np.ndarray, Xd: np.ndarray):
@@ -319,6 +343,7 @@ class Crusher:
         """
         X, Xd = as_vector(X, 6, "X"), as_vector(Xd, 6, "Xd")
         kinematics.check_workspace(self.geometry, X)
+        rigid_only(self, "task_dynamics")
         return self.dynamics.task_space(X, Xd)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
@@ -326,9 +351,19 @@ class Crusher:
         return (float(pin.computeKineticEnergy(self.model, self.data, q, v)),
                 float(pin.computePotentialEnergy(self.model, self.data, q)))
 
+    @property
+    def freedoms(self) -> int:
+        """The machine's degrees of freedom: 6 (the mantle) plus its elastic coordinates."""
+        return 6 + (self.elastic.n if self.elastic is not None else 0)
+
+    @property
+    def springs(self) -> list[str]:
+        """The elastic coordinates' names (the drive sides, the hinge sockets), [] if rigid."""
+        return list(self.elastic.names) if self.elastic is not None else []
+
     def __repr__(self) -> str:
         return (f"Crusher(nq={self.model.nq}, nv={self.model.nv}, loops={len(self.chain.loops)}, "
-                f"dof=6, urdf={str(self.chain.path)!r})")
+                f"dof={self.freedoms}, urdf={str(self.chain.path)!r})")
 
 
 def load(path: str | Path | None = None, params: CrusherParameters | None = None,
@@ -343,6 +378,8 @@ def load(path: str | Path | None = None, params: CrusherParameters | None = None
         raise ConfigurationError(f"params must be CrusherParameters (e.g. "
                                  f"CrusherParameters.from_file(path)), got {type(params).__name__}")
     params = params or default_parameters()
+    if path is None and params.elastic:  # the checked-in URDF is the rigid machine's
+        return build(params)
     if path is None:
         path = DEFAULT_URDF
         if not path.is_file():
@@ -353,7 +390,8 @@ def load(path: str | Path | None = None, params: CrusherParameters | None = None
 
 def build(params: CrusherParameters) -> Crusher:
     """A crusher built in memory from parameters (no files, no visuals): what a study does to
-    simulate a plant that differs from the nominal one (masses, hinge offsets...)."""
+    simulate a plant that differs from the nominal one (masses, hinge offsets...); with
+    compliance in the parameters, the elastic machine (:attr:`Crusher.elastic`)."""
     from .files import URDF_NAME
     from .urdf import generate_urdf
 

@@ -29,6 +29,10 @@ DEFAULT_PARAMETER_FILE = Path(__file__).resolve().parents[1] / "data" / "crusher
 
 MM = 1000.0  # mm per m: lengths are divided by it
 KG_MM2 = 1e6  # kg·mm² per kg·m²: inertias are divided by it
+#: [kg] CHOSEN: the part of the mantle assembly that moves with a compliant hinge's socket
+#: (the ball housing and its bracket), taken from the published mantle mass at the hinge
+#: point a_i, so that the rigid limit is the published mantle exactly (docs/elasticity.md)
+HINGE_SOCKET_MASS = 1.0
 #: [m] the mantle grid covers the chamber (concave bottom to fill level) and this much more
 CHAMBER_MARGIN = 0.08
 
@@ -80,6 +84,18 @@ class CrusherParameters:
     mantle_offsets: tuple[tuple[float, float, float], ...] | None = None
     #: [m] (6,) the encoders' zero offsets: leg i's encoder reads l_i + encoder_offsets[i]
     encoder_offsets: tuple[float, ...] = (0.0,) * 6
+    # -- compliance (docs/elasticity.md); all None: the rigid machine, unchanged ------------
+    #: [N/m] (6,) each leg's axial stiffness: a spring in series with its drive, or None
+    leg_stiffness: tuple[float, ...] | None = None
+    #: [N·s/m] (6,) the leg springs' viscous damping (needs leg_stiffness; None: 0)
+    leg_damping: tuple[float, ...] | None = None
+    #: [kg] the moving mass on the drive side of each leg spring (piston and oil, or a rotor's
+    #: reflected inertia), along the drive's own axis; > 0, needed with leg_stiffness
+    drive_mass: float | None = None
+    #: [N/m] (6,) each mantle hinge's translational (radial) stiffness, isotropic, or None
+    hinge_stiffness: tuple[float, ...] | None = None
+    #: [N·s/m] (6,) the hinge springs' viscous damping (needs hinge_stiffness; None: 0)
+    hinge_damping: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -118,6 +134,7 @@ class CrusherParameters:
             raise ParameterError(f"encoder_offsets must be six finite offsets [m], got "
                                  f"{np.asarray(self.encoder_offsets).tolist()}")
         object.__setattr__(self, "encoder_offsets", tuple(float(x) for x in enc))
+        self._check_compliance()
         for name, pts in (("base", self.base_points), ("mantle", self.mantle_points)):
             dist = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
             np.fill_diagonal(dist, np.inf)
@@ -148,6 +165,63 @@ class CrusherParameters:
         self.chamber.check_home(self.home_pose)  # ConfigurationError: profiles, crossing liners
         _ = self.bed  # ConfigurationError: coefficients
 
+    def _check_compliance(self) -> None:
+        """Six finite values per compliance (a scalar is all six), springs > 0, dampings >= 0,
+        a drive mass > 0 with leg springs, no damping without its spring."""
+        for name, positive in (("leg_stiffness", True), ("leg_damping", False),
+                               ("hinge_stiffness", True), ("hinge_damping", False)):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            object.__setattr__(self, name, six_values(name, value, positive,
+                                                      "N/m" if positive else "N·s/m"))
+        for damping, spring in (("leg_damping", "leg_stiffness"),
+                                ("hinge_damping", "hinge_stiffness")):
+            if getattr(self, damping) is not None and getattr(self, spring) is None:
+                raise ParameterError(f"{damping} needs {spring}: there is no spring to damp")
+        if self.leg_stiffness is None:
+            if self.drive_mass is not None:
+                raise ParameterError(f"drive_mass = {self.drive_mass!r} kg needs leg_stiffness: "
+                                     f"on a rigid leg the drive side is the leg")
+            return
+        m = self.drive_mass
+        if isinstance(m, bool) or not isinstance(m, (int, float, np.floating)) \
+                or not (math.isfinite(m) and m > 0):
+            raise ParameterError(f"drive_mass = {m!r} must be a finite mass > 0 [kg]: a leg "
+                                 f"spring needs the moving mass on its drive side")
+        object.__setattr__(self, "drive_mass", float(m))
+        if not self.rod_mass > 0:
+            raise ParameterError(f"leg_stiffness needs rod_mass > 0 (got {self.rod_mass!r} kg): "
+                                 f"the spring's load side must carry mass")
+
+    @property
+    def elastic(self) -> bool:
+        """True when the machine has any compliance (leg or hinge springs)."""
+        return self.leg_stiffness is not None or self.hinge_stiffness is not None
+
+    @cached_property
+    def mantle_body(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(mass [kg], CoM (3,) [m], inertia (3, 3) about the CoM [kg·m²]) of the mantle body in
+        its frame: the published mantle, less the six hinge sockets (:data:`HINGE_SOCKET_MASS`
+        at a_i) when the hinges are compliant, so that body and sockets together are the
+        published mantle."""
+        com = np.array([0.0, 0.0, self.mantle_com_height])
+        inertia = np.diag(self.mantle_inertia)
+        if self.hinge_stiffness is None:
+            return self.mantle_mass, com, inertia
+
+        def shift(r: np.ndarray) -> np.ndarray:  # a unit point mass at r, about the origin
+            return float(r @ r) * np.eye(3) - np.outer(r, r)
+
+        m_s, a = HINGE_SOCKET_MASS, self.mantle_points
+        mass = self.mantle_mass - 6 * m_s
+        about_o = inertia + self.mantle_mass * shift(com) - m_s * sum(shift(r) for r in a)
+        com_b = (self.mantle_mass * com - m_s * a.sum(axis=0)) / mass
+        inertia_b = about_o - mass * shift(com_b)
+        if mass <= 0 or np.linalg.eigvalsh(inertia_b).min() <= 0:
+            raise ParameterError(f"the mantle ({self.mantle_mass:g} kg) is too light for six "
+                                 f"compliant hinge sockets of {m_s:g} kg each")
+        return mass, com_b, inertia_b
 
     # -- derived geometry (cached: the dataclass is frozen) --------------------
     @cached_property
@@ -239,6 +313,22 @@ class CrusherParameters:
                                              f"have shape {shape}, got {arr.shape}")
                     visual[field] = (tuple(map(tuple, arr / MM)) if arr.ndim == 2
                                      else tuple(arr / MM))
+            el = raw.get("elasticity", {})
+            for key, field in (("leg_stiffness_n_per_m", "leg_stiffness"),
+                               ("leg_damping_n_s_per_m", "leg_damping"),
+                               ("drive_mass_kg", "drive_mass"),
+                               ("hinge_stiffness_n_per_m", "hinge_stiffness"),
+                               ("hinge_damping_n_s_per_m", "hinge_damping")):
+                if key in el:
+                    visual[field] = el[key]
+            unknown = sorted(set(el) - {"leg_stiffness_n_per_m", "leg_damping_n_s_per_m",
+                                        "drive_mass_kg", "hinge_stiffness_n_per_m",
+                                        "hinge_damping_n_s_per_m"})
+            if unknown:
+                raise ParameterError(f"parameter file {path}: unknown [elasticity] entry "
+                                     f"{unknown[0]!r}; known: leg_stiffness_n_per_m, "
+                                     f"leg_damping_n_s_per_m, drive_mass_kg, "
+                                     f"hinge_stiffness_n_per_m, hinge_damping_n_s_per_m")
             if mat:
                 visual.update(bed_k1=mat["k1_kpa"] * 1e3, bed_k2=mat["k2_kpa"] * 1e3,
                               fill_height=mat["fill_height_mm"] / MM,
@@ -269,6 +359,61 @@ class CrusherParameters:
         except (KeyError, IndexError, TypeError) as exc:
             raise ParameterError(f"parameter file {path}: missing or malformed entry {exc}") from exc
 
+    def to_file(self, path: str | Path) -> Path:
+        """Write every parameter as a parameter file (atomically) that :meth:`from_file` reads
+        back as these parameters (to the last bit or one rounding of the mm and degree
+        conversions); returns the path."""
+        f = repr
+
+        def arr(values, scale: float = 1.0) -> str:
+            values = np.asarray(values, dtype=float)
+            if values.ndim == 2:
+                return "[" + ", ".join(arr(row, scale) for row in values) + "]"
+            return "[" + ", ".join(f(float(x) * scale) for x in values) + "]"
+
+        lines = [
+            "# crusher-pin parameter file, written by CrusherParameters.to_file (paper units: mm,",
+            "# kg, kg*mm^2, degrees; compliance in SI). The published design's file, with its",
+            "# sources, is crusher_pin/data/crusher.toml.",
+            "", "[mantle]", f"mass_kg = {f(self.mantle_mass)}",
+            f"inertia_kg_mm2 = {arr(self.mantle_inertia, KG_MM2)}",
+            f"com_height_mm = {f(self.mantle_com_height * MM)}",
+            f"home_height_mm = {f(self.home_height * MM)}",
+            "", "[actuator]", f"cylinder_mass_kg = {f(self.cylinder_mass)}",
+            f"cylinder_com_mm = {f(self.cylinder_com * MM)}",
+            f"rod_mass_kg = {f(self.rod_mass)}", f"rod_com_mm = {f(self.rod_com * MM)}",
+            f"stroke_mm = {arr((self.stroke_min, self.stroke_max), MM)}",
+            f"effort_limit_n = {f(self.effort_limit)}",
+            f"velocity_limit_mm_s = {f(self.velocity_limit * MM)}",
+            "", "[hinges]", f"base_radius_mm = {f(self.base_radius * MM)}",
+            f"mantle_radius_mm = {f(self.mantle_radius * MM)}",
+            f"base_angles_deg = {arr(np.degrees(self.base_angles))}",
+            f"mantle_angles_deg = {arr(np.degrees(self.mantle_angles))}",
+            f"cone_limit_deg = {f(math.degrees(self.cone_limit))}",
+            "", "[workspace]", f"condition_limit = {f(self.condition_limit)}",
+            "", "[environment]", f"gravity_m_s2 = {f(self.gravity)}",
+            "", "[chamber]", f"mantle_profile_mm = {arr(self.mantle_profile, MM)}",
+            f"concave_profile_mm = {arr(self.concave_profile, MM)}",
+            f"concave_wall_mm = {f(self.concave_wall * MM)}",
+            f"rings = {self.chamber_rings}", f"sectors = {self.chamber_sectors}",
+            "", "[material]", f"k1_kpa = {f(self.bed_k1 / 1e3)}", f"k2_kpa = {f(self.bed_k2 / 1e3)}",
+            f"fill_height_mm = {f(self.fill_height * MM)}",
+            f"fill_transition_mm = {f(self.fill_transition * MM)}",
+            f"closing_speed_mm_s = {f(self.closing_speed * MM)}",
+            "", "[visual]", f"base_ring_radius_mm = {f(self.base_ring_radius * MM)}",
+            "", "[calibration]", f"encoder_offsets_mm = {arr(self.encoder_offsets, MM)}",
+        ]
+        lines += [f"{name}_mm = {arr(getattr(self, name), MM)}"
+                  for name in ("base_offsets", "mantle_offsets") if getattr(self, name)]
+        elastic = [(key, getattr(self, field)) for key, field in (
+            ("leg_stiffness_n_per_m", "leg_stiffness"), ("leg_damping_n_s_per_m", "leg_damping"),
+            ("drive_mass_kg", "drive_mass"), ("hinge_stiffness_n_per_m", "hinge_stiffness"),
+            ("hinge_damping_n_s_per_m", "hinge_damping")) if getattr(self, field) is not None]
+        if elastic:
+            lines += ["", "[elasticity]   # docs/elasticity.md"]
+            lines += [f"{k} = {f(v) if isinstance(v, float) else arr(v)}" for k, v in elastic]
+        return io.write_text(path, "\n".join(lines) + "\n")
+
     def replace(self, **changes: object) -> CrusherParameters:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
@@ -284,6 +429,27 @@ class CrusherParameters:
             cylinder_mass=self.cylinder_mass * legs,
             rod_mass=self.rod_mass * legs,
         )
+
+
+def six_values(name: str, value: object, positive: bool, unit: str) -> tuple[float, ...]:
+    """``value`` (a number or six) as six finite floats, each > 0 (``positive``) or >= 0; else a
+    :class:`ParameterError` naming ``name``, the value and the rule."""
+    rule = "> 0" if positive else ">= 0"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r:.60} must be a number or six numbers "
+                             f"[{unit}]") from None
+    if isinstance(value, (bool, np.bool_)) or arr.ndim > 1 or arr.size not in (1, 6):
+        raise ParameterError(f"{name} = {value!r:.60} must be a number or six numbers (one a "
+                             f"leg) [{unit}], got {arr.size} value(s)")
+    arr = np.broadcast_to(arr.ravel(), (6,))
+    bad = ~np.isfinite(arr) | ((arr <= 0) if positive else (arr < 0))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ParameterError(f"{name} of leg {i + 1} = {float(arr[i])!r} [{unit}] must be finite and "
+                             f"{rule}")
+    return tuple(float(x) for x in arr)
 
 
 def _profile_mm(points, name: str, scale: float = MM) -> tuple[tuple[float, float], ...]:

@@ -14,7 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from .model_text import _f, _vec, hinge_angles, meshes, write_model
-from .parameters import CrusherParameters, default_parameters
+from .parameters import HINGE_SOCKET_MASS, CrusherParameters, default_parameters
+
+#: [m] the travel of a spring freedom in the URDF's limits (a leg's or a hinge's deflection)
+SPRING_TRAVEL = 0.05
 
 
 def _inertial(mass: float, com: np.ndarray, inertia: tuple[float, float, float]) -> str:
@@ -25,6 +28,27 @@ def _inertial(mass: float, com: np.ndarray, inertia: tuple[float, float, float])
         f'      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/>\n'
         f"    </inertial>\n"
     )
+
+
+def _inertial_matrix(mass: float, com: np.ndarray, inertia: np.ndarray) -> str:
+    """An <inertial> with a full (symmetric) inertia matrix about the CoM."""
+    i = [[_f(x) for x in row] for row in inertia]
+    return (
+        f'    <inertial>\n      <origin xyz="{_vec(com)}" rpy="0 0 0"/>\n'
+        f'      <mass value="{_f(mass)}"/>\n'
+        f'      <inertia ixx="{i[0][0]}" ixy="{i[0][1]}" ixz="{i[0][2]}" iyy="{i[1][1]}" '
+        f'iyz="{i[1][2]}" izz="{i[2][2]}"/>\n    </inertial>\n'
+    )
+
+
+def _spring_joint(name: str, parent: str, child: str, axis: str, xyz: str = "0 0 0") -> list[str]:
+    """A passive prismatic freedom: its spring and damper are the parameters' (crusher_pin
+    applies them: URDF has no spring element)."""
+    return [f'  <joint name="{name}" type="prismatic">',
+            f'    <parent link="{parent}"/>\n    <child link="{child}"/>',
+            f'    <origin xyz="{xyz}" rpy="0 0 0"/>', f'    <axis xyz="{axis}"/>',
+            f'    <limit lower="-{_f(SPRING_TRAVEL)}" upper="{_f(SPRING_TRAVEL)}" effort="0" '
+            f'velocity="10"/>', "  </joint>"]
 
 
 def _visual(geometry: str, xyz: np.ndarray, material: str) -> str:
@@ -68,8 +92,8 @@ def generate_urdf(params: CrusherParameters) -> str:
         "  </link>",
         "",
         '  <link name="mantle">',
-        _inertial(p.mantle_mass, np.array([0.0, 0.0, p.mantle_com_height]),
-                  p.mantle_inertia).rstrip("\n"),
+        (_inertial(p.mantle_mass, np.array([0.0, 0.0, p.mantle_com_height]), p.mantle_inertia)
+         if p.hinge_stiffness is None else _inertial_matrix(*p.mantle_body)).rstrip("\n"),
         _visual('<mesh filename="meshes/mantle.obj"/>', np.zeros(3), "manganese").rstrip("\n"),
         _collision('<mesh filename="meshes/mantle.obj"/>', np.zeros(3)).rstrip("\n"),
         "  </link>",
@@ -78,6 +102,21 @@ def generate_urdf(params: CrusherParameters) -> str:
         '    <origin xyz="0 0 0" rpy="0 0 0"/>',
         "  </joint>",
     ]
+    if p.hinge_stiffness is not None:  # the compliant hinges: a socket on three spring freedoms
+        for i in range(1, 7):
+            a, parent = p.mantle_points[i - 1], "mantle"
+            out += ["", f"  <!-- hinge {i}: the socket at a_{i} on springs along X1, Y1, Z1 -->"]
+            for k, axis in enumerate(("1 0 0", "0 1 0", "0 0 1")):
+                child = f"leg{i}_socket" if k == 2 else f"leg{i}_socket_{'xyz'[k]}_link"
+                if k < 2:
+                    out.append(f'  <link name="{child}"/>')
+                else:
+                    out += [f'  <link name="{child}">',
+                            _inertial(HINGE_SOCKET_MASS, np.zeros(3), (0.0, 0.0, 0.0)).rstrip("\n"),
+                            "  </link>"]
+                out += _spring_joint(f"leg{i}_socket_{'xyz'[k]}", parent, child, axis,
+                                     _vec(a) if k == 0 else "0 0 0")
+                parent = child
     angles = hinge_angles(p)
     lim = _f(p.cone_limit)
     for i in range(1, 7):
@@ -114,20 +153,26 @@ def generate_urdf(params: CrusherParameters) -> str:
                        np.array([0.0, 0.0, -0.1])).rstrip("\n"),
             "  </link>",
             f'  <joint name="leg{i}_actuator" type="prismatic">',
-            f'    <parent link="leg{i}_cylinder"/>\n    <child link="leg{i}_rod"/>',
+            f'    <parent link="leg{i}_cylinder"/>',
+            f'    <child link="leg{i}_{"rod" if p.leg_stiffness is None else "drive"}"/>',
             '    <origin xyz="0 0 0" rpy="0 0 0"/>',
             '    <axis xyz="0 0 1"/>',
             f'    <limit lower="{_f(p.stroke_min)}" upper="{_f(p.stroke_max)}" '
             f'effort="{_f(p.effort_limit)}" velocity="{_f(p.velocity_limit)}"/>',
             "  </joint>",
         ]
+        if p.leg_stiffness is not None:  # the leg spring between the drive side and the rod
+            out += [f'  <link name="leg{i}_drive"/>',
+                    *_spring_joint(f"leg{i}_spring", f"leg{i}_drive", f"leg{i}_rod", "0 0 1")]
     out += ["", "  <!-- loop closures: spherical joints at the mantle hinges (read by crusher_pin) -->"]
     for i in range(1, 7):
         a = p.mantle_points[i - 1]
         out.append(
             f'  <loop_joint name="leg{i}_top" type="spherical">'
             f'<link1 link="leg{i}_rod" xyz="0 0 0" rpy="0 0 0"/>'
-            f'<link2 link="mantle" xyz="{_vec(a)}" rpy="0 0 0"/></loop_joint>'
+            + (f'<link2 link="mantle" xyz="{_vec(a)}" rpy="0 0 0"/></loop_joint>'
+             if p.hinge_stiffness is None else
+             f'<link2 link="leg{i}_socket" xyz="0 0 0" rpy="0 0 0"/></loop_joint>')
         )
     out.append("</robot>")
     return "\n".join(out) + "\n"

@@ -1,0 +1,264 @@
+"""The elastic machine (issue 44): its parameters, the Pinocchio tree with spring freedoms,
+the Lagrange model's leg springs, the rigid limit and the natural frequencies' known answers."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin.errors import ConfigurationError, ParameterError, WorkspaceError
+from crusher_pin.machine.modes import natural_modes
+
+SPEC_EXAMPLE = {"leg_stiffness": 1.5e8, "leg_damping": 2e3, "drive_mass": 5.0,
+                "hinge_stiffness": 3e8}
+
+
+@pytest.fixture(scope="module")
+def legs_only(params):
+    return cp.build(cp.plant_parameters(params, {"leg_stiffness": 1.5e8, "leg_damping": 2e3,
+                                                 "drive_mass": 5.0}))
+
+
+def _rigid_with_drive_mass(params, drive_mass):
+    """The rigid machine with the drives' mass on its actuators (Pinocchio's armature)."""
+    c = cp.build(params)
+    c.model.armature[c.actuator_v] = drive_mass
+    return c
+
+
+# -- parameters ------------------------------------------------------------------------
+def test_spec_example_builds_the_elastic_tree(params):
+    c = cp.build(cp.plant_parameters(params, SPEC_EXAMPLE))
+    assert c.model.nv == 24 + 6 + 18 and c.freedoms == 30
+    assert c.springs[:2] == ["leg1_drive", "leg2_drive"] and c.springs[-1] == "leg6_socket_z"
+    assert c.elastic.leg_stiffness.tolist() == [1.5e8] * 6
+    assert c.loop_residual(c.configuration(params.home_pose)) < 1e-12
+
+
+@pytest.mark.parametrize("changes", [{}, SPEC_EXAMPLE,
+                                     {"leg_stiffness": [1e8, 2e8, 3e8, 4e8, 5e8, 6e8],
+                                      "drive_mass": 0.5, "hinge_error": 1e-3, "seed": 2}])
+def test_parameter_file_round_trip(params, tmp_path, changes):
+    p = cp.plant_parameters(params, changes)
+    back = type(p).from_file(p.to_file(tmp_path / "machine.toml"))
+    for f in dataclasses.fields(p):
+        a, b = getattr(p, f.name), getattr(back, f.name)
+        if isinstance(a, float):
+            assert b == pytest.approx(a, rel=1e-15, abs=1e-18), f.name
+        else:
+            np.testing.assert_allclose(np.asarray(b, dtype=float), np.asarray(a, dtype=float),
+                                       rtol=1e-15, atol=1e-18, err_msg=f.name)
+
+
+@pytest.mark.parametrize("plant, match", [
+    ({"leg_stiffness": -1e8, "drive_mass": 1.0}, r"leg_stiffness of leg 1 = -1.*> 0"),
+    ({"leg_stiffness": 0.0, "drive_mass": 1.0}, r"leg_stiffness of leg 1 = 0.*> 0"),
+    ({"leg_stiffness": float("nan"), "drive_mass": 1.0}, r"leg_stiffness .*finite"),
+    ({"leg_stiffness": [1e8, 1e8, float("inf"), 1e8, 1e8, 1e8], "drive_mass": 1.0},
+     r"leg_stiffness of leg 3 = inf"),
+    ({"leg_stiffness": [1e8] * 5, "drive_mass": 1.0}, r"six numbers.*got 5"),
+    ({"leg_stiffness": 1e8}, r"drive_mass = None .*leg spring"),
+    ({"leg_stiffness": 1e8, "drive_mass": 0.0}, r"drive_mass = 0.0 kg must be > 0"),
+    ({"leg_stiffness": 1e8, "drive_mass": -2.0}, r"drive_mass = -2.0 kg must be > 0"),
+    ({"leg_damping": 1e3}, r"leg_damping needs leg_stiffness"),
+    ({"drive_mass": 3.0}, r"drive_mass = 3.0 kg needs leg_stiffness"),
+    ({"hinge_stiffness": [1e8, -1.0, 1e8, 1e8, 1e8, 1e8]}, r"hinge_stiffness of leg 2 = -1"),
+    ({"hinge_damping": -5.0, "hinge_stiffness": 1e8}, r"hinge_damping of leg 1 = -5.*>= 0"),
+    ({"leg_stifness": 1e8}, r"did you mean 'leg_stiffness'"),
+])
+def test_bad_compliance_is_one_line_naming_the_value(params, plant, match):
+    with pytest.raises((ConfigurationError, ParameterError), match=match) as info:
+        cp.plant_parameters(params, plant)
+    assert "\n" not in str(info.value)
+
+
+def test_rigid_parameters_build_the_rigid_tree(params, crusher):
+    c = cp.build(params)
+    assert c.elastic is None and c.model.nv == crusher.model.nv == 24 and c.freedoms == 6
+
+
+def test_pinocchio_takes_the_parameters_gravity(params):
+    """A plant with another g: Pinocchio's tree and the Lagrange model agree (the tree used
+    Pinocchio's default 9.81 m/s² before)."""
+    p = params.replace(gravity=3.0)
+    c, lm = cp.build(p), cp.LagrangeModel(p)
+    X = params.home_pose
+    np.testing.assert_allclose(c.forward_dynamics(X, np.zeros(6), np.zeros(6)),
+                               lm.forward_dynamics(X, np.zeros(6), np.zeros(6)), atol=1e-10)
+
+
+def test_the_elastic_machine_refuses_rigid_answers(legs_only, params):
+    with pytest.raises(ConfigurationError, match="elastic"):
+        legs_only.forward_dynamics(params.home_pose, np.zeros(6), np.zeros(6))
+
+
+# -- dynamics ----------------------------------------------------------------------------
+def test_pinocchio_elastic_equals_lagrange_elastic(legs_only):
+    """50 random states (pose, rates, deflections, forces): the two independent models agree to
+    1e-10 relative. Both are given the same spring deflection s = l − u (each its own l: the
+    URDF's printed geometry differs from the parameters' by ~1e-13 m, which a 150 N/µm spring
+    turns into 2e-5 N)."""
+    c, lm = legs_only, cp.LagrangeModel(legs_only.params)
+    rng = np.random.default_rng(44)
+    worst = 0.0
+    for X in c.sample_poses(50, rng):
+        Xd, ud = 0.2 * rng.standard_normal(6), 0.2 * rng.standard_normal(6)
+        s, tau = 1e-4 * rng.standard_normal(6), 3e3 * rng.standard_normal(6)
+        a1, e1 = c.elastic.forward(X, Xd, c.leg_lengths(X) - s, ud, tau)
+        a2, e2 = lm.elastic_forward(X, Xd, lm.leg_lengths(X) - s, ud, tau)
+        worst = max(worst, np.abs(a1 - a2).max() / np.abs(a2).max(),
+                    np.abs(e1 - e2).max() / np.abs(e2).max())
+    assert worst < 1e-10
+
+
+def test_stiff_legs_recover_the_rigid_machine(params):
+    """k = 1e12 N/m, the spring carrying the rigid machine's leg force f = τ − m_d·l̈ and not
+    stretching (u̇ = l̇): the elastic accelerations are the rigid machine's (with the drives'
+    mass on its actuators) to 1e-6 relative, at 50 random states."""
+    m_d = 5.0
+    el = cp.build(params.replace(leg_stiffness=1e12, drive_mass=m_d))
+    rigid = _rigid_with_drive_mass(params, m_d)
+    dyn = rigid.dynamics
+    rng = np.random.default_rng(45)
+    worst = 0.0
+    for X in el.sample_poses(50, rng):
+        Xd, tau = 0.2 * rng.standard_normal(6), 3e3 * rng.standard_normal(6)
+        R, q, v = dyn._tree_state(X, Xd)
+        a = dyn.tree_forward(q, v, dyn.actuation(tau))
+        Xdd_rigid, ldd = dyn.task_acceleration(X, Xd, R, v, a), a[rigid.actuator_v]
+        f = tau - m_d * ldd
+        l, ld = el.leg_lengths(X), el.jacobian(X) @ Xd
+        Xdd, udd = el.elastic.forward(X, Xd, l + f / 1e12, ld, tau)
+        worst = max(worst, np.abs(Xdd - Xdd_rigid).max() / np.abs(Xdd_rigid).max(),
+                    np.abs(udd - ldd).max() / np.abs(ldd).max())
+    assert worst < 1e-6
+
+
+def test_elastic_energy_is_conserved_without_damping(params):
+    """Free vibration of the undamped machine (legs and hinges) from a deflected state: kinetic
+    + gravitational + elastic energy stays constant along a fine RK4 run (no drive force)."""
+    c = cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0, hinge_stiffness=3e8))
+    el = c.elastic
+    X, e = params.home_pose.copy(), el.rest(params.home_pose)
+    e[:6] += 1e-5
+    y, yd = np.concatenate([X, e]), np.zeros(6 + el.n)
+
+    def f(y, yd):
+        Xdd, edd = el.forward(y[:6], yd[:6], y[6:], yd[6:], np.zeros(6))
+        return np.concatenate([Xdd, edd])
+
+    def energy(y, yd):
+        return sum(el.energy(y[:6], yd[:6], y[6:], yd[6:]))
+
+    E0, h = energy(y, yd), 2e-6
+    for _ in range(200):  # 0.4 ms: several periods of the 2.3 kHz socket modes
+        k1v, k1a = yd, f(y, yd)
+        k2v, k2a = yd + h / 2 * k1a, f(y + h / 2 * k1v, yd + h / 2 * k1a)
+        k3v, k3a = yd + h / 2 * k2a, f(y + h / 2 * k2v, yd + h / 2 * k2a)
+        k4v, k4a = yd + h * k3a, f(y + h * k3v, yd + h * k3a)
+        y = y + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        yd = yd + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+    elastic0 = 0.5 * 1.5e8 * 6 * 1e-10  # the energy put into the legs [J]
+    assert abs(energy(y, yd) - E0) < 1e-4 * elastic0
+
+
+# -- natural frequencies -------------------------------------------------------------------
+def _task_terms(params):
+    lm = cp.LagrangeModel(params)
+    X = params.home_pose
+    return lm, X, lm.mass_matrix(X), lm.jacobian(X)
+
+
+def test_frequencies_are_the_eigenvalues_of_jt_k_j(params):
+    """No gravity (no preload): drives held, K = Jᵀ·diag(k)·J, and the frequencies match
+    eig(M⁻¹·K) to 1e-6 with M the rigid task-space mass matrix (Pinocchio's: the legs' masses
+    placed as the elastic model places them; the Lagrange model's: the same to 1e-12)."""
+    k = np.array([1.0e8, 1.2e8, 1.4e8, 1.6e8, 1.8e8, 2.0e8])
+    p = params.replace(gravity=0.0, leg_stiffness=tuple(k), drive_mass=5.0)
+    modes = natural_modes(cp.build(p))
+    rigid = cp.build(params.replace(gravity=0.0))
+    M = rigid.task_dynamics(p.home_pose, np.zeros(6))[0]
+    J = rigid.jacobian(p.home_pose)
+    exact = np.sort(np.sqrt(np.linalg.eigvals(np.linalg.solve(M, J.T @ np.diag(k) @ J)).real))
+    np.testing.assert_allclose(modes.frequencies_hz, exact / (2 * np.pi), rtol=1e-6)
+    _, _, M_l, J_l = _task_terms(p)
+    lagrange = np.sort(np.sqrt(np.linalg.eigvals(np.linalg.solve(M_l, J_l.T @ np.diag(k) @ J_l))
+                               .real)) / (2 * np.pi)
+    np.testing.assert_allclose(modes.frequencies_hz, lagrange, rtol=1e-2)
+    np.testing.assert_allclose(modes.damping_ratios, 0.0, atol=1e-9)
+
+
+def test_preload_adds_the_geometric_stiffness(params):
+    """Under gravity the legs carry the static forces τ = J⁻ᵀ·G; the stiffness with the drives
+    held is the Hessian of the potential, Jᵀ·k·J + ∂G/∂X − Σ τ_i·∂²l_i/∂X² (the Lagrange
+    model's G and J, differentiated here), and the frequencies follow it to 1e-6."""
+    p = params.replace(leg_stiffness=1.5e8, drive_mass=5.0)
+    modes = natural_modes(cp.build(p))
+    lm, X, M, J = _task_terms(p)
+    tau = np.linalg.solve(J.T, lm.gravity(X))
+    np.testing.assert_allclose(modes.forces, tau, rtol=1e-6)
+    h = 1e-6
+    dG = np.empty((6, 6))
+    H = np.zeros((6, 6))
+    for k in range(6):
+        dx = np.zeros(6)
+        dx[k] = h
+        dG[:, k] = (lm.gravity(X + dx) - lm.gravity(X - dx)) / (2 * h)
+        dJ = (lm.jacobian(X + dx) - lm.jacobian(X - dx)) / (2 * h)  # ∂J_ij/∂X_k
+        H[:, k] = tau @ dJ
+    K = J.T @ (1.5e8 * J) + dG - H
+    exact = np.sort(np.sqrt(np.linalg.eigvals(np.linalg.solve(M, K)).real)) / (2 * np.pi)
+    np.testing.assert_allclose(modes.frequencies_hz, exact, rtol=1e-6)
+    # and the preload is not negligible at this tolerance: Jᵀ·k·J alone is 1e-5 off
+    bare = np.sort(np.sqrt(np.linalg.eigvals(np.linalg.solve(M, J.T @ (1.5e8 * J))).real))
+    assert np.abs(bare / (2 * np.pi) / modes.frequencies_hz - 1).max() > 5e-6
+
+
+def test_a_drive_on_its_spring_rings_at_sqrt_k_over_m(params):
+    """The mantle held: every drive side is a mass m_d on its leg spring, f = √(k/m_d)/2π."""
+    k = np.array([0.8e8, 1e8, 1.2e8, 1.4e8, 1.6e8, 1.8e8])
+    c = cp.build(params.replace(leg_stiffness=tuple(k), drive_mass=2.5))
+    modes = natural_modes(c, held="mantle")
+    np.testing.assert_allclose(modes.frequencies_hz, np.sort(np.sqrt(k / 2.5)) / (2 * np.pi),
+                               rtol=1e-9)
+    assert modes.shapes.shape == (6, 12)
+    # each mode moves one drive only
+    assert np.all(np.sort(np.abs(modes.shapes[:, 6:]), axis=1)[:, -2] < 1e-6)
+
+
+def test_the_first_mode_of_76_n_per_um_legs_is_105_hz(params):
+    """The issue's figure: the mantle on 76 N/µm legs (a 63 mm hydraulic cylinder's oil
+    column), drives held, rings from 105 Hz; the frequencies scale with √k."""
+    m76 = natural_modes(cp.build(params.replace(leg_stiffness=7.6e7, drive_mass=5.0)))
+    m150 = natural_modes(cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0)))
+    assert m76.frequencies_hz[0] == pytest.approx(105.0, abs=0.5)
+    np.testing.assert_allclose(m150.frequencies_hz / m76.frequencies_hz,
+                               np.sqrt(1.5e8 / 7.6e7), rtol=1e-4)
+
+
+def test_stiff_hinges_recover_the_leg_spring_machine(params):
+    """Hinge springs of 1e12 N/m: the sockets ride with the mantle, and the sockets and the
+    mantle's body together are the published mantle, so the modes are the leg-spring machine's
+    (to 1e-4); with 300 N/µm hinges in series the machine rings lower."""
+    legs = natural_modes(cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0)))
+    stiff = natural_modes(cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0,
+                                                  hinge_stiffness=1e12)))
+    np.testing.assert_allclose(stiff.frequencies_hz[:6], legs.frequencies_hz, rtol=1e-4)
+    assert stiff.frequencies_hz[6] > 10 * legs.frequencies_hz[-1]
+    both = natural_modes(cp.build(cp.plant_parameters(params, SPEC_EXAMPLE)))
+    assert both.frequencies_hz.size == 24
+    assert both.frequencies_hz[0] < 0.9 * legs.frequencies_hz[0]
+    assert 0 < both.damping_ratios[0] < 0.05
+
+
+def test_modes_refuse_what_has_none(params, crusher, legs_only):
+    with pytest.raises(ConfigurationError, match="rigid machine has no natural modes"):
+        natural_modes(crusher)
+    with pytest.raises(ConfigurationError, match="held = 'legs' must be one of"):
+        natural_modes(legs_only, held="legs")
+    far = params.home_pose + np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    with pytest.raises(WorkspaceError):
+        natural_modes(legs_only, far)
