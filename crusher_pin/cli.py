@@ -1,5 +1,5 @@
-"""The ``crusher-pin`` command line: info | validate | simulate | sizing | reproduce | study |
-export | view.
+"""The ``crusher-pin`` command line: info | validate | simulate | modes | sizing | reproduce |
+study | export | view.
 
 Every error is one line ``crusher-pin: error: ...`` on stderr with exit status 2;
 results are written atomically.
@@ -110,8 +110,9 @@ def _simulate(args) -> int:
     settings = {}
     for name in ("engine", "engine_timestep", "control_rate", "integrator", "tolerance",
                  "control_delay", "sensing",
-                 "encoder_resolution", "encoder_noise", "noise_seed", "observer_bandwidth",
-                 "actuator_bandwidth", "observer_harmonics", "soft_start", "bed_feedforward"):
+                 "encoder_resolution", "encoder_noise", "noise_seed", "encoder_side",
+                 "observer_bandwidth", "actuator_bandwidth", "observer_harmonics", "soft_start",
+                 "bed_feedforward"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     if args.fixed_step:
@@ -323,6 +324,20 @@ def _sizing(args) -> int:
         "sizing.json": lambda tmp: tmp.write_text(json.dumps(result, indent=2) + "\n"),
         "sizing.png": lambda tmp: sizing.plot(dict(result, series=series), tmp)})
     for path in paths:
+        print(f"  wrote {path}")
+    return 0
+
+
+def _modes(args) -> int:
+    from .machine.parameters import CrusherParameters
+    from .reports import modes
+
+    params = modes.machine(CrusherParameters.from_file(args.plant_params)
+                           if args.plant_params is not None else None)
+    result = modes.gyration_modes(params, args.scenario, args.trajectory, args.held)
+    out = io.output_folder(args.out)  # every setting and the machine checked before
+    print(modes.table(result))
+    for path in modes.write(result, out):
         print(f"  wrote {path}")
     return 0
 
@@ -555,6 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--encoder-noise", type=float, default=None,
                    help="[m] standard deviation of the readings' noise (default 0)")
     p.add_argument("--noise-seed", type=int, default=None, help="seed of the encoder noise")
+    p.add_argument("--encoder-side", choices=("leg", "drive"), default=None,
+                   help="an elastic machine's encoders: across the leg spring (leg, default) "
+                        "or on the drive before it (drive)")
     p.add_argument("--observer-bandwidth", type=float, default=None,
                    help="[rad/s] the ESO giving ctc/robust their rates on encoders (1000)")
     p.add_argument("--actuator-bandwidth", type=float, default=None,
@@ -594,6 +612,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the nominal parameter file (default: the published design)")
     p.add_argument("--out", type=Path, default=Path("results/calibration"))
     p.set_defaults(func=_calibrate)
+    p = sub.add_parser("modes", help="the elastic machine's natural frequencies and damping "
+                                     "at home and along the gyration (drives held)")
+    p.add_argument("--plant-params", type=Path, default=None,
+                   help="the machine's parameter file with its [elasticity] (default: the "
+                        "published design with the reference compliance, docs/elasticity.md)")
+    p.add_argument("--scenario", choices=("nominal", "crushing"), default="nominal",
+                   help="crushing: with the bed's force, stiffness and damping")
+    p.add_argument("--trajectory", default=None, help="operating point: paper or production")
+    p.add_argument("--held", choices=("drives", "mantle", "none"), default="drives",
+                   help="what is held: the drives at their length (default), the mantle, or "
+                        "nothing (the drives' forces constant)")
+    p.add_argument("--out", type=Path, default=Path("results/modes"))
+    p.set_defaults(func=_modes)
     p = sub.add_parser("sizing", help="what each actuator must deliver for perfect tracking "
                                       "under the material bed (no controller)")
     p.add_argument("--trajectory", default="production",

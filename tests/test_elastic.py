@@ -262,3 +262,71 @@ def test_modes_refuse_what_has_none(params, crusher, legs_only):
     far = params.home_pose + np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     with pytest.raises(WorkspaceError):
         natural_modes(legs_only, far)
+
+
+# -- the elastic plant ---------------------------------------------------------------------
+def test_a_stiff_elastic_machine_runs_as_the_rigid_one(params):
+    """5 ms of the computed-torque law on legs of 1e9 and 1e10 N/m (modes at 7-22 kHz,
+    resolved by the plant's RK4 step) against the rigid machine with the drives' 0.5 kg on its
+    actuators (Pinocchio's armature, the NumPy engine at a 1e-12 tolerance): the difference
+    falls as 1/k (≈2e-8 → 2e-9 m, rad), the rigid limit; the plant starts on loaded springs
+    (no drop) and its loops hold to rounding."""
+    rigid = cp.build(params)
+    rigid.model.armature[rigid.actuator_v] = 0.5
+    ref = cp.simulate("ctc", "disturbed", 0.005, crusher=rigid, dt=1e-3, backend="numpy",
+                      tolerance=1e-12)
+    gaps = []
+    for k in (1e9, 1e10):
+        c = cp.build(params.replace(leg_stiffness=k, drive_mass=0.5))
+        el = cp.simulate("ctc", "disturbed", 0.005, crusher=c, dt=1e-3)
+        gaps.append(np.abs(el.X - ref.X).max())
+        assert el.max_loop_residual < 1e-12
+    assert el.meta["integrator"].startswith("rk4") and el.meta["elastic"]["freedoms"] == 12
+    assert gaps[1] < 1e-8 and 5 < gaps[0] / gaps[1] < 20, gaps
+
+
+def test_the_encoder_side_is_what_the_encoders_read(params):
+    """At rest on loaded springs a drive encoder reads u = l + τ/k, a leg scale l."""
+    from crusher_pin.sim.plants.elastic import ElasticPlant
+
+    c = cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0))
+    X = params.home_pose
+    reads = {}
+    for side in ("leg", "drive"):
+        plant = ElasticPlant(c, cp.SimulationConfig(encoder_side=side))
+        plant.bind(None, None, None)
+        plant.reset(0.0, X, np.zeros(6))
+        reads[side] = plant.sense(True)[2]
+    np.testing.assert_allclose(reads["leg"], c.leg_lengths(X), atol=1e-12)
+    static = natural_modes(c).forces
+    np.testing.assert_allclose(reads["drive"] - reads["leg"], static / 1.5e8, rtol=1e-6)
+    assert np.all(static > 0)  # the drives push: the springs are compressed, u > l
+
+
+def test_elastic_runs_refuse_what_they_cannot_do(params):
+    c = cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0))
+    with pytest.raises(ConfigurationError, match="engine 'mujoco' does not run the elastic"):
+        cp.simulate("ctc", "disturbed", 0.01, crusher=c, engine="mujoco")
+    with pytest.raises(ConfigurationError, match="encoder_side"):
+        cp.SimulationConfig(encoder_side="motor")
+
+
+def test_the_controller_keeps_its_rigid_model(params):
+    p = cp.plant_parameters(params, SPEC_EXAMPLE)
+    model = cp.controller_model("disturbed", p)
+    assert not model.params.elastic and model.params.rod_mass == 0.0
+
+
+# -- the command line ----------------------------------------------------------------------
+def test_cli_modes_writes_the_table(tmp_path, params):
+    from crusher_pin.cli import main
+
+    assert main(["modes", "--out", str(tmp_path / "m")]) == 0
+    result = __import__("json").loads((tmp_path / "m" / "modes.json").read_text())
+    home = result["home"]["frequencies_hz"]
+    assert home == sorted(home) and len(home) == 24 and 110 < home[0] < 130
+    assert len(result["gyration"]) == 12 and (tmp_path / "m" / "modes.png").stat().st_size
+    assert (tmp_path / "m" / "modes.csv").read_text().count("\n") == 1 + 13 * 24
+    rigid = params.to_file(tmp_path / "rigid.toml")
+    assert main(["modes", "--plant-params", str(rigid), "--out", str(tmp_path / "r")]) == 2
+    assert not (tmp_path / "r").exists()

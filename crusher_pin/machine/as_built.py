@@ -36,6 +36,13 @@ PLANT_DERIVED = {
 #: the machine's compliance (docs/elasticity.md): a number or six (one a leg) [unit]
 PLANT_COMPLIANCE = {"leg_stiffness": "N/m", "leg_damping": "N·s/m", "drive_mass": "kg",
                     "hinge_stiffness": "N/m", "hinge_damping": "N·s/m"}
+#: CHOSEN: the compliance of the reference elastic machine (``crusher-pin modes`` without
+#: --plant-params; docs/elasticity.md): 150 N/µm legs (between the ≈76 N/µm oil column of a
+#: 63 mm cylinder and a 40 × 10 ball screw's 220-280 N/µm), 2 kN·s/m on each (≈3.6 % of
+#: critical for the drive side on its spring), a 5 kg drive side (piston, rod end and oil),
+#: 300 N/µm hinges (a spherical hinge and its bracket, 100-500 N/µm), their dampers 0
+REFERENCE_COMPLIANCE = {"leg_stiffness": 1.5e8, "leg_damping": 2e3, "drive_mass": 5.0,
+                        "hinge_stiffness": 3e8}
 #: every key of a plant's settings: the scalars, the derived ones, the compliance and the seed
 #: of the random offsets (a whole number >= 0, needed by hinge_error and encoder_offset when
 #: they are > 0)

@@ -14,6 +14,7 @@ basis Z of G's null space, and the modes are the eigenvalues of
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -21,11 +22,14 @@ import numpy as np
 
 from ..errors import ConfigurationError, ConvergenceError
 from .kinematics import as_vector
+from .parameters import HINGE_SOCKET_MASS
 
 if TYPE_CHECKING:
     from .model import Crusher
 
 HOLDS = ("drives", "mantle", "none")
+#: a load on the mantle: (X, Ẋ) -> generalized force on X [N, N·m]
+Load = Callable[[np.ndarray, np.ndarray], np.ndarray]
 #: central-difference steps: positions [m, rad] and rates [m/s, rad/s] (the truncation error is
 #: (step / 0.3 m)² relative, ~1e-13; checked against the exact eigenvalues in the tests)
 POSITION_STEP = 1e-7
@@ -72,7 +76,10 @@ def _elastic(crusher: Crusher):
     return crusher.elastic
 
 
-def _accelerations(el, y, yd, tau, d):
+def _accelerations(el, y, yd, tau, load, wrench=None):
+    d = None if load is None else load(y[:6], yd[:6])
+    if wrench is not None:
+        d = wrench if d is None else d + wrench
     Xdd, edd = el.forward(y[:6], yd[:6], y[6:], yd[6:], tau, d)
     return np.concatenate([Xdd, edd])
 
@@ -86,26 +93,28 @@ def _central(fun, x0: np.ndarray, step: float) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def equilibrium(crusher: Crusher, X: np.ndarray, disturbance: np.ndarray | None = None):
+def equilibrium(crusher: Crusher, X: np.ndarray, load: Load | None = None):
     """(e*, τ*): the elastic coordinates and drives' forces [N] that hold the mantle at rest at
-    pose X under gravity (and a constant generalized force ``disturbance`` on X), by Newton.
+    pose X under gravity (and ``load``: a generalized force on X [N, N·m] as a function of the
+    mantle's (X, Ẋ)), by Newton.
 
     Raises :class:`ConvergenceError` when the accelerations do not fall below
-    :data:`EQUILIBRIUM_TOLERANCE`."""
+    :data:`EQUILIBRIUM_TOLERANCE` (or, for springs so stiff on masses so light that rounding
+    alone is more, 32 × that rounding: eps·l·k/m)."""
     el = _elastic(crusher)
     X = as_vector(X, 6, "X")
     crusher.check_workspace(X)
-    d = np.zeros(6) if disturbance is None else as_vector(disturbance, 6, "disturbance")
     zero = np.zeros(6 + el.n)
     e, tau = el.rest(X), np.zeros(6)
 
     def residual(w):
-        return _accelerations(el, np.concatenate([X, w[:el.n]]), zero, w[el.n:], d)
+        return _accelerations(el, np.concatenate([X, w[:el.n]]), zero, w[el.n:], load)
 
     w = np.concatenate([e, tau])
+    tol = max(EQUILIBRIUM_TOLERANCE, _rounding_floor(crusher))
     for _ in range(EQUILIBRIUM_ITERATIONS):
         r = residual(w)
-        if np.abs(r).max() <= EQUILIBRIUM_TOLERANCE:
+        if np.abs(r).max() <= tol:
             return w[:el.n], w[el.n:]
         steps = np.concatenate([np.full(el.n, POSITION_STEP), np.full(6, FORCE_STEP)])
         Jw = np.stack([(residual(w + s * np.eye(w.size)[k]) - residual(w - s * np.eye(w.size)[k]))
@@ -117,28 +126,40 @@ def equilibrium(crusher: Crusher, X: np.ndarray, disturbance: np.ndarray | None 
                            f"{EQUILIBRIUM_TOLERANCE:g})")
 
 
+def _rounding_floor(crusher) -> float:
+    """[m/s²] how well a stiff spring's acceleration can be computed: the rounding of a
+    deflection s = l − u (eps·l) times k over the mass it moves, with a margin of 32."""
+    el, p = crusher.elastic, crusher.params
+    ratios = []
+    if el.legs:
+        ratios.append(float(np.max(el.leg_stiffness)) / p.drive_mass)
+    if el.hinges:
+        ratios.append(float(np.max(el.hinge_stiffness)) / HINGE_SOCKET_MASS)
+    return 32 * np.finfo(float).eps * p.stroke_max * max(ratios)
+
+
 def linearise(crusher: Crusher, X: np.ndarray, e: np.ndarray, tau: np.ndarray,
-              held: str = "drives", disturbance: np.ndarray | None = None):
+              held: str = "drives", load: Load | None = None):
     """(A, Z): the state matrix A (2m, 2m) of the machine linearised about the rest state
     (X, e) under forces τ, with ``held`` held (:data:`HOLDS`), and the basis Z (6 + n, m) that
     maps its position coordinates to (δX, δe)."""
     el = _elastic(crusher)
     if held not in HOLDS:
         raise ConfigurationError(f"held = {held!r} must be one of {', '.join(HOLDS)}")
-    d = np.zeros(6) if disturbance is None else as_vector(disturbance, 6, "disturbance")
     N = 6 + el.n
     y0, v0 = np.concatenate([as_vector(X, 6, "X"), as_vector(e, el.n, "e")]), np.zeros(N)
     tau = as_vector(tau, 6, "tau")
-    Fy = _central(lambda y: _accelerations(el, y, v0, tau, d), y0, POSITION_STEP)
-    Fv = _central(lambda v: _accelerations(el, y0, v, tau, d), v0, RATE_STEP)
+    Fy = _central(lambda y: _accelerations(el, y, v0, tau, load), y0, POSITION_STEP)
+    Fv = _central(lambda v: _accelerations(el, y0, v, tau, load), v0, RATE_STEP)
     if held == "none":
         Z, P = np.eye(N), np.eye(N)
     else:
         if held == "drives":
-            B = _central(lambda t: _accelerations(el, y0, v0, t, d), tau, FORCE_STEP)
+            B = _central(lambda t: _accelerations(el, y0, v0, t, load), tau, FORCE_STEP)
             G = _central(lambda y: el.drive_lengths(y[:6], y[6:]), y0, POSITION_STEP)
         else:
-            B = _central(lambda w: _accelerations(el, y0, v0, tau, w), d, FORCE_STEP)
+            B = _central(lambda w: _accelerations(el, y0, v0, tau, load, w), np.zeros(6),
+                         FORCE_STEP)
             G = np.eye(6, N)
         P = np.eye(N) - B @ np.linalg.solve(G @ B, G)
         _, sv, Vt = np.linalg.svd(G)
@@ -188,17 +209,18 @@ def modes_of(A: np.ndarray, Z: np.ndarray):
 
 
 def natural_modes(crusher: Crusher, X: np.ndarray | None = None, held: str = "drives",
-                  disturbance: np.ndarray | None = None) -> Modes:
+                  load: Load | None = None) -> Modes:
     """The modes of the elastic machine at rest at pose X (default home) with ``held`` held:
-    its static equilibrium under gravity (:func:`equilibrium`), linearised (:func:`linearise`).
+    its static equilibrium under gravity and ``load`` (:func:`equilibrium`), linearised
+    (:func:`linearise`; the load's stiffness and damping included).
     Raises :class:`ConfigurationError` for a rigid machine or an unknown hold and a
     :class:`~crusher_pin.errors.WorkspaceError` for a pose outside the workspace."""
     el = _elastic(crusher)
     if held not in HOLDS:
         raise ConfigurationError(f"held = {held!r} must be one of {', '.join(HOLDS)}")
     X = crusher.params.home_pose if X is None else as_vector(X, 6, "X")
-    e, tau = equilibrium(crusher, X, disturbance)
-    A, Z = linearise(crusher, X, e, tau, held, disturbance)
+    e, tau = equilibrium(crusher, X, load)
+    A, Z = linearise(crusher, X, e, tau, held, load)
     f, z, shapes = modes_of(A, Z)
     names = ("x", "y", "z", "alpha", "beta", "gamma", *el.names)
     return Modes(f, z, shapes, names, X.copy(), e, tau, held)

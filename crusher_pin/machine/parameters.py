@@ -418,6 +418,14 @@ class CrusherParameters:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def rigid(self) -> CrusherParameters:
+        """A copy without compliance: the same masses and geometry on rigid legs and hinges
+        (the model a controller holds unless it is given the elastic one)."""
+        if not self.elastic:
+            return self
+        return self.replace(leg_stiffness=None, leg_damping=None, drive_mass=None,
+                            hinge_stiffness=None, hinge_damping=None)
+
     def scaled(self, mantle: float = 1.0, legs: float = 1.0) -> CrusherParameters:
         """A copy with the mantle's mass and inertia × ``mantle`` and the leg masses × ``legs``.
 

@@ -36,6 +36,7 @@ else:  # pragma: no cover
 SCENARIOS = ("nominal", "uncertain", "disturbed", "crushing")
 #: the engines a run may take its plant from (crusher_pin.sim.plants)
 ENGINES = ("pinocchio", "lagrange", "mujoco", "drake")
+ENCODER_SIDES = ("leg", "drive")
 CONTROLLERS = ("ctc", "robust", "adrc")
 SENSING = ("ideal", "encoders")
 MAX_CONTROL_RATE = 1e5  # [Hz] the fastest sampled controller a run may ask for
@@ -171,6 +172,10 @@ class SimulationConfig:
     encoder_resolution: float = 1e-6  # [m] quantum of a leg reading
     encoder_noise: float = 0.0  # [m] standard deviation of the readings' white noise
     noise_seed: int = 0  # seed of the encoder noise
+    #: where the encoders sit on an elastic machine: "leg" (a linear scale between the hinges,
+    #: reads l) or "drive" (a motor encoder before the leg spring, reads the drive's length u);
+    #: the same on a rigid machine (docs/elasticity.md)
+    encoder_side: str = "leg"
     #: multiples of the gyration frequency in the observer's disturbance model (None: the
     #: constant model; e.g. [1]: a sinusoid at the gyration, control.chain.observer)
     observer_harmonics: list | None = None
@@ -315,6 +320,7 @@ class SimulationConfig:
     def _check_chain(self) -> None:
         """The signal chain's settings (the controller issue's rules)."""
         self.sensing = _choice("sensing", self.sensing, SENSING)
+        self.encoder_side = _choice("encoder_side", self.encoder_side, ENCODER_SIDES)
         self.encoder_resolution = _number("encoder_resolution", self.encoder_resolution, "m",
                                           positive=True)
         self.encoder_noise = _number("encoder_noise", self.encoder_noise, "m", nonnegative=True)

@@ -45,7 +45,8 @@ def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
     built-ins run: ``MyLaw(cp.controller_model("disturbed", params))``."""
     if isinstance(config, str):
         config = resolve_config(scenario=config)
-    return LagrangeModel(params.scaled(mantle=config.mantle_factor, legs=config.leg_factor),
+    return LagrangeModel(params.rigid().scaled(mantle=config.mantle_factor,
+                                               legs=config.leg_factor),
                          backend="numpy" if config.backend == "numpy" else "auto")
 
 

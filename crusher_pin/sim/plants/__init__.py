@@ -18,6 +18,17 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
     """The plant of ``cfg.engine`` for ``crusher``, its settings checked against what the
     engine takes (:func:`~.base.check_settings`)."""
     engine = cfg.engine
+    if getattr(crusher, "elastic", None) is not None:  # the elastic machine: its own plant
+        if engine != "pinocchio":
+            raise ConfigurationError(
+                f"engine {engine!r} does not run the elastic machine yet (its "
+                f"{crusher.freedoms} freedoms: {', '.join(crusher.springs[:2])}, ...): use "
+                f"engine 'pinocchio' (docs/elasticity.md)")
+        from .elastic import ElasticPlant
+
+        plant = ElasticPlant(crusher, cfg)
+        check_settings(plant.caps, cfg, SimulationConfig())
+        return plant
     if engine == "pinocchio":
         from .pinocchio import PinocchioPlant
 

@@ -1,0 +1,123 @@
+"""``crusher-pin modes``: the elastic machine's natural frequencies at home and along the
+gyration, with or without the bed's linearised stiffness (docs/elasticity.md, Modes).
+
+At each phase of the gyration the machine is linearised about the reference pose at rest
+("frozen" in time): the bed, when there is one, pushes with its force at the reference pose and
+velocity, and adds its stiffness ∂F/∂X and damping ∂F/∂Ẋ there; the drives hold the bed's
+force (the static equilibrium), and are held for the modes.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import io
+from ..machine.as_built import REFERENCE_COMPLIANCE, plant_parameters
+from ..machine.model import build
+from ..machine.modes import natural_modes
+from ..machine.parameters import CrusherParameters, default_parameters
+from ..sim.setup import material_load, resolve_config
+
+#: the gyration's phases at which the machine is linearised
+PHASES = 12
+
+
+def machine(plant_params: CrusherParameters | None = None) -> CrusherParameters:
+    """The machine whose modes are asked for: ``plant_params``, or the published design with
+    the reference compliance (:data:`~crusher_pin.machine.as_built.REFERENCE_COMPLIANCE`)."""
+    if plant_params is not None:
+        return plant_params
+    return plant_parameters(default_parameters(), REFERENCE_COMPLIANCE)
+
+
+def gyration_modes(params: CrusherParameters, scenario: str = "nominal",
+                   trajectory: str | None = None, held: str = "drives",
+                   phases: int = PHASES) -> dict:
+    """{"home": modes, "gyration": [modes at each phase], "machine": ..., "held": ...}: each
+    modes a dict of ``frequencies_hz`` (ascending), ``damping_ratios``, the pose and the
+    drives' forces; the gyration's also its ``phase_deg``. ``scenario = "crushing"`` adds the
+    bed's force, stiffness and damping at the reference state."""
+    settings = {"scenario": scenario}
+    if trajectory is not None:
+        settings["trajectory"] = trajectory
+    cfg = resolve_config(None, **settings)
+    crusher = build(params)
+    from ..control.trajectory import PrecessionTrajectory
+
+    traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=params)
+    bed = material_load(cfg, crusher, traj)
+    out = {"home": natural_modes(crusher, held=held).as_dict(), "gyration": [],
+           "held": held, "scenario": scenario, "trajectory": cfg.trajectory,
+           "machine": {"freedoms": crusher.freedoms, "springs": crusher.springs,
+                       **{k: getattr(params, k) for k in REFERENCE_COMPLIANCE}}}
+    period = 2 * np.pi / abs(cfg.omega)
+    for k in range(phases):
+        t = period * (2.0 + k / phases)  # past the soft start and the bed's feed ramp
+        X, Xd, _ = traj(t)
+        X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
+        load = None if bed is None else (lambda Xp, Xdp, t=t, Xd=Xd: bed(t, Xp, Xd + Xdp))
+        m = natural_modes(crusher, X, held=held, load=load)
+        out["gyration"].append({"phase_deg": 360.0 * k / phases, **m.as_dict()})
+    return out
+
+
+def table(result: dict, modes: int = 6) -> str:
+    """The first ``modes`` frequencies at home and their range along the gyration."""
+    home = result["home"]["frequencies_hz"][:modes]
+    along = np.array([g["frequencies_hz"][:modes] for g in result["gyration"]])
+    lines = [f"{'mode':>4}  {'home [Hz]':>10}  {'gyration [Hz]':>20}  {'damping':>8}"]
+    for k, f in enumerate(home):
+        lines.append(f"{k + 1:>4}  {f:>10.1f}  {along[:, k].min():>9.1f} … "
+                     f"{along[:, k].max():<8.1f}  {result['home']['damping_ratios'][k]:>8.4f}")
+    return "\n".join(lines)
+
+
+def csv_text(result: dict) -> str:
+    """One row a mode and a pose: pose, phase_deg, mode, frequency_hz, damping_ratio."""
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["pose", "phase_deg", "mode", "frequency_hz", "damping_ratio"])
+    rows = [("home", "", result["home"])] + [(f"gyration_{k}", g["phase_deg"], g)
+                                              for k, g in enumerate(result["gyration"])]
+    for name, phase, m in rows:
+        for k, (f, z) in enumerate(zip(m["frequencies_hz"], m["damping_ratios"])):
+            w.writerow([name, phase, k + 1, repr(f), repr(z)])
+    return buf.getvalue()
+
+
+def plot(result: dict, path: Path, modes: int = 12) -> None:
+    """Frequency of the first ``modes`` modes against the gyration's phase."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    phase = [g["phase_deg"] for g in result["gyration"]]
+    freqs = np.array([g["frequencies_hz"][:modes] for g in result["gyration"]])
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k in range(freqs.shape[1]):
+        ax.plot(phase, freqs[:, k], "o-", ms=3, label=f"mode {k + 1}")
+    ax.set_yscale("log")
+    ax.set_xlabel("gyration phase [deg]")
+    ax.set_ylabel("natural frequency [Hz]")
+    held = "nothing" if result["held"] == "none" else f"the {result['held']}"
+    ax.set_title(f"natural frequencies with {held} held: {result['scenario']}, "
+                 f"{result['trajectory']} operating point", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, format="png", dpi=110)
+    plt.close(fig)
+
+
+def write(result: dict, out: Path) -> list[Path]:
+    """modes.json, modes.csv and modes.png into ``out`` (one set, atomically)."""
+    return io.write_set(out / "modes", {
+        "modes.json": lambda tmp: tmp.write_text(json.dumps(result, indent=2) + "\n"),
+        "modes.csv": lambda tmp: tmp.write_text(csv_text(result)),
+        "modes.png": lambda tmp: plot(result, tmp)})

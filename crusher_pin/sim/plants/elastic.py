@@ -1,0 +1,136 @@
+"""The elastic machine (:mod:`crusher_pin.machine.elastic`) as a plant: Pinocchio's constrained
+tree with its spring freedoms, behind the one loop.
+
+The state is y = (X, e, Ẋ, ė): the mantle's pose, the elastic coordinates (the drives'
+lengths u, the hinge sockets' deflections δ) and their rates; the loops hold by construction
+(every leg is closed in closed form at every evaluation; the loop residual recorded is
+Pinocchio's own check of that state). It is advanced by classical RK4 at a fixed step that
+resolves the machine's fastest mode with the drives free (``STEP_FRACTION``/ω_max, made a
+whole fraction of the output interval and the control period), the law (continuous) or the
+held forces (digital) evaluated at every stage. The run starts at the static equilibrium of
+the springs under gravity at the initial pose (no drop onto unloaded springs).
+
+Encoders read the drives' lengths u (``encoder_side = "drive"``: a motor encoder before the
+spring) or the legs' hinge-to-hinge lengths l (``"leg"``: a linear scale across it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...control.laws.base import guarded
+from ...machine.modes import equilibrium, natural_modes
+from .base import Plant, PlantCaps, PlantOutputs, PlantStatus
+
+#: the step is this fraction of the period of the fastest mode / 2π (h·ω_max = 0.25: RK4's
+#: amplitude error per step (hω)⁶/144 ≈ 2e-6, its phase error (hω)⁵/120 ≈ 8e-6 rad)
+STEP_FRACTION = 0.25
+
+
+def elastic_step(crusher, piece: float) -> float:
+    """The RK4 step [s] for ``crusher``: STEP_FRACTION/ω_max of its fastest mode with the
+    drives free, a whole fraction of ``piece`` [s]."""
+    w = 2 * np.pi * float(natural_modes(crusher, held="none").frequencies_hz.max())
+    return piece / max(1, math.ceil(piece * w / STEP_FRACTION))
+
+
+class ElasticPlant(Plant):
+    """The elastic crusher (module docstring); ``config`` a
+    :class:`~crusher_pin.SimulationConfig` (dt, control rate, encoder side)."""
+
+    def __init__(self, crusher, config) -> None:
+        self.c, self.el, self.cfg = crusher, crusher.elastic, config
+        piece = config.dt if config.control_rate is None else min(config.dt,
+                                                                    1.0 / config.control_rate)
+        self.h = elastic_step(crusher, piece)
+        self.caps = PlantCaps("pinocchio", self.h)
+        self.n_y = 6 + self.el.n
+        self.steps = self.evaluations = 0
+
+    # -- the protocol ----------------------------------------------------------------------
+    def bind(self, law, reference, load, *, project: bool = True) -> None:  # noqa: D102
+        self.law, self.reference, self.load = law, reference, load
+        self.held = None
+
+    def reset(self, t: float, X: np.ndarray, Xd: np.ndarray) -> None:  # noqa: D102
+        X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
+        e, _ = equilibrium(self.c, X)
+        ed = np.zeros(self.el.n)
+        if self.el.legs:  # the drives move with the legs: the springs do not stretch
+            ed[:6] = self.c.jacobian(X) @ Xd
+        self.t, self.y = float(t), np.concatenate([X, e, Xd, ed])
+
+    def hold(self, digital, piece: float) -> None:  # noqa: D102
+        self.held = digital.force
+
+    def _force(self, t: float, y: np.ndarray) -> np.ndarray:
+        if self.held is not None:
+            return self.held(t)
+        return guarded(self.law, self.law, t, y[:6], y[self.n_y:self.n_y + 6], self.reference(t))
+
+    def _rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        n = self.n_y
+        X, Xd = y[:6], y[n:n + 6]
+        d = None if self.load is None else self.load(t, X, Xd)
+        self.evaluations += 1
+        Xdd, edd = self.el.forward(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
+        return np.concatenate([y[n:], Xdd, edd])
+
+    def advance(self, t_end: float, t: float | None = None) -> None:  # noqa: D102
+        t = self.t if t is None else t
+        k = max(1, int(round((t_end - t) / self.h)))
+        h, y, f = (t_end - t) / k, self.y, self._rhs
+        for i in range(k):
+            ti = t + i * h
+            k1 = f(ti, y)
+            k2 = f(ti + 0.5 * h, y + 0.5 * h * k1)
+            k3 = f(ti + 0.5 * h, y + 0.5 * h * k2)
+            k4 = f(ti + h, y + h * k3)
+            y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        self.steps += k
+        self.y, self.t = y, float(t_end)
+
+    def _lengths(self):
+        """(l, l̇, u): the legs' hinge-to-hinge lengths and rates, and the drives' lengths."""
+        n, y = self.n_y, self.y
+        q, v, _ = self.el.state(y[:6], y[n:n + 6], y[6:n], y[n + 6:])
+        l, ld = q[self.c.leg_q[:, 2]], v[self.c.leg_v[:, 2]]
+        if self.el.legs:
+            u = l.copy()
+            l, ld = l + q[self.el.spring_q], ld + v[self.el.spring_v]
+        else:
+            u = l
+        return l, ld, u, q, v
+
+    def status(self) -> PlantStatus:  # noqa: D102
+        finite = bool(np.all(np.isfinite(self.y)))
+        legs = self._lengths()[0] if finite else np.full(6, np.nan)
+        return PlantStatus(legs, 0.0, finite)
+
+    def outputs(self, t: float) -> PlantOutputs:  # noqa: D102
+        n, y = self.n_y, self.y
+        X, Xd = y[:6].copy(), y[n:n + 6].copy()
+        l, ld, _, q, _ = self._lengths()
+        tau = self._force(t, y)
+        load, bed = (np.zeros(6), np.zeros(6)) if self.load is None else self.load.parts(
+            t, X, Xd)
+        energy = sum(self.el.energy(X, Xd, y[6:n], y[n + 6:]))
+        return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=l, leg_rates=ld, force=np.array(tau),
+                            load=np.array(load), bed=np.array(bed),
+                            loop_residual=self.c.loop_residual(q), energy=energy)
+
+    def sense(self, encoders: bool):  # noqa: D102
+        l, _, u, _, _ = self._lengths()
+        legs = u if self.cfg.encoder_side == "drive" else l
+        n = self.n_y
+        if encoders:
+            return None, None, legs
+        return self.y[:6].copy(), self.y[n:n + 6].copy(), lambda: legs
+
+    def statistics(self) -> dict:  # noqa: D102
+        return {"integrator": "rk4, fixed step (the elastic machine)", "timestep": self.h,
+                "steps": self.steps, "plant_evaluations": self.evaluations, "law_called": None,
+                "elastic": {"freedoms": self.c.freedoms, "springs": self.c.springs,
+                            "encoder_side": self.cfg.encoder_side}}
