@@ -460,14 +460,17 @@ def _export(args) -> int:
     from .machine.drake import DRAKE_NAME, export_drake
     from .machine.files import MJCF_NAME, URDF_NAME
     from .machine.mjcf import export_mjcf
+    from .machine.parameters import CrusherParameters
     from .machine.urdf import export_urdf
 
+    params = (CrusherParameters.from_file(args.plant_params) if args.plant_params is not None
+              else None)  # checked before any folder
     out = args.out
     name, writer = {"mjcf": (MJCF_NAME, export_mjcf), "urdf": (URDF_NAME, export_urdf),
                     "drake": (DRAKE_NAME, export_drake)}[args.format]
     if out.is_dir() or not out.suffix:  # a folder, existing or not: the model goes inside
         out = io.output_folder(out) / name
-    written = writer(out)
+    written = writer(out, params)
     for path in written:
         print(f"wrote {path}")
     if args.format == "drake":
@@ -668,6 +671,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True,
                    help="the model file (.xml / .urdf), or a folder to write "
                         "robotic_crusher.xml / .urdf into; the meshes go into meshes/ beside it")
+    p.add_argument("--plant-params", type=Path, default=None,
+                   help="the machine's parameter file (default: the published design); with "
+                        "an [elasticity] table, the elastic machine's spring freedoms")
     p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")

@@ -330,3 +330,44 @@ def test_cli_modes_writes_the_table(tmp_path, params):
     rigid = params.to_file(tmp_path / "rigid.toml")
     assert main(["modes", "--plant-params", str(rigid), "--out", str(tmp_path / "r")]) == 2
     assert not (tmp_path / "r").exists()
+
+
+# -- the other engines ---------------------------------------------------------------------
+def test_the_exports_carry_the_springs(params, tmp_path, capsys):
+    """The elastic machine's MJCF and Drake URDF load in their engines with the springs as
+    the engines' own elements; the export command takes the machine's parameter file."""
+    from crusher_pin.cli import main
+
+    p = cp.plant_parameters(params, SPEC_EXAMPLE)
+    file = p.to_file(tmp_path / "elastic.toml")
+    assert main(["export", "--format", "urdf", "--plant-params", str(file),
+                 "--out", str(tmp_path / "u")]) == 0
+    text = (tmp_path / "u" / "robotic_crusher.urdf").read_text()
+    assert text.count('type="prismatic"') == 6 + 6 + 18
+    mujoco = pytest.importorskip("mujoco")
+    assert main(["export", "--format", "mjcf", "--plant-params", str(file),
+                 "--out", str(tmp_path / "m")]) == 0
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "m" / "robotic_crusher.xml"))
+    assert m.nv == 48 and sorted(set(np.round(m.jnt_stiffness, 3))) == [0.0, 1.5e8, 3e8]
+    assert m.dof_armature.max() == 5.0
+    pytest.importorskip("pydrake")
+    assert main(["export", "--format", "drake", "--plant-params", str(file),
+                 "--out", str(tmp_path / "d")]) == 0
+    assert "49 positions" in capsys.readouterr().out  # the command's own check loaded it
+    from crusher_pin.sim.plants.drake import parse
+
+    plant = parse(tmp_path / "d" / "robotic_crusher_drake.urdf")
+    assert plant.num_velocities() == 48 and plant.num_force_elements() == 1 + 24
+
+
+def test_three_engines_agree_on_the_frequencies(params):
+    """Legs of 150 N/µm, drives held: MuJoCo's and Drake's own dynamics give Pinocchio's six
+    frequencies to 1e-4 (validation/modes_crosscheck.py: 2.4e-5 and 4.6e-5)."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pydrake")
+    from crusher_pin.reports.engine_modes import drake_modes, mujoco_modes
+
+    c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
+    ref = natural_modes(c).frequencies_hz
+    np.testing.assert_allclose(mujoco_modes(c, count=6), ref, rtol=1e-4)
+    np.testing.assert_allclose(drake_modes(c, count=6), ref, rtol=1e-4)
