@@ -252,16 +252,26 @@ def test_ctrl_c_keeps_the_finished_runs_and_a_rerun_computes_the_rest(tmp_path):
     out = tmp_path / "out"
     cmd = [str(DASK.with_name("crusher-pin")), "study", str(spec), "--out", str(out),
            "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    # a suite started as a background job of a script runs with Ctrl-C ignored (POSIX shells
+    # ignore SIGINT in asynchronous commands), and an ignored signal stays ignored across
+    # exec: the study must see the signal a terminal's Ctrl-C sends, so the parent catches it
+    # while the child starts (a caught signal is reset to its default by exec)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, before)
     t0 = time.monotonic()
     while not (out / "runs").is_dir() or len(_stored(out)) < 2:
         assert time.monotonic() - t0 < 60 and proc.poll() is None
         time.sleep(0.05)
+    signalled_at = len(_stored(out)), proc.poll(), time.monotonic() - t0
     os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal does: the whole group
-    _, err = proc.communicate(timeout=60)
+    stdout, err = proc.communicate(timeout=60)
     kept = len(_stored(out))
-    assert proc.returncode == 130 and err.count("\n") == 1, (proc.returncode, err)
+    assert proc.returncode == 130 and err.count("\n") == 1, (
+        proc.returncode, err, kept, signalled_at, time.monotonic() - t0, stdout[-300:])
     assert err.startswith("crusher-pin: interrupted: ") and f"{kept} of 16 runs" in err
     assert 2 <= kept < 16
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
