@@ -334,7 +334,20 @@ def _modes(args) -> int:
 
     params = modes.machine(CrusherParameters.from_file(args.plant_params)
                            if args.plant_params is not None else None)
-    result = modes.gyration_modes(params, args.scenario, args.trajectory, args.held)
+    loop = None
+    if args.closed_loop:
+        from .sim.config import SimulationConfig
+
+        SimulationConfig(control_rate=args.control_rate, control_delay=args.control_delay,
+                         encoder_side=args.encoder_side)  # checked as a run would check them
+        loop = {"rate": args.control_rate, "delay": args.control_delay,
+                "encoder_side": args.encoder_side}
+        if args.omega_c is not None:
+            if not (np.isfinite(args.omega_c) and 0 < args.omega_c < args.control_rate / 2):
+                raise ConfigurationError(f"--omega-c {args.omega_c!r} Hz must be > 0 and below "
+                                         f"the Nyquist frequency {args.control_rate / 2:g} Hz")
+            loop["omega_c"] = 2 * np.pi * args.omega_c
+    result = modes.gyration_modes(params, args.scenario, args.trajectory, args.held, loop=loop)
     out = io.output_folder(args.out)  # every setting and the machine checked before
     print(modes.table(result))
     for path in modes.write(result, out):
@@ -626,6 +639,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--held", choices=("drives", "mantle", "none"), default="drives",
                    help="what is held: the drives at their length (default), the mantle, or "
                         "nothing (the drives' forces constant)")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="also the sampled ADRC loop linearised on the machine: its poles, "
+                        "spectral radius, Ms and phase margin")
+    p.add_argument("--control-rate", type=float, default=2000.0, help="[Hz] (default 2000)")
+    p.add_argument("--control-delay", type=int, default=1, help="[samples] (default 1)")
+    p.add_argument("--encoder-side", choices=("leg", "drive"), default="leg")
+    p.add_argument("--omega-c", type=float, default=None, metavar="HZ",
+                   help="ADRC's bandwidth ω_c/2π [Hz] (default 40; the observer's 4×)")
     p.add_argument("--out", type=Path, default=Path("results/modes"))
     p.set_defaults(func=_modes)
     p = sub.add_parser("sizing", help="what each actuator must deliver for perfect tracking "

@@ -371,3 +371,67 @@ def test_three_engines_agree_on_the_frequencies(params):
     ref = natural_modes(c).frequencies_hz
     np.testing.assert_allclose(mujoco_modes(c, count=6), ref, rtol=1e-4)
     np.testing.assert_allclose(drake_modes(c, count=6), ref, rtol=1e-4)
+
+
+# -- the sampled loop on springs -------------------------------------------------------------
+def test_the_sampled_loop_on_the_rigid_machine_is_the_scalar_loop(crusher, params):
+    """On the rigid machine the linearised MIMO loop splits into the scalar loops of
+    validation/adrc_report.py, one per eigenvalue κ of M⁻¹·M̂: the same spectral radius (to
+    the plant's gravity stiffness, 2e-4) and Ms (to 1 %)."""
+    import importlib.util
+    from pathlib import Path
+
+    from crusher_pin.sim.sampled_loop import adrc_loop
+
+    path = Path(__file__).resolve().parents[1] / "validation" / "adrc_report.py"
+    spec = importlib.util.spec_from_file_location("adrc_report", path)
+    ar = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ar)
+    X = params.home_pose
+    M = cp.LagrangeModel(params).mass_matrix(X)
+    Mh = cp.controller_model("disturbed", params).mass_matrix(X)
+    kappa = np.linalg.eigvals(np.linalg.solve(M, Mh)).real
+    loop = adrc_loop(crusher, 2000.0)
+    assert loop.spectral_radius == pytest.approx(max(ar.closed_radius(k, 2000.0, 1)
+                                                     for k in kappa), abs=2e-4)
+    assert loop.ms == pytest.approx(max(ar.margins(k, 2000.0, 1)["ms"] for k in kappa), rel=1e-2)
+    assert loop.stable and 45 < np.nanmin(loop.phase_margins_deg) < 55
+
+
+def test_drive_encoders_destabilise_todays_adrc_on_soft_legs(params):
+    """150 N/µm legs at 2 kHz, today's ADRC (ω_c = 2π·40, ω_o = 4·ω_c, one sample of delay):
+    with the encoders across the legs the loop is stable (as the time-domain run is), with
+    motor-side encoders it is not (the run leaves the stroke); a bandwidth chosen below the
+    legs' modes (ω_c = 2π·20, ω_o = 3·ω_c) holds on both sides with PM >= 40°, Ms <= 1.6."""
+    from crusher_pin.sim.sampled_loop import adrc_loop
+
+    c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
+    assert adrc_loop(c, 2000.0, encoder_side="leg").stable
+    assert adrc_loop(c, 2000.0, encoder_side="drive").spectral_radius > 1.05
+    c76 = cp.build(params.replace(leg_stiffness=7.6e7, leg_damping=2e3, drive_mass=5.0))
+    w = 2 * np.pi * 20
+    for side in ("leg", "drive"):
+        a = adrc_loop(c76, 2000.0, omega_c=w, omega_o=3 * w, encoder_side=side)
+        assert a.stable and a.ms <= 1.6 and np.nanmin(a.phase_margins_deg) >= 40
+
+
+def test_the_sampled_loop_refuses_bad_settings(crusher):
+    from crusher_pin.sim.sampled_loop import adrc_loop
+
+    with pytest.raises(ConfigurationError, match="encoder_side = 'motor'"):
+        adrc_loop(crusher, 2000.0, encoder_side="motor")
+    with pytest.raises(ConfigurationError, match="delay = -1"):
+        adrc_loop(crusher, 2000.0, delay=-1)
+
+
+def test_cli_modes_closed_loop(tmp_path):
+    from crusher_pin.cli import main
+
+    assert main(["modes", "--closed-loop", "--encoder-side", "drive", "--omega-c", "20",
+                 "--out", str(tmp_path / "m")]) == 0
+    cl = __import__("json").loads((tmp_path / "m" / "modes.json").read_text())["home"][
+        "closed_loop"]
+    assert cl["stable"] and cl["encoder_side"] == "drive" and cl["pole_frequencies_hz"]
+    assert main(["modes", "--closed-loop", "--omega-c", "1500", "--out",
+                 str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()

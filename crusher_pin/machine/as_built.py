@@ -40,9 +40,10 @@ PLANT_COMPLIANCE = {"leg_stiffness": "N/m", "leg_damping": "N·s/m", "drive_mass
 #: --plant-params; docs/elasticity.md): 150 N/µm legs (between the ≈76 N/µm oil column of a
 #: 63 mm cylinder and a 40 × 10 ball screw's 220-280 N/µm), 2 kN·s/m on each (≈3.6 % of
 #: critical for the drive side on its spring), a 5 kg drive side (piston, rod end and oil),
-#: 300 N/µm hinges (a spherical hinge and its bracket, 100-500 N/µm), their dampers 0
+#: 300 N/µm hinges (a spherical hinge and its bracket, 100-500 N/µm) with 700 N·s/m (≈2 % of
+#: critical for a 1 kg socket: an undamped one rings for ever, a pole on the unit circle)
 REFERENCE_COMPLIANCE = {"leg_stiffness": 1.5e8, "leg_damping": 2e3, "drive_mass": 5.0,
-                        "hinge_stiffness": 3e8}
+                        "hinge_stiffness": 3e8, "hinge_damping": 700.0}
 #: every key of a plant's settings: the scalars, the derived ones, the compliance and the seed
 #: of the random offsets (a whole number >= 0, needed by hinge_error and encoder_offset when
 #: they are > 0)

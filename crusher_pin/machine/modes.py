@@ -224,3 +224,50 @@ def natural_modes(crusher: Crusher, X: np.ndarray | None = None, held: str = "dr
     f, z, shapes = modes_of(A, Z)
     names = ("x", "y", "z", "alpha", "beta", "gamma", *el.names)
     return Modes(f, z, shapes, names, X.copy(), e, tau, held)
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """The machine linearised about its static equilibrium at a pose, the drives free:
+    ẋ = A·x + B·δτ with x = (δy, δẏ), y = (X, e) (X alone for the rigid machine); the legs'
+    hinge-to-hinge lengths δl = C_leg·x and the drives' lengths δu = C_drive·x (the same on a
+    rigid machine); ``forces`` the equilibrium's drive forces τ* [N]."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C_leg: np.ndarray
+    C_drive: np.ndarray
+    forces: np.ndarray
+
+
+def state_space(crusher: Crusher, X: np.ndarray | None = None) -> StateSpace:
+    """:class:`StateSpace` of ``crusher`` (rigid or elastic) at pose X (default home)."""
+    X = crusher.params.home_pose if X is None else as_vector(X, 6, "X")
+    crusher.check_workspace(X)
+    el = crusher.elastic
+    if el is None:
+        tau = crusher.inverse_dynamics(X, np.zeros(6), np.zeros(6))
+        zero = np.zeros(6)
+        Fy = _central(lambda x: crusher.dynamics.forward(x, zero, tau), X, POSITION_STEP)
+        Fv = _central(lambda v: crusher.dynamics.forward(X, v, tau), zero, RATE_STEP)
+        Bt = _central(lambda t: crusher.dynamics.forward(X, zero, t), tau, FORCE_STEP)
+        J = crusher.jacobian(X)
+        C = np.hstack([J, np.zeros((6, 6))])
+        N, C_leg, C_drive = 6, C, C
+    else:
+        e, tau = equilibrium(crusher, X)
+        N = 6 + el.n
+        y0, v0 = np.concatenate([X, e]), np.zeros(N)
+        Fy = _central(lambda y: _accelerations(el, y, v0, tau, None), y0, POSITION_STEP)
+        Fv = _central(lambda v: _accelerations(el, y0, v, tau, None), v0, RATE_STEP)
+        Bt = _central(lambda t: _accelerations(el, y0, v0, t, None), tau, FORCE_STEP)
+        pad = np.zeros((6, N))
+        C_leg = np.hstack([_central(lambda y: el.leg_lengths(y[:6], y[6:]), y0, POSITION_STEP),
+                           pad])
+        C_drive = np.hstack([_central(lambda y: el.drive_lengths(y[:6], y[6:]), y0,
+                                      POSITION_STEP), pad])
+    A = np.zeros((2 * N, 2 * N))
+    A[:N, N:] = np.eye(N)
+    A[N:, :N], A[N:, N:] = Fy, Fv
+    B = np.vstack([np.zeros((N, 6)), Bt])
+    return StateSpace(A, B, C_leg, C_drive, tau)

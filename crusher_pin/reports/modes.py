@@ -35,13 +35,29 @@ def machine(plant_params: CrusherParameters | None = None) -> CrusherParameters:
     return plant_parameters(default_parameters(), REFERENCE_COMPLIANCE)
 
 
+def closed_loop(crusher, X, loop: dict) -> dict:
+    """The sampled ADRC loop's figures at pose X (:func:`~crusher_pin.sim.sampled_loop.adrc_loop`
+    with the settings ``loop``) and its poles as continuous frequencies [Hz] and damping
+    ratios (s = ln z · rate), ascending, the real ones and those at the origin left out."""
+    from ..sim.sampled_loop import adrc_loop
+
+    a = adrc_loop(crusher, X=X, **loop)
+    s = np.log(a.poles[(np.abs(a.poles) > 0) & (a.poles.imag >= 0)].astype(complex)) * a.rate
+    s = s[np.abs(s.imag) > 1e-9]
+    order = np.argsort(np.abs(s))
+    return {**a.as_dict(), "pole_frequencies_hz": (np.abs(s[order]) / (2 * np.pi)).tolist(),
+            "pole_damping_ratios": (-s[order].real / np.abs(s[order])).tolist()}
+
+
 def gyration_modes(params: CrusherParameters, scenario: str = "nominal",
                    trajectory: str | None = None, held: str = "drives",
-                   phases: int = PHASES) -> dict:
+                   phases: int = PHASES, loop: dict | None = None) -> dict:
     """{"home": modes, "gyration": [modes at each phase], "machine": ..., "held": ...}: each
     modes a dict of ``frequencies_hz`` (ascending), ``damping_ratios``, the pose and the
     drives' forces; the gyration's also its ``phase_deg``. ``scenario = "crushing"`` adds the
-    bed's force, stiffness and damping at the reference state."""
+    bed's force, stiffness and damping at the reference state. ``loop`` (the settings of
+    :func:`~crusher_pin.sim.sampled_loop.adrc_loop`: rate, delay, omega_c, omega_o,
+    encoder_side) adds each pose's ``closed_loop``: the linearised sampled ADRC loop."""
     settings = {"scenario": scenario}
     if trajectory is not None:
         settings["trajectory"] = trajectory
@@ -51,7 +67,10 @@ def gyration_modes(params: CrusherParameters, scenario: str = "nominal",
 
     traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=params)
     bed = material_load(cfg, crusher, traj)
-    out = {"home": natural_modes(crusher, held=held).as_dict(), "gyration": [],
+    home = natural_modes(crusher, held=held).as_dict()
+    if loop is not None:
+        home["closed_loop"] = closed_loop(crusher, params.home_pose, loop)
+    out = {"home": home, "gyration": [],
            "held": held, "scenario": scenario, "trajectory": cfg.trajectory,
            "machine": {"freedoms": crusher.freedoms, "springs": crusher.springs,
                        **{k: getattr(params, k) for k in REFERENCE_COMPLIANCE}}}
@@ -62,7 +81,10 @@ def gyration_modes(params: CrusherParameters, scenario: str = "nominal",
         X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
         load = None if bed is None else (lambda Xp, Xdp, t=t, Xd=Xd: bed(t, Xp, Xd + Xdp))
         m = natural_modes(crusher, X, held=held, load=load)
-        out["gyration"].append({"phase_deg": 360.0 * k / phases, **m.as_dict()})
+        row = {"phase_deg": 360.0 * k / phases, **m.as_dict()}
+        if loop is not None:  # the loop at the pose at rest (the bed left out)
+            row["closed_loop"] = closed_loop(crusher, X, loop)
+        out["gyration"].append(row)
     return out
 
 
@@ -74,6 +96,16 @@ def table(result: dict, modes: int = 6) -> str:
     for k, f in enumerate(home):
         lines.append(f"{k + 1:>4}  {f:>10.1f}  {along[:, k].min():>9.1f} … "
                      f"{along[:, k].max():<8.1f}  {result['home']['damping_ratios'][k]:>8.4f}")
+    cl = result["home"].get("closed_loop")
+    if cl is not None:
+        worst = max(g["closed_loop"]["spectral_radius"] for g in result["gyration"])
+        pm = "none" if cl["phase_margin_deg"] is None else f"{cl['phase_margin_deg']:.1f}°"
+        rho = max(worst, cl["spectral_radius"])
+        verdict = "stable" if rho < 1 else "UNSTABLE"
+        lines.append(f"closed loop ({cl['rate_hz']:g} Hz, {cl['encoder_side']} encoders): "
+                     f"spectral radius {cl['spectral_radius']:.4f} at home, {worst:.4f} at "
+                     f"worst along the gyration ({verdict}); Ms {cl['ms']:.2f}, phase margin "
+                     f"{pm}")
     return "\n".join(lines)
 
 
