@@ -32,6 +32,9 @@ TI_BEGIN, TI_END = "<!-- times:begin (validation/readme_numbers.py) -->", "<!-- 
 LO_BEGIN, LO_END = "<!-- load:begin (validation/readme_numbers.py) -->", "<!-- load:end -->"
 EN_BEGIN = "<!-- engines:begin (validation/readme_numbers.py) -->"
 EN_END = "<!-- engines:end -->"
+EL_BEGIN = "<!-- elastic:begin (validation/readme_numbers.py) -->"
+EL_END = "<!-- elastic:end -->"
+ELASTIC_DOC = README.parent / "docs" / "elasticity.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -919,16 +922,68 @@ def render_engines(results: Path = RESULTS) -> str:
     return "\n".join(lines + [EN_END])
 
 
+def render_elastic(results: Path = RESULTS) -> str:
+    """The elastic machine (modes_crosscheck.json, elastic_loop.json): its first frequencies
+    on three engines, the ring-down, and where ADRC's sampled loop holds against the legs'
+    stiffness, with the time-domain runs on 150 N/µm legs."""
+    m, e = _load(results, "modes_crosscheck"), _load(results, "elastic_loop")
+    lines = [EL_BEGIN, "", "| machine (drives held) | first frequencies [Hz] | MuJoCo | Drake |",
+             "|---|---|---|---|"]
+    def ordered(keys, first):  # the JSON's keys are sorted: the scripts' order first
+        return [k for k in first if k in keys] + [k for k in keys if k not in first]
+
+    for name in ordered(list(m["engines"]), ("legs 150 N/µm", "reference (legs + hinges)",
+                                             "legs 76 N/µm")):
+        r = m["engines"][name]
+        first = ", ".join(f"{f:.1f}" for f in r["pinocchio_hz"][:6])
+        lines.append(f"| {name} | {first} | {r['mujoco_rel']:.0e} | {r['drake_rel']:.0e} |")
+    rd = m["ring_down"]
+    lines += ["", f"MuJoCo's and Drake's columns: their own dynamics' largest relative "
+              f"difference from Pinocchio over the first 12 (`python validation/"
+              f"modes_crosscheck.py`, Drake at a 2 µs SAP step); a ring-down on the elastic "
+              f"plant peaks at {rd['peak_hz']:.2f} Hz against the linear {rd['linear_hz']:.2f} "
+              f"Hz. ADRC's sampled loop linearised on the machine (`python validation/"
+              f"elastic_loop.py`, drive side 5 kg): the softest legs on which it is stable, and "
+              f"on which it meets PM >= 40°, Ms <= 1.6:", "",
+              "| design | encoders across the legs | on the drives |", "|---|---|---|"]
+
+    def k(v):
+        return "none in 10-10,000" if v is None else f"{v / 1e6:.0f}"
+
+    names = ordered(list(dict.fromkeys(n.rsplit(", ", 1)[0] for n in e["sweep"])),
+                    ("today 2 kHz", "production 10 kHz", "below the modes 2 kHz"))
+    for n in names:
+        leg, drive = e["sweep"][f"{n}, leg"], e["sweep"][f"{n}, drive"]
+        lines.append(f"| {n} | {k(leg['stable_from'])} / {k(leg['margins_from'])} N/µm | "
+                     f"{k(drive['stable_from'])} / {k(drive['margins_from'])} N/µm |")
+    lines += ["", "On 150 N/µm legs, 3 s of `disturbed` at 2 kHz on 1 µm encoders (RMS over "
+              "t >= 1 s):", ""]
+    for r in e["time_domain"]:
+        if r.get("half_step"):
+            continue
+        what = f"{r['design']}, {r['encoder_side']} encoders" if r["encoder_side"] != \
+            "rigid machine" else f"{r['design']}, the rigid machine"
+        if "failed" in r:
+            lines.append(f"- {what}: unstable ({r['failed'].split(': ', 1)[-1][:80]})")
+        else:
+            x = r["rms"]
+            lines.append(f"- {what}: x {x['x'] * 1e6:.2f} µm, z {x['z'] * 1e6:.2f} µm, "
+                         f"α {x['alpha'] * 1e6:.2f} µrad, γ {x['gamma'] * 1e6:.2f} µrad")
+    return "\n".join(lines + [EL_END])
+
+
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
           (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
-          (LO_BEGIN, LO_END, render_load), (EN_BEGIN, EN_END, render_engines))
+          (LO_BEGIN, LO_END, render_load), (EN_BEGIN, EN_END, render_engines),
+          (EL_BEGIN, EL_END, render_elastic))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),
               (CALIBRATION_DOC, CA_BEGIN, CA_END, render_calibration),
               (ADRC_DOC, LO_BEGIN, LO_END, render_load),
-              (CRUSHING_DOC, LO_BEGIN, LO_END, render_load))
+              (CRUSHING_DOC, LO_BEGIN, LO_END, render_load),
+              (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

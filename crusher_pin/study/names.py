@@ -1,7 +1,11 @@
 """Names a study's spec and its worker tasks share: the six coordinates of an error and the
 plant's scalar parameters (below both :mod:`.spec` and :mod:`.task`)."""
 
-from ..machine.as_built import PLANT_DERIVED, PLANT_SCALARS  # noqa: F401 - the spec's plant names
+from ..machine.as_built import (  # noqa: F401 - the spec's plant names
+    PLANT_COMPLIANCE,
+    PLANT_DERIVED,
+    PLANT_SCALARS,
+)
 
 DOFS = ("x", "y", "z", "alpha", "beta", "gamma")
 

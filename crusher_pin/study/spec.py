@@ -47,7 +47,7 @@ from .. import io
 from ..control.laws.custom import law_identity
 from ..errors import ConfigurationError
 from ..sim.config import CONTROLLERS, LAW_PATH, SimulationConfig
-from .names import DOFS, PLANT_DERIVED, PLANT_SCALARS, salib
+from .names import DOFS, PLANT_COMPLIANCE, PLANT_DERIVED, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -56,7 +56,7 @@ else:  # pragma: no cover
 
 KINDS = ("grid", "monte_carlo", "sobol", "list")
 DISTRIBUTIONS = ("uniform", "normal")
-PLANT_NAMES = tuple(f"plant.{n}" for n in (*PLANT_SCALARS, *PLANT_DERIVED))
+PLANT_NAMES = tuple(f"plant.{n}" for n in (*PLANT_SCALARS, *PLANT_DERIVED, *PLANT_COMPLIANCE))
 #: SimulationConfig fields a study may vary or fix (the controller is the study's axis)
 CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
                      if f.name not in ("controller", "gains", "backend"))

@@ -1,0 +1,204 @@
+"""ADRC on the elastic machine: where the sampled loop holds against the legs' stiffness, and
+what the time-domain runs measure (docs/elasticity.md, The loop on springs).
+
+1. **Linear sweep** (:func:`crusher_pin.sim.sampled_loop.adrc_loop`): legs of 1e7 … 1e10 N/m
+   (drive side 5 kg, the legs' damping at 3.65 % of critical for it, as 2 kN·s/m is at
+   150 N/µm), both encoder sides, three designs: today's 2 kHz (ω_c = 2π·40, ω_o = 4·ω_c, the
+   ``disturbed`` runs of README), the production 10 kHz (ω_c = 2π·160) and one chosen below
+   the legs' modes (2 kHz, ω_c = 2π·20, ω_o = 3·ω_c). For each: the spectral radius, Ms and
+   the phase margin against k; the softest leg at which the loop is stable and at which it
+   meets PM >= 40°, Ms <= 1.6.
+2. **Time domain** (the elastic plant): 3 s of ``disturbed`` at 2 kHz on 1 µm encoders, one
+   sample of delay, on 150 N/µm legs, both sides, today's design and the chosen one; RMS over
+   t >= 1 s. Converged: the design on leg encoders again at half the plant's step.
+
+Writes ``validation/results/elastic_loop.{json,md,png}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import crusher_pin as cp
+from crusher_pin import io
+from crusher_pin.reports import host
+from crusher_pin.sim.plants import elastic as elastic_plant
+from crusher_pin.sim.sampled_loop import adrc_loop
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+DRIVE_MASS = 5.0  # [kg]
+ZETA = 2e3 / (2 * np.sqrt(1.5e8 * DRIVE_MASS))  # the legs' damping ratio on the drive side
+STIFFNESS = np.geomspace(1e7, 1e10, 25)  # [N/m]
+DESIGNS = {  # name: (rate [Hz], ω_c/2π [Hz], ω_o/ω_c)
+    "today 2 kHz": (2000.0, 40.0, 4.0),
+    "production 10 kHz": (10000.0, 160.0, 4.0),
+    "below the modes 2 kHz": (2000.0, 20.0, 3.0),
+}
+MARGINS = {"phase_margin_deg": 40.0, "ms": 1.6}
+
+
+def machine(nominal, k: float):
+    """The published design on legs of stiffness k [N/m] (damping at ZETA)."""
+    return cp.build(nominal.replace(leg_stiffness=k, drive_mass=DRIVE_MASS,
+                                    leg_damping=2 * ZETA * np.sqrt(k * DRIVE_MASS)))
+
+
+def sweep(nominal) -> dict:
+    """Every design's loop on every stiffness and encoder side."""
+    out = {}
+    machines = [machine(nominal, k) for k in STIFFNESS]
+    for name, (rate, fc, ratio) in DESIGNS.items():
+        w = 2 * np.pi * fc
+        for side in ("leg", "drive"):
+            rows = [adrc_loop(c, rate, omega_c=w, omega_o=ratio * w, encoder_side=side).as_dict()
+                    for c in machines]
+            ok = [r["stable"] for r in rows]
+            meets = [r["stable"] and r["ms"] <= MARGINS["ms"] and (r["phase_margin_deg"] or 0)
+                     >= MARGINS["phase_margin_deg"] for r in rows]
+            rigid = adrc_loop(cp.load(), rate, omega_c=w, omega_o=ratio * w).as_dict()
+            out[f"{name}, {side}"] = {
+                "rho": [r["spectral_radius"] for r in rows], "ms": [r["ms"] for r in rows],
+                "pm": [r["phase_margin_deg"] for r in rows],
+                "stable_from": _softest(ok), "margins_from": _softest(meets), "rigid": rigid}
+            print(f"{name}, {side}: stable from {out[f'{name}, {side}']['stable_from']}, "
+                  f"margins from {out[f'{name}, {side}']['margins_from']} N/m")
+    return out
+
+
+def _softest(flags) -> float | None:
+    """The softest stiffness from which every stiffer one has the property (None: none)."""
+    k = None
+    for kk, f in zip(STIFFNESS[::-1], flags[::-1]):
+        if not f:
+            break
+        k = float(kk)
+    return k
+
+
+def _rms(r) -> dict:
+    m = r.metrics()
+    return {d: m[d]["rms"] for d in ("x", "y", "z", "alpha", "beta", "gamma")}
+
+
+def time_domain(nominal, duration: float = 3.0) -> list[dict]:
+    """The runs of the module docstring (the failures as their message)."""
+    c = machine(nominal, 1.5e8)
+    runs = []
+    cases = [(name, side) for name in ("today 2 kHz", "below the modes 2 kHz")
+             for side in ("leg", "drive")]
+    for name, side in cases:
+        rate, fc, ratio = DESIGNS[name]
+        w = 2 * np.pi * fc
+        t0 = time.perf_counter()
+        row = {"design": name, "encoder_side": side, "leg_stiffness": 1.5e8}
+        try:
+            r = cp.simulate("adrc", "disturbed", duration, crusher=c, control_rate=rate,
+                            control_delay=1, sensing="encoders", encoder_side=side,
+                            gains={"omega_c": w, "omega_o": ratio * w})
+            row.update(rms=_rms(r), step=r.meta["timestep"])
+        except cp.CrusherError as exc:
+            row.update(failed=str(exc))
+        row["wall_s"] = time.perf_counter() - t0
+        print(row)
+        runs.append(row)
+    # converged: today's design on leg encoders at half the plant's step
+    keep = elastic_plant.STEP_FRACTION
+    elastic_plant.STEP_FRACTION = keep / 2
+    try:
+        rate, fc, ratio = DESIGNS["today 2 kHz"]
+        w = 2 * np.pi * fc
+        r = cp.simulate("adrc", "disturbed", duration, crusher=c, control_rate=rate,
+                        control_delay=1, sensing="encoders", encoder_side="leg",
+                        gains={"omega_c": w, "omega_o": ratio * w})
+        runs.append({"design": "today 2 kHz", "encoder_side": "leg", "half_step": True,
+                     "rms": _rms(r), "step": r.meta["timestep"]})
+    finally:
+        elastic_plant.STEP_FRACTION = keep
+    rigid = cp.simulate("adrc", "disturbed", duration, control_rate=2000.0, control_delay=1,
+                        sensing="encoders")
+    runs.append({"design": "today 2 kHz", "encoder_side": "rigid machine", "rms": _rms(rigid)})
+    return runs
+
+
+def plot(res: dict, path: Path) -> None:
+    """ρ against the legs' stiffness, every design and side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for name, r in res["sweep"].items():
+        ax.semilogx(np.array(res["stiffness"]) / 1e6, r["rho"], "-" if "leg" in name else "--",
+                    label=name)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axvline(76, color="0.5", lw=0.6, ls=":")
+    ax.set_xlabel("leg stiffness [N/µm]")
+    ax.set_ylabel("spectral radius of the sampled loop")
+    ax.set_ylim(0.85, 2.0)
+    ax.set_title("ADRC on elastic legs (drive side 5 kg): < 1 stable", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format="png", dpi=110)
+    plt.close(fig)
+
+
+def _k(v) -> str:
+    return "none" if v is None else f"{v / 1e6:.0f} N/µm"
+
+
+def markdown(res: dict) -> str:
+    """The report's text."""
+    lines = ["# ADRC on the elastic machine", "",
+             f"Written by `python validation/elastic_loop.py` {host.sentence(res['host'])}.", "",
+             "Linear sweep: the sampled loop on legs of 10-10,000 N/µm (drive side 5 kg), the "
+             "softest legs from which it is stable and from which it meets PM >= 40°, "
+             "Ms <= 1.6:", "",
+             "| design, encoders | stable from | margins from | rigid machine: PM, Ms |",
+             "|---|---|---|---|"]
+    for name, r in res["sweep"].items():
+        rg = r["rigid"]
+        pm = "—" if rg["phase_margin_deg"] is None else f"{rg['phase_margin_deg']:.0f}°"
+        lines.append(f"| {name} | {_k(r['stable_from'])} | {_k(r['margins_from'])} | {pm}, "
+                     f"{rg['ms']:.2f} |")
+    lines += ["", "Time domain, 150 N/µm legs, `disturbed` at 2 kHz on 1 µm encoders "
+              "(RMS over t >= 1 s of 3 s):", "",
+              "| design | encoders | x [µm] | z [µm] | α [µrad] | γ [µrad] |",
+              "|---|---|---|---|---|---|"]
+    for r in res["time_domain"]:
+        tag = " (half step)" if r.get("half_step") else ""
+        if "failed" in r:
+            lines.append(f"| {r['design']} | {r['encoder_side']} | unstable: "
+                         f"{r['failed'][:90]} | | | |")
+            continue
+        e = r["rms"]
+        lines.append(f"| {r['design']}{tag} | {r['encoder_side']} | {e['x'] * 1e6:.2f} | "
+                     f"{e['z'] * 1e6:.2f} | {e['alpha'] * 1e6:.2f} | {e['gamma'] * 1e6:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    """Run the sweep and the runs; write the results."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--duration", type=float, default=3.0)
+    args = ap.parse_args(argv)
+    nominal = cp.load().params
+    res = {"host": host.describe(), "stiffness": STIFFNESS.tolist(), "sweep": sweep(nominal),
+           "time_domain": time_domain(nominal, args.duration)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_json(args.out / "elastic_loop.json", res)
+    io.write_text(args.out / "elastic_loop.md", markdown(res))
+    plot(res, args.out / "elastic_loop.png")
+    print(f"wrote {args.out / 'elastic_loop.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
