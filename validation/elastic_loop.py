@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 DRIVE_MASS = 5.0  # [kg]
 ZETA = 2e3 / (2 * np.sqrt(1.5e8 * DRIVE_MASS))  # the legs' damping ratio on the drive side
-STIFFNESS = np.geomspace(1e7, 1e10, 25)  # [N/m]
+STIFFNESS = np.geomspace(1e7, 1e10, 61)  # [N/m]
 DESIGNS = {  # name: (rate [Hz], ω_c/2π [Hz], ω_o/ω_c)
     "today 2 kHz": (2000.0, 40.0, 4.0),
     "production 10 kHz": (10000.0, 160.0, 4.0),
@@ -64,9 +64,25 @@ def sweep(nominal) -> dict:
             out[f"{name}, {side}"] = {
                 "rho": [r["spectral_radius"] for r in rows], "ms": [r["ms"] for r in rows],
                 "pm": [r["phase_margin_deg"] for r in rows],
-                "stable_from": _softest(ok), "margins_from": _softest(meets), "rigid": rigid}
+                "stable_from": _softest(ok), "margins_from": _softest(meets),
+                "unstable_bands": _bands(ok), "rigid": rigid}
             print(f"{name}, {side}: stable from {out[f'{name}, {side}']['stable_from']}, "
                   f"margins from {out[f'{name}, {side}']['margins_from']} N/m")
+    return out
+
+
+def _bands(flags) -> list[tuple[float, float]]:
+    """The stiffness ranges [N/m] (first and last grid point) where the loop is unstable."""
+    out, start, prev = [], None, None
+    for k, f in zip(STIFFNESS, flags):
+        if not f and start is None:
+            start = float(k)
+        if f and start is not None:
+            out.append((start, prev))
+            start = None
+        prev = float(k)
+    if start is not None:
+        out.append((start, prev))
     return out
 
 
@@ -160,13 +176,16 @@ def markdown(res: dict) -> str:
              "Linear sweep: the sampled loop on legs of 10-10,000 N/µm (drive side 5 kg), the "
              "softest legs from which it is stable and from which it meets PM >= 40°, "
              "Ms <= 1.6:", "",
-             "| design, encoders | stable from | margins from | rigid machine: PM, Ms |",
-             "|---|---|---|---|"]
+             "| design, encoders | stable from | unstable between | margins from | rigid "
+             "machine: PM, Ms |", "|---|---|---|---|---|"]
     for name, r in res["sweep"].items():
         rg = r["rigid"]
         pm = "—" if rg["phase_margin_deg"] is None else f"{rg['phase_margin_deg']:.0f}°"
-        lines.append(f"| {name} | {_k(r['stable_from'])} | {_k(r['margins_from'])} | {pm}, "
-                     f"{rg['ms']:.2f} |")
+        bands = ", ".join((f"≤ {b / 1e6:.0f}" if a <= STIFFNESS[0] else f"≈ {a / 1e6:.0f}"
+                           if a == b else f"{a / 1e6:.0f}-{b / 1e6:.0f}")
+                          for a, b in r["unstable_bands"]) or "—"
+        lines.append(f"| {name} | {_k(r['stable_from'])} | {bands} N/µm | "
+                     f"{_k(r['margins_from'])} | {pm}, {rg['ms']:.2f} |")
     lines += ["", "Time domain, 150 N/µm legs, `disturbed` at 2 kHz on 1 µm encoders "
               "(RMS over t >= 1 s of 3 s):", "",
               "| design | encoders | x [µm] | z [µm] | α [µrad] | γ [µrad] |",

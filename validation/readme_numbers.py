@@ -943,8 +943,9 @@ def render_elastic(results: Path = RESULTS) -> str:
               f"modes_crosscheck.py`, Drake at a 2 µs SAP step); a ring-down on the elastic "
               f"plant peaks at {rd['peak_hz']:.2f} Hz against the linear {rd['linear_hz']:.2f} "
               f"Hz. ADRC's sampled loop linearised on the machine (`python validation/"
-              f"elastic_loop.py`, drive side 5 kg): the softest legs on which it is stable, and "
-              f"on which it meets PM >= 40°, Ms <= 1.6:", "",
+              f"elastic_loop.py`, drive side 5 kg): the softest legs from which it is stable, "
+              f"and from which it meets PM >= 40°, Ms <= 1.6, on every stiffer leg (and the "
+              f"bands where it is not stable):", "",
               "| design | encoders across the legs | on the drives |", "|---|---|---|"]
 
     def k(v):
@@ -952,10 +953,19 @@ def render_elastic(results: Path = RESULTS) -> str:
 
     names = ordered(list(dict.fromkeys(n.rsplit(", ", 1)[0] for n in e["sweep"])),
                     ("today 2 kHz", "production 10 kHz", "below the modes 2 kHz"))
+    def cell(r):
+        def band(a, b):
+            if a <= 1.0001e7:
+                return f"≤ {b / 1e6:.0f}"
+            return f"≈ {a / 1e6:.0f}" if a == b else f"{a / 1e6:.0f}-{b / 1e6:.0f}"
+
+        bands = "; unstable " + ", ".join(band(a, b) for a, b in r.get("unstable_bands", [])) \
+            if r.get("unstable_bands") else ""
+        return f"{k(r['stable_from'])} / {k(r['margins_from'])} N/µm{bands}"
+
     for n in names:
-        leg, drive = e["sweep"][f"{n}, leg"], e["sweep"][f"{n}, drive"]
-        lines.append(f"| {n} | {k(leg['stable_from'])} / {k(leg['margins_from'])} N/µm | "
-                     f"{k(drive['stable_from'])} / {k(drive['margins_from'])} N/µm |")
+        lines.append(f"| {n} | {cell(e['sweep'][f'{n}, leg'])} | "
+                     f"{cell(e['sweep'][f'{n}, drive'])} |")
     lines += ["", "On 150 N/µm legs, 3 s of `disturbed` at 2 kHz on 1 µm encoders (RMS over "
               "t >= 1 s):", ""]
     for r in e["time_domain"]:
