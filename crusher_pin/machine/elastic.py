@@ -18,7 +18,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import ConfigurationError
 from .kinematics import as_vector
@@ -99,9 +98,7 @@ class ElasticMachine:
             _, delta_d = self.split(ed)
             tip_rates = pd + Ra @ wx.T + delta_d @ R.T
         legs, rates = c.closure_from_tips(tips, tip_rates)
-        q = c._q0.copy()
-        q[c.mantle_q] = np.concatenate([p, pin.Quaternion(R).coeffs()])
-        q[c.leg_q] = legs
+        q, v = c.assemble(p, R, pd, omega, legs, rates)
         if self.legs:
             q[c.leg_q[:, 2]] = u
             q[self.spring_q] = legs[:, 2] - u
@@ -109,9 +106,6 @@ class ElasticMachine:
             q[self.socket_q] = delta
         if pd is None:
             return q, None
-        v = np.zeros(c.model.nv)
-        v[c.mantle_v] = np.concatenate([pd @ R, omega @ R])
-        v[c.leg_v] = rates
         if self.legs:
             ud = ed[:6]
             v[c.leg_v[:, 2]] = ud

@@ -256,7 +256,11 @@ class Crusher:
         is at its free length (:meth:`ElasticMachine.tree_state` takes the deflections)."""
         if self.elastic is not None:
             return self.elastic.tree_state(p, R, pd, omega)
-        legs, rates = self.leg_closure(p, R, pd, omega)
+        return self.assemble(p, R, pd, omega, *self.leg_closure(p, R, pd, omega))
+
+    def assemble(self, p, R, pd, omega, legs, rates):
+        """(q, v) of the tree with the mantle at (p, R) moving at (ṗ, ω) and the legs' joints
+        ``legs`` (6, 3) moving at ``rates`` (v None without ṗ)."""
         q = self._q0.copy()
         q[self.mantle_q] = np.concatenate([p, pin.Quaternion(R).coeffs()])
         q[self.leg_q] = legs
