@@ -420,9 +420,20 @@ def _view(args) -> int:
     check_host(args.host)
     if args.camera not in CAMERAS:
         raise ConfigurationError(f"--camera {args.camera!r}: choose from {', '.join(CAMERAS)}")
-    if args.html and args.result is None:
-        raise ConfigurationError("--html needs a --result FILE.npz to animate")
+    if args.mode is not None and args.result is not None:
+        raise ConfigurationError("--mode draws a mode of the machine, --result a run: give one")
+    if args.plant_params is not None and args.mode is None:
+        raise ConfigurationError("--plant-params is the machine whose --mode is drawn")
+    if args.html and args.result is None and args.mode is None:
+        raise ConfigurationError("--html needs a --result FILE.npz (or a --mode) to animate")
     result = SimulationResult.load(args.result) if args.result else None
+    if args.mode is not None:  # a natural mode of the elastic machine, slowed to 1 Hz
+        from .machine.parameters import CrusherParameters
+        from .reports import modes
+
+        params = modes.machine(CrusherParameters.from_file(args.plant_params)
+                               if args.plant_params is not None else None)
+        result = modes.mode_result(params, args.mode)
     if args.t_from is not None and result is None:
         raise ConfigurationError("--from needs a --result FILE.npz")
     if result is not None:
@@ -698,6 +709,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")
+    p.add_argument("--mode", type=int, default=None, metavar="N",
+                   help="animate natural mode N (1: the lowest) of the elastic machine, "
+                        "drives held, slowed to 1 Hz, its frequency on the panel")
+    p.add_argument("--plant-params", type=Path, default=None,
+                   help="the machine of --mode (default: the reference compliance)")
     p.add_argument("--html", type=Path, default=None, help="export a self-contained HTML file")
     p.add_argument("--open", action="store_true", help="open the page in a browser")
     p.add_argument("--speed", type=float, default=1.0, help="× real time (0.01 … 100)")

@@ -435,3 +435,22 @@ def test_cli_modes_closed_loop(tmp_path):
     assert main(["modes", "--closed-loop", "--omega-c", "1500", "--out",
                  str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+def test_view_animates_a_mode(tmp_path, capsys):
+    """`crusher-pin view --mode N` draws mode N of the elastic machine (its frequency in the
+    page's panel); a number that is no mode, or a mode with a run, is one line, exit 2."""
+    pytest.importorskip("meshcat")
+    from crusher_pin.cli import main
+    from crusher_pin.reports.modes import machine, mode_result
+
+    r = mode_result(machine(), 3)
+    assert r.meta["frequency_hz"] == pytest.approx(223.5, abs=0.1)
+    drawn = np.abs(r.X - r.X_d)  # its largest motion: 2 mm (a rotation × the hinge radius)
+    assert max(drawn[:, :3].max(), drawn[:, 3:].max() * 0.28) == pytest.approx(2e-3, rel=1e-9)
+    page = tmp_path / "mode.html"
+    assert main(["view", "--mode", "1", "--html", str(page)]) == 0
+    assert "120.7 Hz" in page.read_text()
+    assert main(["view", "--mode", "25", "--html", str(tmp_path / "no.html")]) == 2
+    assert "has 24 modes" in capsys.readouterr().err and not (tmp_path / "no.html").exists()
+    assert main(["view", "--mode", "1", "--result", "x.npz"]) == 2

@@ -153,3 +153,50 @@ def write(result: dict, out: Path) -> list[Path]:
         "modes.json": lambda tmp: tmp.write_text(json.dumps(result, indent=2) + "\n"),
         "modes.csv": lambda tmp: tmp.write_text(csv_text(result)),
         "modes.png": lambda tmp: plot(result, tmp)})
+
+
+#: a mode is drawn with its largest mantle translation this big [m] (or rotation × the
+#: mantle hinge radius), once a second, for three seconds
+MODE_AMPLITUDE = 2e-3
+MODE_SECONDS = 3.0
+
+
+def mode_result(params: CrusherParameters, number: int, held: str = "drives",
+                frames_per_second: float = 60.0):
+    """Mode ``number`` (1 = the lowest) of the machine at home as a
+    :class:`~crusher_pin.sim.result.SimulationResult` the viewer animates: the mantle's pose
+    X* + a·sin(2π·t)·shape over :data:`MODE_SECONDS` (the mode slowed to 1 Hz; a sized so that
+    its largest motion is :data:`MODE_AMPLITUDE`), the reference the rest pose, the drives'
+    static forces; ``meta`` names the mode and its frequency. Raises
+    :class:`~crusher_pin.errors.ConfigurationError` for a number that is no mode."""
+    from ..errors import ConfigurationError
+    from ..sim.result import SimulationResult
+
+    crusher = build(params)
+    m = natural_modes(crusher, held=held)
+    count = len(m.frequencies_hz)
+    if isinstance(number, bool) or not isinstance(number, int) or not 1 <= number <= count:
+        raise ConfigurationError(f"--mode {number!r}: this machine has {count} modes with the "
+                                 f"{held} held (1 … {count})")
+    shape = m.shapes[number - 1][:6].copy()
+    size = max(float(np.abs(shape[:3]).max()),
+               float(np.abs(shape[3:]).max()) * params.mantle_radius)
+    if size < 1e-9:
+        raise ConfigurationError(f"--mode {number}: the mantle does not move in it (a mode of "
+                                 f"the springs alone: {', '.join(crusher.springs[:2])}, ...)")
+    t = np.arange(0.0, MODE_SECONDS, 1.0 / frames_per_second)
+    X = m.pose + np.outer(np.sin(2 * np.pi * t), shape * (MODE_AMPLITUDE / size))
+    Xd = np.gradient(X, t, axis=0)
+    rest = np.broadcast_to(m.pose, X.shape).copy()
+    n = len(t)
+    legs = np.array([crusher.leg_lengths(x) for x in X])
+    meta = {"controller": f"mode {number} of {count}",
+            "scenario": f"{m.frequencies_hz[number - 1]:.1f} Hz, damping "
+                        f"{m.damping_ratios[number - 1]:.3f}, the {held} held (slowed to 1 Hz)",
+            "mode": number, "frequency_hz": float(m.frequencies_hz[number - 1]),
+            "damping_ratio": float(m.damping_ratios[number - 1]), "held": held,
+            "d": 0.0, "theta": 0.0, "omega": 2 * np.pi}  # no gyration: the mode, at 1 Hz
+    return SimulationResult(t=t, X=X, Xd=Xd, X_d=rest, Xd_d=np.zeros_like(X),
+                            tau=np.tile(m.forces, (n, 1)), leg_lengths=legs,
+                            loop_residual=np.zeros(n), loop_drift=np.zeros(n),
+                            energy=np.zeros(n), meta=meta)
