@@ -425,7 +425,7 @@ def _view(args) -> int:
     if args.plant_params is not None and args.mode is None:
         raise ConfigurationError("--plant-params is the machine whose --mode is drawn")
     if args.html and args.result is None and args.mode is None:
-        raise ConfigurationError("--html needs a --result FILE.npz (or a --mode) to animate")
+        raise ConfigurationError("--html needs a --result FILE.npz to animate (or a --mode)")
     result = SimulationResult.load(args.result) if args.result else None
     if args.mode is not None:  # a natural mode of the elastic machine, slowed to 1 Hz
         from .machine.parameters import CrusherParameters
