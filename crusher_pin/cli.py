@@ -119,6 +119,8 @@ def _simulate(args) -> int:
         settings["fixed_step"] = True
     if args.actuator_limits:
         settings["actuator_limits"] = True
+    if args.deflection_compensation:
+        settings["deflection_compensation"] = True
     if args.material_scale is not None:
         settings["material_scale"] = args.material_scale
     if args.trajectory is not None:
@@ -600,6 +602,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--encoder-side", choices=("leg", "drive"), default=None,
                    help="an elastic machine's encoders: across the leg spring (leg, default) "
                         "or on the drive before it (drive)")
+    p.add_argument("--deflection-compensation", action="store_true",
+                   help="correct the readings by the predicted deflection of the springs "
+                        "outside the encoders (an elastic machine, on encoders)")
     p.add_argument("--observer-bandwidth", type=float, default=None,
                    help="[rad/s] the ESO giving ctc/robust their rates on encoders (1000)")
     p.add_argument("--actuator-bandwidth", type=float, default=None,

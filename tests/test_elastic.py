@@ -454,3 +454,36 @@ def test_view_animates_a_mode(tmp_path, capsys):
     assert main(["view", "--mode", "25", "--html", str(tmp_path / "no.html")]) == 2
     assert "has 24 modes" in capsys.readouterr().err and not (tmp_path / "no.html").exists()
     assert main(["view", "--mode", "1", "--result", "x.npz"]) == 2
+
+
+# -- deflection compensation -----------------------------------------------------------------
+def test_deflection_compensation_removes_the_springs_static_deflection(params):
+    """Motor encoders on 150 N/µm legs (ADRC below the legs' modes, stable there): the legs'
+    ~390 N of gravity compress the springs by ~2.6 µm the encoders do not see, and the mantle
+    sits 3.3 µm low; with the readings corrected by c·τ̄ (c = 1/k, τ̄ the force that acted,
+    low-passed) it sits within 0.1 µm."""
+    c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
+    w = 2 * np.pi * 20
+    z = {}
+    for on in (False, True):
+        r = cp.simulate("adrc", "disturbed", 0.3, crusher=c, control_rate=2000.0,
+                        control_delay=1, sensing="encoders", encoder_side="drive",
+                        deflection_compensation=on, gains={"omega_c": w, "omega_o": 3 * w})
+        z[on] = float(r.error[r.t >= 0.2, 2].mean())
+        assert r.meta["chain"] == ("python" if on else "compiled")
+    assert z[False] < -3e-6 and abs(z[True]) < 1e-7
+
+
+def test_deflection_compensation_needs_a_compliance_it_can_correct(params):
+    from crusher_pin.sim.setup import deflection_compliance
+
+    p = params.replace(leg_stiffness=1.5e8, drive_mass=5.0, hinge_stiffness=3e8)
+    np.testing.assert_allclose(deflection_compliance(p, "drive"), 1 / 1.5e8 + 1 / 3e8)
+    np.testing.assert_allclose(deflection_compliance(p, "leg"), 1 / 3e8)
+    with pytest.raises(ConfigurationError, match="believes no compliance outside them"):
+        deflection_compliance(params.replace(leg_stiffness=1.5e8, drive_mass=5.0), "leg")
+    with pytest.raises(ConfigurationError, match="needs sensing = 'encoders'"):
+        cp.SimulationConfig(deflection_compensation=True)
+    with pytest.raises(ConfigurationError, match="must be true or false"):
+        cp.SimulationConfig(deflection_compensation="yes", sensing="encoders",
+                            control_rate=2000.0)

@@ -11,6 +11,8 @@ what the time-domain runs measure (docs/elasticity.md, The loop on springs).
 2. **Time domain** (the elastic plant): 3 s of ``disturbed`` at 2 kHz on 1 µm encoders, one
    sample of delay, on 150 N/µm legs, both sides, today's design and the chosen one; RMS over
    t >= 1 s. Converged: the design on leg encoders again at half the plant's step.
+3. **Deflection compensation** off and on (``deflection_compensation``): the springs outside
+   the encoders — the leg springs under motor encoders, the hinges under leg encoders.
 
 Writes ``validation/results/elastic_loop.{json,md,png}``.
 """
@@ -141,6 +143,32 @@ def time_domain(nominal, duration: float = 3.0) -> list[dict]:
     return runs
 
 
+def compensation(nominal, duration: float = 1.5) -> list[dict]:
+    """Deflection compensation off and on (RMS over t >= 1 s): motor encoders on 150 N/µm
+    legs with the design below the modes (the leg springs outside the encoders), and encoders
+    across the legs on the reference compliance with today's design (the hinges outside)."""
+    from crusher_pin.reports.modes import machine as reference
+
+    cases = [("legs 150 N/µm, drive encoders, below the modes 2 kHz", machine(nominal, 1.5e8),
+              "drive", "below the modes 2 kHz"),
+             ("reference compliance, leg encoders, today 2 kHz", cp.build(reference()), "leg",
+              "today 2 kHz")]
+    out = []
+    for label, c, side, design in cases:
+        rate, fc, ratio = DESIGNS[design]
+        w = 2 * np.pi * fc
+        for on in (False, True):
+            r = cp.simulate("adrc", "disturbed", duration, crusher=c, control_rate=rate,
+                            control_delay=1, sensing="encoders", encoder_side=side,
+                            deflection_compensation=on,
+                            gains={"omega_c": w, "omega_o": ratio * w})
+            mean = r.error[r.t >= 1.0].mean(axis=0)
+            out.append({"case": label, "compensation": on, "rms": _rms(r),
+                        "mean_z": float(mean[2])})
+            print(out[-1])
+    return out
+
+
 def plot(res: dict, path: Path) -> None:
     """ρ against the legs' stiffness, every design and side."""
     import matplotlib
@@ -199,6 +227,16 @@ def markdown(res: dict) -> str:
         e = r["rms"]
         lines.append(f"| {r['design']}{tag} | {r['encoder_side']} | {e['x'] * 1e6:.2f} | "
                      f"{e['z'] * 1e6:.2f} | {e['alpha'] * 1e6:.2f} | {e['gamma'] * 1e6:.2f} |")
+    lines += ["", "Deflection compensation (the readings corrected by the predicted deflection "
+              "of the springs outside the encoders, the force low-passed at "
+              "20 Hz; 1.5 s, RMS over t >= 1 s):", "",
+              "| case | compensation | x [µm] | z [µm] | mean z [µm] | α [µrad] |",
+              "|---|---|---|---|---|---|"]
+    for r in res.get("compensation", []):
+        e = r["rms"]
+        lines.append(f"| {r['case']} | {'on' if r['compensation'] else 'off'} | "
+                     f"{e['x'] * 1e6:.2f} | {e['z'] * 1e6:.2f} | {r['mean_z'] * 1e6:.2f} | "
+                     f"{e['alpha'] * 1e6:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -210,7 +248,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     nominal = cp.load().params
     res = {"host": host.describe(), "stiffness": STIFFNESS.tolist(), "sweep": sweep(nominal),
-           "time_domain": time_domain(nominal, args.duration)}
+           "time_domain": time_domain(nominal, args.duration),
+           "compensation": compensation(nominal)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "elastic_loop.json", res)
     io.write_text(args.out / "elastic_loop.md", markdown(res))

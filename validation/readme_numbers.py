@@ -979,6 +979,15 @@ def render_elastic(results: Path = RESULTS) -> str:
             x = r["rms"]
             lines.append(f"- {what}: x {x['x'] * 1e6:.2f} µm, z {x['z'] * 1e6:.2f} µm, "
                          f"α {x['alpha'] * 1e6:.2f} µrad, γ {x['gamma'] * 1e6:.2f} µrad")
+    comp = e.get("compensation", [])
+    if comp:
+        lines += ["", "Deflection compensation (`deflection_compensation`, the readings corrected "
+                  "by the predicted deflection of the springs outside the encoders), z RMS off → "
+                  "on:", ""]
+        for off, on in zip(comp[0::2], comp[1::2]):
+            lines.append(f"- {off['case']}: {off['rms']['z'] * 1e6:.2f} → "
+                         f"{on['rms']['z'] * 1e6:.2f} µm (mean z {off['mean_z'] * 1e6:.2f} → "
+                         f"{on['mean_z'] * 1e6:.2f} µm)")
     return "\n".join(lines + [EL_END])
 
 

@@ -191,6 +191,10 @@ class SimulationConfig:
     #: bed at the run's material_scale) whose wrench at the reference is fed forward and put
     #: in the observer's known input (None: the controller has no bed model; sampled runs)
     bed_feedforward: float | None = None
+    #: correct the encoders' readings by the deflection of the compliance outside them (the
+    #: leg springs on the drive side, the hinges), predicted from the force that acted and the
+    #: stiffness the controller believes (docs/elasticity.md; encoders on an elastic machine)
+    deflection_compensation: bool = False
     d: float | None = None  # [m] trajectory suspension distance (None: the operating point's)
     theta: float | None = None  # [rad] eccentric angle (None: the operating point's)
     omega: float | None = None  # [rad/s] gyration rate (None: the operating point's)
@@ -317,10 +321,17 @@ class SimulationConfig:
                                      f"control_rate [Hz]: the bed model runs in the digital "
                                      f"controller")
 
+
     def _check_chain(self) -> None:
         """The signal chain's settings (the controller issue's rules)."""
         self.sensing = _choice("sensing", self.sensing, SENSING)
         self.encoder_side = _choice("encoder_side", self.encoder_side, ENCODER_SIDES)
+        if not isinstance(self.deflection_compensation, bool):
+            raise ConfigurationError(f"deflection_compensation = "
+                                     f"{self.deflection_compensation!r:.40} must be true or false")
+        if self.deflection_compensation and self.sensing != "encoders":
+            raise ConfigurationError("deflection_compensation corrects encoder readings: it "
+                                     "needs sensing = 'encoders' (and a control_rate)")
         self.encoder_resolution = _number("encoder_resolution", self.encoder_resolution, "m",
                                           positive=True)
         self.encoder_noise = _number("encoder_noise", self.encoder_noise, "m", nonnegative=True)

@@ -123,12 +123,34 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
         bed = MaterialLoad.for_trajectory(believed.chamber, believed.bed, trajectory,
                                           cfg.material_scale * cfg.bed_feedforward,
                                           backend="numpy" if cfg.backend == "numpy" else "auto")
+    compliance = deflection_compliance(believed, cfg.encoder_side) \
+        if cfg.deflection_compensation else None
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              kinematics.geometry_from_params(believed),
                              DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),
                              offsets=believed.encoder_offsets,  # what the controller believes
-                             bed=bed, backend="python" if cfg.backend == "numpy" else "auto")
+                             bed=bed, compliance=compliance,
+                             backend="python" if cfg.backend == "numpy" else "auto")
+
+
+def deflection_compliance(params, encoder_side: str) -> np.ndarray:
+    """(6,) [m/N] the axial compliance outside an encoder of ``encoder_side`` on the machine
+    ``params`` describes: the leg spring's 1/k when the encoder sits on the drive, plus the
+    hinge's 1/k_h (a leg that pushes with τ reads l = l₀ + τ·c beyond its nominal length;
+    the transverse hinge deflection is second order). A :class:`ConfigurationError` when
+    there is none to compensate."""
+    c = np.zeros(6)
+    if encoder_side == "drive" and params.leg_stiffness is not None:
+        c += 1.0 / np.asarray(params.leg_stiffness)
+    if params.hinge_stiffness is not None:
+        c += 1.0 / np.asarray(params.hinge_stiffness)
+    if not c.any():
+        raise ConfigurationError(
+            f"deflection_compensation with encoders on the {encoder_side}: the controller "
+            f"believes no compliance outside them (give it an elastic model: leg_stiffness "
+            f"with encoder_side = 'drive', or hinge_stiffness)")
+    return c
 
 
 def material_load(cfg: SimulationConfig, crusher, trajectory):

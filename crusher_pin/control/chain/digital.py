@@ -34,6 +34,11 @@ from .actuators import DelayLine, ForceActuator
 from .compiled import compiled_step
 from .observer import ExtendedStateObserver
 
+#: [Hz] CHOSEN: the corner of the low-pass through which the deflection compensation takes
+#: the force — above the production gyration's 6 Hz, below the loop's ~56 Hz crossover, so it
+#: follows the quasi-static deflection and adds no fast path from force to reading
+COMPENSATION_BANDWIDTH = 20.0
+
 
 class DigitalController:
     """A sampled controller on what its sensor reads (see the module docstring).
@@ -44,7 +49,9 @@ class DigitalController:
     :class:`~crusher_pin.machine.kinematics.LegGeometry` (for the forward kinematics of readings);
     ``delay`` [samples]; ``actuator`` a :class:`ForceActuator`; ``offsets`` [m] the encoder
     zero offsets the controller believes (subtracted from the readings; default zeros);
-    ``bed`` the controller's bed model ``(t, X, Ẋ) -> w`` [N, N·m] (None: none).
+    ``bed`` the controller's bed model ``(t, X, Ẋ) -> w`` [N, N·m] (None: none);
+    ``compliance`` (6,) [m/N] the compliance outside the encoders it believes (None: none),
+    by which each reading is corrected for the force that acted, l₀ = l − c·τ.
 
     ``backend="auto"`` runs each sample in compiled code (:mod:`.compiled`, the step a
     real-time loop could call) where every part has a compiled twin; ``"python"`` runs this
@@ -53,7 +60,7 @@ class DigitalController:
 
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
-                 offsets=None, bed=None, backend: str = "auto"):
+                 offsets=None, bed=None, compliance=None, backend: str = "auto"):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         self.law, self.reference, self.rate = law, reference, float(rate)
@@ -61,6 +68,12 @@ class DigitalController:
         self.delay, self.actuator = delay, actuator
         self.offsets = np.zeros(6) if offsets is None else np.asarray(offsets, dtype=float)
         self.model, self.bed = law.model, bed
+        #: (6,) [m/N] the compliance outside the encoders the controller believes: each reading
+        #: corrected by −compliance·τ̄, τ̄ the force that acted through a first-order low-pass
+        #: at COMPENSATION_BANDWIDTH (the static and quasi-static deflection only), or None
+        self.compliance = None if compliance is None else np.asarray(compliance, dtype=float)
+        self._smooth = 1.0 - np.exp(-2 * np.pi * COMPENSATION_BANDWIDTH / self.rate)
+        self.quasi_static_force = np.zeros(6)
         #: [s] how far ahead of a sample the bed model's wrench is taken (module docstring)
         self.lead = (delay.delay + 0.5) / self.rate
         self.feedforward = np.zeros(6)  # −Ĵ⁻ᵀ·ŵ of the last sample [N]
@@ -98,13 +111,15 @@ class DigitalController:
             self.applied = tau0.copy()
         self.delay.reset(tau0)
         self.actuator.reset(tau0)
+        self.quasi_static_force = np.zeros(6) if tau0 is None else tau0.copy()
         if self.observer is not None:
             self.observer.reset(X0, Xd0)
             if hold:
                 self._u = self._known_acceleration(self.estimate, self.rate_estimate, tau0)
         if self.compiled is not None:
             self.compiled.close()
-        self.compiled = compiled_step(self) if self.backend == "auto" else None
+        self.compiled = (compiled_step(self) if self.backend == "auto" and self.compliance is None
+                         else None)  # the compiled step has no deflection compensation
         if self.compiled is not None:
             self.compiled.start(self.estimate, self.rate_estimate, hold)
 
@@ -133,8 +148,12 @@ class DigitalController:
             return
         if reading is not None:
             self.reading = reading
-            X_meas, _ = kinematics.forward_kinematics(self.geometry, reading - self.offsets,
-                                                      self.estimate)
+            lengths = reading - self.offsets
+            if self.compliance is not None:  # the springs outside the encoders: l₀ = l − c·τ̄
+                self.quasi_static_force += self._smooth * (self.applied
+                                                           - self.quasi_static_force)
+                lengths = lengths - self.compliance * self.quasi_static_force
+            X_meas, _ = kinematics.forward_kinematics(self.geometry, lengths, self.estimate)
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()
