@@ -305,8 +305,8 @@ def test_the_encoder_side_is_what_the_encoders_read(params):
 
 def test_elastic_runs_refuse_what_they_cannot_do(params):
     c = cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0))
-    with pytest.raises(ConfigurationError, match="engine 'mujoco' does not run the elastic"):
-        cp.simulate("ctc", "disturbed", 0.01, crusher=c, engine="mujoco")
+    with pytest.raises(ConfigurationError, match="engine 'lagrange' does not run the elastic"):
+        cp.simulate("ctc", "disturbed", 0.01, crusher=c, engine="lagrange")
     with pytest.raises(ConfigurationError, match="encoder_side"):
         cp.SimulationConfig(encoder_side="motor")
 
@@ -487,3 +487,25 @@ def test_deflection_compensation_needs_a_compliance_it_can_correct(params):
     with pytest.raises(ConfigurationError, match="must be true or false"):
         cp.SimulationConfig(deflection_compensation="yes", sensing="encoders",
                             control_rate=2000.0)
+
+
+def test_mujoco_runs_the_elastic_machine_as_pinocchio_does(params):
+    """The same CTC run, 0.3 s `disturbed` on 150 N/µm legs, on Pinocchio's elastic plant and
+    on MuJoCo's (its own sprung slides, from the same loaded-spring start): the RMS errors
+    agree to 1 %; motor encoders read the drives there too."""
+    pytest.importorskip("mujoco")
+    c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
+    runs = {eng: cp.simulate("ctc", "disturbed", 0.3, crusher=c, engine=eng, dt=1e-3)
+            for eng in ("pinocchio", "mujoco")}
+    a, b = (np.array([r.metrics(t_from=0.1)[d]["rms"] for d in ("x", "y", "z", "alpha",
+                                                                 "beta", "gamma")])
+            for r in runs.values())
+    np.testing.assert_allclose(b, a, rtol=1e-2)
+    from crusher_pin.sim.plants.mujoco import MujocoPlant
+
+    plant = MujocoPlant(c)
+    plant.encoder_side = "drive"
+    plant.set_state(params.home_pose, np.zeros(6))
+    drives = plant.sense(True)[2]
+    legs = plant._legs()[0]
+    np.testing.assert_allclose(drives - legs, natural_modes(c).forces / 1.5e8, rtol=1e-3)

@@ -979,6 +979,15 @@ def render_elastic(results: Path = RESULTS) -> str:
             x = r["rms"]
             lines.append(f"- {what}: x {x['x'] * 1e6:.2f} µm, z {x['z'] * 1e6:.2f} µm, "
                          f"α {x['alpha'] * 1e6:.2f} µrad, γ {x['gamma'] * 1e6:.2f} µrad")
+    eng = e.get("engines", [])
+    if eng:
+        lines += ["", "The elastic machine on two engines (150 N/µm legs, 3 s `disturbed`, x [µm] / "
+                  "α [µrad] RMS, wall time):", ""]
+        for law in dict.fromkeys(r["law"] for r in eng):
+            rows = [r for r in eng if r["law"] == law]
+            lines.append(f"- {law}: " + "; ".join(
+                f"{r['engine']} {r['rms']['x'] * 1e6:.3g} / {r['rms']['alpha'] * 1e6:.3g} "
+                f"({r['wall_s']:.1f} s)" for r in rows))
     comp = e.get("compensation", [])
     if comp:
         lines += ["", "Deflection compensation (`deflection_compensation`, the readings corrected "

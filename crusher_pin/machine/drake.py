@@ -34,7 +34,8 @@ from .parameters import CrusherParameters, default_parameters
 from .urdf import generate_urdf
 
 DRAKE_NAME = "robotic_crusher_drake.urdf"
-#: [m] a spring's anchor behind its slide's joint (any length > 0: the length is exact)
+#: [m] CHOSEN: a spring's anchor behind its slide's joint (any length > 0 serves: on a
+#: slide the element's length is this plus the joint's coordinate, exactly)
 SPRING_ANCHOR = 0.1
 DRAKE_NS = "http://drake.mit.edu"
 

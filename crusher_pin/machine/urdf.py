@@ -16,7 +16,8 @@ import numpy as np
 from .model_text import _f, _vec, hinge_angles, meshes, write_model
 from .parameters import HINGE_SOCKET_MASS, CrusherParameters, default_parameters
 
-#: [m] the travel of a spring freedom in the URDF's limits (a leg's or a hinge's deflection)
+#: [m] CHOSEN: the travel of a spring freedom in the URDF's limits (a leg's or a hinge's
+#: deflection; ~100× the deflection at the production load, limits only, no dynamics)
 SPRING_TRAVEL = 0.05
 
 

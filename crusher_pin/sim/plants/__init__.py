@@ -18,12 +18,12 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
     """The plant of ``cfg.engine`` for ``crusher``, its settings checked against what the
     engine takes (:func:`~.base.check_settings`)."""
     engine = cfg.engine
-    if getattr(crusher, "elastic", None) is not None:  # the elastic machine: its own plant
-        if engine != "pinocchio":
+    if getattr(crusher, "elastic", None) is not None and engine != "mujoco":
+        if engine != "pinocchio":  # the elastic machine: Pinocchio's own plant, or MuJoCo's
             raise ConfigurationError(
                 f"engine {engine!r} does not run the elastic machine yet (its "
                 f"{crusher.freedoms} freedoms: {', '.join(crusher.springs[:2])}, ...): use "
-                f"engine 'pinocchio' (docs/elasticity.md)")
+                f"engine 'pinocchio' or 'mujoco' (docs/elasticity.md)")
         from .elastic import ElasticPlant
 
         plant = ElasticPlant(crusher, cfg)
@@ -41,6 +41,7 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
         from .mujoco import TIMESTEP, MujocoPlant
 
         plant = MujocoPlant(crusher, timestep=cfg.engine_timestep or TIMESTEP)
+        plant.encoder_side = cfg.encoder_side
     elif engine == "drake":
         from .drake import TIMESTEP, DrakePlant
 

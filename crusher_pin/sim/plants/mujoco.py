@@ -93,8 +93,14 @@ class MujocoPlant(FixedStepPlant):
         m.actuator_forcelimited[self.actuators] = 0
         fb = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, f"fb{i}") for i in range(1, 7)]
         self.feedback = fb if all(k >= 0 for k in fb) else None
-        self._lq = [self._mj_q[3 * i + 2] for i in range(6)]  # the legs' slide joints
-        self._lv = [self._mj_v[3 * i + 2] for i in range(6)]
+        def slides(name):  # (qpos, qvel) addresses of leg i's joint ``name``
+            ids = [jid[f"leg{i}_{name}"] for i in range(1, 7)]
+            return [m.jnt_qposadr[j] for j in ids], [m.jnt_dofadr[j] for j in ids]
+
+        self._lq, self._lv = slides("actuator")  # the drives' slides (the legs, if rigid)
+        # the elastic machine: the leg springs in series (a leg's length is drive + spring)
+        self._sq, self._sv = slides("spring") if "leg1_spring" in jid else (None, None)
+        self.encoder_side = "leg"  # what sense() reads on an elastic machine (make_plant sets it)
         m.opt.enableflags |= mj.mjtEnableBit.mjENBL_ENERGY
         self.implicit_feedback = False  # hand the law's velocity tangent to MuJoCo (below)
 
@@ -130,7 +136,10 @@ class MujocoPlant(FixedStepPlant):
     def set_state(self, X: np.ndarray, Xd: np.ndarray, t: float = 0.0) -> None:
         """Put MuJoCo at pose X and rate Ẋ with every leg closed on the mantle (loops exact)."""
         c, d = self.c, self.data
-        q, v = c.configuration(X), c.velocity(X, Xd)
+        if c.elastic is None:
+            q, v = c.configuration(X), c.velocity(X, Xd)
+        else:  # at the springs' static equilibrium, the drives moving with the legs
+            q, v = _elastic_start(c, np.asarray(X, dtype=float), np.asarray(Xd, dtype=float))
         R = rpy_matrix(np.asarray(X[3:], dtype=float))
         qm = q[c.mantle_q]
         d.qpos[self.fq:self.fq + 3] = qm[:3]
@@ -228,7 +237,18 @@ class MujocoPlant(FixedStepPlant):
 
     def _legs(self):
         d = self.data
-        return d.qpos[self._lq].copy(), d.qvel[self._lv].copy()
+        if self._sq is None:
+            return d.qpos[self._lq].copy(), d.qvel[self._lv].copy()
+        return (d.qpos[self._lq] + d.qpos[self._sq], d.qvel[self._lv] + d.qvel[self._sv])
+
+    def sense(self, encoders: bool):  # noqa: D102 - the encoders' side of the springs
+        if self._sq is None or self.encoder_side == "leg":
+            return super().sense(encoders)
+        drives = self.data.qpos[self._lq].copy()
+        if encoders:
+            return None, None, drives
+        X, Xd = self.task_state()
+        return X, Xd, lambda: drives
 
     def _finite(self) -> bool:
         d = self.data
@@ -250,6 +270,20 @@ class MujocoPlant(FixedStepPlant):
         if timeconst is not None:
             m.eq_solref[:, 0] = timeconst
 
+
+
+def _elastic_start(c, X: np.ndarray, Xd: np.ndarray):
+    """(q, v) of the elastic tree at pose X and rate Ẋ with the springs at their static
+    equilibrium under gravity and the drives moving with the legs (as the elastic plant
+    starts: :class:`~crusher_pin.sim.plants.elastic.ElasticPlant`)."""
+    from ...machine.modes import equilibrium
+
+    e, _ = equilibrium(c, X)
+    ed = np.zeros(c.elastic.n)
+    if c.elastic.legs:
+        ed[:6] = c.jacobian(X) @ Xd
+    q, v, _ = c.elastic.state(X, Xd, e, ed)
+    return q, v
 
 
 __all__ = ["MUJOCO_MISSING", "MujocoPlant", "TIMESTEP", "import_mujoco"]
