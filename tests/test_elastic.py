@@ -489,18 +489,22 @@ def test_deflection_compensation_needs_a_compliance_it_can_correct(params):
                             control_rate=2000.0)
 
 
-def test_mujoco_runs_the_elastic_machine_as_pinocchio_does(params):
-    """The same CTC run, 0.3 s `disturbed` on 150 N/µm legs, on Pinocchio's elastic plant and
-    on MuJoCo's (its own sprung slides, from the same loaded-spring start): the RMS errors
-    agree to 1 %; motor encoders read the drives there too."""
+def test_three_engines_run_the_elastic_machine(params):
+    """The same CTC run, 0.3 s `disturbed` on 150 N/µm legs, on Pinocchio's elastic plant, on
+    MuJoCo's (its sprung slides) and on Drake's (its spring-dampers), from the same
+    loaded-spring start: the RMS errors agree to 1 % (MuJoCo) and 2 % (Drake: 0.8 % on x at
+    its 100 µs SAP step); motor encoders read the drives there too."""
     pytest.importorskip("mujoco")
+    pytest.importorskip("pydrake")
     c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
-    runs = {eng: cp.simulate("ctc", "disturbed", 0.3, crusher=c, engine=eng, dt=1e-3)
-            for eng in ("pinocchio", "mujoco")}
-    a, b = (np.array([r.metrics(t_from=0.1)[d]["rms"] for d in ("x", "y", "z", "alpha",
-                                                                 "beta", "gamma")])
-            for r in runs.values())
-    np.testing.assert_allclose(b, a, rtol=1e-2)
+    rms = {}
+    for eng in ("pinocchio", "mujoco", "drake"):
+        r = cp.simulate("ctc", "disturbed", 0.3, crusher=c, engine=eng, dt=1e-3)
+        rms[eng] = np.array([r.metrics(t_from=0.1)[d]["rms"] for d in ("x", "y", "z", "alpha",
+                                                                        "beta", "gamma")])
+        assert r.max_loop_residual < 1e-7
+    np.testing.assert_allclose(rms["mujoco"], rms["pinocchio"], rtol=1e-2)
+    np.testing.assert_allclose(rms["drake"], rms["pinocchio"], rtol=2e-2)
     from crusher_pin.sim.plants.mujoco import MujocoPlant
 
     plant = MujocoPlant(c)
@@ -509,3 +513,10 @@ def test_mujoco_runs_the_elastic_machine_as_pinocchio_does(params):
     drives = plant.sense(True)[2]
     legs = plant._legs()[0]
     np.testing.assert_allclose(drives - legs, natural_modes(c).forces / 1.5e8, rtol=1e-3)
+    from crusher_pin.sim.plants.drake import DrakePlant
+
+    dk = DrakePlant(c)
+    dk.encoder_side = "drive"
+    dk.set_state(params.home_pose, np.zeros(6))
+    np.testing.assert_allclose(dk.sense(True)[2] - dk._legs()[0],
+                               natural_modes(c).forces / 1.5e8, rtol=1e-3)

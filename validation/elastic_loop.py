@@ -13,8 +13,8 @@ what the time-domain runs measure (docs/elasticity.md, The loop on springs).
    t >= 1 s. Converged: the design on leg encoders again at half the plant's step.
 3. **Deflection compensation** off and on (``deflection_compensation``): the springs outside
    the encoders — the leg springs under motor encoders, the hinges under leg encoders.
-4. **Two engines**: the same runs on Pinocchio's elastic plant and on MuJoCo's (its sprung
-   slides), CTC and ADRC on leg encoders.
+4. **Three engines**: the same runs on Pinocchio's elastic plant, on MuJoCo's (its sprung
+   slides) and on Drake's (its spring-dampers), CTC and ADRC on leg encoders.
 
 Writes ``validation/results/elastic_loop.{json,md,png}``.
 """
@@ -172,17 +172,18 @@ def compensation(nominal, duration: float = 1.5) -> list[dict]:
 
 
 def engines(nominal, duration: float = 3.0) -> list[dict]:
-    """The elastic machine (150 N/µm legs) on Pinocchio's elastic plant and on MuJoCo's: CTC
-    continuous and ADRC at 2 kHz on leg encoders, RMS over t >= 1 s and the wall time."""
+    """The elastic machine (150 N/µm legs) on Pinocchio's elastic plant, MuJoCo's and Drake's:
+    CTC continuous and ADRC at 2 kHz on leg encoders, RMS over t >= 1 s and the wall time."""
     try:
         import mujoco  # noqa: F401
+        import pydrake  # noqa: F401
     except ImportError:
         return []
     c = machine(nominal, 1.5e8)
     out = []
     for law, kw in (("ctc", {}), ("adrc", {"control_rate": 2000.0, "control_delay": 1,
                                            "sensing": "encoders", "encoder_side": "leg"})):
-        for engine in ("pinocchio", "mujoco"):
+        for engine in ("pinocchio", "mujoco", "drake"):
             r = cp.simulate(law, "disturbed", duration, crusher=c, engine=engine, **kw)
             out.append({"law": law, "engine": engine, "rms": _rms(r),
                         "wall_s": r.meta["wall_time"], "loop_residual": r.max_loop_residual})
@@ -259,7 +260,7 @@ def markdown(res: dict) -> str:
                      f"{e['x'] * 1e6:.2f} | {e['z'] * 1e6:.2f} | {r['mean_z'] * 1e6:.2f} | "
                      f"{e['alpha'] * 1e6:.2f} |")
     if res.get("engines"):
-        lines += ["", "Two engines on the elastic machine (150 N/µm legs, 3 s `disturbed`, RMS over "
+        lines += ["", "Three engines on the elastic machine (150 N/µm legs, 3 s `disturbed`, RMS over "
                   "t >= 1 s):", "", "| law | engine | x [µm] | z [µm] | α [µrad] | wall [s] | "
                   "loop closure [m] |", "|---|---|---|---|---|---|---|"]
         for r in res["engines"]:

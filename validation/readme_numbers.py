@@ -981,7 +981,7 @@ def render_elastic(results: Path = RESULTS) -> str:
                          f"α {x['alpha'] * 1e6:.2f} µrad, γ {x['gamma'] * 1e6:.2f} µrad")
     eng = e.get("engines", [])
     if eng:
-        lines += ["", "The elastic machine on two engines (150 N/µm legs, 3 s `disturbed`, x [µm] / "
+        lines += ["", "The elastic machine on three engines (150 N/µm legs, 3 s `disturbed`, x [µm] / "
                   "α [µrad] RMS, wall time):", ""]
         for law in dict.fromkeys(r["law"] for r in eng):
             rows = [r for r in eng if r["law"] == law]

@@ -18,12 +18,12 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
     """The plant of ``cfg.engine`` for ``crusher``, its settings checked against what the
     engine takes (:func:`~.base.check_settings`)."""
     engine = cfg.engine
-    if getattr(crusher, "elastic", None) is not None and engine != "mujoco":
-        if engine != "pinocchio":  # the elastic machine: Pinocchio's own plant, or MuJoCo's
+    if getattr(crusher, "elastic", None) is not None and engine in ("pinocchio", "lagrange"):
+        if engine == "lagrange":  # the elastic machine: Pinocchio's own plant, MuJoCo, Drake
             raise ConfigurationError(
-                f"engine {engine!r} does not run the elastic machine yet (its "
+                f"engine 'lagrange' does not run the elastic machine (its "
                 f"{crusher.freedoms} freedoms: {', '.join(crusher.springs[:2])}, ...): use "
-                f"engine 'pinocchio' or 'mujoco' (docs/elasticity.md)")
+                f"engine 'pinocchio', 'mujoco' or 'drake' (docs/elasticity.md)")
         from .elastic import ElasticPlant
 
         plant = ElasticPlant(crusher, cfg)
@@ -46,6 +46,7 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
         from .drake import TIMESTEP, DrakePlant
 
         plant = DrakePlant(crusher, timestep=cfg.engine_timestep or TIMESTEP)
+        plant.encoder_side = cfg.encoder_side
     else:  # pragma: no cover - the config refuses it first
         raise ConfigurationError(f"unknown engine {engine!r} (choose from {', '.join(ENGINES)})")
     check_settings(plant.caps, cfg, SimulationConfig())

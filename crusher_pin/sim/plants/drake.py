@@ -22,7 +22,7 @@ from ...machine.rotations import (
     euler_rate_matrix,
     rpy_matrix,
 )
-from .fixed import FixedStepPlant, leg_joint_map
+from .fixed import FixedStepPlant, elastic_start, leg_joint_map
 
 DRAKE_MISSING = ("Drake is not installed: the Drake engine, checking or simulating the Drake "
                  "export need the extra (pip install \"crusher-pin[drake]\"; from a clone "
@@ -102,6 +102,13 @@ class DrakePlant(FixedStepPlant):
                        for i in range(1, 7)]
         self.legs_v = [self.plant.GetJointByName(f"leg{i}_actuator").velocity_start()
                        for i in range(1, 7)]
+        el = crusher.elastic  # the elastic machine: leg springs in series, sockets on springs
+        self._springs = None if el is None or not el.legs else (
+            [self.plant.GetJointByName(f"leg{i}_spring").position_start() for i in range(1, 7)],
+            [self.plant.GetJointByName(f"leg{i}_spring").velocity_start() for i in range(1, 7)])
+        self._anchors = ([self.plant.GetBodyByName(f"leg{i}_socket") for i in range(1, 7)]
+                         if el is not None and el.hinges else None)
+        self.encoder_side = "leg"  # what sense() reads on an elastic machine (make_plant sets it)
         # actuation is in the plant's actuator order; ours is leg 1 … 6
         self._order = [self.plant.GetJointActuatorByName(f"leg{i}").input_start()
                        for i in range(1, 7)]
@@ -123,7 +130,8 @@ class DrakePlant(FixedStepPlant):
         """Put Drake at pose X and rate Ẋ with every leg closed on the mantle."""
         c, plant, ctx = self.c, self.plant, self.context
         X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
-        q, v = c.configuration(X), c.velocity(X, Xd)
+        q, v = ((c.configuration(X), c.velocity(X, Xd)) if c.elastic is None
+                else elastic_start(c, X, Xd))  # the springs at their static equilibrium
         pos, vel = plant.GetPositions(ctx), plant.GetVelocities(ctx)
         pos[self._dk_q], vel[self._dk_v] = q[self._pin_q], v[self._pin_v]
         plant.SetPositions(ctx, pos)
@@ -170,8 +178,10 @@ class DrakePlant(FixedStepPlant):
         self.simulator.AdvanceTo((self._n0 + self._k - 0.5) * self._h)
 
     def leg_lengths(self) -> np.ndarray:
-        """(6,) the slide joints' positions [m]."""
-        return self.plant.GetPositions(self.context)[self.legs_q]
+        """(6,) the legs' hinge-to-hinge lengths [m]: the slide joints' positions (with the
+        leg springs' on an elastic machine)."""
+        q = self.plant.GetPositions(self.context)
+        return q[self.legs_q] if self._springs is None else q[self.legs_q] + q[self._springs[0]]
 
     def loop_violation(self) -> float:
         """Largest distance between a rod's origin and its mantle anchor [m]."""
@@ -180,7 +190,8 @@ class DrakePlant(FixedStepPlant):
         gap = 0.0
         for i, body in enumerate(self._rods):
             rod = plant.EvalBodyPoseInWorld(ctx, body)
-            anchor = pose.multiply(self.c.params.mantle_points[i])
+            anchor = (pose.multiply(self.c.params.mantle_points[i]) if self._anchors is None
+                      else plant.EvalBodyPoseInWorld(ctx, self._anchors[i]).translation())
             gap = max(gap, float(np.abs(rod.translation() - anchor).max()))
         return gap
 
@@ -196,8 +207,18 @@ class DrakePlant(FixedStepPlant):
     _step = step  # the hook is the public step itself (one call less at every step)
 
     def _legs(self):
-        return (self.leg_lengths(),
-                self.plant.GetVelocities(self.context)[self.legs_v].copy())
+        v = self.plant.GetVelocities(self.context)
+        rates = v[self.legs_v] if self._springs is None else v[self.legs_v] + v[self._springs[1]]
+        return self.leg_lengths(), rates.copy()
+
+    def sense(self, encoders: bool):  # noqa: D102 - the encoders' side of the springs
+        if self._springs is None or self.encoder_side == "leg":
+            return super().sense(encoders)
+        drives = self.plant.GetPositions(self.context)[self.legs_q].copy()
+        if encoders:
+            return None, None, drives
+        X, Xd = self.task_state()
+        return X, Xd, lambda: drives
 
     def _finite(self) -> bool:
         plant, ctx = self.plant, self.context

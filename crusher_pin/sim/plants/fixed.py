@@ -38,6 +38,20 @@ def leg_joint_map(crusher, address) -> tuple[list, list, list, list]:
     return pin_q, eng_q, pin_v, eng_v
 
 
+def elastic_start(c, X: np.ndarray, Xd: np.ndarray):
+    """(q, v) of the elastic tree at pose X and rate Ẋ with the springs at their static
+    equilibrium under gravity and the drives moving with the legs (as the elastic plant
+    starts: :class:`~crusher_pin.sim.plants.elastic.ElasticPlant`)."""
+    from ...machine.modes import equilibrium
+
+    e, _ = equilibrium(c, X)
+    ed = np.zeros(c.elastic.n)
+    if c.elastic.legs:
+        ed[:6] = c.jacobian(X) @ Xd
+    q, v, _ = c.elastic.state(X, Xd, e, ed)
+    return q, v
+
+
 class FixedStepPlant(Plant):
     """A fixed-step engine (the module docstring); ``engine`` its name."""
 

@@ -29,7 +29,7 @@ from ...machine.rotations import (
     euler_rates,
     rpy_matrix,
 )
-from .fixed import FixedStepPlant, leg_joint_map
+from .fixed import FixedStepPlant, elastic_start, leg_joint_map
 
 MUJOCO_MISSING = ("MuJoCo is not installed: the MuJoCo engine, checking or simulating the MJCF "
                   "need the extra (pip install \"crusher-pin[mujoco]\"; from a clone "
@@ -139,7 +139,7 @@ class MujocoPlant(FixedStepPlant):
         if c.elastic is None:
             q, v = c.configuration(X), c.velocity(X, Xd)
         else:  # at the springs' static equilibrium, the drives moving with the legs
-            q, v = _elastic_start(c, np.asarray(X, dtype=float), np.asarray(Xd, dtype=float))
+            q, v = elastic_start(c, np.asarray(X, dtype=float), np.asarray(Xd, dtype=float))
         R = rpy_matrix(np.asarray(X[3:], dtype=float))
         qm = q[c.mantle_q]
         d.qpos[self.fq:self.fq + 3] = qm[:3]
@@ -270,20 +270,6 @@ class MujocoPlant(FixedStepPlant):
         if timeconst is not None:
             m.eq_solref[:, 0] = timeconst
 
-
-
-def _elastic_start(c, X: np.ndarray, Xd: np.ndarray):
-    """(q, v) of the elastic tree at pose X and rate Ẋ with the springs at their static
-    equilibrium under gravity and the drives moving with the legs (as the elastic plant
-    starts: :class:`~crusher_pin.sim.plants.elastic.ElasticPlant`)."""
-    from ...machine.modes import equilibrium
-
-    e, _ = equilibrium(c, X)
-    ed = np.zeros(c.elastic.n)
-    if c.elastic.legs:
-        ed[:6] = c.jacobian(X) @ Xd
-    q, v, _ = c.elastic.state(X, Xd, e, ed)
-    return q, v
 
 
 __all__ = ["MUJOCO_MISSING", "MujocoPlant", "TIMESTEP", "import_mujoco"]
