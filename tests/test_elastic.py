@@ -304,9 +304,10 @@ def test_the_encoder_side_is_what_the_encoders_read(params):
 
 
 def test_elastic_runs_refuse_what_they_cannot_do(params):
-    c = cp.build(params.replace(leg_stiffness=1.5e8, drive_mass=5.0))
-    with pytest.raises(ConfigurationError, match="engine 'lagrange' does not run the elastic"):
-        cp.simulate("ctc", "disturbed", 0.01, crusher=c, engine="lagrange")
+    hinged = cp.build(params.replace(hinge_stiffness=3e8))
+    with pytest.raises(ConfigurationError, match="engine 'lagrange' runs the elastic machine "
+                                                 "with leg springs only"):
+        cp.simulate("ctc", "disturbed", 0.01, crusher=hinged, engine="lagrange")
     with pytest.raises(ConfigurationError, match="encoder_side"):
         cp.SimulationConfig(encoder_side="motor")
 
@@ -520,3 +521,14 @@ def test_three_engines_run_the_elastic_machine(params):
     dk.set_state(params.home_pose, np.zeros(6))
     np.testing.assert_allclose(dk.sense(True)[2] - dk._legs()[0],
                                natural_modes(c).forces / 1.5e8, rtol=1e-3)
+
+
+def test_the_lagrange_model_runs_the_elastic_machine_as_pinocchio_does(params):
+    """The independent check as a plant: 0.1 s of CTC on 150 N/µm legs, Pinocchio's elastic
+    tree against the Lagrange model's leg springs, each from its own static equilibrium: the
+    poses agree to 1e-11 m, rad (8e-14 measured)."""
+    c = cp.build(params.replace(leg_stiffness=1.5e8, leg_damping=2e3, drive_mass=5.0))
+    a, b = (cp.simulate("ctc", "disturbed", 0.1, crusher=c, engine=eng, dt=1e-3)
+            for eng in ("pinocchio", "lagrange"))
+    assert b.meta["engine"] == "lagrange"
+    assert np.abs(a.X - b.X).max() < 1e-11

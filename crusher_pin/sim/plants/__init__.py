@@ -19,14 +19,9 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
     engine takes (:func:`~.base.check_settings`)."""
     engine = cfg.engine
     if getattr(crusher, "elastic", None) is not None and engine in ("pinocchio", "lagrange"):
-        if engine == "lagrange":  # the elastic machine: Pinocchio's own plant, MuJoCo, Drake
-            raise ConfigurationError(
-                f"engine 'lagrange' does not run the elastic machine (its "
-                f"{crusher.freedoms} freedoms: {', '.join(crusher.springs[:2])}, ...): use "
-                f"engine 'pinocchio', 'mujoco' or 'drake' (docs/elasticity.md)")
-        from .elastic import ElasticPlant
+        from .elastic import ElasticPlant, LagrangeElasticPlant  # the elastic machine
 
-        plant = ElasticPlant(crusher, cfg)
+        plant = (ElasticPlant if engine == "pinocchio" else LagrangeElasticPlant)(crusher, cfg)
         check_settings(plant.caps, cfg, SimulationConfig())
         return plant
     if engine == "pinocchio":

@@ -134,3 +134,59 @@ class ElasticPlant(Plant):
                 "steps": self.steps, "plant_evaluations": self.evaluations, "law_called": None,
                 "elastic": {"freedoms": self.c.freedoms, "springs": self.c.springs,
                             "encoder_side": self.cfg.encoder_side}}
+
+
+class LagrangeElasticPlant(ElasticPlant):
+    """The elastic machine with leg springs as the paper's Lagrange model sees it
+    (:meth:`~crusher_pin.machine.lagrange.LagrangeModel.elastic_forward`: the load side's
+    M·Ẍ + C·Ẋ + G = Jᵀ·f, the drive side m_d·ü = τ − f), advanced as :class:`ElasticPlant`
+    advances Pinocchio's — the independent check as a plant. It starts at its own static
+    equilibrium (f = J⁻ᵀ·G, u = l + f/k); compliant hinges are Pinocchio's alone."""
+
+    def __init__(self, crusher, config) -> None:
+        from ...errors import ConfigurationError
+        from ...machine.lagrange import LagrangeModel
+
+        if crusher.elastic.hinges or not crusher.elastic.legs:
+            raise ConfigurationError("engine 'lagrange' runs the elastic machine with leg "
+                                     "springs only: compliant hinges are Pinocchio's alone "
+                                     "(use engine 'pinocchio', 'mujoco' or 'drake')")
+        super().__init__(crusher, config)
+        self.lm = LagrangeModel(crusher.params)
+        self.caps = PlantCaps("lagrange", self.h)
+        self._k = np.asarray(crusher.params.leg_stiffness)
+        self._c = np.asarray(crusher.params.leg_damping or (0.0,) * 6)
+
+    def reset(self, t: float, X: np.ndarray, Xd: np.ndarray) -> None:  # noqa: D102
+        X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
+        J = self.lm.jacobian(X)
+        f = np.linalg.solve(J.T, self.lm.gravity(X))  # the legs' static forces (compression)
+        u = self.lm.leg_lengths(X) + f / self._k
+        self.t, self.y = float(t), np.concatenate([X, u, Xd, J @ Xd])
+
+    def _rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        n = self.n_y
+        X, Xd = y[:6], y[n:n + 6]
+        d = None if self.load is None else self.load(t, X, Xd)
+        self.evaluations += 1
+        Xdd, udd = self.lm.elastic_forward(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
+        return np.concatenate([y[n:], Xdd, udd])
+
+    def _lengths(self):
+        n, y = self.n_y, self.y
+        X, Xd = y[:6], y[n:n + 6]
+        return self.lm.leg_lengths(X), self.lm.jacobian(X) @ Xd, y[6:n].copy(), None, None
+
+    def outputs(self, t: float) -> PlantOutputs:  # noqa: D102
+        n, y = self.n_y, self.y
+        X, Xd, u, ud = y[:6].copy(), y[n:n + 6].copy(), y[6:n], y[n + 6:]
+        l, ld, _, _, _ = self._lengths()
+        tau = self._force(t, y)
+        load, bed = (np.zeros(6), np.zeros(6)) if self.load is None else self.load.parts(
+            t, X, Xd)
+        kin, grav = self.lm.energy(X, Xd)
+        m_d = self.c.params.drive_mass
+        energy = float(kin + grav + 0.5 * m_d * ud @ ud + 0.5 * self._k @ (l - u) ** 2)
+        return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=l, leg_rates=ld, force=np.array(tau),
+                            load=np.array(load), bed=np.array(bed), loop_residual=0.0,
+                            energy=energy)
