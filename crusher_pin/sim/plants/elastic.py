@@ -75,8 +75,12 @@ class ElasticPlant(Plant):
         X, Xd = y[:6], y[n:n + 6]
         d = None if self.load is None else self.load(t, X, Xd)
         self.evaluations += 1
-        Xdd, edd = self.el.forward(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
+        Xdd, edd = self.accelerations(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
         return np.concatenate([y[n:], Xdd, edd])
+
+    def accelerations(self, X, Xd, e, ed, tau, d):
+        """(Ẍ, ë) of the machine's model: Pinocchio's elastic tree."""
+        return self.el.forward(X, Xd, e, ed, tau, d)
 
     def advance(self, t_end: float, t: float | None = None) -> None:  # noqa: D102
         t = self.t if t is None else t
@@ -164,13 +168,9 @@ class LagrangeElasticPlant(ElasticPlant):
         u = self.lm.leg_lengths(X) + f / self._k
         self.t, self.y = float(t), np.concatenate([X, u, Xd, J @ Xd])
 
-    def _rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        n = self.n_y
-        X, Xd = y[:6], y[n:n + 6]
-        d = None if self.load is None else self.load(t, X, Xd)
-        self.evaluations += 1
-        Xdd, udd = self.lm.elastic_forward(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
-        return np.concatenate([y[n:], Xdd, udd])
+    def accelerations(self, X, Xd, e, ed, tau, d):
+        """(Ẍ, ü) of the Lagrange model's leg springs."""
+        return self.lm.elastic_forward(X, Xd, e, ed, tau, d)
 
     def _lengths(self):
         n, y = self.n_y, self.y
