@@ -35,7 +35,7 @@ from crusher_pin.sim.sampled_loop import adrc_loop
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-DRIVE_MASS = 5.0  # [kg]
+DRIVE_MASS = 5.0  # [kg] CHOSEN: the reference compliance's (machine/as_built.py)
 ZETA = 2e3 / (2 * np.sqrt(1.5e8 * DRIVE_MASS))  # the legs' damping ratio on the drive side
 STIFFNESS = np.geomspace(1e7, 1e10, 61)  # [N/m]
 DESIGNS = {  # name: (rate [Hz], ω_c/2π [Hz], ω_o/ω_c)
@@ -247,8 +247,8 @@ def markdown(res: dict) -> str:
                          f"{r['failed'][:90]} | | | |")
             continue
         e = r["rms"]
-        lines.append(f"| {r['design']}{tag} | {r['encoder_side']} | {e['x'] * 1e6:.2f} | "
-                     f"{e['z'] * 1e6:.2f} | {e['alpha'] * 1e6:.2f} | {e['gamma'] * 1e6:.2f} |")
+        lines.append(f"| {r['design']}{tag} | {r['encoder_side']} | {e['x'] * 1e6:.2g} | "
+                     f"{e['z'] * 1e6:.2g} | {e['alpha'] * 1e6:.2g} | {e['gamma'] * 1e6:.2g} |")
     lines += ["", "Deflection compensation (the readings corrected by the predicted deflection "
               "of the springs outside the encoders, the force low-passed at "
               "20 Hz; 1.5 s, RMS over t >= 1 s):", "",
@@ -257,16 +257,17 @@ def markdown(res: dict) -> str:
     for r in res.get("compensation", []):
         e = r["rms"]
         lines.append(f"| {r['case']} | {'on' if r['compensation'] else 'off'} | "
-                     f"{e['x'] * 1e6:.2f} | {e['z'] * 1e6:.2f} | {r['mean_z'] * 1e6:.2f} | "
-                     f"{e['alpha'] * 1e6:.2f} |")
+                     f"{e['x'] * 1e6:.2g} | {e['z'] * 1e6:.2g} | {r['mean_z'] * 1e6:.2g} | "
+                     f"{e['alpha'] * 1e6:.2g} |")
     if res.get("engines"):
         lines += ["", "Three engines on the elastic machine (150 N/µm legs, 3 s `disturbed`, RMS over "
                   "t >= 1 s):", "", "| law | engine | x [µm] | z [µm] | α [µrad] | wall [s] | "
                   "loop closure [m] |", "|---|---|---|---|---|---|---|"]
         for r in res["engines"]:
             e = r["rms"]
-            lines.append(f"| {r['law']} | {r['engine']} | {e['x'] * 1e6:.3g} | "
-                         f"{e['z'] * 1e6:.3g} | {e['alpha'] * 1e6:.3g} | {r['wall_s']:.1f} | "
+            g = ".3g" if r["law"] == "ctc" else ".2g"  # ADRC's sub-µm errors hold 2 digits
+            lines.append(f"| {r['law']} | {r['engine']} | {e['x'] * 1e6:{g}} | "
+                         f"{e['z'] * 1e6:{g}} | {e['alpha'] * 1e6:{g}} | {r['wall_s']:.1f} | "
                          f"{r['loop_residual']:.0e} |")
     return "\n".join(lines) + "\n"
 

@@ -977,16 +977,20 @@ def render_elastic(results: Path = RESULTS) -> str:
             lines.append(f"- {what}: unstable ({r['failed'].split(': ', 1)[-1][:80]})")
         else:
             x = r["rms"]
-            lines.append(f"- {what}: x {x['x'] * 1e6:.2f} µm, z {x['z'] * 1e6:.2f} µm, "
-                         f"α {x['alpha'] * 1e6:.2f} µrad, γ {x['gamma'] * 1e6:.2f} µrad")
+            lines.append(f"- {what}: x {x['x'] * 1e6:.2g} µm, z {x['z'] * 1e6:.2g} µm, "
+                         f"α {x['alpha'] * 1e6:.2g} µrad, γ {x['gamma'] * 1e6:.2g} µrad")
     eng = e.get("engines", [])
     if eng:
         lines += ["", "The elastic machine on three engines (150 N/µm legs, 3 s `disturbed`, x [µm] / "
                   "α [µrad] RMS, wall time):", ""]
         for law in dict.fromkeys(r["law"] for r in eng):
             rows = [r for r in eng if r["law"] == law]
+            digits = 3 if law == "ctc" else 2  # ADRC's sub-µm errors hold 2 (half the step: 1 %)
+            def sig(v, digits=digits):  # to ``digits`` significant digits, written out
+                return f"{float(f'{v:.{digits}g}'):,g}"  # (8,980, not 8.98e+03)
+
             lines.append(f"- {law}: " + "; ".join(
-                f"{r['engine']} {r['rms']['x'] * 1e6:.3g} / {r['rms']['alpha'] * 1e6:.3g} "
+                f"{r['engine']} {sig(r['rms']['x'] * 1e6)} / {sig(r['rms']['alpha'] * 1e6)} "
                 f"({r['wall_s']:.1f} s)" for r in rows))
     comp = e.get("compensation", [])
     if comp:
@@ -994,9 +998,9 @@ def render_elastic(results: Path = RESULTS) -> str:
                   "by the predicted deflection of the springs outside the encoders), z RMS off → "
                   "on:", ""]
         for off, on in zip(comp[0::2], comp[1::2]):
-            lines.append(f"- {off['case']}: {off['rms']['z'] * 1e6:.2f} → "
-                         f"{on['rms']['z'] * 1e6:.2f} µm (mean z {off['mean_z'] * 1e6:.2f} → "
-                         f"{on['mean_z'] * 1e6:.2f} µm)")
+            lines.append(f"- {off['case']}: {off['rms']['z'] * 1e6:.2g} → "
+                         f"{on['rms']['z'] * 1e6:.2g} µm (mean z {off['mean_z'] * 1e6:.2g} → "
+                         f"{on['mean_z'] * 1e6:.1g} µm)")
     return "\n".join(lines + [EL_END])
 
 

@@ -116,9 +116,9 @@ def equilibrium(crusher: Crusher, X: np.ndarray, load: Load | None = None):
         r = residual(w)
         if np.abs(r).max() <= tol:
             return w[:el.n], w[el.n:]
-        steps = np.concatenate([np.full(el.n, POSITION_STEP), np.full(6, FORCE_STEP)])
-        Jw = np.stack([(residual(w + s * np.eye(w.size)[k]) - residual(w - s * np.eye(w.size)[k]))
-                       / (2 * s) for k, s in enumerate(steps)], axis=1)
+        steps = np.diag(np.concatenate([np.full(el.n, POSITION_STEP), np.full(6, FORCE_STEP)]))
+        Jw = np.stack([(residual(w + dw) - residual(w - dw)) / (2 * dw[k])
+                       for k, dw in enumerate(steps)], axis=1)
         w = w - np.linalg.solve(Jw, r)
     raise ConvergenceError(f"the static equilibrium at X = {np.round(X, 6).tolist()} did not "
                            f"converge: accelerations {np.abs(r).max():.3g} after "

@@ -81,21 +81,10 @@ def _discrete(A: np.ndarray, B: np.ndarray, T: float):
     return F[:n, :n], F[:n, n:]
 
 
-def reading_filter(cutoff_hz: float, rate: float):
-    """(Af, Bf, Cf) of the 2nd-order critically damped low-pass on one reading at
-    ``cutoff_hz`` [Hz] sampled at ``rate`` [Hz] (state (y_f, ẏ_f), the exact ZOH
-    discretisation of ÿ_f = ω²·(y − y_f) − 2ω·ẏ_f; the output y_f)."""
-    w = 2 * np.pi * float(cutoff_hz)
-    A = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
-    B = np.array([[0.0], [w * w]])
-    Ad, Bd = _discrete(A, B, 1.0 / float(rate))
-    return Ad, Bd[:, 0], np.array([1.0, 0.0])
-
-
 def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
               omega_o: float | None = None, encoder_side: str = "leg",
               scenario: str = "disturbed", X: np.ndarray | None = None,
-              model_params=None, filter_hz: float | None = None) -> LoopAnalysis:
+              model_params=None) -> LoopAnalysis:
     """The linearised sampled ADRC loop on ``crusher`` at pose X (default home): control
     ``rate`` [Hz], ``delay`` [samples], bandwidths ``omega_c`` and ``omega_o`` (default
     4·ω_c) [rad/s], the encoders on ``encoder_side``, the controller holding the model of
@@ -117,30 +106,22 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     eso = ExtendedStateObserver(float(rate), omega_o)
     Phi, Gamma, L = eso.Phi, eso.Gamma, eso.L
     kp, kd = omega_c**2, 2.0 * omega_c
+    Jinv_C = np.linalg.solve(J, C)  # δX̂ from the plant's state
     K = np.linalg.solve(J.T, M)  # δτ = −K·(k_p·x̂ + k_d·ẋ̂ + f̂)
     U = np.linalg.solve(M, J.T)  # δu = U·δτ
     nx, d = Ad.shape[0], delay
     q = d + 1  # the commands c_k … c_{k−d} in the delay line, newest first
-    nf = 0 if filter_hz is None else 12  # the readings' low-pass: (y_f, ẏ_f) a leg
-    if nf:
-        Af, Bf, Cf = reading_filter(filter_hz, rate)
-    n = nx + nf + 18 + 6 * q
+    n = nx + 18 + 6 * q
 
     def step(s, w):
         """(s_{k+1}, y): one period with the command w entering the delay line; y the command
         the controller computes at the next sample (the loop closes with w = y)."""
-        x, yf = s[:nx], s[nx:nx + nf].reshape(2, 6) if nf else None
-        z, c = s[nx + nf:nx + nf + 18].reshape(3, 6), s[nx + nf + 18:].reshape(q, 6)
+        x, z, c = s[:nx], s[nx:nx + 18].reshape(3, 6), s[nx + 18:].reshape(q, 6)
         x1 = Ad @ x + Bd @ c[-1]  # what acts over the period: the oldest command
-        reading = C @ x1
-        if nf:  # the filter's state at the sample, then its output
-            yf1 = Af @ yf + np.outer(Bf, reading)
-            reading = Cf @ yf1
         zbar = Phi @ z + np.outer(Gamma, U @ c[-1])  # the observer knows what acted
-        z1 = zbar + np.outer(L, np.linalg.solve(J, reading) - zbar[0])
+        z1 = zbar + np.outer(L, Jinv_C @ x1 - zbar[0])
         y = -K @ (kp * z1[0] + kd * z1[1] + z1[2])
-        parts = [x1] + ([yf1.ravel()] if nf else []) + [z1.ravel(), w, c[:-1].ravel()]
-        return np.concatenate(parts), y
+        return np.concatenate([x1, z1.ravel(), w, c[:-1].ravel()]), y
 
     eye, zero = np.eye(n), np.zeros(6)
     cols = [step(eye[k], zero) for k in range(n)]
