@@ -344,11 +344,26 @@ def _modes(args) -> int:
                          encoder_side=args.encoder_side)  # checked as a run would check them
         loop = {"rate": args.control_rate, "delay": args.control_delay,
                 "encoder_side": args.encoder_side}
-        if args.omega_c is not None:
-            if not (np.isfinite(args.omega_c) and 0 < args.omega_c < args.control_rate / 2):
+        if args.omega_c == "auto":
+            from .machine.model import build
+            from .sim.sampled_loop import choose_bandwidth
+
+            chosen = choose_bandwidth(build(params), args.control_rate, args.control_delay,
+                                      args.encoder_side)
+            loop.update(chosen.gains)
+            print(f"ω_c chosen from the modes: {chosen.omega_c / (2 * np.pi):.1f} Hz, ω_o = "
+                  f"{chosen.omega_o / chosen.omega_c:g}·ω_c (PM {chosen.analysis.phase_margin_deg:.0f}°, "
+                  f"Ms {chosen.analysis.ms:.2f} at home)")
+        elif args.omega_c is not None:
+            try:
+                fc = float(args.omega_c)
+            except ValueError:
+                raise ConfigurationError(f"--omega-c {args.omega_c!r} must be a frequency [Hz] "
+                                         f"or 'auto'") from None
+            if not (np.isfinite(fc) and 0 < fc < args.control_rate / 2):
                 raise ConfigurationError(f"--omega-c {args.omega_c!r} Hz must be > 0 and below "
                                          f"the Nyquist frequency {args.control_rate / 2:g} Hz")
-            loop["omega_c"] = 2 * np.pi * args.omega_c
+            loop["omega_c"] = 2 * np.pi * fc
     result = modes.gyration_modes(params, args.scenario, args.trajectory, args.held, loop=loop)
     out = io.output_folder(args.out)  # every setting and the machine checked before
     print(modes.table(result))
@@ -661,8 +676,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--control-rate", type=float, default=2000.0, help="[Hz] (default 2000)")
     p.add_argument("--control-delay", type=int, default=1, help="[samples] (default 1)")
     p.add_argument("--encoder-side", choices=("leg", "drive"), default="leg")
-    p.add_argument("--omega-c", type=float, default=None, metavar="HZ",
-                   help="ADRC's bandwidth ω_c/2π [Hz] (default 40; the observer's 4×)")
+    p.add_argument("--omega-c", default=None, metavar="HZ|auto",
+                   help="ADRC's bandwidth ω_c/2π [Hz] (default 40; the observer's 4×), or "
+                        "auto: the highest that keeps PM >= 40°, Ms <= 1.6 on this machine "
+                        "(docs/elasticity.md, A bandwidth from the modes)")
     p.add_argument("--out", type=Path, default=Path("results/modes"))
     p.set_defaults(func=_modes)
     p = sub.add_parser("sizing", help="what each actuator must deliver for perfect tracking "

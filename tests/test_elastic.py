@@ -397,6 +397,20 @@ def test_the_sampled_loop_on_the_rigid_machine_is_the_scalar_loop(crusher, param
                                                      for k in kappa), abs=2e-4)
     assert loop.ms == pytest.approx(max(ar.margins(k, 2000.0, 1)["ms"] for k in kappa), rel=1e-2)
     assert loop.stable and 45 < np.nanmin(loop.phase_margins_deg) < 55
+    # the observer with the gyration's sinusoid in its disturbance model (356 rpm): its
+    # internal model costs margin as the scalar loop says, to 2 % in Ms and 1.5° (its peak
+    # sits near the 5.9 Hz gyration, where the plant's gravity stiffness the scalar loop
+    # leaves out, up to 100 s⁻², is 7 % of ω², against 0.2 % at today's 40 Hz crossover)
+    w = 2 * np.pi * 20
+    omega = cp.SimulationConfig(trajectory="production").omega
+    loop = adrc_loop(crusher, 2000.0, omega_c=w, omega_o=4 * w, harmonics=(1,),
+                     trajectory="production")
+    scalar = [ar.margins(k, 2000.0, 1, omega_c=w, omega_o=4 * w, harmonics=(1,), omega=omega)
+              for k in kappa]
+    assert loop.harmonics == (1,) and loop.ms == pytest.approx(max(m["ms"] for m in scalar),
+                                                               rel=2e-2)
+    assert loop.phase_margin_deg == pytest.approx(min(m["phase_margin_deg"] for m in scalar),
+                                                  abs=1.5)
 
 
 def test_drive_encoders_destabilise_todays_adrc_on_soft_legs(params):
@@ -416,6 +430,41 @@ def test_drive_encoders_destabilise_todays_adrc_on_soft_legs(params):
         assert a.stable and a.ms <= 1.6 and np.nanmin(a.phase_margins_deg) >= 40
 
 
+def test_a_bandwidth_chosen_from_the_modes_holds_on_soft_legs_with_motor_encoders(params):
+    """Issue 44's target on 76 N/µm legs at 2 kHz with motor encoders: the chosen design meets
+    PM >= 40°, Ms <= 1.6 on the elastic linearised loop, 5 % more bandwidth does not (the top
+    of the band), and the same design keeps the margins on stiffer legs and the rigid machine."""
+    from crusher_pin.sim.sampled_loop import adrc_loop, choose_bandwidth
+
+    def legs(k):
+        return cp.build(params.replace(leg_stiffness=k, leg_damping=2e3 * np.sqrt(k / 1.5e8),
+                                       drive_mass=5.0))
+
+    chosen = choose_bandwidth(legs(7.6e7), 2000.0, encoder_side="drive", ratios=(2.0,))
+    assert chosen.analysis.meets() and chosen.omega_o == pytest.approx(2 * chosen.omega_c)
+    assert 2 * np.pi * 15 < chosen.omega_c < 2 * np.pi * 40  # below today's 40 Hz
+    w = 1.05 * chosen.omega_c
+    assert not adrc_loop(legs(7.6e7), 2000.0, omega_c=w, omega_o=2 * w,
+                         encoder_side="drive").meets()
+    for c in (legs(3e8), legs(1e10), cp.load()):
+        assert adrc_loop(c, 2000.0, omega_c=chosen.omega_c, omega_o=chosen.omega_o,
+                         encoder_side="drive").meets()
+    assert chosen.gains == {"omega_c": chosen.omega_c, "omega_o": chosen.omega_o}
+
+
+def test_choose_bandwidth_refuses_bad_settings(crusher):
+    from crusher_pin.sim.sampled_loop import choose_bandwidth
+
+    with pytest.raises(ConfigurationError, match=r"margins = \(0, 1.6\)"):
+        choose_bandwidth(crusher, 2000.0, margins=(0, 1.6))
+    with pytest.raises(ConfigurationError, match="ratio omega_o/omega_c = 0.5"):
+        choose_bandwidth(crusher, 2000.0, ratios=(0.5,))
+    with pytest.raises(ConfigurationError, match="reject_hz = nan"):
+        choose_bandwidth(crusher, 2000.0, reject_hz=float("nan"))
+    with pytest.raises(ConfigurationError, match="no ADRC bandwidth"):
+        choose_bandwidth(crusher, 2000.0, margins=(89.0, 1.01), ratios=(2.0,))
+
+
 def test_the_sampled_loop_refuses_bad_settings(crusher):
     from crusher_pin.sim.sampled_loop import adrc_loop
 
@@ -433,8 +482,9 @@ def test_cli_modes_closed_loop(tmp_path):
     cl = __import__("json").loads((tmp_path / "m" / "modes.json").read_text())["home"][
         "closed_loop"]
     assert cl["stable"] and cl["encoder_side"] == "drive" and cl["pole_frequencies_hz"]
-    assert main(["modes", "--closed-loop", "--omega-c", "1500", "--out",
-                 str(tmp_path / "bad")]) == 2
+    for bad in ("1500", "fast", "nan"):
+        assert main(["modes", "--closed-loop", "--omega-c", bad, "--out",
+                     str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists()
 
 

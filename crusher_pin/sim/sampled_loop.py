@@ -37,6 +37,14 @@ from .setup import controller_model, resolve_config
 
 #: frequencies at which the loop's sensitivity is evaluated, per decade up to Nyquist
 POINTS_PER_DECADE = 400
+#: the margins a design must keep (issue 32's production rule): PM [deg] at least, Ms at most
+MARGINS = (40.0, 1.6)
+#: the observer-to-controller bandwidth ratios :func:`choose_bandwidth` tries (CHOSEN: 4 is
+#: today's design, 2 the lowest that keeps the ESO's poles apart from the law's)
+RATIOS = (2.0, 3.0, 4.0)
+#: the bandwidth grid :func:`choose_bandwidth` climbs: from LOWEST_HZ [Hz], STEPS_PER_OCTAVE a
+#: factor of two, then REFINE bisections of the last step (CHOSEN: the band's top to 2 %)
+LOWEST_HZ, STEPS_PER_OCTAVE, REFINE = 2.0, 4, 3
 
 
 @dataclass(frozen=True)
@@ -45,7 +53,9 @@ class LoopAnalysis:
     closed-loop eigenvalues z, ``ms`` the peak of σ̄(S) over the unit circle, ``phase_margins_deg``
     (6,) the legs' loop-at-a-time margins [deg] (NaN where the loop never crosses 1),
     ``crossover_hz`` (6,) where it crosses; ``rate`` [Hz], ``encoder_side``, ``omega_c``,
-    ``omega_o`` [rad/s] and ``delay`` [samples] say what was analysed."""
+    ``omega_o`` [rad/s] and ``delay`` [samples] say what was analysed; ``sigma_s`` the largest
+    singular value of S at each of ``frequencies_hz`` (1 Hz to Nyquist); ``harmonics`` the
+    observer's."""
 
     spectral_radius: float
     poles: np.ndarray
@@ -57,20 +67,44 @@ class LoopAnalysis:
     omega_c: float
     omega_o: float
     delay: int
+    frequencies_hz: np.ndarray
+    sigma_s: np.ndarray
+    harmonics: tuple = ()
 
     @property
     def stable(self) -> bool:
         """Whether every closed-loop pole lies inside the unit circle."""
         return self.spectral_radius < 1.0
 
+    @property
+    def phase_margin_deg(self) -> float:
+        """The smallest of the legs' phase margins [deg] (NaN if no loop crosses 1)."""
+        pm = self.phase_margins_deg
+        return float(np.nanmin(pm)) if np.isfinite(pm).any() else float("nan")
+
+    def rejection(self, f_hz: float) -> float:
+        """σ̄(S) at ``f_hz`` [Hz] (log-log between grid points): how much of a force at the
+        legs' input at that frequency the loop leaves (1: all of it)."""
+        f = self.frequencies_hz
+        if not (np.isfinite(f_hz) and f[0] <= f_hz <= f[-1]):
+            raise ConfigurationError(f"frequency {f_hz!r} Hz outside the analysed "
+                                     f"{f[0]:g}-{f[-1]:g} Hz")
+        return float(np.exp(np.interp(np.log(f_hz), np.log(f), np.log(self.sigma_s))))
+
+    def meets(self, margins: tuple[float, float] = MARGINS) -> bool:
+        """Stable, with every leg's PM >= margins[0] [deg] and Ms <= margins[1]."""
+        return bool(self.stable and self.ms <= margins[1]
+                    and self.phase_margin_deg >= margins[0])
+
     def as_dict(self) -> dict:
         """JSON-ready figures (the poles left out)."""
         return {"spectral_radius": self.spectral_radius, "stable": self.stable, "ms": self.ms,
-                "phase_margin_deg": float(np.nanmin(self.phase_margins_deg))
+                "phase_margin_deg": self.phase_margin_deg
                 if np.isfinite(self.phase_margins_deg).any() else None,
                 "crossover_hz": self.crossover_hz.tolist(), "rate_hz": self.rate,
                 "encoder_side": self.encoder_side, "omega_c": self.omega_c,
-                "omega_o": self.omega_o, "delay": self.delay}
+                "omega_o": self.omega_o, "delay": self.delay,
+                "harmonics": list(self.harmonics)}
 
 
 def _discrete(A: np.ndarray, B: np.ndarray, T: float):
@@ -84,11 +118,13 @@ def _discrete(A: np.ndarray, B: np.ndarray, T: float):
 def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
               omega_o: float | None = None, encoder_side: str = "leg",
               scenario: str = "disturbed", X: np.ndarray | None = None,
-              model_params=None) -> LoopAnalysis:
+              model_params=None, harmonics=(), trajectory: str | None = None) -> LoopAnalysis:
     """The linearised sampled ADRC loop on ``crusher`` at pose X (default home): control
     ``rate`` [Hz], ``delay`` [samples], bandwidths ``omega_c`` and ``omega_o`` (default
     4·ω_c) [rad/s], the encoders on ``encoder_side``, the controller holding the model of
-    ``scenario`` (its factors on ``model_params``, default the machine's own, rigid)."""
+    ``scenario`` (its factors on ``model_params``, default the machine's own, rigid); the
+    observer's ``harmonics`` of the gyration of ``trajectory`` (default the scenario's) in
+    its disturbance model, as ``observer_harmonics`` puts them there."""
     if encoder_side not in ENCODER_SIDES:
         raise ConfigurationError(f"encoder_side = {encoder_side!r} must be one of "
                                  f"{', '.join(ENCODER_SIDES)}")
@@ -100,27 +136,29 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     ss = state_space(crusher, X)
     Ad, Bd = _discrete(ss.A, ss.B, T)
     C = ss.C_drive if encoder_side == "drive" else ss.C_leg
-    model = controller_model(resolve_config(scenario=scenario),
-                             crusher.params if model_params is None else model_params)
+    cfg = resolve_config(scenario=scenario, **({} if trajectory is None
+                                               else {"trajectory": trajectory}))
+    model = controller_model(cfg, crusher.params if model_params is None else model_params)
     M, J = model.mass_matrix(X), model.jacobian(X)
-    eso = ExtendedStateObserver(float(rate), omega_o)
-    Phi, Gamma, L = eso.Phi, eso.Gamma, eso.L
+    eso = ExtendedStateObserver(float(rate), omega_o, harmonics=harmonics or (),
+                                omega=cfg.omega)
+    Phi, Gamma, L, wf, m = eso.Phi, eso.Gamma, eso.L, eso.disturbance_weights, eso.size
     kp, kd = omega_c**2, 2.0 * omega_c
     Jinv_C = np.linalg.solve(J, C)  # δX̂ from the plant's state
     K = np.linalg.solve(J.T, M)  # δτ = −K·(k_p·x̂ + k_d·ẋ̂ + f̂)
     U = np.linalg.solve(M, J.T)  # δu = U·δτ
     nx, d = Ad.shape[0], delay
     q = d + 1  # the commands c_k … c_{k−d} in the delay line, newest first
-    n = nx + 18 + 6 * q
+    n = nx + 6 * m + 6 * q
 
     def step(s, w):
         """(s_{k+1}, y): one period with the command w entering the delay line; y the command
         the controller computes at the next sample (the loop closes with w = y)."""
-        x, z, c = s[:nx], s[nx:nx + 18].reshape(3, 6), s[nx + 18:].reshape(q, 6)
+        x, z, c = s[:nx], s[nx:nx + 6 * m].reshape(m, 6), s[nx + 6 * m:].reshape(q, 6)
         x1 = Ad @ x + Bd @ c[-1]  # what acts over the period: the oldest command
         zbar = Phi @ z + np.outer(Gamma, U @ c[-1])  # the observer knows what acted
         z1 = zbar + np.outer(L, Jinv_C @ x1 - zbar[0])
-        y = -K @ (kp * z1[0] + kd * z1[1] + z1[2])
+        y = -K @ (kp * z1[0] + kd * z1[1] + wf @ z1)
         return np.concatenate([x1, z1.ravel(), w, c[:-1].ravel()]), y
 
     eye, zero = np.eye(n), np.zeros(6)
@@ -132,12 +170,12 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     poles = np.linalg.eigvals(Ao + Bo @ np.linalg.solve(np.eye(6) - Do, Co))
     nyquist = 0.5 * float(rate)
     f = np.logspace(0, np.log10(nyquist), int(POINTS_PER_DECADE * np.log10(nyquist)))
-    ms, g = 0.0, np.empty((len(f), 6), dtype=complex)
+    sig, g = np.empty(len(f)), np.empty((len(f), 6), dtype=complex)
     for i, fi in enumerate(f):
         zf = np.exp(2j * np.pi * fi * T)
         Lz = Co @ np.linalg.solve(zf * np.eye(n) - Ao, Bo) + Do  # y = Lz·w: G = −Lz
         S = np.linalg.inv(np.eye(6) - Lz)
-        ms = max(ms, float(np.linalg.svd(S, compute_uv=False)[0]))
+        sig[i] = np.linalg.svd(S, compute_uv=False)[0]
         g[i] = 1.0 / np.diag(S) - 1.0
     pm, fc = np.full(6, np.nan), np.full(6, np.nan)
     for leg in range(6):
@@ -148,5 +186,89 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
             pm[leg] = 180.0 + np.degrees(np.angle(g[k, leg]))
             pm[leg] = (pm[leg] + 180.0) % 360.0 - 180.0
             fc[leg] = f[k]
-    return LoopAnalysis(float(np.abs(poles).max()), poles, ms, pm, fc, float(rate), encoder_side,
-                        float(omega_c), omega_o, d)
+    return LoopAnalysis(float(np.abs(poles).max()), poles, float(sig.max()), pm, fc,
+                        float(rate), encoder_side, float(omega_c), omega_o, d, f, sig,
+                        eso.harmonics)
+
+
+@dataclass(frozen=True)
+class BandwidthChoice:
+    """:func:`choose_bandwidth`'s answer: ``omega_c`` and ``omega_o`` [rad/s] (``gains`` the
+    ADRC law's dict of them), ``analysis`` the loop's :class:`LoopAnalysis` there, and
+    ``tried``: for each ratio ω_o/ω_c, the top ω_c [rad/s] of the grid's first band that met
+    the margins (None: no step did)."""
+
+    omega_c: float
+    omega_o: float
+    analysis: LoopAnalysis
+    tried: dict
+
+    @property
+    def gains(self) -> dict:
+        """``{"omega_c": …, "omega_o": …}`` for ``cp.simulate(..., gains=...)``."""
+        return {"omega_c": self.omega_c, "omega_o": self.omega_o}
+
+
+def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "leg",
+                     margins: tuple[float, float] = MARGINS, ratios=RATIOS,
+                     scenario: str = "disturbed", X: np.ndarray | None = None,
+                     model_params=None, reject_hz: float = 1.0) -> BandwidthChoice:
+    """ADRC's bandwidths chosen from the machine's modes (docs/elasticity.md, A bandwidth from
+    the modes): for each ratio ω_o/ω_c of ``ratios``, climb ω_c from LOWEST_HZ by
+    STEPS_PER_OCTAVE a factor of two (then REFINE bisections) to the top of the first band in
+    which :func:`adrc_loop` on ``crusher`` (rigid or elastic, at pose X) meets ``margins`` (PM
+    [deg] at least, Ms at most; the slowest designs do not: under gravity with its drives'
+    forces held the published machine diverges at ~1.6 Hz, state_space's A), ω_o kept below
+    half the Nyquist frequency; of the ratios' top designs, the one that rejects a force at
+    ``reject_hz`` [Hz] best (the smallest σ̄(S) there, :meth:`LoopAnalysis.rejection`;
+    default 1 Hz, the paper's gyration, at which the model's error and the paper's
+    disturbance act). Raises ConfigurationError if no design of the grid meets the margins."""
+    pm, ms = (float(v) for v in margins)
+    if not (np.isfinite(pm) and np.isfinite(ms) and 0 < pm < 90 and ms > 1):
+        raise ConfigurationError(f"margins = {margins!r} must be a phase margin in (0, 90) deg "
+                                 f"and an Ms above 1")
+    if not (np.isfinite(reject_hz) and reject_hz >= 1.0):
+        raise ConfigurationError(f"reject_hz = {reject_hz!r} Hz must be >= 1 Hz (the loop is "
+                                 f"analysed from 1 Hz)")
+    loop = dict(crusher=crusher, rate=rate, delay=delay, encoder_side=encoder_side, scenario=scenario, X=X,
+                model_params=model_params)
+    best, tried = None, {}
+    for ratio in ratios:
+        ratio = float(ratio)
+        if not (np.isfinite(ratio) and ratio >= 1):
+            raise ConfigurationError(f"ratio omega_o/omega_c = {ratio!r} must be >= 1")
+        top = _band_top(loop, ratio, (pm, ms))
+        tried[ratio] = None if top is None else top.omega_c
+        if top is not None and (best is None or top.rejection(reject_hz)
+                                < best.rejection(reject_hz)):
+            best = top
+    if best is None:
+        raise ConfigurationError(
+            f"no ADRC bandwidth from {LOWEST_HZ:g} Hz up meets PM >= {pm:g} deg, Ms <= {ms:g} "
+            f"at {rate:g} Hz with encoders on the {encoder_side} (ratios {tuple(ratios)})")
+    return BandwidthChoice(best.omega_c, best.omega_o, best, tried)
+
+
+def _band_top(loop: dict, ratio: float, margins) -> LoopAnalysis | None:
+    """The loop at the top of the first band of the grid (ω_o = ratio·ω_c) that meets
+    ``margins``; None if no step does."""
+    def design(fc):
+        w = 2 * np.pi * fc
+        a = adrc_loop(omega_c=w, omega_o=ratio * w, **loop)
+        return a if a.meets(margins) else None
+
+    top_hz = 0.25 * float(loop["rate"]) / ratio  # ω_o/2π below half the Nyquist frequency
+    last, fail, step = None, None, 0
+    while (fc := LOWEST_HZ * 2.0 ** (step / STEPS_PER_OCTAVE)) <= top_hz:
+        step += 1
+        got = design(fc)
+        if got is not None:
+            last = got
+        elif last is not None:
+            fail = fc  # the first band that meets them ends below here
+            break
+    for _ in range(REFINE if fail is not None else 0):  # bisect the band's top (in log)
+        fc = np.sqrt(last.omega_c / (2 * np.pi) * fail)
+        got = design(fc)
+        last, fail = (got, fail) if got is not None else (last, fc)
+    return last
