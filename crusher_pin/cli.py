@@ -112,7 +112,7 @@ def _simulate(args) -> int:
                  "control_delay", "sensing",
                  "encoder_resolution", "encoder_noise", "noise_seed", "encoder_side",
                  "observer_bandwidth", "actuator_bandwidth", "observer_harmonics", "soft_start",
-                 "bed_feedforward"):
+                 "bed_feedforward", "drive"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     if args.fixed_step:
@@ -620,6 +620,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--deflection-compensation", action="store_true",
                    help="correct the readings by the predicted deflection of the springs "
                         "outside the encoders (an elastic machine, on encoders)")
+    p.add_argument("--drive", default=None,
+                   help="the legs' drives: ideal, lag (with --actuator-bandwidth), hydraulic or "
+                        "electromechanical (a real drive and its force loop, docs/drives.md; "
+                        "its parameters under [drive] in --config)")
     p.add_argument("--observer-bandwidth", type=float, default=None,
                    help="[rad/s] the ESO giving ctc/robust their rates on encoders (1000)")
     p.add_argument("--actuator-bandwidth", type=float, default=None,

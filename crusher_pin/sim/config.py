@@ -182,6 +182,15 @@ class SimulationConfig:
     observer_bandwidth: float | None = None  # [rad/s] ESO of ctc/robust on encoders (adrc:
     # its gain omega_o); None: 1000 rad/s
     actuator_bandwidth: float | None = None  # [Hz] first-order force loop per leg; None: ideal
+    #: the legs' drives (crusher_pin.drives, docs/drives.md): "ideal" (the force commanded),
+    #: "lag" (through actuator_bandwidth), "hydraulic" or "electromechanical" (a real drive with
+    #: its force loop, on the elastic machine its stiffness and moving mass make); None: "lag"
+    #: if actuator_bandwidth is given, else "ideal"
+    drive: str | None = None
+    drive_params: dict | None = None  # the real drive's parameters over its preset's
+    #: the controller's model carries the real drive's moving mass on each leg's axis
+    #: (crusher_pin.machine.axial; the Python chain then runs the digital controller)
+    model_drive_mass: bool = False
     trajectory: str = "paper"  # the operating point (trajectory.TRAJECTORIES): d, theta, omega
     #: [s] the reference's blend from the start pose into the gyration, the delay line and the
     #: actuators starting at the holding force (None: the operating point's, 0.5 s at
@@ -355,6 +364,7 @@ class SimulationConfig:
                                           positive=True, optional=True)
         self.actuator_bandwidth = _number("actuator_bandwidth", self.actuator_bandwidth, "Hz",
                                           positive=True, optional=True)
+        self._check_drive()
         rate = self.control_rate
         if rate is not None and rate > MAX_CONTROL_RATE:
             raise ConfigurationError(f"control_rate = {rate:g} Hz is above the "
@@ -375,6 +385,38 @@ class SimulationConfig:
             raise ConfigurationError(f"observer_bandwidth = {self.observer_bandwidth:g} rad/s: "
                                      f"the adrc controller's observer is its gain omega_o "
                                      f"(set it under [gains])")
+
+    def _check_drive(self) -> None:
+        """``drive`` and ``drive_params`` (docs/drives.md): one of DRIVES, consistent with
+        actuator_bandwidth; a real drive's parameters checked against its preset's."""
+        from ..drives import DRIVES, REAL_DRIVES, drive_parameters
+
+        lag = self.actuator_bandwidth is not None
+        if self.drive is None:
+            self.drive = "lag" if lag else "ideal"
+        self.drive = _choice("drive", self.drive, DRIVES)
+        if self.drive == "lag" and not lag:
+            raise ConfigurationError("drive = 'lag' needs actuator_bandwidth [Hz]: the force "
+                                     "loop's first-order bandwidth")
+        if self.drive != "lag" and lag:
+            raise ConfigurationError(f"actuator_bandwidth = {self.actuator_bandwidth:g} Hz is the "
+                                     f"'lag' drive's; drive = {self.drive!r} "
+                                     + ("has none" if self.drive == "ideal" else
+                                        "has its own force loop (drive_params)"))
+        if self.drive_params is not None and self.drive not in REAL_DRIVES:
+            raise ConfigurationError(f"drive_params are a real drive's ({', '.join(REAL_DRIVES)}); "
+                                     f"drive = {self.drive!r} takes none")
+        if not isinstance(self.model_drive_mass, bool):
+            raise ConfigurationError(f"model_drive_mass = {self.model_drive_mass!r:.40} must be "
+                                     f"true or false")
+        if self.model_drive_mass and self.drive not in REAL_DRIVES:
+            raise ConfigurationError(f"model_drive_mass puts a real drive's moving mass in the "
+                                     f"controller's model; drive = {self.drive!r} has none")
+        if self.drive in REAL_DRIVES:
+            drive_parameters(self.drive, "production", self.drive_params)  # checked now
+            if self.engine != "pinocchio":
+                raise ConfigurationError(f"drive = {self.drive!r} runs on engine 'pinocchio' "
+                                         f"(its elastic plant), not {self.engine!r}")
 
     def _check_steps(self) -> None:
         if self.dt > self.duration:
@@ -435,8 +477,9 @@ class SimulationConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path, **overrides) -> SimulationConfig:
-        """Read a config file: a ``[simulation]`` table and an optional ``[gains]`` table, or
-        the settings at the top level. Anything else in the file is refused."""
+        """Read a config file: a ``[simulation]`` table, optional ``[gains]`` and ``[drive]``
+        (a real drive's parameters, docs/drives.md) tables, or the settings at the top level.
+        Anything else in the file is refused."""
         path = Path(path)
         text = io.read_text(path, "config", ConfigurationError)
         try:
@@ -447,16 +490,19 @@ class SimulationConfig:
         if "simulation" in raw:
             if not isinstance(raw["simulation"], dict):
                 raise ConfigurationError(f"{path}: 'simulation' must be a table of settings")
-            extra = sorted(set(raw) - {"simulation", "gains"})
+            extra = sorted(set(raw) - {"simulation", "gains", "drive"})
             if extra:
                 what = ", ".join(f"[{k}]" if isinstance(raw[k], dict) else k for k in extra)
                 raise ConfigurationError(f"{path}: unknown {what} beside [simulation] (settings "
-                                         f"go under [simulation], gains under [gains])")
+                                         f"go under [simulation], gains under [gains], a "
+                                         f"drive's parameters under [drive])")
             table = dict(raw["simulation"])
         else:
             table = dict(raw)
         if "gains" in raw:
             table["gains"] = raw["gains"]
+        if isinstance(raw.get("drive"), dict):
+            table["drive_params"] = raw["drive"]
         unknown = sorted(set(table) - names)
         if unknown:
             raise ConfigurationError(f"{path}: unknown settings {', '.join(unknown)} (known: "

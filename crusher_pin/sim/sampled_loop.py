@@ -35,8 +35,9 @@ from ..machine.modes import state_space
 from .config import ENCODER_SIDES
 from .setup import controller_model, resolve_config
 
-#: frequencies at which the loop's sensitivity is evaluated, per decade up to Nyquist
-POINTS_PER_DECADE = 400
+#: frequencies at which the loop's sensitivity is evaluated, per decade from LOWEST_FREQUENCY
+#: [Hz] (below the machine's ~1.6 Hz divergence under held forces) up to Nyquist
+POINTS_PER_DECADE, LOWEST_FREQUENCY = 400, 0.1
 #: the margins a design must keep (issue 32's production rule): PM [deg] at least, Ms at most
 MARGINS = (40.0, 1.6)
 #: the observer-to-controller bandwidth ratios :func:`choose_bandwidth` tries (CHOSEN: 4 is
@@ -54,7 +55,7 @@ class LoopAnalysis:
     (6,) the legs' loop-at-a-time margins [deg] (NaN where the loop never crosses 1),
     ``crossover_hz`` (6,) where it crosses; ``rate`` [Hz], ``encoder_side``, ``omega_c``,
     ``omega_o`` [rad/s] and ``delay`` [samples] say what was analysed; ``sigma_s`` the largest
-    singular value of S at each of ``frequencies_hz`` (1 Hz to Nyquist); ``harmonics`` the
+    singular value of S at each of ``frequencies_hz`` (0.1 Hz to Nyquist); ``harmonics`` the
     observer's."""
 
     spectral_radius: float
@@ -115,16 +116,38 @@ def _discrete(A: np.ndarray, B: np.ndarray, T: float):
     return F[:n, :n], F[:n, n:]
 
 
+def _with_drive(ss, crusher, drive, X, C):
+    """(A, B, C) of the machine with ``drive``'s states appended (the drive's command the
+    input): the drive's force acts where the machine's input did."""
+    from ..drives.base import linearised
+    from ..machine.modes import equilibrium
+
+    e, tau = equilibrium(crusher, X)
+    D_s, D_c, D_u, D_ud, F_s, F_ud, ns = linearised(drive, tau, e[:6])
+    nx = ss.A.shape[0]
+    Cu = ss.C_drive[:, :nx // 2]
+    Cp, Cv = np.hstack([Cu, np.zeros_like(Cu)]), np.hstack([np.zeros_like(Cu), Cu])
+    A = np.block([[ss.A + ss.B @ F_ud @ Cv, ss.B @ F_s],
+                  [D_u @ Cp + D_ud @ Cv, D_s]])
+    B = np.vstack([np.zeros((nx, 6)), D_c])
+    return A, B, np.hstack([C, np.zeros((6, ns))])
+
+
 def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
               omega_o: float | None = None, encoder_side: str = "leg",
               scenario: str = "disturbed", X: np.ndarray | None = None,
-              model_params=None, harmonics=(), trajectory: str | None = None) -> LoopAnalysis:
+              model_params=None, harmonics=(), trajectory: str | None = None,
+              drive=None, model_drive_mass: float = 0.0) -> LoopAnalysis:
     """The linearised sampled ADRC loop on ``crusher`` at pose X (default home): control
     ``rate`` [Hz], ``delay`` [samples], bandwidths ``omega_c`` and ``omega_o`` (default
     4·ω_c) [rad/s], the encoders on ``encoder_side``, the controller holding the model of
     ``scenario`` (its factors on ``model_params``, default the machine's own, rigid); the
     observer's ``harmonics`` of the gyration of ``trajectory`` (default the scenario's) in
-    its disturbance model, as ``observer_harmonics`` puts them there."""
+    its disturbance model, as ``observer_harmonics`` puts them there; with a real ``drive``
+    (:mod:`crusher_pin.drives`, on the elastic machine it makes: ``crusher`` built by
+    :func:`crusher_pin.drives.drive_machine`) its states and force loop linearised in the
+    plant, the controller's force its command; ``model_drive_mass`` [kg] a mass on each leg's
+    axis in the controller's model (M̂ + Jᵀ·m·J: a drive side it knows of)."""
     if encoder_side not in ENCODER_SIDES:
         raise ConfigurationError(f"encoder_side = {encoder_side!r} must be one of "
                                  f"{', '.join(ENCODER_SIDES)}")
@@ -134,12 +157,16 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     T = 1.0 / float(rate)
     X = crusher.params.home_pose if X is None else np.asarray(X, dtype=float)
     ss = state_space(crusher, X)
-    Ad, Bd = _discrete(ss.A, ss.B, T)
-    C = ss.C_drive if encoder_side == "drive" else ss.C_leg
+    A, B, C = ss.A, ss.B, ss.C_drive if encoder_side == "drive" else ss.C_leg
+    if drive is not None:
+        A, B, C = _with_drive(ss, crusher, drive, X, C)
+    Ad, Bd = _discrete(A, B, T)
     cfg = resolve_config(scenario=scenario, **({} if trajectory is None
                                                else {"trajectory": trajectory}))
     model = controller_model(cfg, crusher.params if model_params is None else model_params)
     M, J = model.mass_matrix(X), model.jacobian(X)
+    if model_drive_mass:
+        M = M + float(model_drive_mass) * J.T @ J
     eso = ExtendedStateObserver(float(rate), omega_o, harmonics=harmonics or (),
                                 omega=cfg.omega)
     Phi, Gamma, L, wf, m = eso.Phi, eso.Gamma, eso.L, eso.disturbance_weights, eso.size
@@ -169,7 +196,9 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     Do = np.stack([step(np.zeros(n), np.eye(6)[k])[1] for k in range(6)], axis=1)
     poles = np.linalg.eigvals(Ao + Bo @ np.linalg.solve(np.eye(6) - Do, Co))
     nyquist = 0.5 * float(rate)
-    f = np.logspace(0, np.log10(nyquist), int(POINTS_PER_DECADE * np.log10(nyquist)))
+    decades = np.log10(nyquist / LOWEST_FREQUENCY)
+    f = np.logspace(np.log10(LOWEST_FREQUENCY), np.log10(nyquist),
+                    int(POINTS_PER_DECADE * decades))
     sig, g = np.empty(len(f)), np.empty((len(f), 6), dtype=complex)
     for i, fi in enumerate(f):
         zf = np.exp(2j * np.pi * fi * T)
@@ -195,8 +224,8 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
 class BandwidthChoice:
     """:func:`choose_bandwidth`'s answer: ``omega_c`` and ``omega_o`` [rad/s] (``gains`` the
     ADRC law's dict of them), ``analysis`` the loop's :class:`LoopAnalysis` there, and
-    ``tried``: for each ratio ω_o/ω_c, the top ω_c [rad/s] of the grid's first band that met
-    the margins (None: no step did)."""
+    ``tried``: for each ratio ω_o/ω_c, the top ω_c [rad/s] of the grid's highest band that
+    met the margins (None: none did)."""
 
     omega_c: float
     omega_o: float
@@ -212,26 +241,30 @@ class BandwidthChoice:
 def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "leg",
                      margins: tuple[float, float] = MARGINS, ratios=RATIOS,
                      scenario: str = "disturbed", X: np.ndarray | None = None,
-                     model_params=None, reject_hz: float = 1.0) -> BandwidthChoice:
+                     model_params=None, reject_hz: float = 1.0, drive=None,
+                     model_drive_mass: float = 0.0) -> BandwidthChoice:
     """ADRC's bandwidths chosen from the machine's modes (docs/elasticity.md, A bandwidth from
     the modes): for each ratio ω_o/ω_c of ``ratios``, climb ω_c from LOWEST_HZ by
-    STEPS_PER_OCTAVE a factor of two (then REFINE bisections) to the top of the first band in
-    which :func:`adrc_loop` on ``crusher`` (rigid or elastic, at pose X) meets ``margins`` (PM
+    STEPS_PER_OCTAVE a factor of two to half the Nyquist frequency for ω_o, and take the top
+    (to REFINE bisections) of the highest band of at least two steps in which
+    :func:`adrc_loop` on ``crusher`` (rigid or elastic, at pose X) meets ``margins`` (PM
     [deg] at least, Ms at most; the slowest designs do not: under gravity with its drives'
-    forces held the published machine diverges at ~1.6 Hz, state_space's A), ω_o kept below
-    half the Nyquist frequency; of the ratios' top designs, the one that rejects a force at
-    ``reject_hz`` [Hz] best (the smallest σ̄(S) there, :meth:`LoopAnalysis.rejection`;
-    default 1 Hz, the paper's gyration, at which the model's error and the paper's
-    disturbance act). Raises ConfigurationError if no design of the grid meets the margins."""
+    forces held the published machine diverges at ~1.6 Hz, state_space's A); of the ratios'
+    top designs, the one that rejects a force at ``reject_hz`` [Hz] best (the smallest σ̄(S)
+    there, :meth:`LoopAnalysis.rejection`; default 1 Hz, the paper's gyration, at which the
+    model's error and the paper's disturbance act); ``drive`` and ``model_drive_mass`` as
+    :func:`adrc_loop` takes them. Raises ConfigurationError if no design of the grid meets the
+    margins."""
     pm, ms = (float(v) for v in margins)
     if not (np.isfinite(pm) and np.isfinite(ms) and 0 < pm < 90 and ms > 1):
         raise ConfigurationError(f"margins = {margins!r} must be a phase margin in (0, 90) deg "
                                  f"and an Ms above 1")
-    if not (np.isfinite(reject_hz) and reject_hz >= 1.0):
-        raise ConfigurationError(f"reject_hz = {reject_hz!r} Hz must be >= 1 Hz (the loop is "
-                                 f"analysed from 1 Hz)")
-    loop = dict(crusher=crusher, rate=rate, delay=delay, encoder_side=encoder_side, scenario=scenario, X=X,
-                model_params=model_params)
+    if not (np.isfinite(reject_hz) and reject_hz >= LOWEST_FREQUENCY):
+        raise ConfigurationError(f"reject_hz = {reject_hz!r} Hz must be >= {LOWEST_FREQUENCY:g} "
+                                 f"Hz (the loop is analysed from there)")
+    loop = dict(crusher=crusher, rate=rate, delay=delay, encoder_side=encoder_side,
+                scenario=scenario, X=X, model_params=model_params, drive=drive,
+                model_drive_mass=model_drive_mass)
     best, tried = None, {}
     for ratio in ratios:
         ratio = float(ratio)
@@ -250,25 +283,25 @@ def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "
 
 
 def _band_top(loop: dict, ratio: float, margins) -> LoopAnalysis | None:
-    """The loop at the top of the first band of the grid (ω_o = ratio·ω_c) that meets
-    ``margins``; None if no step does."""
+    """The loop at the top of the highest band of the grid (ω_o = ratio·ω_c) that meets
+    ``margins`` over at least two steps; None if none does."""
     def design(fc):
         w = 2 * np.pi * fc
         a = adrc_loop(omega_c=w, omega_o=ratio * w, **loop)
         return a if a.meets(margins) else None
 
     top_hz = 0.25 * float(loop["rate"]) / ratio  # ω_o/2π below half the Nyquist frequency
-    last, fail, step = None, None, 0
-    while (fc := LOWEST_HZ * 2.0 ** (step / STEPS_PER_OCTAVE)) <= top_hz:
-        step += 1
-        got = design(fc)
-        if got is not None:
-            last = got
-        elif last is not None:
-            fail = fc  # the first band that meets them ends below here
-            break
+    grid = LOWEST_HZ * 2.0 ** (np.arange(1 + int(STEPS_PER_OCTAVE * np.log2(
+        top_hz / LOWEST_HZ))) / STEPS_PER_OCTAVE) if top_hz >= LOWEST_HZ else np.array([])
+    got = [design(fc) for fc in grid]
+    # the top of the highest band at least two steps wide (a design with room below it)
+    tops = [k for k in range(1, len(grid)) if got[k] is not None and got[k - 1] is not None]
+    if not tops:
+        return None
+    k = tops[-1]
+    last, fail = got[k], (grid[k + 1] if k + 1 < len(grid) else None)
     for _ in range(REFINE if fail is not None else 0):  # bisect the band's top (in log)
         fc = np.sqrt(last.omega_c / (2 * np.pi) * fail)
-        got = design(fc)
-        last, fail = (got, fail) if got is not None else (last, fc)
+        got_fc = design(fc)
+        last, fail = (got_fc, fail) if got_fc is not None else (last, fc)
     return last

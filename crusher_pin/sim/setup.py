@@ -41,13 +41,20 @@ from .config import (
 def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
     """The Lagrange model a run's controller holds: ``params`` with the factors of the
     config's (or the named scenario's) model on the mantle and the legs (``uncertain`` and
-    ``disturbed``: 0.8 × the mantle, no legs). Build your own law on it to run it as the
-    built-ins run: ``MyLaw(cp.controller_model("disturbed", params))``."""
+    ``disturbed``: 0.8 × the mantle, no legs; with ``model_drive_mass`` the real drive's
+    moving mass on each leg's axis). Build your own law on it to run it as the built-ins
+    run: ``MyLaw(cp.controller_model("disturbed", params))``."""
     if isinstance(config, str):
         config = resolve_config(scenario=config)
-    return LagrangeModel(params.rigid().scaled(mantle=config.mantle_factor,
-                                               legs=config.leg_factor),
-                         backend="numpy" if config.backend == "numpy" else "auto")
+    believed = params.rigid().scaled(mantle=config.mantle_factor, legs=config.leg_factor)
+    backend = "numpy" if config.backend == "numpy" else "auto"
+    if config.model_drive_mass:  # the real drive's moving mass on the legs' axes
+        from ..drives import make_drive
+        from ..machine.axial import AxialMassModel
+
+        mass = make_drive(config.drive, config.drive_params, params).moving_mass
+        return AxialMassModel(believed, mass, backend=backend)
+    return LagrangeModel(believed, backend=backend)
 
 
 def make_controller(config: SimulationConfig, params) -> Controller:

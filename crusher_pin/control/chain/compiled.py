@@ -133,7 +133,8 @@ def compiled_step(dc) -> CompiledStep | None:
         return None
     law = _law(dc.law)
     ref = getattr(dc.reference, "compiled_parameters", None)
-    if law is None or ref is None or dc.model.backend != "c":
+    if law is None or ref is None or dc.model.backend != "c" \
+            or not getattr(dc.model, "compiled_twin", True):
         return None
     if dc.sensor.kind not in ("ideal", "encoders") or dc.delay.delay > MAX_DELAY:
         return None

@@ -6,6 +6,7 @@ asking for one that is not installed says which extra to install."""
 
 from __future__ import annotations
 
+from ...drives import REAL_DRIVES, drive_machine, make_drive
 from ...errors import ConfigurationError
 from ..config import ENGINES, SimulationConfig
 from .base import Plant, PlantCaps, PlantOutputs, PlantStatus, check_settings
@@ -18,6 +19,13 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
     """The plant of ``cfg.engine`` for ``crusher``, its settings checked against what the
     engine takes (:func:`~.base.check_settings`)."""
     engine = cfg.engine
+    if cfg.drive in REAL_DRIVES:  # a real drive: the elastic machine it makes, on Pinocchio
+        from .elastic import ElasticPlant
+
+        drive = make_drive(cfg.drive, cfg.drive_params, crusher.params)
+        plant = ElasticPlant(drive_machine(drive, crusher.params), cfg, drive)
+        check_settings(plant.caps, cfg, SimulationConfig())
+        return plant
     if getattr(crusher, "elastic", None) is not None and engine in ("pinocchio", "lagrange"):
         from .elastic import ElasticPlant, LagrangeElasticPlant  # the elastic machine
 

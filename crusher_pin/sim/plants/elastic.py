@@ -12,6 +12,14 @@ the springs under gravity at the initial pose (no drop onto unloaded springs).
 
 Encoders read the drives' lengths u (``encoder_side = "drive"``: a motor encoder before the
 spring) or the legs' hinge-to-hinge lengths l (``"leg"``: a linear scale across it).
+
+With a real drive (:mod:`crusher_pin.drives`: ``drive = "hydraulic"`` or
+``"electromechanical"``) the state gains the drives' own states s (pressures and spool, or the
+motor's current), advanced in the same RK4 steps: the law's or the digital chain's force is
+the drive's command, and the force on the drive side is the drive's (friction included). The
+machine is then the elastic one the drive makes (its stiffness and moving mass on the legs),
+the step resolves the drive's fastest rate too, and the drives start holding the equilibrium's
+forces at rest.
 """
 
 from __future__ import annotations
@@ -29,10 +37,12 @@ from .base import Plant, PlantCaps, PlantOutputs, PlantStatus
 STEP_FRACTION = 0.25
 
 
-def elastic_step(crusher, piece: float) -> float:
+def elastic_step(crusher, piece: float, fastest: float = 0.0) -> float:
     """The RK4 step [s] for ``crusher``: STEP_FRACTION/ω_max of its fastest mode with the
-    drives free, a whole fraction of ``piece`` [s]."""
-    w = 2 * np.pi * float(natural_modes(crusher, held="none").frequencies_hz.max())
+    drives free (or ``fastest`` [rad/s], a drive's own, if faster), a whole fraction of
+    ``piece`` [s]."""
+    w = max(2 * np.pi * float(natural_modes(crusher, held="none").frequencies_hz.max()),
+            float(fastest))
     return piece / max(1, math.ceil(piece * w / STEP_FRACTION))
 
 
@@ -40,14 +50,16 @@ class ElasticPlant(Plant):
     """The elastic crusher (module docstring); ``config`` a
     :class:`~crusher_pin.SimulationConfig` (dt, control rate, encoder side)."""
 
-    def __init__(self, crusher, config) -> None:
-        self.c, self.el, self.cfg = crusher, crusher.elastic, config
+    def __init__(self, crusher, config, drive=None) -> None:
+        self.c, self.el, self.cfg, self.drive = crusher, crusher.elastic, config, drive
         piece = config.dt if config.control_rate is None else min(config.dt,
                                                                     1.0 / config.control_rate)
-        self.h = elastic_step(crusher, piece)
+        self.h = elastic_step(crusher, piece, 0.0 if drive is None else drive.fastest())
         self.caps = PlantCaps("pinocchio", self.h)
         self.n_y = 6 + self.el.n
+        self.n_s = 0 if drive is None else drive.n_states
         self.steps = self.evaluations = 0
+        self.extremes: dict = {}  # each drive state's (min, max) over the output instants
 
     # -- the protocol ----------------------------------------------------------------------
     def bind(self, law, reference, load, *, project: bool = True) -> None:  # noqa: D102
@@ -56,11 +68,12 @@ class ElasticPlant(Plant):
 
     def reset(self, t: float, X: np.ndarray, Xd: np.ndarray) -> None:  # noqa: D102
         X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
-        e, _ = equilibrium(self.c, X)
+        e, tau = equilibrium(self.c, X)
         ed = np.zeros(self.el.n)
         if self.el.legs:  # the drives move with the legs: the springs do not stretch
             ed[:6] = self.c.jacobian(X) @ Xd
-        self.t, self.y = float(t), np.concatenate([X, e, Xd, ed])
+        s = () if self.drive is None else (self.drive.start(tau, e[:6]).ravel(),)
+        self.t, self.y = float(t), np.concatenate([X, e, Xd, ed, *s])
 
     def hold(self, digital, piece: float) -> None:  # noqa: D102
         self.held = digital.force
@@ -75,8 +88,13 @@ class ElasticPlant(Plant):
         X, Xd = y[:6], y[n:n + 6]
         d = None if self.load is None else self.load(t, X, Xd)
         self.evaluations += 1
-        Xdd, edd = self.accelerations(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
-        return np.concatenate([y[n:], Xdd, edd])
+        if self.drive is None:
+            Xdd, edd = self.accelerations(X, Xd, y[6:n], y[n + 6:], self._force(t, y), d)
+            return np.concatenate([y[n:], Xdd, edd])
+        s, u, ud = y[2 * n:].reshape(self.n_s, 6), y[6:12], y[n + 6:n + 12]
+        ds = self.drive.derivative(s, self._force(t, y), u, ud)
+        Xdd, edd = self.accelerations(X, Xd, y[6:n], y[n + 6:2 * n], self.drive.force(s, ud), d)
+        return np.concatenate([y[n:2 * n], Xdd, edd, ds.ravel()])
 
     def accelerations(self, X, Xd, e, ed, tau, d):
         """(Ẍ, ë) of the machine's model: Pinocchio's elastic tree."""
@@ -93,13 +111,16 @@ class ElasticPlant(Plant):
             k3 = f(ti + 0.5 * h, y + 0.5 * h * k2)
             k4 = f(ti + h, y + h * k3)
             y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if self.drive is not None:
+                n = 2 * self.n_y
+                y[n:] = self.drive.project(y[n:].reshape(self.n_s, 6)).ravel()
         self.steps += k
         self.y, self.t = y, float(t_end)
 
     def _lengths(self):
         """(l, l̇, u): the legs' hinge-to-hinge lengths and rates, and the drives' lengths."""
         n, y = self.n_y, self.y
-        q, v, _ = self.el.state(y[:6], y[n:n + 6], y[6:n], y[n + 6:])
+        q, v, _ = self.el.state(y[:6], y[n:n + 6], y[6:n], y[n + 6:2 * n])
         l, ld = q[self.c.leg_q[:, 2]], v[self.c.leg_v[:, 2]]
         if self.el.legs:
             u = l.copy()
@@ -117,10 +138,17 @@ class ElasticPlant(Plant):
         n, y = self.n_y, self.y
         X, Xd = y[:6].copy(), y[n:n + 6].copy()
         l, ld, _, q, _ = self._lengths()
-        tau = self._force(t, y)
+        if self.drive is None:
+            tau = self._force(t, y)
+        else:  # the force the drives make, and the extremes of their states
+            s = y[2 * n:].reshape(self.n_s, 6)
+            tau = self.drive.force(s, y[n + 6:n + 12])
+            for name, v in self.drive.describe(s).items():
+                lo, hi = self.extremes.get(name, (np.inf, -np.inf))
+                self.extremes[name] = (min(lo, float(v.min())), max(hi, float(v.max())))
         load, bed = (np.zeros(6), np.zeros(6)) if self.load is None else self.load.parts(
             t, X, Xd)
-        energy = sum(self.el.energy(X, Xd, y[6:n], y[n + 6:]))
+        energy = sum(self.el.energy(X, Xd, y[6:n], y[n + 6:2 * n]))
         return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=l, leg_rates=ld, force=np.array(tau),
                             load=np.array(load), bed=np.array(bed),
                             loop_residual=self.c.loop_residual(q), energy=energy)
@@ -137,7 +165,12 @@ class ElasticPlant(Plant):
         return {"integrator": "rk4, fixed step (the elastic machine)", "timestep": self.h,
                 "steps": self.steps, "plant_evaluations": self.evaluations, "law_called": None,
                 "elastic": {"freedoms": self.c.freedoms, "springs": self.c.springs,
-                            "encoder_side": self.cfg.encoder_side}}
+                            "encoder_side": self.cfg.encoder_side},
+                **({} if self.drive is None else {"drive": {
+                    "name": self.drive.name, "rating_n": self.drive.rating,
+                    "moving_mass_kg": self.drive.moving_mass,
+                    "stiffness_n_m": self.drive.stiffness,
+                    "extremes": {k: list(v) for k, v in self.extremes.items()}}})}
 
 
 class LagrangeElasticPlant(ElasticPlant):
