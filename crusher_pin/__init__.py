@@ -7,6 +7,7 @@ beneath it)::
               Pinocchio model (Crusher), the Lagrange model, the chamber's liners
     control   the reference (PrecessionTrajectory), the laws, the digital signal chain
     loads     the material bed's load on the mantle
+    drives    real drives for the legs: hydraulic cylinders and ball screws (docs/drives.md)
     sim       configuration, integrators, the closed loop, plants, simulate, results
     study     many runs on Dask          view     Meshcat          reports  the paper, checks
 
@@ -19,6 +20,7 @@ Public surface::
     crusher_pin.LagrangeModel(c.params)    # the paper's hand-derived dynamics
     crusher_pin.PrecessionTrajectory(...)  # the cone-crusher mantle motion
     crusher_pin.simulate(...)              # closed-loop simulation -> SimulationResult
+    crusher_pin.simulate(..., drive="hydraulic")   # on real drives ("electromechanical")
     crusher_pin.Controller                 # the base class of every control law (your own too)
     crusher_pin.controller_model(scenario, params)  # the model a scenario's controllers hold
     crusher_pin.calibration.calibrate(...) # kinematic calibration of a machine as built

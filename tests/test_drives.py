@@ -264,3 +264,17 @@ def test_model_drive_mass_needs_a_real_drive():
                                 cp.default_parameters())
     assert model.axial_mass == pytest.approx(np.full(6, 488.58), abs=0.01)
     assert not model.compiled_twin  # the digital chain holding it runs in Python
+
+
+def test_cli_refuses_a_bad_drive_in_one_line(tmp_path, capsys):
+    from crusher_pin.cli import main
+
+    assert main(["simulate", "--drive", "pneumatic", "--out", str(tmp_path / "r")]) == 2
+    assert main(["simulate", "--drive", "hydraulic", "--engine", "mujoco", "--out",
+                 str(tmp_path / "r")]) == 2
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[simulation]\ndrive = "hydraulic"\n[drive]\nbore_mm = 63\n')
+    assert main(["simulate", "--config", str(cfg), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and "unknown 'bore_mm'" in err[2] and "Traceback" not in err[2]
+    assert not (tmp_path / "r").exists()

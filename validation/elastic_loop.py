@@ -15,6 +15,14 @@ what the time-domain runs measure (docs/elasticity.md, The loop on springs).
    the encoders — the leg springs under motor encoders, the hinges under leg encoders.
 4. **Three engines**: the same runs on Pinocchio's elastic plant, on MuJoCo's (its sprung
    slides) and on Drake's (its spring-dampers), CTC and ADRC on leg encoders.
+5. **A bandwidth from the modes** (:func:`crusher_pin.sim.sampled_loop.choose_bandwidth`):
+   the design chosen on 76 N/µm legs for each rate (2 and 10 kHz) and encoder side, checked
+   on every stiffer leg of the sweep and the rigid machine; the designs chosen on 150 N/µm
+   legs run 3 s of ``disturbed`` at 2 kHz (motor encoders with and without the deflection
+   compensation); and the production point (10 kHz, 356 rpm, the calibrated bed fed
+   forward, the constant observer, 50 kN legs) on 76 N/µm legs with the designs chosen
+   there.
+6. **Speed** (issue 44's target): a 20 s elastic run against the rigid one, every engine.
 
 Writes ``validation/results/elastic_loop.{json,md,png}``.
 """
@@ -31,7 +39,7 @@ import crusher_pin as cp
 from crusher_pin import io
 from crusher_pin.reports import host
 from crusher_pin.sim.plants import elastic as elastic_plant
-from crusher_pin.sim.sampled_loop import adrc_loop
+from crusher_pin.sim.sampled_loop import adrc_loop, choose_bandwidth
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -72,6 +80,81 @@ def sweep(nominal) -> dict:
                 "unstable_bands": _bands(ok), "rigid": rigid}
             print(f"{name}, {side}: stable from {out[f'{name}, {side}']['stable_from']}, "
                   f"margins from {out[f'{name}, {side}']['margins_from']} N/m")
+    return out
+
+
+def chosen(nominal, duration: float = 3.0) -> dict:
+    """Part 5 of the module docstring."""
+    soft, out = machine(nominal, 7.6e7), {"designs": [], "runs": [], "production": []}
+    stiffer = [machine(nominal, k) for k in STIFFNESS if k >= 7.6e7] + [cp.load()]
+    for rate in (2000.0, 10000.0):
+        for side in ("leg", "drive"):
+            ch = choose_bandwidth(soft, rate, encoder_side=side)
+            rows = [adrc_loop(c, rate, 1, ch.omega_c, ch.omega_o, side) for c in stiffer]
+            out["designs"].append({
+                "rate_hz": rate, "encoder_side": side, "fc_hz": ch.omega_c / (2 * np.pi),
+                "ratio": ch.omega_o / ch.omega_c, "pm_deg": ch.analysis.phase_margin_deg,
+                "ms": ch.analysis.ms, "stiffer_all_meet": all(r.meets() for r in rows),
+                "stiffer_worst_pm_deg": min(r.phase_margin_deg for r in rows),
+                "stiffer_worst_ms": max(r.ms for r in rows), "stiffer_legs": len(rows)})
+            print(out["designs"][-1])
+    c = machine(nominal, 1.5e8)
+    for side, comp in (("leg", False), ("drive", False), ("drive", True)):
+        ch = choose_bandwidth(c, 2000.0, encoder_side=side)
+        t0 = time.perf_counter()
+        r = cp.simulate("adrc", "disturbed", duration, crusher=c, control_rate=2000.0,
+                        control_delay=1, sensing="encoders", encoder_side=side,
+                        deflection_compensation=comp, gains=ch.gains)
+        out["runs"].append({"encoder_side": side, "compensation": comp, "rms": _rms(r),
+                            "fc_hz": ch.omega_c / (2 * np.pi), "ratio": ch.omega_o / ch.omega_c,
+                            "wall_s": time.perf_counter() - t0})
+        print(out["runs"][-1])
+    keep = elastic_plant.STEP_FRACTION  # converged: the last run again at half the step
+    elastic_plant.STEP_FRACTION = keep / 2
+    try:
+        r = cp.simulate("adrc", "disturbed", duration, crusher=c, control_rate=2000.0,
+                        control_delay=1, sensing="encoders", encoder_side="drive",
+                        deflection_compensation=True, gains=ch.gains)
+        out["runs"].append(dict(out["runs"][-1], rms=_rms(r), half_step=True))
+    finally:
+        elastic_plant.STEP_FRACTION = keep
+    prod = nominal.replace(effort_limit=5e4)
+    c = machine(prod, 7.6e7)
+    for side, comp in (("leg", False), ("drive", False), ("drive", True)):
+        ch = choose_bandwidth(c, 10000.0, encoder_side=side, scenario="crushing",
+                              reject_hz=356.0 / 60.0)
+        row = {"encoder_side": side, "compensation": comp, "fc_hz": ch.omega_c / (2 * np.pi),
+               "ratio": ch.omega_o / ch.omega_c}
+        try:
+            r = cp.simulate("adrc", "crushing", duration, 1e-3, trajectory="production",
+                            crusher=c, model_params=c.params, control_rate=10000.0,
+                            sensing="encoders", control_delay=1, encoder_resolution=1e-6,
+                            actuator_limits=True, bed_feedforward=1.0,
+                            gains=ch.gains, encoder_side=side, deflection_compensation=comp)
+            row["rms"] = _rms(r)
+        except cp.CrusherError as exc:
+            row["failed"] = str(exc)
+        out["production"].append(row)
+        print(row)
+    return out
+
+
+def speed(nominal, duration: float = 20.0) -> dict:
+    """Issue 44's speed target: a 20 s ``disturbed`` run (ADRC at 2 kHz on leg encoders) on
+    150 N/µm legs on each engine against the rigid machine's on the compiled engine, one
+    after the other in this process; wall times [s] and their ratios."""
+    kw = dict(control_rate=2000.0, control_delay=1, sensing="encoders")
+    t0 = time.perf_counter()
+    cp.simulate("adrc", "disturbed", duration, **kw)
+    rigid = time.perf_counter() - t0
+    c, out = machine(nominal, 1.5e8), {"duration_s": duration, "rigid_s": rigid, "elastic": {}}
+    for engine in ("pinocchio", "mujoco", "drake"):
+        t0 = time.perf_counter()
+        cp.simulate("adrc", "disturbed", duration, crusher=c, engine=engine,
+                    encoder_side="leg", **kw)
+        wall = time.perf_counter() - t0
+        out["elastic"][engine] = {"wall_s": wall, "ratio": wall / rigid}
+        print(engine, out["elastic"][engine], "rigid", rigid, flush=True)
     return out
 
 
@@ -269,6 +352,50 @@ def markdown(res: dict) -> str:
             lines.append(f"| {r['law']} | {r['engine']} | {e['x'] * 1e6:{g}} | "
                          f"{e['z'] * 1e6:{g}} | {e['alpha'] * 1e6:{g}} | {r['wall_s']:.1f} | "
                          f"{r['loop_residual']:.0e} |")
+    ch = res.get("chosen")
+    if ch:
+        lines += ["", "A bandwidth from the modes (`choose_bandwidth`: the highest ω_c of the "
+                  "highest band meeting PM >= 40°, Ms <= 1.6, ω_o/ω_c in 2, 3, 4, the best "
+                  "rejection at 1 Hz), chosen on 76 N/µm legs and checked on every stiffer "
+                  "leg of the sweep and the rigid machine:", "",
+                  "| rate | encoders | ω_c/2π [Hz] | ω_o/ω_c | PM, Ms at 76 N/µm | worst PM, Ms "
+                  "on stiffer legs | all meet |", "|---|---|---|---|---|---|---|"]
+        for d in ch["designs"]:
+            lines.append(f"| {d['rate_hz'] / 1e3:g} kHz | {d['encoder_side']} | "
+                         f"{d['fc_hz']:.1f} | {d['ratio']:g} | {d['pm_deg']:.0f}°, "
+                         f"{d['ms']:.2f} | {d['stiffer_worst_pm_deg']:.0f}°, "
+                         f"{d['stiffer_worst_ms']:.2f} ({d['stiffer_legs']} machines) | "
+                         f"{'yes' if d['stiffer_all_meet'] else 'NO'} |")
+        lines += ["", "The designs chosen on 150 N/µm legs, 3 s of `disturbed` at 2 kHz (RMS "
+                  "over t >= 1 s):", "", "| encoders | compensation | ω_c/2π [Hz], ω_o/ω_c | "
+                  "x [µm] | z [µm] | α [µrad] | β [µrad] |", "|---|---|---|---|---|---|---|"]
+        for r in ch["runs"]:
+            e = r["rms"]
+            tag = " (half step)" if r.get("half_step") else ""
+            lines.append(f"| {r['encoder_side']}{tag} | {'on' if r['compensation'] else 'off'} | "
+                         f"{r['fc_hz']:.1f}, {r['ratio']:g} | {e['x'] * 1e6:.2g} | "
+                         f"{e['z'] * 1e6:.2g} | {e['alpha'] * 1e6:.2g} | {e['beta'] * 1e6:.2g} |")
+        lines += ["", "The production point (10 kHz, 356 rpm, the calibrated bed fed forward, "
+                  "50 kN legs) on 76 N/µm legs with the designs chosen there (3 s, RMS over "
+                  "t >= 1 s):", "", "| encoders | compensation | ω_c/2π [Hz], ω_o/ω_c | x [µm] | "
+                  "z [µm] | α [µrad] |", "|---|---|---|---|---|---|"]
+        for r in ch["production"]:
+            head = (f"| {r['encoder_side']} | {'on' if r['compensation'] else 'off'} | "
+                    f"{r['fc_hz']:.1f}, {r['ratio']:g} |")
+            if "failed" in r:
+                lines.append(f"{head} failed: {r['failed'][:90]} | | |")
+            else:
+                e = r["rms"]
+                lines.append(f"{head} {e['x'] * 1e6:.3g} | {e['z'] * 1e6:.3g} | "
+                             f"{e['alpha'] * 1e6:.3g} |")
+    sp = res.get("speed")
+    if sp:
+        lines += ["", f"Speed ({sp['duration_s']:g} s of `disturbed`, ADRC at 2 kHz on leg "
+                  f"encoders, one process): the rigid machine on the compiled engine "
+                  f"{sp['rigid_s']:.2f} s; the elastic machine (150 N/µm legs) " + ", ".join(
+                      f"{e} {sp['elastic'][e]['wall_s']:.1f} s ({sp['elastic'][e]['ratio']:.0f}×)"
+                      for e in ("pinocchio", "mujoco", "drake") if e in sp["elastic"])
+                  + " (target 3×)."]
     return "\n".join(lines) + "\n"
 
 
@@ -277,11 +404,24 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--only", choices=("chosen", "speed"), default=None,
+                    help="run that part alone and merge it into the existing result file")
     args = ap.parse_args(argv)
+    if args.only:
+        import json
+
+        res = json.loads((args.out / "elastic_loop.json").read_text())
+        res[args.only] = (chosen(cp.load().params, args.duration) if args.only == "chosen"
+                          else speed(cp.load().params))
+        io.write_json(args.out / "elastic_loop.json", res)
+        io.write_text(args.out / "elastic_loop.md", markdown(res))
+        print(f"wrote {args.out / 'elastic_loop.md'}")
+        return 0
     nominal = cp.load().params
     res = {"host": host.describe(), "stiffness": STIFFNESS.tolist(), "sweep": sweep(nominal),
            "time_domain": time_domain(nominal, args.duration),
-           "compensation": compensation(nominal), "engines": engines(nominal, args.duration)}
+           "compensation": compensation(nominal), "engines": engines(nominal, args.duration),
+           "chosen": chosen(nominal, args.duration), "speed": speed(nominal)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "elastic_loop.json", res)
     io.write_text(args.out / "elastic_loop.md", markdown(res))

@@ -35,6 +35,9 @@ EN_END = "<!-- engines:end -->"
 EL_BEGIN = "<!-- elastic:begin (validation/readme_numbers.py) -->"
 EL_END = "<!-- elastic:end -->"
 ELASTIC_DOC = README.parent / "docs" / "elasticity.md"
+DR_BEGIN = "<!-- drives:begin (validation/readme_numbers.py) -->"
+DR_END = "<!-- drives:end -->"
+DRIVES_DOC = README.parent / "docs" / "drives.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -1001,7 +1004,91 @@ def render_elastic(results: Path = RESULTS) -> str:
             lines.append(f"- {off['case']}: {off['rms']['z'] * 1e6:.2g} → "
                          f"{on['rms']['z'] * 1e6:.2g} µm (mean z {off['mean_z'] * 1e6:.2g} → "
                          f"{on['mean_z'] * 1e6:.1g} µm)")
+    ch = e.get("chosen")
+    if ch:
+        lines += ["", "A bandwidth chosen from the modes (`choose_bandwidth`, the design chosen "
+                  "on 76 N/µm legs; PM, Ms there, and the worst over every stiffer leg of the "
+                  "sweep and the rigid machine):", ""]
+        for d in ch["designs"]:
+            lines.append(f"- {d['rate_hz'] / 1e3:g} kHz, {d['encoder_side']} encoders: ω_c = "
+                         f"2π·{d['fc_hz']:.1f} Hz, ω_o = {d['ratio']:g}·ω_c; {d['pm_deg']:.0f}°, "
+                         f"{d['ms']:.2f}; worst {d['stiffer_worst_pm_deg']:.0f}°, "
+                         f"{d['stiffer_worst_ms']:.2f} (" + ("every one meets PM >= 40°, "
+                         "Ms <= 1.6)" if d["stiffer_all_meet"] else "NOT all within the margins)"))
+        lines += ["", "Chosen on 150 N/µm legs, 3 s of `disturbed` at 2 kHz (RMS over t >= 1 s):",
+                  ""]
+        for r in ch["runs"]:
+            if r.get("half_step"):
+                continue
+            x = r["rms"]
+            comp_ = ", compensated" if r["compensation"] else ""
+            lines.append(f"- {r['encoder_side']} encoders{comp_} (ω_c = 2π·{r['fc_hz']:.1f} Hz, "
+                         f"×{r['ratio']:g}): x {x['x'] * 1e6:.2g} µm, z {x['z'] * 1e6:.2g} µm, "
+                         f"α {x['alpha'] * 1e6:.2g} µrad, β {x['beta'] * 1e6:.2g} µrad")
+        lines += ["", "Production (10 kHz, 356 rpm, the bed fed forward, 50 kN legs) on 76 N/µm "
+                  "legs with the designs chosen there, x / α RMS:", ""]
+        for r in ch["production"]:
+            comp_ = ", compensated" if r["compensation"] else ""
+            what = (f"failed ({r['failed'][:80]})" if "failed" in r else
+                    f"{r['rms']['x'] * 1e6:.3g} µm / {r['rms']['alpha'] * 1e6:.3g} µrad")
+            lines.append(f"- {r['encoder_side']} encoders{comp_} (ω_c = 2π·{r['fc_hz']:.1f} Hz): "
+                         f"{what}")
+    sp = e.get("speed")
+    if sp:
+        lines += ["", f"Speed, {sp['duration_s']:g} s of `disturbed` (ADRC at 2 kHz on leg encoders, "
+                  f"one process): the rigid machine {sp['rigid_s']:.2f} s on the compiled engine; "
+                  f"on 150 N/µm legs " + ", ".join(
+                      f"{k} {sp['elastic'][k]['wall_s']:.1f} s ({sp['elastic'][k]['ratio']:.0f}×)"
+                      for k in ("pinocchio", "mujoco", "drake") if k in sp["elastic"])
+                  + " (issue 44's target: 3×)."]
     return "\n".join(lines + [EL_END])
+
+
+def render_drives(results: Path = RESULTS) -> str:
+    """Real drives (drives_loop.json): their force loops, ADRC's linearised loop on them and
+    the time-domain runs."""
+    d = _load(results, "drives_loop")
+    lines = [DR_BEGIN, "", "Measured by `python validation/drives_loop.py`. The force loops, "
+             "the rod or the nut held, a step of 10 % of the rating (63 % rise):", ""]
+    for r in d["force_loops"]:
+        more = (f"the piston on its oil columns {r['natural_frequency_hz']:.0f} Hz"
+                if r["drive"] == "hydraulic" else
+                f"a reflected rotor of {r['reflected_mass_kg']:.0f} kg a leg")
+        lines.append(f"- {r['drive']}, {r['preset']} ({r['rating_n'] / 1e3:.1f} kN): "
+                     f"{r['t63_s'] * 1e3:.2f} ms (≈ {r['bandwidth_hz']:.0f} Hz), overshoot "
+                     f"{100 * r['overshoot']:.1f} %; {more}")
+    lines += ["", "ADRC's sampled loop linearised with the drive (leg encoders, one sample of "
+              "delay; paper 2 kHz, production 10 kHz): today's design, and the bandwidth "
+              "chosen for it (PM >= 40°, Ms <= 1.6) with the controller's model not knowing / "
+              "knowing the drive side's mass:", ""]
+    for r in d["linear"]:
+        t = r["today"]
+
+        def pick(known, r=r, side="leg"):
+            c = next(c for c in r["chosen"] if c["encoder_side"] == side
+                     and bool(c["model_drive_mass_kg"]) == known)
+            return "none meets the margins" if "none" in c else (
+                f"{c['fc_hz']:.1f} Hz (×{c['ratio']:g}; {c['pm_deg']:.0f}°, {c['ms']:.2f})")
+        lines.append(f"- {r['drive']}, {r['preset']}: today ρ = {t['spectral_radius']:.4f} "
+                     f"({'stable' if t['stable'] else 'unstable'}); chosen {pick(False)} / "
+                     f"{pick(True)}")
+    lines += ["", f"The paper's machine, `disturbed` {d['duration_s']:g} s at 2 kHz on 1 µm leg "
+              "encoders, a 0.5 s soft start (RMS over t >= 1 s):", ""]
+    for r in d["time_domain"]:
+        if r.get("half_step"):
+            continue
+        what = f"{r['drive']}, {r['design']} (ω_c = 2π·{r['fc_hz']:.1f} Hz)"
+        if "failed" in r:
+            lines.append(f"- {what}: failed ({r['failed'][:80]})")
+        else:
+            e = r["rms"]
+
+            def g3(v):  # three significant digits, written out (4,840, not 4.84e+03)
+                return f"{float(f'{v:.3g}'):,g}"
+            lines.append(f"- {what}: x {g3(e['x'] * 1e6)} µm, z {g3(e['z'] * 1e6)} µm, "
+                         f"α {g3(e['alpha'] * 1e6)} µrad; peak force "
+                         f"{r['peak_force_n'] / 1e3:.2f} kN")
+    return "\n".join(lines + ["", DR_END])
 
 
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
@@ -1015,7 +1102,8 @@ DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CALIBRATION_DOC, CA_BEGIN, CA_END, render_calibration),
               (ADRC_DOC, LO_BEGIN, LO_END, render_load),
               (CRUSHING_DOC, LO_BEGIN, LO_END, render_load),
-              (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic))
+              (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic),
+              (DRIVES_DOC, DR_BEGIN, DR_END, render_drives))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

@@ -215,13 +215,18 @@ class HydraulicDrive(Drive):
             t[4] = xv / (self.k_f * w_i)  # i = K_F·ω_I·∫e = x_v
         return t
 
-    def force_rate_gain(self, s, y):
+    def force_rate_gain(self, s, y, sign=1.0):
         """k_i (6,) [N/s per unit opening]: dF_p/dt from the valve, β·(A_a·Q_a'/V_a +
-        A_b·Q_b'/V_b), its flows at full opening with the measured pressures (extending)."""
+        A_b·Q_b'/V_b), its flows at full opening with the measured pressures through the
+        lands an opening of ``sign`` uses (+: supply to the piston side, the annulus to tank;
+        −: the reverse)."""
         p = self.p
         v_a, v_b = p.volumes(y)
-        qa = self.K * np.sqrt(np.maximum(p.supply_pa - s[0], p.laminar_pa))
-        qb = self.K * np.sqrt(np.maximum(s[1] - p.tank_pa, p.laminar_pa))
+        out = np.asarray(sign) >= 0
+        drop_a = np.where(out, p.supply_pa - s[0], s[0] - p.tank_pa)
+        drop_b = np.where(out, s[1] - p.tank_pa, p.supply_pa - s[1])
+        qa = self.K * np.sqrt(np.maximum(drop_a, p.laminar_pa))
+        qb = self.K * np.sqrt(np.maximum(drop_b, p.laminar_pa))
         return p.bulk_modulus_pa * (self.a_a * qa / v_a + self.a_b * qb / v_b)
 
     def valve_command(self, s, command, u, ud):
@@ -231,7 +236,7 @@ class HydraulicDrive(Drive):
         y = self._y(u)
         e = command - (s[0] * self.a_a - s[1] * self.a_b)
         ff = self.p.velocity_compensation * self.p.oil_stiffness(y) * ud / \
-            self.force_rate_gain(s, y)
+            self.force_rate_gain(s, y, ud)
         w_i = 2 * math.pi * self.p.integral_hz
         integral = w_i * s[4] if w_i > 0 else 0.0
         return np.clip(self.k_f * (e + integral) + ff, -1.0, 1.0)

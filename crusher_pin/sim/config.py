@@ -156,7 +156,8 @@ class SimulationConfig:
     ``encoder_noise`` seeded by ``noise_seed``; the pose by forward kinematics, the rates from
     an extended state observer of bandwidth ``observer_bandwidth``) and ``actuator_bandwidth``
     puts a first-order force loop in each leg. Encoders, a delay, a force lag and the
-    ``adrc`` controller need a control rate.
+    ``adrc`` controller need a control rate. ``drive`` gives the legs real drives with their
+    own force loops (``drive_params`` over the preset; docs/drives.md).
     """
 
     controller: str = "robust"

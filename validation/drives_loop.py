@@ -1,0 +1,229 @@
+"""Real drives in the legs (docs/drives.md): their force loops, ADRC's sampled loop on them, and
+what the time-domain runs measure — the first measurements of issue 45.
+
+1. **Force loops**, the rod (or the nut) held: the 63 % rise time and overshoot of a step of
+   10 % of the rating from 30 %, for each drive and preset (paper 10 kN, production 50 kN);
+   the hydraulic leg's natural frequency at mid-stroke; the motor's reflected mass.
+2. **The linearised loop** (:func:`crusher_pin.sim.sampled_loop.adrc_loop` with the drive):
+   today's ADRC (2 kHz, ω_c = 2π·40, ω_o = 4·ω_c; 10 kHz, ω_c = 2π·160 at production) on each
+   drive; the bandwidth chosen for it (:func:`~crusher_pin.sim.sampled_loop.choose_bandwidth`,
+   PM >= 40°, Ms <= 1.6), both encoder sides, the controller's model without and with the
+   drive's moving mass on its legs' axes.
+3. **Time domain** (the elastic plant with the drive's states): 3 s of ``disturbed`` at
+   2 kHz on 1 µm encoders (leg), one sample of delay, a 0.5 s soft start, the paper's
+   machine, each drive with today's design and the chosen ones (the model without and with
+   the drive's mass); RMS over t >= 1 s, the peak force, the drive's extremes; the best run
+   again at half the plant's step.
+
+Writes ``validation/results/drives_loop.{json,md}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import crusher_pin as cp
+from crusher_pin import io
+from crusher_pin.drives import drive_machine, make_drive
+from crusher_pin.reports import host
+from crusher_pin.sim.sampled_loop import adrc_loop, choose_bandwidth
+
+RESULTS = Path(__file__).resolve().parent / "results"
+DRIVES = ("hydraulic", "electromechanical")
+PRESETS = {"paper": 1e4, "production": 5e4}  # [N] the machine's effort limit
+
+
+def machine(preset: str):
+    """The published design rated for ``preset``'s drives."""
+    return cp.default_parameters().replace(effort_limit=PRESETS[preset])
+
+
+def force_loop(name: str, preset: str) -> dict:
+    """Part 1 for one drive and preset."""
+    d = make_drive(name, None, machine(preset))
+    u, zero = np.full(6, 0.355), np.zeros(6)
+    f0 = np.full(6, 0.3 * d.rating)
+    s0 = d.start(f0, u)
+    f1 = f0 + 0.1 * d.rating
+    sol = solve_ivp(lambda t, s: d.derivative(s.reshape(s0.shape), f1, u, zero).ravel(),
+                    (0.0, 0.1), s0.ravel(), method="LSODA", rtol=1e-9, atol=1e-9,
+                    dense_output=True)
+    ts = np.linspace(0.0, 0.1, 20001)
+    F = np.array([d.force(sol.sol(t).reshape(s0.shape), zero)[0] for t in ts])
+    resp = (F - d.force(s0, zero)[0]) / (f1[0] - f0[0])
+    t63 = float(ts[np.argmax(resp >= 1 - math.exp(-1))])
+    out = {"drive": name, "preset": preset, "rating_n": d.rating, "t63_s": t63,
+           "bandwidth_hz": 1 / (2 * math.pi * t63), "overshoot": float(resp.max() - 1),
+           "final": float(resp[-1]), "moving_mass_kg": d.moving_mass,
+           "stiffness_n_m": d.stiffness}
+    if name == "hydraulic":
+        out["natural_frequency_hz"] = d.natural_frequency(0.5 * d.p.stroke_m)
+        out["valve_hz"], out["force_loop_hz"] = d.p.valve_hz, d.p.force_loop_hz
+    else:
+        out["reflected_mass_kg"] = d.p.reflected_mass
+        out["current_loop_hz"] = d.p.current_loop_hz
+    return out
+
+
+def linear(name: str, preset: str) -> dict:
+    """Part 2 for one drive and preset."""
+    p = machine(preset)
+    d = make_drive(name, None, p)
+    c = drive_machine(d, p)
+    rate, fc = (2000.0, 40.0) if preset == "paper" else (10000.0, 160.0)
+    w = 2 * np.pi * fc
+    today = adrc_loop(c, rate, 1, w, 4 * w, "leg", drive=d).as_dict()
+    rows = []
+    for known in (0.0, d.moving_mass):
+        for side in ("leg", "drive"):
+            row = {"encoder_side": side, "model_drive_mass_kg": known}
+            try:
+                ch = choose_bandwidth(c, rate, encoder_side=side, drive=d,
+                                      model_drive_mass=known)
+                row.update(fc_hz=ch.omega_c / (2 * np.pi), ratio=ch.omega_o / ch.omega_c,
+                           pm_deg=ch.analysis.phase_margin_deg, ms=ch.analysis.ms)
+            except cp.CrusherError as exc:
+                row["none"] = str(exc)
+            rows.append(row)
+            print(name, preset, row, flush=True)
+    return {"drive": name, "preset": preset, "rate_hz": rate, "today": today, "chosen": rows}
+
+
+def _rms(r) -> dict:
+    m = r.metrics()
+    return {k: m[k]["rms"] for k in ("x", "y", "z", "alpha", "beta", "gamma")}
+
+
+def time_domain(lin: list[dict], duration: float) -> list[dict]:
+    """Part 3: the paper's machine, each drive: today's design, the one chosen for it (leg
+    encoders) with the controller's model as the built-ins hold it, and the one chosen with
+    the drive's moving mass in the model (``model_drive_mass``); every run with a 0.5 s soft
+    start (the reference blended in from home, the forces' start-up within it). Converged:
+    the best run again at half the plant's step."""
+    from crusher_pin.sim.plants import elastic as elastic_plant
+
+    out = []
+    for name in DRIVES:
+        row0 = next(r for r in lin if r["drive"] == name and r["preset"] == "paper")
+        designs = [("today", 2 * np.pi * 40.0, 4.0, False)]
+        for known in (False, True):
+            c = next(r for r in row0["chosen"] if r["encoder_side"] == "leg"
+                     and bool(r["model_drive_mass_kg"]) == known)
+            if "fc_hz" in c:
+                designs.append(("chosen, model knows the drive's mass" if known else "chosen",
+                                2 * np.pi * c["fc_hz"], c["ratio"], known))
+        for label, w, ratio, known in designs:
+            out.append(_run(name, label, w, ratio, known, duration))
+    best = min((r for r in out if "rms" in r), key=lambda r: r["rms"]["alpha"])
+    keep = elastic_plant.STEP_FRACTION
+    elastic_plant.STEP_FRACTION = keep / 2
+    try:
+        w = 2 * np.pi * best["fc_hz"]
+        half = _run(best["drive"], best["design"], w, best["ratio"], best["model_drive_mass"],
+                    duration)
+    finally:
+        elastic_plant.STEP_FRACTION = keep
+    out.append(dict(half, half_step=True))
+    return out
+
+
+def _run(name, label, w, ratio, known, duration) -> dict:
+    t0 = time.perf_counter()
+    row = {"drive": name, "design": label, "fc_hz": w / (2 * np.pi), "ratio": ratio,
+           "model_drive_mass": known}
+    try:
+        r = cp.simulate("adrc", "disturbed", duration, control_rate=2000.0, control_delay=1,
+                        sensing="encoders", drive=name, model_drive_mass=known,
+                        soft_start=0.5, gains={"omega_c": w, "omega_o": ratio * w})
+        row.update(rms=_rms(r), extremes=r.meta["drive"]["extremes"],
+                   peak_force_n=float(np.abs(r.tau).max()), step_s=r.meta["timestep"])
+    except cp.CrusherError as exc:
+        row["failed"] = str(exc)
+    row["wall_s"] = time.perf_counter() - t0
+    print(row, flush=True)
+    return row
+
+
+def _g3(v: float) -> str:
+    """Three significant digits, written out (4,840, not 4.84e+03)."""
+    return f"{float(f'{v:.3g}'):,g}"
+
+
+def markdown(res: dict) -> str:
+    """The report's text."""
+    lines = ["# Real drives in the legs", "",
+             f"Written by `python validation/drives_loop.py` {host.sentence(res['host'])}.", "",
+             "Force loops, the rod (or nut) held, a step of 10 % of the rating from 30 %:", "",
+             "| drive | preset | rating [kN] | 63 % rise [ms] (≈ bandwidth [Hz]) | overshoot | "
+             "moving mass [kg] | leg spring [N/µm] | |", "|---|---|---|---|---|---|---|---|"]
+    for r in res["force_loops"]:
+        extra = (f"oil column {r['natural_frequency_hz']:.0f} Hz (piston on it, mid-stroke); "
+                 f"valve {r['valve_hz']:g} Hz, loop designed for {r['force_loop_hz']:g} Hz"
+                 if r["drive"] == "hydraulic" else
+                 f"rotor reflected {r['reflected_mass_kg']:.0f} kg; current loop "
+                 f"{r['current_loop_hz']:g} Hz")
+        lines.append(f"| {r['drive']} | {r['preset']} | {r['rating_n'] / 1e3:.1f} | "
+                     f"{r['t63_s'] * 1e3:.2f} ({r['bandwidth_hz']:.0f}) | "
+                     f"{100 * r['overshoot']:.1f} % | {r['moving_mass_kg']:.1f} | "
+                     f"{r['stiffness_n_m'] / 1e6:.0f} | {extra} |")
+    lines += ["", "ADRC's sampled loop linearised with the drive (one sample of delay; paper: "
+              "2 kHz, today's ω_c = 2π·40; production: 10 kHz, ω_c = 2π·160), and the "
+              "bandwidth chosen for it (PM >= 40°, Ms <= 1.6), with the controller's model "
+              "without and with the drive's moving mass on each leg's axis:", "",
+              "| drive | preset | today: ρ, Ms | encoders | model knows the drive's mass | "
+              "chosen ω_c/2π [Hz], ω_o/ω_c | PM, Ms |", "|---|---|---|---|---|---|---|"]
+    for r in res["linear"]:
+        t = r["today"]
+        head = (f"| {r['drive']} | {r['preset']} | {t['spectral_radius']:.4f} "
+                f"({'stable' if t['stable'] else 'unstable'}), {t['ms']:.2f} |")
+        for c in r["chosen"]:
+            knows = "yes" if c["model_drive_mass_kg"] else "no"
+            if "none" in c:
+                lines.append(f"{head} {c['encoder_side']} | {knows} | none meets the margins | |")
+            else:
+                lines.append(f"{head} {c['encoder_side']} | {knows} | {c['fc_hz']:.1f}, "
+                             f"{c['ratio']:g} | {c['pm_deg']:.0f}°, {c['ms']:.2f} |")
+    lines += ["", f"Time domain: the paper's machine, `disturbed` {res['duration_s']:g} s at 2 kHz "
+              "on 1 µm leg encoders, a 0.5 s soft start (RMS over t >= 1 s):", "",
+              "| drive | design | ω_c/2π [Hz] | x [µm] | z [µm] | α [µrad] | peak force [kN] | "
+              "drive's extremes | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in res["time_domain"]:
+        tag = " (half step)" if r.get("half_step") else ""
+        head = f"| {r['drive']} | {r['design']}{tag} | {r['fc_hz']:.1f} |"
+        if "failed" in r:
+            lines.append(f"{head} failed: {r['failed'][:80]} | | | | | {r['wall_s']:.0f} |")
+            continue
+        e, x = r["rms"], r["extremes"]
+        ext = "; ".join(f"{k} {v[0]:.3g} … {v[1]:.3g}" for k, v in x.items()
+                        if not k.endswith("rate_per_s"))
+        lines.append(f"{head} {_g3(e['x'] * 1e6)} | {_g3(e['z'] * 1e6)} | "
+                     f"{_g3(e['alpha'] * 1e6)} | {r['peak_force_n'] / 1e3:.2f} | {ext} | "
+                     f"{r['wall_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    """Run the three parts; write the results."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--duration", type=float, default=3.0)
+    args = ap.parse_args(argv)
+    loops = [force_loop(n, p) for n in DRIVES for p in PRESETS]
+    lin = [linear(n, p) for n in DRIVES for p in PRESETS]
+    res = {"host": host.describe(), "duration_s": args.duration, "force_loops": loops,
+           "linear": lin, "time_domain": time_domain(lin, args.duration)}
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_json(args.out / "drives_loop.json", res)
+    io.write_text(args.out / "drives_loop.md", markdown(res))
+    print(f"wrote {args.out / 'drives_loop.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
