@@ -319,9 +319,15 @@ def _sizing(args) -> int:
         params = (params or load(with_visuals=False).params).replace(**ratings)
     crusher = build(params) if params is not None else load(with_visuals=False)
     result = sizing.size(crusher, args.trajectory, args.material_scale)  # checks the scale
-    out = io.output_folder(args.out)  # only then the folder
     series = result.pop("series")
+    if args.drive is not None:
+        from .reports import drive_sizing
+
+        result["drive"] = drive_sizing.size_drive(args.drive, result, series, crusher.params)
+    out = io.output_folder(args.out)  # only then the folder
     print(sizing.table(result))
+    if args.drive is not None:
+        print("\n".join(drive_sizing.lines(result["drive"])))
     paths = io.write_set(out / "sizing", {
         "sizing.json": lambda tmp: tmp.write_text(json.dumps(result, indent=2) + "\n"),
         "sizing.png": lambda tmp: sizing.plot(dict(result, series=series), tmp)})
@@ -698,6 +704,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="[N] the actuators' force rating (default: the parameter file's)")
     p.add_argument("--rating-speed", type=float, default=None,
                    help="[m/s] the actuators' speed rating (default: the parameter file's)")
+    p.add_argument("--drive", choices=("hydraulic", "electromechanical"), default=None,
+                   help="also what a real drive of the machine's preset needs and draws "
+                        "(docs/drives.md)")
     p.add_argument("--out", type=Path, default=Path("results/sizing"))
     p.set_defaults(func=_sizing)
     p = sub.add_parser("reproduce", help="the paper's figures and tables (about 10 s on two cores)")

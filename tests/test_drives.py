@@ -278,3 +278,28 @@ def test_cli_refuses_a_bad_drive_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and "unknown 'bore_mm'" in err[2] and "Traceback" not in err[2]
     assert not (tmp_path / "r").exists()
+
+
+def test_sizing_says_what_each_drive_needs(tmp_path):
+    """`crusher-pin sizing --drive`: its JSON gains "drive"; the production point on 50 kN
+    legs: the cylinder's peak pressure is the peak force over the piston's area, the reflected
+    rotor J·(2π/lead)², the first natural frequency on the oil columns below the one on the
+    stiffer screws."""
+    import json
+
+    from crusher_pin.cli import main
+
+    out = {}
+    for name in ("hydraulic", "electromechanical"):
+        assert main(["sizing", "--drive", name, "--rating-force", "5e4", "--out",
+                     str(tmp_path / name)]) == 0
+        out[name] = json.loads((tmp_path / name / "sizing.json").read_text())
+    h, e = out["hydraulic"]["drive"], out["electromechanical"]["drive"]
+    peak = out["hydraulic"]["machine"]["peak_force_n"]
+    a_a, a_b = HydraulicParameters().areas
+    assert h["peak_pressure_pa"] == pytest.approx((peak + 1e5 * a_b) / a_a, rel=1e-9)
+    assert e["reflected_mass_kg"] == pytest.approx(24.6e-4 * (2 * math.pi / 0.01) ** 2)
+    assert 0 < h["first_frequency_hz"] < e["first_frequency_hz"]
+    assert h["within"] and e["within"]
+    assert main(["sizing", "--drive", "pneumatic", "--out", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()

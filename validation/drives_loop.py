@@ -14,6 +14,8 @@ what the time-domain runs measure — the first measurements of issue 45.
    machine, each drive with today's design and the chosen ones (the model without and with
    the drive's mass); RMS over t >= 1 s, the peak force, the drive's extremes; the best run
    again at half the plant's step.
+4. **Sizing** (``crusher-pin sizing --drive``): what each drive needs and draws at the
+   production point (50 kN legs) and at the paper's (10 kN).
 
 Writes ``validation/results/drives_loop.{json,md}``.
 """
@@ -93,6 +95,23 @@ def linear(name: str, preset: str) -> dict:
             rows.append(row)
             print(name, preset, row, flush=True)
     return {"drive": name, "preset": preset, "rate_hz": rate, "today": today, "chosen": rows}
+
+
+def sizing() -> list[dict]:
+    """Part 4: :func:`crusher_pin.reports.drive_sizing.size_drive` at both points."""
+    from crusher_pin.reports import drive_sizing
+    from crusher_pin.reports import sizing as perfect
+
+    out = []
+    for trajectory, preset in (("production", "production"), ("paper", "paper")):
+        c = cp.build(machine(preset))
+        result = perfect.size(c, trajectory)
+        series = result.pop("series")
+        for name in DRIVES:
+            out.append(dict(drive_sizing.size_drive(name, result, series, c.params),
+                            trajectory=trajectory))
+            print(out[-1], flush=True)
+    return out
 
 
 def _rms(r) -> dict:
@@ -205,6 +224,14 @@ def markdown(res: dict) -> str:
         lines.append(f"{head} {_g3(e['x'] * 1e6)} | {_g3(e['z'] * 1e6)} | "
                      f"{_g3(e['alpha'] * 1e6)} | {r['peak_force_n'] / 1e3:.2f} | {ext} | "
                      f"{r['wall_s']:.0f} |")
+    if res.get("sizing"):
+        from crusher_pin.reports.drive_sizing import lines as sizing_lines
+
+        lines += ["", "Sizing (`crusher-pin sizing --drive`, perfect tracking over one gyration):",
+                  ""]
+        for d in res["sizing"]:
+            lines += [f"{d['trajectory']}, " + sizing_lines(d)[0], "",
+                      *(f"    {x.strip()}" for x in sizing_lines(d)[1:]), ""]
     return "\n".join(lines) + "\n"
 
 
@@ -213,11 +240,22 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--only-sizing", action="store_true",
+                    help="run part 4 alone and merge it into the existing result file")
     args = ap.parse_args(argv)
+    if args.only_sizing:
+        import json
+
+        res = json.loads((args.out / "drives_loop.json").read_text())
+        res["sizing"] = sizing()
+        io.write_json(args.out / "drives_loop.json", res)
+        io.write_text(args.out / "drives_loop.md", markdown(res))
+        print(f"wrote {args.out / 'drives_loop.md'}")
+        return 0
     loops = [force_loop(n, p) for n in DRIVES for p in PRESETS]
     lin = [linear(n, p) for n in DRIVES for p in PRESETS]
     res = {"host": host.describe(), "duration_s": args.duration, "force_loops": loops,
-           "linear": lin, "time_domain": time_domain(lin, args.duration)}
+           "linear": lin, "time_domain": time_domain(lin, args.duration), "sizing": sizing()}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "drives_loop.json", res)
     io.write_text(args.out / "drives_loop.md", markdown(res))

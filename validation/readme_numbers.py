@@ -1088,6 +1088,15 @@ def render_drives(results: Path = RESULTS) -> str:
             lines.append(f"- {what}: x {g3(e['x'] * 1e6)} µm, z {g3(e['z'] * 1e6)} µm, "
                          f"α {g3(e['alpha'] * 1e6)} µrad; peak force "
                          f"{r['peak_force_n'] / 1e3:.2f} kN")
+    if d.get("sizing"):
+        from crusher_pin.reports.drive_sizing import lines as sizing_lines
+
+        lines += ["", "What each drive needs and draws for perfect tracking over a gyration "
+                  "(`crusher-pin sizing --drive`):", ""]
+        for r in d["sizing"]:
+            first, *rest = sizing_lines(r)
+            lines.append(f"- {r['trajectory']} point, {first.removeprefix('drive: ')}: "
+                         + "; ".join(x.strip() for x in rest))
     return "\n".join(lines + ["", DR_END])
 
 

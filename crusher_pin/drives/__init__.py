@@ -24,6 +24,7 @@ PAPER_RATING = 1e4
 PRESETS = {
     "hydraulic": {
         "production": HydraulicParameters(),
+        # CHOSEN, as the production leg's, scaled to 12.8 kN at 160 bar
         "paper": HydraulicParameters(
             bore_m=0.032, rod_m=0.018, supply_pa=16e6, rated_flow_m3_s=10.0 / 60000.0,
             valve_hz=150.0, coulomb_n=130.0, viscous_n_s_m=500.0, piston_mass_kg=2.0,

@@ -33,19 +33,19 @@ class ElectromechanicalParameters:
     5000 rpm, 12.3e-4 kg·m²: Sigma II User's Manual, ch. 8) on a 40 × 10 mm ball screw; the
     rest CHOSEN in docs/drives.md."""
 
-    lead_m: float = 0.01
-    rotor_inertia_kg_m2: float = 12.3e-4
-    torque_constant_n_m_a: float = 0.60
-    peak_current_a: float = 84.0
-    max_speed_rad_s: float = 5000.0 * 2 * math.pi / 60
-    current_loop_hz: float = 1000.0
-    efficiency: float = 0.9
-    coulomb_n: float = 100.0
-    viscous_n_s_m: float = 500.0
-    friction_velocity_m_s: float = 1e-3
-    nut_mass_kg: float = 3.0
-    screw_stiffness_n_m: float = 2.2e8  # screw, nut and bearings, catalogue less 20 %
-    screw_damping_n_s_m: float = 4000.0
+    lead_m: float = 0.01  # a 40 × 10 mm screw (the issue's)
+    rotor_inertia_kg_m2: float = 12.3e-4  # SGMSH-50AA
+    torque_constant_n_m_a: float = 0.60  # SGMSH-50AA
+    peak_current_a: float = 84.0  # SGMSH-50AA
+    max_speed_rad_s: float = 5000.0 * 2 * math.pi / 60  # SGMSH-50AA
+    current_loop_hz: float = 1000.0  # CHOSEN: servo amplifiers' current loops, 1-2 kHz
+    efficiency: float = 0.9  # CHOSEN: a ball screw's
+    coulomb_n: float = 100.0  # CHOSEN
+    viscous_n_s_m: float = 500.0  # CHOSEN
+    friction_velocity_m_s: float = 1e-3  # CHOSEN: the tanh's width
+    nut_mass_kg: float = 3.0  # CHOSEN: the nut and the moving parts with it
+    screw_stiffness_n_m: float = 2.2e8  # screw, nut and bearings: the issue's 220-280 N/µm
+    screw_damping_n_s_m: float = 4000.0  # CHOSEN
     friction_compensation: float = 1.0  # the share of the friction model fed forward
 
     def __post_init__(self) -> None:

@@ -43,31 +43,33 @@ from .base import Drive, check_fields
 @dataclass(frozen=True)
 class HydraulicParameters:
     """One leg's cylinder, valve and loop (SI; absolute pressures). Defaults: the production
-    50 kN leg, CHOSEN in docs/drives.md with their sources."""
+    50 kN leg; each value's source, or CHOSEN where none was found, here and in
+    docs/drives.md."""
 
-    bore_m: float = 0.063
-    rod_m: float = 0.036
-    stroke_m: float = 0.1
-    dead_volume_m3: float = 1e-4  # each side, hoses included
-    bulk_modulus_pa: float = 1.0e9  # effective: oil with hoses and entrained air
-    supply_pa: float = 21e6
-    tank_pa: float = 1e5
-    rated_flow_m3_s: float = 100.0 / 60000.0  # at rated_drop_pa per land
-    rated_drop_pa: float = 35e5
-    valve_hz: float = 120.0  # the spool's 90° point (its natural frequency)
-    valve_damping: float = 0.7
-    leakage_m3_s_pa: float = 2e-13  # across the piston
-    valve_leakage_m3_s: float = 1.0 / 60000.0  # the spool's null leakage at supply pressure
-    coulomb_n: float = 650.0  # seals: 1 % of the stall force
-    viscous_n_s_m: float = 2000.0
-    friction_velocity_m_s: float = 1e-3
-    piston_mass_kg: float = 8.0  # piston, rod and the oil that moves with them
-    rod_stiffness_n_m: float = 5e8  # rod (A·E/L = 6e8 for 36 mm × 0.35 m), eyes, brackets
-    rod_damping_n_s_m: float = 2500.0  # 2 % of critical on the piston
+    bore_m: float = 0.063  # CHOSEN: an ISO bore/rod pair, 65 kN at supply
+    rod_m: float = 0.036  # CHOSEN (the pair's)
+    stroke_m: float = 0.1  # the leg's stroke (0.305-0.405 m)
+    dead_volume_m3: float = 1e-4  # each side, hoses included: the issue's estimate
+    bulk_modulus_pa: float = 1.0e9  # CHOSEN: below oil's 1.5-1.9 GPa for hoses and air
+    supply_pa: float = 21e6  # CHOSEN
+    tank_pa: float = 1e5  # CHOSEN: atmospheric
+    rated_flow_m3_s: float = 100.0 / 60000.0  # CHOSEN, at rated_drop_pa per land: the peak
+    # 0.45 m/s of the production legs (crusher-pin sizing) takes 84 L/min on the piston side
+    rated_drop_pa: float = 35e5  # the per-land rating of Moog's catalogues
+    valve_hz: float = 120.0  # CHOSEN: the spool's 90° point (Moog D136: >= 60 Hz at 5.7 L/min)
+    valve_damping: float = 0.7  # CHOSEN
+    leakage_m3_s_pa: float = 2e-13  # CHOSEN: across the piston
+    valve_leakage_m3_s: float = 1.0 / 60000.0  # CHOSEN: the spool's null leakage at supply
+    coulomb_n: float = 650.0  # CHOSEN: seals at 1 % of the stall force (Moog sizes for 10 %)
+    viscous_n_s_m: float = 2000.0  # CHOSEN
+    friction_velocity_m_s: float = 1e-3  # CHOSEN: the tanh's width
+    piston_mass_kg: float = 8.0  # CHOSEN: piston, rod and the oil that moves with them
+    rod_stiffness_n_m: float = 5e8  # rod (A·E/L = 6e8 for 36 mm × 0.35 m) with eyes, brackets
+    rod_damping_n_s_m: float = 2500.0  # CHOSEN: 2 % of critical on the piston
     force_loop_hz: float = 40.0  # a third of the valve's 90° point (Moog's rule)
     integral_hz: float = 0.0  # the force loop's integral action (0: none, the ESO's is the loop's)
-    velocity_compensation: float = 1.0  # the share of the piston's flow fed forward
-    laminar_pa: float = 1e5
+    velocity_compensation: float = 1.0  # the share of the load's velocity compensated
+    laminar_pa: float = 1e5  # CHOSEN: the orifice law's laminar region
 
     def __post_init__(self) -> None:
         check_fields(self, {"leakage_m3_s_pa": "nonnegative", "valve_leakage_m3_s": "nonnegative",
