@@ -16,6 +16,10 @@ what the time-domain runs measure — the first measurements of issue 45.
    again at half the plant's step.
 4. **Sizing** (``crusher-pin sizing --drive``): what each drive needs and draws at the
    production point (50 kN legs) and at the paper's (10 kN).
+5. **Production** (10 kHz, 356 rpm, the calibrated bed fed forward, the constant observer,
+   1 µm leg encoders, one sample of delay, forces saturating at the drive's): the motor's
+   legs with the design chosen for them with their mass in the model; again at half the
+   plant's step. (No ADRC bandwidth meets the margins on the production cylinders.)
 
 Writes ``validation/results/drives_loop.{json,md}``.
 """
@@ -111,6 +115,40 @@ def sizing() -> list[dict]:
             out.append(dict(drive_sizing.size_drive(name, result, series, c.params),
                             trajectory=trajectory))
             print(out[-1], flush=True)
+    return out
+
+
+def production(lin: list[dict], duration: float) -> list[dict]:
+    """Part 5."""
+    from crusher_pin.sim.plants import elastic as elastic_plant
+
+    row0 = next(r for r in lin if r["drive"] == "electromechanical"
+                and r["preset"] == "production")
+    c = next(r for r in row0["chosen"] if r["encoder_side"] == "leg" and r["model_drive_mass_kg"])
+    w, ratio = 2 * np.pi * c["fc_hz"], c["ratio"]
+    out = []
+    keep = elastic_plant.STEP_FRACTION
+    for half in (False, True):
+        elastic_plant.STEP_FRACTION = keep / 2 if half else keep
+        t0 = time.perf_counter()
+        row = {"drive": "electromechanical", "fc_hz": c["fc_hz"], "ratio": ratio,
+               "half_step": half}
+        try:
+            r = cp.simulate("adrc", "crushing", duration, 1e-3, trajectory="production",
+                            crusher=cp.build(machine("production")), control_rate=10000.0,
+                            sensing="encoders", control_delay=1, encoder_resolution=1e-6,
+                            actuator_limits=True, bed_feedforward=1.0,
+                            drive="electromechanical", model_drive_mass=True,
+                            gains={"omega_c": w, "omega_o": ratio * w})
+            row.update(rms=_rms(r), extremes=r.meta["drive"]["extremes"],
+                       peak_force_n=float(np.abs(r.tau).max()))
+        except cp.CrusherError as exc:
+            row["failed"] = str(exc)
+        finally:
+            elastic_plant.STEP_FRACTION = keep
+        row["wall_s"] = time.perf_counter() - t0
+        print(row, flush=True)
+        out.append(row)
     return out
 
 
@@ -224,6 +262,20 @@ def markdown(res: dict) -> str:
         lines.append(f"{head} {_g3(e['x'] * 1e6)} | {_g3(e['z'] * 1e6)} | "
                      f"{_g3(e['alpha'] * 1e6)} | {r['peak_force_n'] / 1e3:.2f} | {ext} | "
                      f"{r['wall_s']:.0f} |")
+    if res.get("production"):
+        lines += ["", "Production (10 kHz, 356 rpm, the calibrated bed fed forward, 50 kN legs, "
+                  f"{res['duration_s']:g} s, RMS over t >= 1 s):", ""]
+        for r in res["production"]:
+            what = f"{r['drive']}, ω_c = 2π·{r['fc_hz']:.1f} Hz, the model knowing its mass" + (
+                " (half step)" if r["half_step"] else "")
+            if "failed" in r:
+                lines.append(f"- {what}: failed ({r['failed'][:80]})")
+                continue
+            e, x = r["rms"], r["extremes"]
+            lines.append(f"- {what}: x {_g3(e['x'] * 1e6)} µm, z {_g3(e['z'] * 1e6)} µm, "
+                         f"α {_g3(e['alpha'] * 1e6)} µrad, γ {_g3(e['gamma'] * 1e6)} µrad; "
+                         f"peak force {r['peak_force_n'] / 1e3:.1f} kN; current "
+                         f"{x['current_a'][0]:.1f} … {x['current_a'][1]:.1f} A")
     if res.get("sizing"):
         from crusher_pin.reports.drive_sizing import lines as sizing_lines
 
@@ -240,14 +292,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
-    ap.add_argument("--only-sizing", action="store_true",
-                    help="run part 4 alone and merge it into the existing result file")
+    ap.add_argument("--only", choices=("sizing", "production"), default=None,
+                    help="run that part alone and merge it into the existing result file")
     args = ap.parse_args(argv)
-    if args.only_sizing:
+    if args.only:
         import json
 
         res = json.loads((args.out / "drives_loop.json").read_text())
-        res["sizing"] = sizing()
+        res[args.only] = sizing() if args.only == "sizing" else production(
+            res["linear"], args.duration)
         io.write_json(args.out / "drives_loop.json", res)
         io.write_text(args.out / "drives_loop.md", markdown(res))
         print(f"wrote {args.out / 'drives_loop.md'}")
@@ -255,7 +308,8 @@ def main(argv=None) -> int:
     loops = [force_loop(n, p) for n in DRIVES for p in PRESETS]
     lin = [linear(n, p) for n in DRIVES for p in PRESETS]
     res = {"host": host.describe(), "duration_s": args.duration, "force_loops": loops,
-           "linear": lin, "time_domain": time_domain(lin, args.duration), "sizing": sizing()}
+           "linear": lin, "time_domain": time_domain(lin, args.duration), "sizing": sizing(),
+           "production": production(lin, args.duration)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "drives_loop.json", res)
     io.write_text(args.out / "drives_loop.md", markdown(res))

@@ -1088,6 +1088,20 @@ def render_drives(results: Path = RESULTS) -> str:
             lines.append(f"- {what}: x {g3(e['x'] * 1e6)} µm, z {g3(e['z'] * 1e6)} µm, "
                          f"α {g3(e['alpha'] * 1e6)} µrad; peak force "
                          f"{r['peak_force_n'] / 1e3:.2f} kN")
+    for r in d.get("production", []):
+        if r["half_step"] or "failed" in r:
+            continue
+        e, x = r["rms"], r["extremes"]
+        half = next((h for h in d["production"] if h["half_step"] and "rms" in h), None)
+        moved = "" if half is None else (f" (at half the plant's step x moves "
+                                         f"{abs(half['rms']['x'] / e['x'] - 1):.0e})")
+        lines += ["", f"Production (10 kHz, 356 rpm, the calibrated bed fed forward, 50 kN "
+                  f"legs, {d['duration_s']:g} s): the motor's legs with ω_c = "
+                  f"2π·{r['fc_hz']:.1f} Hz, the model knowing their mass: x "
+                  f"{e['x'] * 1e6:.4g} µm, α {e['alpha'] * 1e6:.3g} µrad, γ "
+                  f"{e['gamma'] * 1e6:.2g} µrad RMS over t >= 1 s{moved}; peak force "
+                  f"{r['peak_force_n'] / 1e3:.1f} kN, currents {x['current_a'][0]:.0f} … "
+                  f"{x['current_a'][1]:.0f} A."]
     if d.get("sizing"):
         from crusher_pin.reports.drive_sizing import lines as sizing_lines
 
