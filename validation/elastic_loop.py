@@ -400,7 +400,7 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the sweep and the runs; write the results."""
+    """Run every part (or one, merged); write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
