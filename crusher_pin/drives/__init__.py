@@ -47,11 +47,16 @@ def drive_parameters(name: str, preset: str, given: dict | None = None):
     return replace_checked(PRESETS[name][preset], given)
 
 
+def preset_for(machine) -> str:
+    """The preset for the machine of parameters ``machine``: "paper" if it is rated at most
+    :data:`PAPER_RATING`, else "production"."""
+    return "paper" if machine.effort_limit <= PAPER_RATING else "production"
+
+
 def make_drive(name: str, given: dict | None, machine) -> Drive:
     """The six drives ``name`` for the machine of parameters ``machine`` (its effort limit
     picks the preset, its shortest leg is the pistons' full retraction)."""
-    preset = "paper" if machine.effort_limit <= PAPER_RATING else "production"
-    params = drive_parameters(name, preset, given)
+    params = drive_parameters(name, preset_for(machine), given)
     if name == "hydraulic":
         return HydraulicDrive(params, machine.stroke_min)
     return ElectromechanicalDrive(params)
@@ -69,4 +74,4 @@ def drive_machine(drive: Drive, machine):
 
 __all__ = ["DRIVES", "Drive", "ElectromechanicalDrive", "ElectromechanicalParameters",
            "HydraulicDrive", "HydraulicParameters", "PAPER_RATING", "PRESETS", "REAL_DRIVES",
-           "drive_machine", "drive_parameters", "make_drive"]
+           "drive_machine", "drive_parameters", "make_drive", "preset_for"]

@@ -99,6 +99,10 @@ class Drive(ABC):
         """(6,) the force [N] the drive puts on its side of the leg (+: pushing the legs
         longer), friction included."""
 
+    @abstractmethod
+    def with_params(self, p) -> Drive:
+        """The same drive on parameters ``p``."""
+
     def project(self, s: np.ndarray) -> np.ndarray:
         """The state within its bounds (default: unchanged)."""
         return s
@@ -120,9 +124,7 @@ def linearised(drive: Drive, force: np.ndarray, u: np.ndarray, step: float = 1e-
     machine in motion); its viscous part stays."""
     import dataclasses
 
-    d = type(drive).__new__(type(drive))
-    d.__dict__.update(drive.__dict__)
-    d.p = dataclasses.replace(drive.p, coulomb_n=0.0)
+    d = drive.with_params(dataclasses.replace(drive.p, coulomb_n=0.0))
     s0 = d.start(force, u)
     n = s0.size
     zero = np.zeros(6)

@@ -81,6 +81,9 @@ class ElectromechanicalDrive(Drive):
         self.w_i = 2 * math.pi * p.current_loop_hz
         self.per_amp = p.efficiency * p.gear * p.torque_constant_n_m_a  # [N/A] at the nut
 
+    def with_params(self, p: ElectromechanicalParameters) -> ElectromechanicalDrive:  # noqa: D102
+        return ElectromechanicalDrive(p)
+
     @property
     def stiffness(self) -> float:  # noqa: D102
         return self.p.screw_stiffness_n_m

@@ -137,6 +137,9 @@ class HydraulicDrive(Drive):
         self.w_v = 2 * math.pi * p.valve_hz
         self.k_f = None  # the force loop's gain, set at start (the valve's gain there)
 
+    def with_params(self, p: HydraulicParameters) -> HydraulicDrive:  # noqa: D102
+        return HydraulicDrive(p, self.stroke_min)
+
     @property
     def stiffness(self) -> float:  # noqa: D102
         return self.p.rod_stiffness_n_m

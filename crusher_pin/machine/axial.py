@@ -45,6 +45,8 @@ class AxialMassModel(LagrangeModel):
         Jt_m = np.swapaxes(J, -1, -2) * self.axial_mass  # Jᵀ·diag(m)
         M = M + Jt_m @ J
         Xd = np.broadcast_to(np.asarray(Xd, dtype=float), np.shape(X))
+        if w is None and not Xd.any():  # at rest (mass_matrix, gravity, jacobian): none
+            return M, cw, G, J
         if w is None:
             extra = self._bias(X, Xd)
         else:  # C·w by polarization of the quadratic c(v) = Jᵀ·m·J̇(v)·v

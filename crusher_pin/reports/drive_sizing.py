@@ -22,7 +22,8 @@ import math
 
 import numpy as np
 
-from ..drives import drive_machine, make_drive
+from ..drives import make_drive, preset_for
+from ..machine.model import build
 from ..machine.modes import natural_modes
 
 #: CHOSEN: a servo motor's efficiency, motoring and regenerating
@@ -31,9 +32,8 @@ MOTOR_EFFICIENCY = 0.9
 
 def _first_hz(drive, params, stiffness: float) -> float:
     """The machine's first natural frequency [Hz] on legs of ``stiffness``, drives held."""
-    machine = drive_machine(drive, params).params.replace(leg_stiffness=stiffness)
-    from ..machine.model import build
-
+    machine = params.replace(leg_stiffness=stiffness, leg_damping=drive.damping,
+                             drive_mass=drive.moving_mass)
     return float(natural_modes(build(machine), held="drives").frequencies_hz[0])
 
 
@@ -46,7 +46,7 @@ def size_drive(name: str, sizing: dict, series: dict, params) -> dict:
     F, v = np.asarray(series["force"]), np.asarray(series["speed"])
     period = 2 * math.pi / sizing["operating_point"]["omega_rad_s"]
     lo, hi = p.force_range()
-    out = {"name": name, "preset": "paper" if params.effort_limit <= 1e4 else "production",
+    out = {"name": name, "preset": preset_for(params),
            "force_range_n": [lo, hi]}
     if name == "hydraulic":
         a_a, a_b = p.areas

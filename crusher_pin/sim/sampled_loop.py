@@ -31,6 +31,7 @@ from scipy.linalg import expm
 from ..control.chain.observer import ExtendedStateObserver
 from ..control.laws.adrc import OMEGA_C
 from ..errors import ConfigurationError
+from ..machine.axial import AxialMassModel
 from ..machine.modes import state_space
 from .config import ENCODER_SIDES
 from .setup import controller_model, resolve_config
@@ -164,9 +165,9 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     cfg = resolve_config(scenario=scenario, **({} if trajectory is None
                                                else {"trajectory": trajectory}))
     model = controller_model(cfg, crusher.params if model_params is None else model_params)
+    if model_drive_mass:  # the drive side the controller knows of (at rest: M̂ + Jᵀ·m·J)
+        model = AxialMassModel(model.params, model_drive_mass)
     M, J = model.mass_matrix(X), model.jacobian(X)
-    if model_drive_mass:
-        M = M + float(model_drive_mass) * J.T @ J
     eso = ExtendedStateObserver(float(rate), omega_o, harmonics=harmonics or (),
                                 omega=cfg.omega)
     Phi, Gamma, L, wf, m = eso.Phi, eso.Gamma, eso.L, eso.disturbance_weights, eso.size
