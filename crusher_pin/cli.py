@@ -179,6 +179,8 @@ def _simulate(args) -> int:
         print(f"  closed-side setting: {1e3 * css['min']:.2f} mm at its smallest, against the "
               f"reference motion's {1e3 * css['reference']:.2f} mm; deviation RMS "
               f"{1e3 * css['rms']:.3g} mm, max {1e3 * css['max']:.3g} mm (t >= {m['t_from']:g} s)")
+    if "drive" in m:
+        print("  " + _drive_line(r.meta.get("drive", {}), m["drive"]))
     e = m.get("energy")
     if e is not None:
         net = e["energy_per_cycle"]
@@ -206,6 +208,32 @@ def _law_stem(meta: dict) -> str:
         return meta["controller"]
     name = meta.get("law_name") or meta["controller"].rpartition(":")[2]
     return re.sub(r"[^\w.-]", "_", str(name)).strip("._") or "law"
+
+
+def _drive_line(meta: dict, states: dict) -> str:
+    """The run summary's line of a real drive: each state's range over the whole run, and
+    the shown one against its limits (tank … supply, ± the peak current)."""
+    unit = {"_pa": (1e-5, "bar"), "_a": (1.0, "A"), "_n_s": (1.0, "N·s"), "_per_s": (1.0, "/s")}
+
+    def scaled(name):
+        for suffix, (k, u) in unit.items():
+            if name.endswith(suffix):
+                return name[:-len(suffix)], k, u
+        return name, 1.0, ""
+
+    parts = []
+    for name, v in states.items():
+        label, k, u = scaled(name)
+        parts.append(f"{label} {k * v['min_run']:.4g} … {k * v['max_run']:.4g}{' ' + u if u else ''}")
+    line = f"drive {meta.get('name', '?')}: " + ", ".join(parts)
+    shown = meta.get("shown")
+    if shown and shown["state"] in states:
+        _, k, u = scaled(shown["state"])
+        v = states[shown["state"]]
+        inside = shown["low"] <= v["min_run"] and v["max_run"] <= shown["high"]
+        line += (f" ({'within' if inside else 'OUTSIDE'} {k * shown['low']:.4g} … "
+                 f"{k * shown['high']:.4g} {u})")
+    return line + " over the whole run"
 
 
 def _integrated(meta: dict) -> str:

@@ -303,3 +303,33 @@ def test_sizing_says_what_each_drive_needs(tmp_path):
     assert h["within"] and e["within"]
     assert main(["sizing", "--drive", "pneumatic", "--out", str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_runs_outputs_show_its_drives_states(tmp_path, capsys):
+    """Issue 45, item 6: the drive's states in the result (saved, loaded, in the CSV and the
+    metrics), the run summary, and the viewer's cylinder colours (the motor's current over ±
+    its peak, not the forces)."""
+    from crusher_pin.cli import main
+    from crusher_pin.view.viewer import leg_colouring
+
+    assert main(["simulate", "--controller", "adrc", "--scenario", "disturbed", "--duration",
+                 "0.06", "--dt", "1e-3", "--control-rate", "2000", "--sensing", "encoders",
+                 "--drive", "electromechanical", "--soft-start", "0.05", "--quiet", "--out",
+                 str(tmp_path)]) == 0
+    line = [s for s in capsys.readouterr().out.splitlines() if "drive electromechanical" in s]
+    assert len(line) == 1 and "(within -84 … 84 A)" in line[0]
+    (npz,) = tmp_path.glob("*.npz")
+    r = cp.SimulationResult.load(npz)
+    i = r.drive_states["current_a"]
+    assert i.shape == (len(r.t), 6) and 0 < np.abs(i).max() < 84.0
+    # the current makes the force: τ = η·(2π/lead)·k_t·i, less the friction (at rest, none)
+    p = ElectromechanicalParameters()
+    assert i[0] * p.efficiency * p.gear * p.torque_constant_n_m_a == pytest.approx(r.tau[0],
+                                                                                   rel=1e-9)
+    header = npz.with_suffix(".csv").read_text().splitlines()[0].split(",")
+    assert [f"current_a{k}" for k in range(1, 7)] == [h for h in header if "current" in h]
+    assert r.metrics()["drive"]["current_a"]["max_run"] == pytest.approx(i.max())
+    values, lo, hi, shown = leg_colouring(r)
+    assert values is i and (lo, hi) == (-84.0, 84.0) and shown["state"] == "current_a"
+    r.drive_states = None  # without them, the forces colour the legs
+    assert leg_colouring(r)[0] is r.tau

@@ -115,6 +115,11 @@ class Drive(ABC):
         """Named states of ``s`` ({name: (6,) array}) for the run's record."""
         return {n: s[i].copy() for i, n in enumerate(self.state_names)}
 
+    @abstractmethod
+    def shown(self) -> dict:
+        """The state a viewer colours the legs by and the range it may span:
+        ``{"state": name, "low": lo, "high": hi, "label": text}`` (SI, the name's unit)."""
+
 
 def linearised(drive: Drive, force: np.ndarray, u: np.ndarray, step: float = 1e-6):
     """The drive linearised at rest holding ``force`` [N] at lengths u [m], by central

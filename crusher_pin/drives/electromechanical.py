@@ -104,6 +104,10 @@ class ElectromechanicalDrive(Drive):
     def fastest(self) -> float:  # noqa: D102
         return self.w_i
 
+    def shown(self) -> dict:  # noqa: D102
+        return {"state": "current_a", "low": -self.p.peak_current_a,
+                "high": self.p.peak_current_a, "label": "motor current [A], ± its peak"}
+
     def _friction(self, ud):
         p = self.p
         return p.coulomb_n * np.tanh(ud / p.friction_velocity_m_s) + p.viscous_n_s_m * ud

@@ -161,6 +161,10 @@ class HydraulicDrive(Drive):
         """[Hz] the piston on its oil columns with the rod held: √(β·(A_a²/V_a + A_b²/V_b)/m)."""
         return float(np.sqrt(self.p.oil_stiffness(y) / self.p.piston_mass_kg)) / (2 * math.pi)
 
+    def shown(self) -> dict:  # noqa: D102
+        return {"state": "pressure_a_pa", "low": self.p.tank_pa, "high": self.p.supply_pa,
+                "label": "piston-chamber pressure [Pa], tank … supply"}
+
     def fastest(self) -> float:  # noqa: D102
         k = float(self.p.oil_stiffness(np.linspace(0, self.p.stroke_m, 21)).max())
         return max(math.sqrt((k + self.p.rod_stiffness_n_m) / self.p.piston_mass_kg),

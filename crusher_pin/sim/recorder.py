@@ -24,6 +24,7 @@ class Recorder:
         self.cfg, self.c, self.sampled = cfg, crusher, sampled
         m = cfg.steps // cfg.record_every + 1
         self.rows = {k: np.zeros((m, 6)) for k in _ROWS + (_CHAIN if sampled else ())}
+        self.drive: dict = {}  # a real drive's states by name, (m, 6) each, from the first row
         self.t, self.drift = np.zeros(m), np.zeros(m)
         self.residual, self.energy = np.zeros(m), np.zeros(m)
         p = crusher.params
@@ -60,6 +61,9 @@ class Recorder:
         r["X"][j], r["Xd"][j], r["tau"][j] = out.X, out.Xd, out.force
         r["legs"][j], r["rates"][j] = out.leg_lengths, out.leg_rates
         r["load"][j], r["bed"][j] = out.load, out.bed
+        if out.drive is not None:
+            for name, v in out.drive.items():
+                self.drive.setdefault(name, np.zeros((len(self.t), 6)))[j] = v
         if self.sampled:
             r["tau_cmd"][j], r["X_hat"][j] = digital.command, digital.estimate
             r["l_measured"][j] = digital.reading
@@ -74,6 +78,9 @@ class Recorder:
         r["X"][js], r["Xd"][js], r["tau"][js] = out.X, out.Xd, out.force
         r["legs"][js], r["rates"][js] = out.leg_lengths, out.leg_rates
         r["load"][js], r["bed"][js] = out.load, out.bed
+        if out.drive is not None:
+            for name, v in out.drive.items():
+                self.drive.setdefault(name, np.zeros((len(self.t), 6)))[js] = v
         self.t[js], self.drift[js] = t, drift
         self.residual[js], self.energy[js] = out.loop_residual, out.energy
 
@@ -93,4 +100,4 @@ class Recorder:
                                 leg_lengths=r["legs"], loop_residual=self.residual,
                                 loop_drift=self.drift, energy=self.energy, leg_rates=r["rates"],
                                 external_load=r["load"], material_load=r["bed"], meta=meta,
-                                **chain)
+                                drive_states=self.drive or None, **chain)

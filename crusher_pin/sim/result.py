@@ -54,6 +54,8 @@ _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual",
 _OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured",
              "css")
 _WIDTH = {"t": None, "loop_residual": None, "loop_drift": None, "energy": None, "css": 2}
+#: a real drive's states are saved as ``drive_<name>`` arrays, (N, 6) each
+_DRIVE = "drive_"
 
 
 #: metadata every result carries (what metrics, the viewer and the reports read)
@@ -113,6 +115,11 @@ class SimulationResult:
     A run with a material bed records the closed-side setting, ``css`` (N, 2) [m]: the
     smallest liner gap of the discharge ring over the circumference at the run's pose and at
     the reference's (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`).
+
+    A run on real drives (``drive = "hydraulic"`` or ``"electromechanical"``) records their
+    states, ``drive_states`` {name: (N, 6)}, units in the names (``pressure_a_pa``,
+    ``spool``, ``current_a``, ...); ``meta["drive"]`` names the drive, the state a viewer
+    shows and its range (tank … supply, ± the peak current).
     """
 
     t: np.ndarray
@@ -132,6 +139,7 @@ class SimulationResult:
     X_hat: np.ndarray | None = None
     l_measured: np.ndarray | None = None
     css: np.ndarray | None = None
+    drive_states: dict | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -180,6 +188,10 @@ class SimulationResult:
             out["css"] = {"rms": _rms(t, dev), "max": float(np.max(np.abs(dev))),
                           "min": float(np.min(self.css[sel, 0])),
                           "reference": float(np.mean(self.css[sel, 1]))}
+        if self.drive_states:  # each drive state's range over the window and the whole run
+            out["drive"] = {k: {"min": float(v[sel].min()), "max": float(v[sel].max()),
+                                "min_run": float(v.min()), "max_run": float(v.max())}
+                            for k, v in self.drive_states.items()}
         out["max_loop_drift"] = self.max_loop_drift
         out["max_loop_residual"] = self.max_loop_residual
         out["max_actuator_force"] = float(np.max(np.abs(self.tau)))
@@ -288,6 +300,7 @@ class SimulationResult:
         stem = path.with_suffix("")
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         arrays.update({k: getattr(self, k) for k in _OPTIONAL if getattr(self, k) is not None})
+        arrays.update({_DRIVE + k: v for k, v in (self.drive_states or {}).items()})
         meta = json.dumps(self.meta, default=_jsonable)
 
         def npz(tmp: Path) -> None:
@@ -306,7 +319,8 @@ class SimulationResult:
     def to_csv(self) -> str:
         """The time series as CSV text (one row a sample): pose, reference, forces, leg
         lengths and (when recorded) rates, the external load on X, a sampled run's commanded
-        forces, pose estimate and leg readings, the loop figures and the energy."""
+        forces, pose estimate and leg readings, a real drive's states (``<name><leg>``), the
+        loop figures and the energy."""
         buf = _io.StringIO()
         w = csv.writer(buf)
         extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured",
@@ -317,15 +331,18 @@ class SimulationResult:
                  "X_hat": [f"{n}_hat" for n in DOF],
                  "l_measured": [f"l_meas{i}" for i in range(1, 7)],
                  "css": ["css", "css_d"]}
+        states = self.drive_states or {}
         w.writerow(["t"] + [f"{n}" for n in DOF] + [f"{n}_d" for n in DOF]
                    + [f"tau{i}" for i in range(1, 7)] + [f"l{i}" for i in range(1, 7)]
                    + [c for k in extra for c in names[k]]
+                   + [f"{k}{i}" for k in states for i in range(1, 7)]
                    + ["loop_residual", "loop_drift", "energy"])
         for k in range(len(self.t)):
             w.writerow([f"{self.t[k]:.6f}"] + [f"{x:.12g}" for x in self.X[k]]
                        + [f"{x:.12g}" for x in self.X_d[k]] + [f"{x:.9g}" for x in self.tau[k]]
                        + [f"{x:.12g}" for x in self.leg_lengths[k]]
                        + [f"{x:.9g}" for e in extra for x in getattr(self, e)[k]]
+                       + [f"{x:.9g}" for v in states.values() for x in v[k]]
                        + [f"{self.loop_residual[k]:.3e}", f"{self.loop_drift[k]:.3e}",
                           f"{self.energy[k]:.9g}"])
         return buf.getvalue()
@@ -346,6 +363,8 @@ class SimulationResult:
                 arrays = {k: np.asarray(f[k], dtype=float) for k in _ARRAYS}
                 arrays.update({k: np.asarray(f[k], dtype=float) for k in _OPTIONAL
                                if k in f.files})
+                arrays.update({k: np.asarray(f[k], dtype=float) for k in f.files
+                               if k.startswith(_DRIVE)})
                 meta = json.loads(str(f["meta"]))
         except ResultError:
             raise
@@ -364,7 +383,8 @@ class SimulationResult:
             raise ResultError(f"{path}: its metadata is not a table")
         io.check_set(path, path.with_suffix(""))
         _check_loaded(path, arrays, meta)
-        return cls(**arrays, meta=meta)
+        states = {k[len(_DRIVE):]: arrays.pop(k) for k in list(arrays) if k.startswith(_DRIVE)}
+        return cls(**arrays, drive_states=states or None, meta=meta)
 
     # -- plotting -------------------------------------------------------------------------
     def _figure(self, path: Path) -> None:

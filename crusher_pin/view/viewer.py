@@ -14,7 +14,9 @@ so the legs stay attached in every frame. What it adds for a person:
   (:attr:`CrusherViewer.warning`);
 - a translucent green ghost of the desired pose and the mantle apex's desired (green)
   and actual (red) paths, drawn in front of the translucent concave;
-- each actuator cylinder coloured by its force (the legend is in the side panel);
+- each actuator cylinder coloured by its force, or on real drives by the drive's state (the
+  piston chamber's pressure over tank … supply, the motor's current over ± its peak:
+  :func:`leg_colouring`; the legend is in the side panel);
 - in error mode, the run drawn from the end of its start-up on (:func:`start_up_end`, or
   ``t_from``), so that the steady error is what one sees; about the centre, the whole run;
 - for a run with the material bed (``crushing``), the chamber in sectors coloured by the
@@ -320,9 +322,10 @@ class CrusherViewer:
         """Set the centre (the reference's mean pose), the exaggeration, what it is about
         (``about``: "error", "centre" or "auto", see the module docstring), the time the
         drawing starts (``t_from`` [s]; None: :func:`start_up_end` in error mode, the start
-        about the centre) and the traces; return the force range of the colours [N] (1st to
-        99th percentile of the drawn span, so a transient does not wash out the rest — the
-        side panel says so). Sets :attr:`warning` when drawn poses leave the workspace."""
+        about the centre) and the traces; return the range of the cylinders' colours
+        (:func:`leg_colouring`: the forces' 1st to 99th percentile of the drawn span [N], or a
+        real drive's shown state over its limits). Sets :attr:`warning` when drawn poses
+        leave the workspace."""
         check_exaggeration(exaggerate)
         self.centre = result.X_d.mean(axis=0)
         self.exaggerate = float(exaggerate)
@@ -338,7 +341,8 @@ class CrusherViewer:
             f"the {self.about}) lie outside the workspace: the picture is not a pose the "
             f"machine can take" + (" (try --about error)" if self.about == "centre" else
                                    " (try a smaller --exaggerate)"))
-        return tuple(float(x) for x in np.percentile(result.tau[late], [1, 99]))
+        self.legs = leg_colouring(result, late)
+        return self.legs[1], self.legs[2]
 
     def _frames(self, result: SimulationResult, fps: float, speed: float) -> np.ndarray:
         if not (np.isfinite(fps) and fps > 0 and np.isfinite(speed) and speed > 0):
@@ -367,7 +371,7 @@ class CrusherViewer:
                     frame[node].set_transform(T)
                 if ghost:
                     frame[GHOST].set_transform(_pose_matrix(self._shown_desired(result.X_d[i])))
-                for j, rgb in enumerate(self._force_colors(result.tau[i], lo, hi)):
+                for j, rgb in enumerate(self._force_colors(self.legs[0][i], lo, hi)):
                     # the mesh is the node's "<object>" child (Meshcat keeps the node a group)
                     frame[self._nodes[f"leg{j + 1}_cylinder_0"] + "/<object>"].set_property(
                         "material.color", "color", [*map(float, rgb)])
@@ -386,7 +390,8 @@ class CrusherViewer:
         lo, hi = self.prepare(result, exaggerate, about=about, t_from=t_from)
         anim, top = self._animation(result, speed, fps, ghost, lo, hi)
         self.viewer.set_animation(anim, play=True, repetitions=1e9)
-        self.side = _side_panel(result, self.exaggerate, lo, hi, top, self.about, self.t_from)
+        self.side = _side_panel(result, self.exaggerate, lo, hi, top, self.about, self.t_from,
+                                self.legs[3])
         self.script = _page_script(self.t_from, speed)
         if self.server is not None:
             self.server.write_page(self.side, self.script)
@@ -408,7 +413,7 @@ class CrusherViewer:
         if not isinstance(window, RecordingWindow):  # a live viewer: record the same scene
             raise ConfigurationError("export_html needs a viewer made with server=False")
         page = window.html(side=_side_panel(result, self.exaggerate, lo, hi, top, self.about,
-                                            self.t_from),
+                                            self.t_from, self.legs[3]),
                            script=_page_script(self.t_from, speed))
         return io.write_text(path, page)
 
@@ -459,8 +464,9 @@ def check_exaggeration(exaggerate: float) -> float:
     return float(exaggerate)
 
 
-def legend_png(lo: float, hi: float) -> bytes:
-    """A small PNG colour bar of the actuator forces over [lo, hi] N."""
+def legend_png(lo: float, hi: float, unit: str = "N", scale: float = 1.0) -> bytes:
+    """A small PNG colour bar over [lo, hi] (SI), its axis in ``unit`` (the SI value × ``scale``):
+    the actuator forces [N] by default, or a real drive's shown state."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -468,9 +474,9 @@ def legend_png(lo: float, hi: float) -> bytes:
 
     fig, ax = plt.subplots(figsize=(3.2, 0.8), dpi=200)
     ax.imshow(np.linspace(0, 1, 256)[None, :], aspect="auto", cmap=FORCE_MAP,
-              extent=(lo, hi, 0, 1))
+              extent=(scale * lo, scale * hi, 0, 1))
     ax.set_yticks([])
-    ax.set_xlabel("actuator force [N]", fontsize=8)
+    ax.set_xlabel("actuator force [N]" if unit == "N" else f"[{unit}]", fontsize=8)
     ax.tick_params(labelsize=7)
     fig.tight_layout(pad=0.2)
     buf = _io.BytesIO()
@@ -483,9 +489,25 @@ def _png_data(png: bytes) -> str:
     return "data:image/png;base64," + base64.b64encode(png).decode()
 
 
+def leg_colouring(result: SimulationResult, late: np.ndarray | None = None):
+    """What colours the cylinders: (values (N, 6), lo, hi, drive) — the actuator forces [N]
+    over the 1st to 99th percentile of the samples ``late`` (so a transient does not wash out
+    the rest), or, for a run on real drives, the drive's shown state (the piston chamber's
+    pressure [Pa] over tank … supply, the motor's current [A] over ± its peak:
+    ``meta["drive"]["shown"]``) over its limits; ``drive`` that record (None: forces)."""
+    shown = result.meta.get("drive", {}).get("shown") if isinstance(
+        result.meta.get("drive"), dict) else None
+    if shown and result.drive_states and shown.get("state") in result.drive_states:
+        return (result.drive_states[shown["state"]], float(shown["low"]),
+                float(shown["high"]), shown)
+    late = np.ones(len(result.t), dtype=bool) if late is None else late
+    lo, hi = (float(x) for x in np.percentile(result.tau[late], [1, 99]))
+    return result.tau, lo, hi, None
+
+
 def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: float,
                 pressure_top: float | None = None, about: str = "centre",
-                t_from: float | None = None) -> str:
+                t_from: float | None = None, drive: dict | None = None) -> str:
     """The HTML beside the 3-D view: what is shown, the legends and the tracking errors."""
     import matplotlib
 
@@ -529,11 +551,9 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
             +
             "<p style='font-size:12px'>mantle orange, desired pose green wireframe; apex paths: "
             "actual <span style='color:#c22'>red</span>, desired "
-            "<span style='color:#2a4'>green</span>; cylinders coloured by force</p>"
-            "<div style='font-size:12px'>actuator force [N], cylinder colours "
-            f"({lo:.0f} … {hi:.0f} N, the drawn span's 1st–99th percentile; the whole run's "
-            f"forces, {result.tau.min():.0f} … {result.tau.max():.0f} N, are clipped):</div>"
-            f"<img alt='force legend' src='{_png_data(legend_png(lo, hi))}' width='320'>"
+            "<span style='color:#2a4'>green</span>; cylinders coloured by "
+            + ("force</p>" if drive is None else f"the {meta['drive'].get('name', '')} drive's "
+               f"state</p>") + _legs_legend(result, lo, hi, drive)
             + ("" if pressure_top is None else
                "<p id='pressure' style='font-size:12px'>chamber sectors coloured by the material "
                f"bed's pressure: white none, dark red {pressure_top / 1e3:.3g} kPa</p>")
@@ -545,6 +565,23 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
                f"for t ≥ 1 s: RMS {_length(m['css']['rms'])}, max {_length(m['css']['max'])}"
                f"</p>")
             + f"<img alt='tracking error' src='{_png_data(buf.getvalue())}' width='400'>")
+
+
+def _legs_legend(result: SimulationResult, lo: float, hi: float, drive: dict | None) -> str:
+    """The side panel's legend of the cylinders' colours (:func:`leg_colouring`)."""
+    if drive is None:
+        return ("<div style='font-size:12px'>actuator force [N], cylinder colours "
+                f"({lo:.0f} … {hi:.0f} N, the drawn span's 1st–99th percentile; the whole run's "
+                f"forces, {result.tau.min():.0f} … {result.tau.max():.0f} N, are clipped):</div>"
+                f"<img alt='force legend' src='{_png_data(legend_png(lo, hi))}' width='320'>")
+    v = result.drive_states[drive["state"]]
+    bar = drive["state"].endswith("_pa")
+    k, unit = (1e-5, "bar") if bar else (1.0, "A" if drive["state"].endswith("_a") else "")
+    return (f"<div id='drive' style='font-size:12px'>{drive['label']}, cylinder colours over "
+            f"{k * lo:.4g} … {k * hi:.4g} {unit}; the whole run's {k * v.min():.4g} … "
+            f"{k * v.max():.4g} {unit}:</div>"
+            f"<img alt='drive legend' src='{_png_data(legend_png(lo, hi, unit, k))}' "
+            f"width='320'>")
 
 
 def _length(v: float) -> str:

@@ -56,7 +56,8 @@ class PlantOutputs:
     [m] and ``leg_rates`` [m/s]; ``force``: the actuator forces acting [N]; ``load`` the
     whole external load and ``bed`` the material bed's part, generalized forces on X
     [N, N·m]; ``loop_residual``: the loop-closure error of this state [m]; ``energy``: the
-    kinetic and gravitational energy [J].
+    kinetic and gravitational energy [J]; ``drive``: a real drive's named states ({name: (6,)
+    array}, units in the names: chamber pressures, spool, motor current), None without one.
     """
 
     t: float | np.ndarray
@@ -69,6 +70,7 @@ class PlantOutputs:
     bed: np.ndarray
     loop_residual: float | np.ndarray
     energy: float | np.ndarray
+    drive: dict | None = None
 
 
 @dataclass(slots=True)

@@ -138,12 +138,14 @@ class ElasticPlant(Plant):
         n, y = self.n_y, self.y
         X, Xd = y[:6].copy(), y[n:n + 6].copy()
         l, ld, _, q, _ = self._lengths()
+        states = None
         if self.drive is None:
             tau = self._force(t, y)
-        else:  # the force the drives make, and the extremes of their states
+        else:  # the force the drives make, their states and the extremes of those
             s = y[2 * n:].reshape(self.n_s, 6)
             tau = self.drive.force(s, y[n + 6:n + 12])
-            for name, v in self.drive.describe(s).items():
+            states = self.drive.describe(s)
+            for name, v in states.items():
                 lo, hi = self.extremes.get(name, (np.inf, -np.inf))
                 self.extremes[name] = (min(lo, float(v.min())), max(hi, float(v.max())))
         load, bed = (np.zeros(6), np.zeros(6)) if self.load is None else self.load.parts(
@@ -151,7 +153,8 @@ class ElasticPlant(Plant):
         energy = sum(self.el.energy(X, Xd, y[6:n], y[n + 6:2 * n]))
         return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=l, leg_rates=ld, force=np.array(tau),
                             load=np.array(load), bed=np.array(bed),
-                            loop_residual=self.c.loop_residual(q), energy=energy)
+                            loop_residual=self.c.loop_residual(q), energy=energy,
+                            drive=states)
 
     def sense(self, encoders: bool):  # noqa: D102
         l, _, u, _, _ = self._lengths()
@@ -169,7 +172,7 @@ class ElasticPlant(Plant):
                 **({} if self.drive is None else {"drive": {
                     "name": self.drive.name, "rating_n": self.drive.rating,
                     "moving_mass_kg": self.drive.moving_mass,
-                    "stiffness_n_m": self.drive.stiffness,
+                    "stiffness_n_m": self.drive.stiffness, "shown": self.drive.shown(),
                     "extremes": {k: list(v) for k, v in self.extremes.items()}}})}
 
 
