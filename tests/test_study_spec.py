@@ -14,12 +14,12 @@ from crusher_pin.study import SHIPPED, StudySpec, load_spec
 
 
 def grid(**vary):
-    return {"study": {"kind": "grid", "controllers": ["ctc", "robust"], "duration": 0.5,
+    return {"study": {"kind": "grid", "controllers": ["ctc", "robust"], "duration": 2.0,
                       "t_from": 0.1}, "vary": vary}
 
 
 def monte_carlo(seed=1, samples=5, **fixed):
-    return {"study": {"kind": "monte_carlo", "samples": samples, "seed": seed, "duration": 0.5,
+    return {"study": {"kind": "monte_carlo", "samples": samples, "seed": seed, "duration": 2.0,
                       "t_from": 0.1, **fixed},
             "vary": {"plant.mantle_mass_factor": {"uniform": [0.8, 1.2]},
                      "disturbance_amplitude": {"normal": [1.0, 0.1]}}}
@@ -60,7 +60,7 @@ def test_monte_carlo_is_reproducible_from_its_seed():
 
 
 def test_sobol_points_follow_salib_and_need_a_power_of_two():
-    raw = {"study": {"kind": "sobol", "samples": 8, "duration": 0.5, "t_from": 0.1},
+    raw = {"study": {"kind": "sobol", "samples": 8, "duration": 2.0, "t_from": 0.1},
            "vary": {"plant.leg_mass_factor": {"uniform": [0.5, 1.5]},
                     "disturbance_amplitude": {"uniform": [0.5, 2.0]}}}
     spec = StudySpec.from_dict(raw)
@@ -97,7 +97,7 @@ def test_hinge_errors_are_one_machine_per_sample_or_one_pattern_per_grid():
 
 
 def test_the_default_grid_value_leaves_a_setting_unset():
-    spec = StudySpec.from_dict({"study": {"kind": "grid", "duration": 0.5, "dt": 0.001,
+    spec = StudySpec.from_dict({"study": {"kind": "grid", "duration": 2.0, "dt": 0.001,
                                           "t_from": 0.1},
                                 "vary": {"control_rate": [1000.0, "default"]}})
     rates = [r.settings.get("control_rate", "unset") for r in spec.runs()]
@@ -232,3 +232,44 @@ def test_a_monte_carlo_over_machines_runs_each_controller_at_each_calibration():
     with pytest.raises(ConfigurationError, match="needs names to vary"):
         StudySpec.from_dict({"study": {k: v for k, v in raw["study"].items()
                                        if not k.startswith("plant.")}})
+
+
+def test_a_study_varies_a_real_drives_parameters_and_listed_runs_carry_their_gains():
+    """``drive.<name>`` is gathered into drive_params (fixed and varied); a [[run]] may carry
+    its own gains; a drive name that is not a parameter, or a default, is refused by name."""
+    spec = StudySpec.from_dict({
+        "study": {"kind": "grid", "controllers": ["adrc"], "drive": "hydraulic",
+                  "control_rate": 2000.0, "duration": 2.0, "drive.bulk_modulus_pa": 1.2e9},
+        "vary": {"drive.valve_hz": [60.0, 150.0]}})
+    runs = spec.runs()
+    assert [r.settings["drive_params"] for r in runs] == [
+        {"bulk_modulus_pa": 1.2e9, "valve_hz": 60.0}, {"bulk_modulus_pa": 1.2e9, "valve_hz": 150.0}]
+    assert runs[0].run_id != runs[1].run_id and runs[0].values == {"drive.valve_hz": 60.0}
+    listed = StudySpec.from_dict({
+        "study": {"kind": "list", "controllers": ["adrc"], "control_rate": 2000.0,
+                  "duration": 2.0},
+        "run": [{"name": "a", "gains": {"omega_c": 100.0}}, {"name": "b"}]}).runs()
+    assert listed[0].settings["gains"] == {"omega_c": 100.0} and "gains" not in listed[1].settings
+    assert "gains" not in listed[0].values and listed[0].run_id != listed[1].run_id
+    with pytest.raises(ConfigurationError, match="'drive.valve_hertz' .did you mean drive.valve_hz"):
+        StudySpec.from_dict({"study": {"kind": "grid", "drive": "hydraulic"},
+                             "vary": {"drive.valve_hertz": [60.0]}})
+    with pytest.raises(ConfigurationError, match="drive.valve_hz: a plant or drive name has no"):
+        StudySpec.from_dict({"study": {"kind": "grid", "drive": "hydraulic"},
+                             "vary": {"drive.valve_hz": ["default", 60.0]}})
+    with pytest.raises(ConfigurationError, match="unknown 'lead_m' for a HydraulicParameters"):
+        StudySpec.from_dict({"study": {"kind": "grid", "drive": "hydraulic",
+                                       "drive.lead_m": 0.01}, "vary": {"duration": [2.0]}})
+
+
+def test_a_rows_drive_figures_come_from_the_drives_states():
+    from crusher_pin.study.task import drive_figures
+
+    hyd = drive_figures({"pressure_a_pa": {"min": 2e6, "max": 9e6},
+                         "pressure_b_pa": {"min": 1e5, "max": 3e6},
+                         "spool": {"min": -0.4, "max": 0.3}})
+    assert (hyd["pressure_min"], hyd["pressure_max"], hyd["spool_peak"]) == (1e5, 9e6, 0.4)
+    assert np.isnan(hyd["current_peak"])
+    em = drive_figures({"current_a": {"min": -50.0, "max": 12.0}})
+    assert em["current_peak"] == 50.0 and np.isnan(em["pressure_max"])
+    assert all(np.isnan(v) for v in drive_figures({}).values())

@@ -20,6 +20,13 @@ what the time-domain runs measure — the first measurements of issue 45.
    1 µm leg encoders, one sample of delay, forces saturating at the drive's): the motor's
    legs with the design chosen for them with their mass in the model; again at half the
    plant's step. (No ADRC bandwidth meets the margins on the production cylinders.)
+6. **Cost**: each drive's best paper-point run of part 3 (ADRC at its chosen bandwidth,
+   2 kHz) against the elastic machine the drive makes with ideal forces and the same
+   controller (the same model: the drive's mass on its legs' axes where part 3's had it),
+   one after the other in this process; wall times and their ratio.
+7. **Valves** (linear, as part 2): the production cylinder on faster valves, the force loop at
+   a third of the valve's 90° point (Moog's rule): the bandwidth chosen, or the best PM and
+   Ms over ω_c = 2π·(5 … 80) Hz when none meets the margins.
 
 Writes ``validation/results/drives_loop.{json,md}``.
 """
@@ -101,6 +108,35 @@ def linear(name: str, preset: str) -> dict:
     return {"drive": name, "preset": preset, "rate_hz": rate, "today": today, "chosen": rows}
 
 
+VALVES_HZ = (120.0, 250.0, 500.0)
+
+
+def valves() -> list[dict]:
+    """Part 7."""
+    p, out = machine("production"), []
+    for hz in VALVES_HZ:
+        d = make_drive("hydraulic", {"valve_hz": hz, "force_loop_hz": hz / 3}, p)
+        c = drive_machine(d, p)
+        row = {"valve_hz": hz, "force_loop_hz": hz / 3}
+        try:
+            ch = choose_bandwidth(c, 10000.0, drive=d, model_drive_mass=d.moving_mass)
+            row.update(fc_hz=ch.omega_c / (2 * np.pi), ratio=ch.omega_o / ch.omega_c,
+                       pm_deg=ch.analysis.phase_margin_deg, ms=ch.analysis.ms)
+        except cp.CrusherError as exc:
+            row["none"] = str(exc)
+        scan = []
+        for fc in (5.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0):
+            w = 2 * np.pi * fc
+            a = adrc_loop(c, 10000.0, 1, w, 2 * w, "leg", drive=d,
+                          model_drive_mass=d.moving_mass)
+            scan.append({"fc_hz": fc, "stable": a.stable, "pm_deg": a.phase_margin_deg,
+                         "ms": a.ms, "crossover_hz": float(np.nanmin(a.crossover_hz))})
+        row["scan"] = scan
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
 def sizing() -> list[dict]:
     """Part 4: :func:`crusher_pin.reports.drive_sizing.size_drive` at both points."""
     from crusher_pin.reports import drive_sizing
@@ -147,6 +183,37 @@ def production(lin: list[dict], duration: float) -> list[dict]:
         finally:
             elastic_plant.STEP_FRACTION = keep
         row["wall_s"] = time.perf_counter() - t0
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
+def cost(lin: list[dict], duration: float) -> list[dict]:
+    """Part 6."""
+    from crusher_pin.control.laws import ADRCController
+
+    p, out = machine("paper"), []
+    kw = dict(control_rate=2000.0, control_delay=1, sensing="encoders", soft_start=0.5)
+    for name in DRIVES:
+        row0 = next(r for r in lin if r["drive"] == name and r["preset"] == "paper")
+        c = max((r for r in row0["chosen"] if r["encoder_side"] == "leg" and "fc_hz" in r),
+                key=lambda r: r["model_drive_mass_kg"])
+        known = bool(c["model_drive_mass_kg"])
+        gains = {"omega_c": 2 * np.pi * c["fc_hz"], "omega_o": c["ratio"] * 2 * np.pi * c["fc_hz"]}
+        cfg = cp.SimulationConfig(controller="adrc", scenario="disturbed", drive=name,
+                                  model_drive_mass=known, **kw)
+        law = ADRCController(cp.controller_model(cfg, p), **gains)
+        elastic = drive_machine(make_drive(name, None, p), p)
+        t0 = time.perf_counter()
+        a = cp.simulate(law, "disturbed", duration, crusher=elastic, **kw)
+        t1 = time.perf_counter()
+        b = cp.simulate("adrc", "disturbed", duration, drive=name, model_drive_mass=known,
+                        gains=gains, **kw)
+        t2 = time.perf_counter()
+        row = {"drive": name, "fc_hz": c["fc_hz"], "model_drive_mass": known,
+               "elastic_s": t1 - t0, "drive_s": t2 - t1, "ratio": (t2 - t1) / (t1 - t0),
+               "elastic_step_s": a.meta["timestep"], "drive_step_s": b.meta["timestep"],
+               "elastic_rms": _rms(a), "drive_rms": _rms(b)}
         print(row, flush=True)
         out.append(row)
     return out
@@ -276,6 +343,29 @@ def markdown(res: dict) -> str:
                          f"α {_g3(e['alpha'] * 1e6)} µrad, γ {_g3(e['gamma'] * 1e6)} µrad; "
                          f"peak force {r['peak_force_n'] / 1e3:.1f} kN; current "
                          f"{x['current_a'][0]:.1f} … {x['current_a'][1]:.1f} A")
+    if res.get("valves"):
+        lines += ["", "The production cylinder on faster valves (10 kHz, leg encoders, the model "
+                  "knowing the piston's mass; the force loop at a third of the valve's 90° "
+                  "point), ADRC with ω_o = 2·ω_c: PM, Ms (the loop's crossover) at each ω_c:", "",
+                  "| valve [Hz] | force loop [Hz] | chosen ω_c/2π [Hz], ω_o/ω_c: PM, Ms | "
+                  + " | ".join(f"ω_c = 2π·{s['fc_hz']:g}" for s in res["valves"][0]["scan"])
+                  + " |", "|---|---|---|" + "---|" * len(res["valves"][0]["scan"])]
+        for r in res["valves"]:
+            chosen = ("none meets the margins" if "none" in r else
+                      f"{r['fc_hz']:.1f}, {r['ratio']:g}: {r['pm_deg']:.0f}°, {r['ms']:.2f}")
+            cells = [("unstable" if not s["stable"] else
+                      f"{s['pm_deg']:.0f}°, {s['ms']:.2f} ({s['crossover_hz']:.1f} Hz)")
+                     for s in r["scan"]]
+            lines.append(f"| {r['valve_hz']:g} | {r['force_loop_hz']:.0f} | {chosen} | "
+                         + " | ".join(cells) + " |")
+    if res.get("cost"):
+        lines += ["", f"Cost ({res['duration_s']:g} s at 2 kHz, the paper's machine, each "
+                  "drive's chosen design): the run on the drive against the elastic machine it "
+                  "makes with ideal forces and the same controller, one after the other:", ""]
+        for r in res["cost"]:
+            lines.append(f"- {r['drive']}: {r['drive_s']:.1f} s against {r['elastic_s']:.1f} s "
+                         f"({r['ratio']:.2f}×; steps {r['drive_step_s'] * 1e6:.0f} and "
+                         f"{r['elastic_step_s'] * 1e6:.0f} µs)")
     if res.get("sizing"):
         from crusher_pin.reports.drive_sizing import lines as sizing_lines
 
@@ -288,19 +378,21 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the five parts (or one, merged); write the results."""
+    """Run the seven parts (or one, merged); write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
-    ap.add_argument("--only", choices=("sizing", "production"), default=None,
+    ap.add_argument("--only", choices=("sizing", "production", "cost", "valves"), default=None,
                     help="run that part alone and merge it into the existing result file")
     args = ap.parse_args(argv)
     if args.only:
         import json
 
         res = json.loads((args.out / "drives_loop.json").read_text())
-        res[args.only] = sizing() if args.only == "sizing" else production(
-            res["linear"], args.duration)
+        part = {"sizing": lambda: sizing(), "production": lambda: production(
+            res["linear"], args.duration), "cost": lambda: cost(res["linear"], args.duration),
+                "valves": valves}
+        res[args.only] = part[args.only]()
         io.write_json(args.out / "drives_loop.json", res)
         io.write_text(args.out / "drives_loop.md", markdown(res))
         print(f"wrote {args.out / 'drives_loop.md'}")
@@ -309,7 +401,8 @@ def main(argv=None) -> int:
     lin = [linear(n, p) for n in DRIVES for p in PRESETS]
     res = {"host": host.describe(), "duration_s": args.duration, "force_loops": loops,
            "linear": lin, "time_domain": time_domain(lin, args.duration), "sizing": sizing(),
-           "production": production(lin, args.duration)}
+           "production": production(lin, args.duration), "valves": valves(),
+           "cost": cost(lin, args.duration)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "drives_loop.json", res)
     io.write_text(args.out / "drives_loop.md", markdown(res))

@@ -1044,6 +1044,30 @@ def render_elastic(results: Path = RESULTS) -> str:
     return "\n".join(lines + [EL_END])
 
 
+def _drives_study(results: Path) -> list[str]:
+    """The `crushing_drives` study's rows (its runs.parquet), one line a run."""
+    import pandas as pd
+
+    path = results / "studies" / "crushing_drives" / "runs.parquet"
+    if not path.is_file():
+        return []
+    f = pd.read_parquet(path)
+    lines = ["", "The drives against their main parameters (`crusher-pin study crushing_drives`, "
+             "3 s, RMS over t >= 1 s; the paper's point `disturbed` at 2 kHz, the production "
+             "point at 10 kHz under the calibrated bed):", ""]
+    for _, r in f.iterrows():
+        if r["status"] != "ok":
+            lines.append(f"- {r['label']}: failed ({str(r['message'])[:70]})")
+            continue
+        peaks = (f"pressures {r['pressure_min'] / 1e5:.3g} … {r['pressure_max'] / 1e5:.3g} bar, "
+                 f"spool {r['spool_peak']:.2f}" if math.isfinite(r["pressure_max"]) else
+                 f"current {r['current_peak']:.3g} A")
+        lines.append(f"- {r['label']}: x {r['rms_x'] * 1e6:.3g} µm, α "
+                     f"{r['rms_alpha'] * 1e6:.3g} µrad; peak force {r['peak_force'] / 1e3:.3g} kN, "
+                     f"{peaks}; mechanical power {r['mean_power'] / 1e3:.3g} kW")
+    return lines
+
+
 def render_drives(results: Path = RESULTS) -> str:
     """Real drives (drives_loop.json): their force loops, ADRC's linearised loop on them and
     the time-domain runs."""
@@ -1102,6 +1126,29 @@ def render_drives(results: Path = RESULTS) -> str:
                   f"{e['gamma'] * 1e6:.2g} µrad RMS over t >= 1 s{moved}; peak force "
                   f"{r['peak_force_n'] / 1e3:.1f} kN, currents {x['current_a'][0]:.0f} … "
                   f"{x['current_a'][1]:.0f} A."]
+    if d.get("valves"):
+        lines += ["", "The production cylinder on faster valves, the force loop at a third of "
+                  "the valve's 90° point (10 kHz, leg encoders, the model knowing the piston's "
+                  "mass, ω_o = 2·ω_c; PM, Ms and the loop's crossover at each ω_c):", ""]
+        for r in d["valves"]:
+            chosen = ("no bandwidth meets the margins" if "none" in r else
+                      f"chosen ω_c = 2π·{r['fc_hz']:.1f} Hz (×{r['ratio']:g}; "
+                      f"{r['pm_deg']:.0f}°, {r['ms']:.2f})")
+            scan = ", ".join("unstable" if not x["stable"] else
+                             f"{x['fc_hz']:g} Hz: {x['pm_deg']:.0f}°/{x['ms']:.2f} "
+                             f"({x['crossover_hz']:.1f} Hz)" for x in r["scan"])
+            lines.append(f"- valve {r['valve_hz']:g} Hz (force loop {r['force_loop_hz']:.0f} "
+                         f"Hz): {chosen}; {scan}")
+    if d.get("cost"):
+        lines += ["", f"What the drive models cost ({d['duration_s']:g} s at 2 kHz, the paper's "
+                  "machine, each drive's chosen design, against the elastic machine the drive "
+                  "makes with ideal forces and the same controller, one after the other in "
+                  "one process):", ""]
+        for r in d["cost"]:
+            lines.append(f"- {r['drive']}: {r['drive_s']:.1f} s against {r['elastic_s']:.1f} s, "
+                         f"{r['ratio']:.2f}× (plant steps {r['drive_step_s'] * 1e6:.0f} and "
+                         f"{r['elastic_step_s'] * 1e6:.0f} µs)")
+    lines += _drives_study(results)
     if d.get("sizing"):
         from crusher_pin.reports.drive_sizing import lines as sizing_lines
 

@@ -101,8 +101,12 @@ class ElectromechanicalDrive(Drive):
         """[N] the peak force at the nut."""
         return self.p.force_range()[1]
 
-    def fastest(self) -> float:  # noqa: D102
-        return self.w_i
+    def fastest(self) -> float:
+        """[rad/s] half the current loop's rate: its pole is real, and where the plant's RK4
+        step resolves a mode at h·ω = 0.25 it takes this pole at h·λ = 0.5, which leaves a
+        transient (hλ)⁴/120 ≈ 5e-4 of a sample's change in current (an oscillation's phase
+        error at 0.25 is ~8e-6 a step, but it accumulates; a decay's does not)."""
+        return 0.5 * self.w_i
 
     def shown(self) -> dict:  # noqa: D102
         return {"state": "current_a", "low": -self.p.peak_current_a,

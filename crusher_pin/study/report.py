@@ -6,7 +6,7 @@
   quantiles and the probability of staying under the spec's thresholds (with a 95 % Wilson
   interval), and the rank correlation of each varied name with each error;
 - sobol: first- and total-order Sobol' indices with 95 % confidence intervals (SALib);
-- list: the table of runs.
+- list: the table of runs (with real drives: their peaks, and a figure of them).
 
 Every report ends with the throughput of the invocation that computed the runs and how a
 10,000-run study of the same runs would be sized on a cluster.
@@ -591,14 +591,63 @@ def _sobol_figure(out: Path, spec: StudySpec, results: dict, names: list, output
 
 # -- list -------------------------------------------------------------------------------------
 def _listing(out: Path, spec: StudySpec, frame, ok) -> tuple[list[str], list[Path]]:
+    drives = _drive_columns(frame)
     lines = ["## Runs", "", "| run | controller | scenario | " + " | ".join(
-        f"{SYMBOL[d]} rms" for d in DOFS) + " | peak force [N] | loop drift [m] | wall [s] |",
-        "|---|---|---|" + "---|" * (len(DOFS) + 3)]
+        f"{SYMBOL[d]} rms" for d in DOFS) + " | peak force [N] | "
+        + "".join(f"{DRIVE_HEADS[k]} | " for k in drives) + "loop drift [m] | wall [s] |",
+        "|---|---|---|" + "---|" * (len(DOFS) + 3 + len(drives))]
     for _, r in frame.iterrows():
         lines.append(f"| {r['label']} | {r['controller']} | {r['scenario']} | " + " | ".join(
             _scaled(d, r[f"rms_{d}"]) for d in DOFS) + f" | {_fmt(r['peak_force'], 4)} | "
-            f"{_fmt(r['loop_drift'], 2)} | {_fmt(r['wall_time'], 3)} |")
-    return lines + [""], []
+            + "".join(f"{_fmt(DRIVE_SCALE[k] * r[k], 3)} | " for k in drives)
+            + f"{_fmt(r['loop_drift'], 2)} | {_fmt(r['wall_time'], 3)} |")
+    figs = [_drive_figure(out, spec, ok, drives)] if drives and len(ok) else []
+    return lines + [""] + ([f"![runs on real drives]({figs[0].name})", ""] if figs else []), figs
+
+
+#: a list's columns of real-drive figures, as the table heads them and their scale from SI
+DRIVE_HEADS = {"pressure_min": "lowest pressure [bar]", "pressure_max": "highest pressure [bar]",
+               "spool_peak": "spool peak", "current_peak": "current peak [A]"}
+DRIVE_SCALE = {"pressure_min": 1e-5, "pressure_max": 1e-5, "spool_peak": 1.0,
+               "current_peak": 1.0}
+
+
+def _drive_columns(frame) -> list[str]:
+    """The real-drive columns a study's rows have values in (none: no run had a drive)."""
+    return [k for k in DRIVE_HEADS if k in frame and frame[k].notna().any()]
+
+
+def _drive_figure(out: Path, spec: StudySpec, ok, drives: list[str]) -> Path:
+    """``drives.png``: each run's position and tilt RMS (log) and, beside them, its drive's
+    peaks (pressure in bar, spool, current in A)."""
+    plt = _plt()
+    labels = list(ok["label"])
+    y = np.arange(len(labels))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 0.32 * len(labels) + 1.6), sharey=True)
+    ax = axes[0]
+    for k, (d, unit) in enumerate((("x", 1e6), ("alpha", 1e6))):
+        ax.barh(y + (k - 0.5) * 0.38, np.maximum(unit * ok[f"rms_{d}"].to_numpy(), 1e-3),
+                height=0.38, label=f"{SYMBOL[d]} RMS [{'µm' if d == 'x' else 'µrad'}]")
+    ax.set_xscale("log")
+    ax.set_yticks(y, labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(5, color="k", lw=0.6, ls=":")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="x", which="both")
+    ax = axes[1]
+    for k, name in enumerate(drives):
+        ax.barh(y + (k - (len(drives) - 1) / 2) * 0.8 / len(drives),
+                DRIVE_SCALE[name] * ok[name].to_numpy(), height=0.8 / len(drives),
+                label=DRIVE_HEADS[name])
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, axis="x")
+    fig.suptitle(f"{spec.name} on real drives: accuracy (dotted: 5 µm / "
+                 "5 µrad) and the drives' peaks", fontsize=9)
+    fig.tight_layout()
+    path = io.savefig(fig, out / "drives.png", dpi=110)
+    plt.close(fig)
+    return path
 
 
 # -- throughput ---------------------------------------------------------------------------------

@@ -19,10 +19,12 @@ A spec is a TOML file (or the same as a dict)::
 
 A grid value ``"default"`` leaves the setting at its default (``control_rate``: the
 continuous law). A name is a :class:`~crusher_pin.SimulationConfig` field (what the controller
-believes, or how the run is set up) or ``plant.<name>`` (how the real machine
-differs from the nominal model the controller keeps, see :data:`PLANT_NAMES`).
+believes, or how the run is set up), ``plant.<name>`` (how the real machine
+differs from the nominal model the controller keeps, see :data:`PLANT_NAMES`) or
+``drive.<name>`` (a real drive's parameter over its preset, gathered into ``drive_params``:
+``"drive.valve_hz" = [60, 120, 250]`` with ``drive = "hydraulic"``).
 ``kind = "list"`` takes explicit runs instead: ``[[run]]`` tables with a
-``name`` and settings.
+``name`` and settings (``gains = { ... }`` too: each run's own).
 
 Every run is a pure function of its settings and is identified by a hash of
 them (:attr:`Run.run_id`), so a study can be resumed and never runs twice.
@@ -47,7 +49,7 @@ from .. import io
 from ..control.laws.custom import law_identity
 from ..errors import ConfigurationError
 from ..sim.config import CONTROLLERS, LAW_PATH, SimulationConfig
-from .names import DOFS, PLANT_COMPLIANCE, PLANT_DERIVED, PLANT_SCALARS, salib
+from .names import DOFS, DRIVE_NAMES, PLANT_COMPLIANCE, PLANT_DERIVED, PLANT_SCALARS, salib
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -215,7 +217,8 @@ class StudySpec:
         if not isinstance(study, dict):
             raise ConfigurationError(f"{where}: a spec needs a [study] table")
         study = dict(study)
-        unknown = sorted(set(study) - set(STUDY_KEYS) - set(CONFIG_NAMES) - set(PLANT_NAMES))
+        unknown = sorted(set(study) - set(STUDY_KEYS) - set(CONFIG_NAMES) - set(PLANT_NAMES)
+                         - set(DRIVE_NAMES))
         if unknown:  # before anything reads a key: a typo is named, not taken for a default
             raise ConfigurationError(f"{where}: unknown setting(s) in [study]: "
                                      + "; ".join(_unknown(n) for n in unknown))
@@ -308,7 +311,8 @@ class StudySpec:
             if not listed or not all(isinstance(r, dict) for r in listed):
                 raise ConfigurationError(f"{where}: kind \"list\" needs [[run]] tables")
             for r in listed:
-                bad = sorted(set(r) - {"name", "controller", *CONFIG_NAMES, *PLANT_NAMES})
+                bad = sorted(set(r) - {"name", "controller", "gains", *CONFIG_NAMES,
+                                       *PLANT_NAMES, *DRIVE_NAMES})
                 if bad:
                     raise ConfigurationError(f"{where}: unknown setting(s) {', '.join(bad)} in "
                                              f"[[run]] {r.get('name', '')!r}")
@@ -376,12 +380,19 @@ class StudySpec:
             else:
                 controllers, label = self.controllers, ""
             for c, n_cal in ((c, n) for c in controllers for n in self.calibrations):
-                settings = {n: v for n, v in self.fixed.items() if not n.startswith("plant.")}
+                settings = {n: v for n, v in self.fixed.items()
+                            if not n.startswith(("plant.", "drive."))}
                 if c in self.law_gains:
                     settings["gains"] = dict(self.law_gains[c])
-                plant = {}
+                plant, drive = {}, {}
                 for name, value in {**self.fixed, **point}.items():
-                    if name.startswith("plant."):
+                    if name.startswith("drive."):
+                        if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
+                                not math.isfinite(value):
+                            raise ConfigurationError(f"{self.source}: {name} = {value!r} must "
+                                                     f"be a finite number")
+                        drive[name[6:]] = float(value)
+                    elif name.startswith("plant."):
                         if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
                                 not math.isfinite(value):
                             raise ConfigurationError(f"{self.source}: {name} = {value!r} must "
@@ -389,6 +400,8 @@ class StudySpec:
                         plant[name[6:]] = float(value)
                     elif name in point and value != DEFAULT:
                         settings[name] = value
+                if drive:
+                    settings["drive_params"] = {**(settings.get("drive_params") or {}), **drive}
                 if plant.get("hinge_error") or plant.get("encoder_offset"):
                     # Monte Carlo: every sample its own pattern of offsets; else one pattern,
                     # scaled by the error (grid lines, Sobol' inputs)
@@ -402,7 +415,8 @@ class StudySpec:
                 if self.t_from >= cfg.duration:
                     raise ConfigurationError(f"{self.source}: t_from = {self.t_from:g} s leaves "
                                              f"nothing of a {cfg.duration:g} s run to measure")
-                values = {n: (None if v == DEFAULT else v) for n, v in point.items()}
+                values = {n: (None if v == DEFAULT else v) for n, v in point.items()
+                          if n != "gains"}  # a listed run's own gains: its label says them
                 run = Run(c, settings, plant, values, label, self.t_from, self.keep_series,
                           calibration=n_cal)
                 if run.run_id not in seen:  # a repeated grid value is one run, not two
@@ -415,7 +429,8 @@ def _unknown(name: str) -> str:
     """``name`` and the known names closest to it (a short message, not the whole list)."""
     import difflib
 
-    close = difflib.get_close_matches(name, (*STUDY_KEYS, *CONFIG_NAMES, *PLANT_NAMES), n=3)
+    close = difflib.get_close_matches(name, (*STUDY_KEYS, *CONFIG_NAMES, *PLANT_NAMES,
+                                             *DRIVE_NAMES), n=3)
     return f"{name!r}" + (f" (did you mean {' or '.join(close)}?)" if close else
                           " (the study keys, settings and plant names are in README, Studies)")
 
@@ -442,15 +457,16 @@ def _thresholds(value: object, where: str) -> dict:
 
 
 def _variable(name: str, value: object, kind: str, where: str) -> Variable:
-    if name not in CONFIG_NAMES and name not in PLANT_NAMES:
+    if name not in CONFIG_NAMES and name not in PLANT_NAMES and name not in DRIVE_NAMES:
         raise ConfigurationError(f"{where}: unknown name in [vary]: {_unknown(name)}")
     if kind == "grid":
         if not isinstance(value, list):
             raise ConfigurationError(f"{where}: {name} = {value!r}: a grid takes a list of values")
         if not value:
             raise ConfigurationError(f"{where}: {name} = []: an empty grid has no points")
-        if name in PLANT_NAMES and DEFAULT in value:
-            raise ConfigurationError(f"{where}: {name}: a plant name has no {DEFAULT!r} value")
+        if (name in PLANT_NAMES or name in DRIVE_NAMES) and DEFAULT in value:
+            raise ConfigurationError(f"{where}: {name}: a plant or drive name has no "
+                                     f"{DEFAULT!r} value")
         if name in TEXT_NAMES:  # a choice (scenario, sensing, ...): checked by the config
             bad = [v for v in value if not isinstance(v, str)]
             if bad:

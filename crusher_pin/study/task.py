@@ -22,7 +22,7 @@ from ..calibration import calibrate
 from ..errors import CrusherError, StudyError
 from ..machine.as_built import plant_parameters
 from ..machine.parameters import DEFAULT_PARAMETER_FILE
-from .names import DOFS
+from .names import DOFS, DRIVE_METRICS
 
 #: the energy figures of a run (SimulationResult.cycle_energy) kept in its row [J, W]
 ENERGY = ("energy_per_cycle", "material_work_per_cycle", "mean_power")
@@ -144,7 +144,7 @@ def execute(job: dict) -> dict:
             row[f"rms_{d}"] = row[f"max_{d}"] = float("nan")
         row.update(peak_force=float("nan"), loop_drift=float("nan"), steps=0, duration=0.0,
                    css_rms=float("nan"), css_max=float("nan"),
-                   **{k: float("nan") for k in ENERGY})
+                   **{k: float("nan") for k in (*ENERGY, *DRIVE_METRICS)})
         out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())
         return out
     t2 = time.perf_counter()
@@ -156,6 +156,7 @@ def execute(job: dict) -> dict:
     css = m.get("css") or {}  # the closed-side setting's deviation (runs with a bed) [m]
     row.update(css_rms=float(css.get("rms", float("nan"))),
                css_max=float(css.get("max", float("nan"))))
+    row.update(drive_figures(m.get("drive") or {}))
     row.update(peak_force=max(abs(f) for f in m["force_range"]),  # over t >= t_from
                loop_drift=m["max_loop_drift"], steps=int(r.meta["steps"]),
                duration=float(r.t[-1]),
@@ -164,6 +165,19 @@ def execute(job: dict) -> dict:
         out["result"] = r
     out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())  # not in the row:
     return out  # a row is a pure function of the run's settings
+
+
+def drive_figures(states: dict) -> dict:
+    """The row's :data:`~.names.DRIVE_METRICS` from ``metrics()["drive"]`` (the drive states'
+    ranges over the window)."""
+    nan = float("nan")
+    p = [states[k] for k in ("pressure_a_pa", "pressure_b_pa") if k in states]
+    return {"pressure_min": min(v["min"] for v in p) if p else nan,
+            "pressure_max": max(v["max"] for v in p) if p else nan,
+            "spool_peak": max(abs(states["spool"]["min"]), abs(states["spool"]["max"]))
+            if "spool" in states else nan,
+            "current_peak": max(abs(states["current_a"]["min"]), abs(states["current_a"]["max"]))
+            if "current_a" in states else nan}
 
 
 def warm_up() -> str:
