@@ -333,3 +333,18 @@ def test_a_runs_outputs_show_its_drives_states(tmp_path, capsys):
     assert values is i and (lo, hi) == (-84.0, 84.0) and shown["state"] == "current_a"
     r.drive_states = None  # without them, the forces colour the legs
     assert leg_colouring(r)[0] is r.tau
+
+
+def test_the_controller_knows_the_drive_installed_not_the_drawings_preset():
+    """A controller believing the 10 kN drawing on a 50 kN machine (a study's plant.effort_limit)
+    carries the production drive's mass: the drive is the machine's, its preset the machine's
+    rating (it was the drawing's: 489 kg a leg in the model against 974 on the plant)."""
+    from crusher_pin.sim.setup import reference_and_controller
+
+    nominal = cp.default_parameters()
+    plant = cp.build(nominal.replace(effort_limit=5e4))
+    cfg = cp.SimulationConfig(controller="adrc", control_rate=2000.0,
+                              drive="electromechanical", model_drive_mass=True)
+    _, law = reference_and_controller(cfg, plant, model_params=nominal)
+    real = make_drive("electromechanical", None, plant.params).moving_mass
+    assert law.model.axial_mass == pytest.approx(np.full(6, real)) and real > 970

@@ -243,7 +243,8 @@ def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "
                      margins: tuple[float, float] = MARGINS, ratios=RATIOS,
                      scenario: str = "disturbed", X: np.ndarray | None = None,
                      model_params=None, reject_hz: float = 1.0, drive=None,
-                     model_drive_mass: float = 0.0) -> BandwidthChoice:
+                     model_drive_mass: float = 0.0, harmonics=(),
+                     trajectory: str | None = None) -> BandwidthChoice:
     """ADRC's bandwidths chosen from the machine's modes (docs/elasticity.md, A bandwidth from
     the modes): for each ratio ω_o/ω_c of ``ratios``, climb ω_c from LOWEST_HZ by
     STEPS_PER_OCTAVE a factor of two to half the Nyquist frequency for ω_o, and take the top
@@ -253,9 +254,9 @@ def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "
     forces held the published machine diverges at ~1.6 Hz, state_space's A); of the ratios'
     top designs, the one that rejects a force at ``reject_hz`` [Hz] best (the smallest σ̄(S)
     there, :meth:`LoopAnalysis.rejection`; default 1 Hz, the paper's gyration, at which the
-    model's error and the paper's disturbance act); ``drive`` and ``model_drive_mass`` as
-    :func:`adrc_loop` takes them. Raises ConfigurationError if no design of the grid meets the
-    margins."""
+    model's error and the paper's disturbance act); ``drive``, ``model_drive_mass``,
+    ``harmonics`` (the observer's) and ``trajectory`` as :func:`adrc_loop` takes them.
+    Raises ConfigurationError if no design of the grid meets the margins."""
     pm, ms = (float(v) for v in margins)
     if not (np.isfinite(pm) and np.isfinite(ms) and 0 < pm < 90 and ms > 1):
         raise ConfigurationError(f"margins = {margins!r} must be a phase margin in (0, 90) deg "
@@ -265,7 +266,8 @@ def choose_bandwidth(crusher, rate: float, delay: int = 1, encoder_side: str = "
                                  f"Hz (the loop is analysed from there)")
     loop = dict(crusher=crusher, rate=rate, delay=delay, encoder_side=encoder_side,
                 scenario=scenario, X=X, model_params=model_params, drive=drive,
-                model_drive_mass=model_drive_mass)
+                model_drive_mass=model_drive_mass, harmonics=tuple(harmonics),
+                trajectory=trajectory)
     best, tried = None, {}
     for ratio in ratios:
         ratio = float(ratio)

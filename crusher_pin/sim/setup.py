@@ -38,11 +38,13 @@ from .config import (
 )
 
 
-def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
+def controller_model(config: SimulationConfig | str, params, machine=None) -> LagrangeModel:
     """The Lagrange model a run's controller holds: ``params`` with the factors of the
     config's (or the named scenario's) model on the mantle and the legs (``uncertain`` and
     ``disturbed``: 0.8 × the mantle, no legs; with ``model_drive_mass`` the real drive's
-    moving mass on each leg's axis). Build your own law on it to run it as the built-ins
+    moving mass on each leg's axis: the drive installed on the machine of parameters
+    ``machine``, default ``params`` — its preset follows the real machine's rating, not the
+    drawing the controller believes). Build your own law on it to run it as the built-ins
     run: ``MyLaw(cp.controller_model("disturbed", params))``."""
     if isinstance(config, str):
         config = resolve_config(scenario=config)
@@ -52,15 +54,17 @@ def controller_model(config: SimulationConfig | str, params) -> LagrangeModel:
         from ..drives import make_drive
         from ..machine.axial import AxialMassModel
 
-        mass = make_drive(config.drive, config.drive_params, params).moving_mass
+        mass = make_drive(config.drive, config.drive_params,
+                          params if machine is None else machine).moving_mass
         return AxialMassModel(believed, mass, backend=backend)
     return LagrangeModel(believed, backend=backend)
 
 
-def make_controller(config: SimulationConfig, params) -> Controller:
+def make_controller(config: SimulationConfig, params, machine=None) -> Controller:
     """The configured controller with its (possibly wrong) Lagrange model: a built-in by name,
-    or a law by import path, both built as ``cls(model, **config.gains)``."""
-    model = controller_model(config, params)
+    or a law by import path, both built as ``cls(model, **config.gains)``; ``machine`` the
+    real machine's parameters (:func:`controller_model`)."""
+    model = controller_model(config, params, machine)
     if config.controller not in CONTROLLERS:
         return build_law(config.controller, model, config.gains)
     cls = {"ctc": ComputedTorqueController, "robust": RobustController,
@@ -96,7 +100,7 @@ def reference_and_controller(cfg: SimulationConfig, crusher, model_params=None,
     X0 = np.asarray(cfg.X0 if cfg.X0 is not None else crusher.params.home_pose, float)
     traj = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=believed,
                                 soft_start=cfg.soft_start, start=X0)
-    ctrl = instance if instance is not None else make_controller(cfg, believed)
+    ctrl = instance if instance is not None else make_controller(cfg, believed, crusher.params)
     if cfg.controller not in CONTROLLERS:
         check_law(ctrl, X0, traj(0.0))
         ctrl.reset()
