@@ -1048,6 +1048,9 @@ def _drives_study(results: Path) -> list[str]:
     """The `crushing_drives` study's rows (its runs.parquet), one line a run."""
     import pandas as pd
 
+    def g4(v):  # four significant digits, written out (6,142, not 6.14e+03; 10.04, not 10)
+        return f"{float(f'{v:.4g}'):,g}"
+
     path = results / "studies" / "crushing_drives" / "runs.parquet"
     if not path.is_file():
         return []
@@ -1062,9 +1065,11 @@ def _drives_study(results: Path) -> list[str]:
         peaks = (f"pressures {r['pressure_min'] / 1e5:.3g} … {r['pressure_max'] / 1e5:.3g} bar, "
                  f"spool {r['spool_peak']:.2f}" if math.isfinite(r["pressure_max"]) else
                  f"current {r['current_peak']:.3g} A")
-        lines.append(f"- {r['label']}: x {r['rms_x'] * 1e6:.3g} µm, α "
-                     f"{r['rms_alpha'] * 1e6:.3g} µrad; peak force {r['peak_force'] / 1e3:.3g} kN, "
-                     f"{peaks}; mechanical power {r['mean_power'] / 1e3:.3g} kW")
+        power = r["mean_power"]
+        power = f"{power / 1e3:.3g} kW" if abs(power) >= 1e3 else f"{power:.2g} W"
+        lines.append(f"- {r['label']}: x {g4(r['rms_x'] * 1e6)} µm, α "
+                     f"{g4(r['rms_alpha'] * 1e6)} µrad; peak force {r['peak_force'] / 1e3:.3g} "
+                     f"kN, {peaks}; mechanical power {power}")
     return lines
 
 
