@@ -125,6 +125,12 @@ def _simulate(args) -> int:
         settings["material_scale"] = args.material_scale
     if args.trajectory is not None:
         settings["trajectory"] = args.trajectory
+    if args.tramp:
+        settings["tramp"] = [_numbers("--tramp", t, ("time", "size", "angle")) for t in args.tramp]
+    if args.fault:
+        settings["faults"] = [_fault(f) for f in args.fault]
+    if args.supervisor is not None:
+        settings["supervisor"] = args.supervisor
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
@@ -181,6 +187,8 @@ def _simulate(args) -> int:
               f"{1e3 * css['rms']:.3g} mm, max {1e3 * css['max']:.3g} mm (t >= {m['t_from']:g} s)")
     if "drive" in m:
         print("  " + _drive_line(r.meta.get("drive", {}), m["drive"]))
+    for line in _events_lines(r):
+        print(line)
     e = m.get("energy")
     if e is not None:
         net = e["energy_per_cycle"]
@@ -208,6 +216,54 @@ def _law_stem(meta: dict) -> str:
         return meta["controller"]
     name = meta.get("law_name") or meta["controller"].rpartition(":")[2]
     return re.sub(r"[^\w.-]", "_", str(name)).strip("._") or "law"
+
+
+def _numbers(flag: str, text: str, names: tuple) -> dict:
+    """``"1.5,0.07,0.7"`` as {names: numbers}; a one-line error naming the flag otherwise."""
+    parts = text.split(",")
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        values = None
+    if values is None or len(values) != len(names):
+        raise ConfigurationError(f"{flag} {text!r} must be {','.join(names)} (numbers)")
+    return dict(zip(names, values))
+
+
+def _fault(text: str) -> dict:
+    """``--fault kind,leg,time[,value]`` (``feed_surge,time,value``) as a fault table."""
+    kind, _, rest = text.partition(",")
+    if kind == "feed_surge":
+        return {"kind": kind, **_numbers("--fault", rest, ("time", "value"))}
+    parts = rest.split(",")
+    names = ("leg", "time") + (("value",) if len(parts) > 2 else ())
+    f = _numbers("--fault", rest, names)
+    leg = f["leg"]
+    f["leg"] = int(leg) if float(leg).is_integer() else leg
+    return {"kind": kind, **f}
+
+
+def _events_lines(r) -> list[str]:
+    """The run summary's lines of its events (docs/faults.md)."""
+    out = []
+    for e in r.events:
+        leg = "" if e.get("leg") is None else f" leg {e['leg']}"
+        when = "" if e.get("time") is None else f" at {e['time']:.4g} s"
+        seen = ("not detected" if e.get("detected_at") is None else
+                f"detected at {e['detected_at']:.4g} s: {e['action']}")
+        cleared = "" if e.get("cleared_at") is None else f", cleared at {e['cleared_at']:.4g} s"
+        extra = ""
+        if e["kind"] == "tramp":
+            extra = (f" (a {1e3 * e['size']:.3g} mm block; first contact "
+                     + ("none" if e["first_contact"] is None else f"{e['first_contact']:.4g} s")
+                     + f", peak {e['peak_force_n'] / 1e3:.3g} kN, "
+                     + ("still in" if e["left"] is None else f"left at {e['left']:.4g} s") + ")")
+        what = e["kind"] if e["kind"] != "false_alarm" else f"FALSE ALARM ({e['class']})"
+        out.append(f"  event: {what}{leg}{when}{extra}; {seen}{cleared}")
+    ended = r.meta.get("ended")
+    if ended:
+        out.append(f"  the run ended at t = {ended['time']:.4g} s after the fault: {ended['why']}")
+    return out
 
 
 def _drive_line(meta: dict, states: dict) -> str:
@@ -670,6 +726,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: 0.5 at production, 0 at paper)")
     p.add_argument("--bed-feedforward", type=float, default=None,
                    help="x the controller's own bed model, fed forward (default: none)")
+    p.add_argument("--tramp", action="append", default=None, metavar="T,SIZE,ANGLE",
+                   help="a steel block entering the chamber at T [s], SIZE [m], ANGLE [rad] "
+                        "(repeatable; docs/faults.md)")
+    p.add_argument("--fault", action="append", default=None, metavar="KIND,LEG,T[,VALUE]",
+                   help="a fault injected (repeatable): encoder_freeze|dropout|step|drift, "
+                        "force_loss|stuck|limited, sensor_fail on leg 1..6 at T [s]; "
+                        "feed_surge,T,FACTOR (docs/faults.md)")
+    p.add_argument("--supervisor", action=argparse.BooleanOptionalAction, default=None,
+                   help="the supervisor beside the controller (default: on with faults or "
+                        "tramp)")
     p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -201,8 +201,9 @@ def test_a_crushing_run_reports_its_closed_side_setting(crusher, tmp_path):
     r = cp.simulate("adrc", "crushing", 0.05, 1e-3, crusher=crusher, trajectory="production",
                     control_rate=2000.0, bed_feedforward=1.0, observer_harmonics=[1])
     css = r.metrics(0.0)["css"]
-    assert set(css) == {"rms", "max", "min", "reference"}
+    assert set(css) == {"rms", "max", "min", "reference", "oss_reference"}
     assert 0 <= css["rms"] <= css["max"] < 1e-3
+    assert css["reference"] < css["oss_reference"] < 0.1  # the open side, wider
     assert 0.05 < css["reference"] < 0.075  # between the gyration's 55 mm and home's 71 mm
     r.save(tmp_path / "run")
     back = cp.SimulationResult.load(tmp_path / "run.npz")

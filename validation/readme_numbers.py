@@ -38,6 +38,9 @@ ELASTIC_DOC = README.parent / "docs" / "elasticity.md"
 DR_BEGIN = "<!-- drives:begin (validation/readme_numbers.py) -->"
 DR_END = "<!-- drives:end -->"
 DRIVES_DOC = README.parent / "docs" / "drives.md"
+FA_BEGIN = "<!-- faults:begin (validation/readme_numbers.py) -->"
+FA_END = "<!-- faults:end -->"
+FAULTS_DOC = README.parent / "docs" / "faults.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -1131,6 +1134,18 @@ def render_drives(results: Path = RESULTS) -> str:
                   f"{e['gamma'] * 1e6:.2g} µrad RMS over t >= 1 s{moved}; peak force "
                   f"{r['peak_force_n'] / 1e3:.1f} kN, currents {x['current_a'][0]:.0f} … "
                   f"{x['current_a'][1]:.0f} A."]
+    for r in d.get("production_2k", []):
+        if r["half_step"] or "failed" in r:
+            continue
+        e, x = r["rms"], r["extremes"]
+        half = next((h for h in d["production_2k"] if h["half_step"] and "rms" in h), None)
+        moved = "" if half is None else (f" (at half the plant's step x moves "
+                                         f"{abs(half['rms']['x'] / e['x'] - 1):.0e})")
+        lines += ["", f"Production at 2 kHz, the motor's legs with the bandwidth chosen for them "
+                  f"there (ω_c = 2π·{r['fc_hz']:.1f} Hz: {r['pm_deg']:.0f}°, {r['ms']:.2f}), "
+                  f"the model knowing their mass: x {e['x'] * 1e6:.3g} µm, α "
+                  f"{e['alpha'] * 1e6:.3g} µrad RMS over t >= 1 s{moved}; currents "
+                  f"{x['current_a'][0]:.0f} … {x['current_a'][1]:.0f} A."]
     if d.get("valves"):
         lines += ["", "The production cylinder on faster valves, the force loop at a third of "
                   "the valve's 90° point (10 kHz, leg encoders, the model knowing the piston's "
@@ -1166,6 +1181,18 @@ def render_drives(results: Path = RESULTS) -> str:
     return "\n".join(lines + ["", DR_END])
 
 
+def render_faults(results: Path = RESULTS) -> str:
+    """Tramp and faults (faults.json): faults_check.py's own tables, its header left out."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "faults_check", Path(__file__).with_name("faults_check.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    body = mod.markdown(_load(results, "faults")).splitlines()[2:]  # from "Written by"
+    return "\n".join([FA_BEGIN, "", *body, FA_END])
+
+
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
           (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
@@ -1178,7 +1205,8 @@ DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (ADRC_DOC, LO_BEGIN, LO_END, render_load),
               (CRUSHING_DOC, LO_BEGIN, LO_END, render_load),
               (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic),
-              (DRIVES_DOC, DR_BEGIN, DR_END, render_drives))
+              (DRIVES_DOC, DR_BEGIN, DR_END, render_drives),
+              (FAULTS_DOC, FA_BEGIN, FA_END, render_faults))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

@@ -136,6 +136,9 @@ class HydraulicDrive(Drive):
         self.K = p.flow_gain
         self.w_v = 2 * math.pi * p.valve_hz
         self.k_f = None  # the force loop's gain, set at start (the valve's gain there)
+        #: (6,) bool: legs whose piston-side pressure sensor has failed (reads tank; the
+        #: sensor_fail fault, docs/faults.md)
+        self.sensor_failed = np.zeros(6, dtype=bool)
 
     def with_params(self, p: HydraulicParameters) -> HydraulicDrive:  # noqa: D102
         return HydraulicDrive(p, self.stroke_min)
@@ -243,7 +246,8 @@ class HydraulicDrive(Drive):
         through K_F, and the load's velocity compensated, the opening whose force rate k_i·i
         cancels the oil columns' k_oil·u̇ (the piston's motion compressing them)."""
         y = self._y(u)
-        e = command - (s[0] * self.a_a - s[1] * self.a_b)
+        p_a = np.where(self.sensor_failed, self.p.tank_pa, s[0])  # what its sensor reads
+        e = command - (p_a * self.a_a - s[1] * self.a_b)
         ff = self.p.velocity_compensation * self.p.oil_stiffness(y) * ud / \
             self.force_rate_gain(s, y, ud)
         w_i = 2 * math.pi * self.p.integral_hz

@@ -222,6 +222,15 @@ class SimulationConfig:
     project: bool = True
     record_every: int = 1  # keep every n-th output step
     backend: str = "auto"  # "numpy": the pure-Python path (controller model, law, stage kernel)
+    #: uncrushable steel (docs/faults.md): [{"time" [s], "size" [m], "angle" [rad]}, ...]
+    tramp: list | None = None
+    tramp_params: dict | None = None  # the contact's and the descent's ([tramp] in a TOML)
+    #: faults injected by time and leg (docs/faults.md): [{"kind", "leg", "time"[, "value"]}]
+    faults: list | None = None
+    #: the supervisor beside the controller (docs/faults.md); None: on when the run has
+    #: faults or tramp, else off
+    supervisor: bool | None = None
+    supervisor_params: dict | None = None  # its thresholds and motions over the defaults
     #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
     #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
     engine: str = "pinocchio"
@@ -314,6 +323,46 @@ class SimulationConfig:
         if self.disturbance_frequency is None:
             self.disturbance_frequency = self.omega
         self._check_start()
+        self._check_faults()
+
+    def _check_faults(self) -> None:
+        """``tramp``, ``faults`` and ``supervisor`` (issue 46's rules; the tramp's size against
+        the machine's open side is checked where the machine is known)."""
+        from ..control.chain.faults import check_faults
+        from ..control.chain.supervisor import SupervisorParameters
+        from ..loads.tramp import TrampParameters, check_tramp
+
+        self.tramp = check_tramp(self.tramp, self.duration) or None
+        TrampParameters.given(self.tramp_params)
+        self.faults = check_faults(self.faults, self.duration) or None
+        if self.supervisor is None:
+            self.supervisor = bool(self.tramp or self.faults)
+        self.supervisor = _boolean("supervisor", self.supervisor)
+        if self.supervisor_params is not None:
+            if not isinstance(self.supervisor_params, dict):
+                raise ConfigurationError(f"supervisor_params = {self.supervisor_params!r:.60} "
+                                         f"must be a table")
+            known = [f.name for f in dataclasses.fields(SupervisorParameters)]
+            bad = [k for k in self.supervisor_params if k not in known]
+            if bad:
+                raise ConfigurationError(f"supervisor_params: unknown {bad[0]!r} (known: "
+                                         f"{', '.join(known)})")
+            SupervisorParameters(**self.supervisor_params)
+        needs = [w for w, on in (("supervisor", self.supervisor), ("faults", self.faults))
+                 if on]
+        if needs and self.control_rate is None:
+            raise ConfigurationError(f"{needs[0]} needs a control_rate [Hz]: it acts on the "
+                                     f"digital chain, at its samples")
+        for f in self.faults or ():
+            if f["kind"] == "feed_surge" and not self.material_scale:
+                raise ConfigurationError("a feed_surge fault needs a material bed (scenario "
+                                         "'crushing' or material_scale > 0)")
+            if f["kind"] == "sensor_fail" and self.drive != "hydraulic":
+                raise ConfigurationError(f"a sensor_fail fault fails a hydraulic leg's pressure "
+                                         f"sensor; drive = {self.drive!r} has none")
+        if self.tramp and not self.material_scale:
+            raise ConfigurationError("tramp enters with the feed: it needs a material bed "
+                                     "(scenario 'crushing' or material_scale > 0)")
 
     def _check_start(self) -> None:
         """The soft start and the bed feedforward (issue 32's rules)."""
@@ -491,7 +540,7 @@ class SimulationConfig:
         if "simulation" in raw:
             if not isinstance(raw["simulation"], dict):
                 raise ConfigurationError(f"{path}: 'simulation' must be a table of settings")
-            extra = sorted(set(raw) - {"simulation", "gains", "drive"})
+            extra = sorted(set(raw) - {"simulation", "gains", "drive", "tramp", "supervisor"})
             if extra:
                 what = ", ".join(f"[{k}]" if isinstance(raw[k], dict) else k for k in extra)
                 raise ConfigurationError(f"{path}: unknown {what} beside [simulation] (settings "
@@ -504,6 +553,11 @@ class SimulationConfig:
             table["gains"] = raw["gains"]
         if isinstance(raw.get("drive"), dict):
             table["drive_params"] = raw["drive"]
+        for name in ("tramp", "supervisor"):  # their parameters' tables
+            if isinstance(raw.get(name), dict):
+                table[f"{name}_params"] = raw[name]
+                if table.get(name) is raw[name]:  # settings at the top level: not the setting
+                    del table[name]
         unknown = sorted(set(table) - names)
         if unknown:
             raise ConfigurationError(f"{path}: unknown settings {', '.join(unknown)} (known: "

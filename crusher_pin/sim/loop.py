@@ -36,6 +36,13 @@ def _read(plant, digital, t: float, encoders: bool) -> None:
     digital.sample(t, X, Xd, legs)
 
 
+def _stopped(digital) -> bool:
+    """Whether a supervisor has detected a fault: a run that fails after it ends there, its
+    end recorded (``meta["ended"]``), rather than raising."""
+    sup = None if digital is None else digital.supervisor
+    return sup is not None and any(d["class"] in ("encoder", "leg") for d in sup.detections)
+
+
 def run(plant, parts, progress: bool = False) -> SimulationResult:
     """Run ``parts`` on ``plant`` and return the :class:`SimulationResult` (its metadata names
     the engine; see the module docstring)."""
@@ -60,7 +67,7 @@ def run(plant, parts, progress: bool = False) -> SimulationResult:
     rec.record(0, plant.outputs(0.0), 0.0, digital)
     if not sampled:
         plant.start()
-    k0 = 0
+    k0, last, ended = 0, 0, None
     try:
         if not sampled and plant.batches and OUTPUT_CHUNK > 0:
             chunk = min(OUTPUT_CHUNK, bar.every) if bar.enabled else OUTPUT_CHUNK
@@ -84,20 +91,34 @@ def run(plant, parts, progress: bool = False) -> SimulationResult:
                             _read(plant, digital, t + (j + 1) * h, encoders)
                             plant.sampled()
             except (np.linalg.LinAlgError, FloatingPointError, CrusherError) as exc:
+                if _stopped(digital):  # after a detected fault: the run's recorded end
+                    ended = {"time": t, "why": str(exc)}
+                    break
                 if isinstance(exc, (WorkspaceError, ControllerError)):  # they name their time
                     raise
                 raise _failed(t, dt, exc) from None
             st = plant.status()
             tk = (k + 1) * dt
-            rec.check(tk, st)
+            parts.after_interval(tk, dt, plant)
+            try:
+                rec.check(tk, st)
+            except CrusherError as exc:
+                if not _stopped(digital):
+                    raise
+                ended = {"time": tk, "why": str(exc)}
+                break
             if (k + 1) % cfg.record_every == 0:
                 rec.record((k + 1) // cfg.record_every, plant.outputs(tk), st.drift, digital)
+                last = (k + 1) // cfg.record_every
             bar.update(k + 1)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     meta = parts.meta()
-    meta.update(engine=plant.caps.engine, wall_time=wall, **plant.statistics())
+    meta.update(engine=plant.caps.engine, wall_time=wall, **plant.statistics(), **parts.record(),
+                ended=ended)
+    if ended is not None:  # the rows recorded before the end
+        rec.truncate(last + 1)
     if sampled:
         engine_chain = meta.pop("engine_chain", False)
         meta.update(control_samples=digital.samples,

@@ -16,6 +16,15 @@ _ROWS = ("X", "Xd", "tau", "legs", "rates", "load", "bed")
 _CHAIN = ("tau_cmd", "X_hat", "l_measured")
 
 
+def open_side_reference(chamber, X_d: np.ndarray) -> float:
+    """[m] the reference motion's open-side setting: the discharge ring's largest gap around
+    the circumference (72 azimuths), the mean over at most 200 of the poses ``X_d`` (N, 6)
+    (the run's after its soft start)."""
+    poses = X_d[:: max(1, len(X_d) // 200)]
+    phi = np.broadcast_to(2 * np.pi * np.arange(72) / 72, (len(poses), 72))
+    return float(chamber.discharge_gaps(poses, phi).max(axis=1).mean())
+
+
 class Recorder:
     """The arrays of a run of ``cfg`` on ``crusher`` (``sampled``: a digital controller's too),
     filled by :meth:`record` / :meth:`record_many` at the recorded output steps."""
@@ -84,6 +93,13 @@ class Recorder:
         self.t[js], self.drift[js] = t, drift
         self.residual[js], self.energy[js] = out.loop_residual, out.energy
 
+    def truncate(self, rows: int) -> None:
+        """Keep the first ``rows`` rows (a run that ended early, after a detected fault)."""
+        self.rows = {k: v[:rows] for k, v in self.rows.items()}
+        self.drive = {k: v[:rows] for k, v in self.drive.items()}
+        self.t, self.drift = self.t[:rows], self.drift[:rows]
+        self.residual, self.energy = self.residual[:rows], self.energy[:rows]
+
     # -- the result -----------------------------------------------------------------------------
     def result(self, trajectory, meta: dict, bed, backend: str) -> SimulationResult:
         """The run's :class:`SimulationResult`: the reference at the recorded times, and with a
@@ -94,6 +110,9 @@ class Recorder:
         if bed is not None:
             chain["css"] = closed_side_record(self.c.params.chamber, r["X"], Xr,
                                               "numpy" if backend == "numpy" else "auto")
+            after = self.t >= self.cfg.soft_start  # the gyration, not its soft start
+            meta["oss_reference"] = open_side_reference(self.c.params.chamber,
+                                                        Xr[after] if after.any() else Xr)
         if self.sampled and self.cfg.sensing != "encoders":
             chain["l_measured"] = None
         return SimulationResult(t=self.t, X=r["X"], Xd=r["Xd"], X_d=Xr, Xd_d=Xdr, tau=r["tau"],

@@ -143,6 +143,13 @@ class SimulationResult:
     meta: dict = field(default_factory=dict)
 
     @property
+    def events(self) -> list[dict]:
+        """What was injected and what the supervisor did (docs/faults.md):
+        ``[{"kind", "leg", "time", "detected_at", "action", "cleared_at"}, ...]``, [] when
+        clean (:func:`crusher_pin.sim.events.events`)."""
+        return list(self.meta.get("events", []))
+
+    @property
     def error(self) -> np.ndarray:
         """Tracking error X − X_d (N, 6) [m, rad]."""
         return self.X - self.X_d
@@ -187,7 +194,8 @@ class SimulationResult:
             dev = self.css[sel, 0] - self.css[sel, 1]
             out["css"] = {"rms": _rms(t, dev), "max": float(np.max(np.abs(dev))),
                           "min": float(np.min(self.css[sel, 0])),
-                          "reference": float(np.mean(self.css[sel, 1]))}
+                          "reference": float(np.mean(self.css[sel, 1])),
+                          "oss_reference": self.meta.get("oss_reference")}
         if self.drive_states:  # each drive state's range over the window and the whole run
             out["drive"] = {k: {"min": float(v[sel].min()), "max": float(v[sel].max()),
                                 "min_run": float(v.min()), "max_run": float(v.max())}

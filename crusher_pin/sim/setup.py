@@ -136,13 +136,43 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                                           backend="numpy" if cfg.backend == "numpy" else "auto")
     compliance = deflection_compliance(believed, cfg.encoder_side) \
         if cfg.deflection_compensation else None
+    geometry = kinematics.geometry_from_params(believed)
+    faults, supervisor = supervision(cfg, crusher, trajectory, geometry)
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
-                             kinematics.geometry_from_params(believed),
-                             DelayLine(cfg.control_delay),
+                             geometry, DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),
                              offsets=believed.encoder_offsets,  # what the controller believes
                              bed=bed, compliance=compliance,
-                             backend="python" if cfg.backend == "numpy" else "auto")
+                             backend="python" if cfg.backend == "numpy" else "auto",
+                             faults=faults, supervisor=supervisor)
+
+
+def supervision(cfg: SimulationConfig, crusher, trajectory, geometry):
+    """(the run's fault injectors or None, its supervisor or None): the supervisor on the
+    reference ``trajectory`` about the gyration's centre (its mean pose over a period), the
+    legs' rating the machine's."""
+    from ..control.chain.faults import Faults
+    from ..control.chain.supervisor import Supervisor, SupervisorParameters
+
+    rating = crusher.params.effort_limit
+    faults = Faults(cfg.faults, rating) if cfg.faults else None
+    if not cfg.supervisor:
+        return faults, None
+    period = 2 * np.pi / cfg.omega if cfg.omega else 1.0
+    poses = np.array([trajectory(cfg.soft_start + period * k / 72)[0] for k in range(72)])
+    centre = poses.mean(axis=0)
+    facing = None
+    if cfg.omega:  # each pose's open side: the discharge ring's largest gap, its azimuth
+        ring = 2 * np.pi * np.arange(144) / 144
+        gaps = crusher.params.chamber.discharge_gaps(poses, np.broadcast_to(ring, (72, 144)))
+        open_side = ring[np.argmax(gaps, axis=1)]
+
+        def facing(phi: float) -> np.ndarray:
+            """The pose of the gyration whose open side faces azimuth φ [rad]."""
+            off = np.abs(np.angle(np.exp(1j * (open_side - phi))))
+            return poses[int(np.argmin(off))]
+    return faults, Supervisor(trajectory, centre, rating, geometry,
+                              SupervisorParameters(**(cfg.supervisor_params or {})), facing)
 
 
 def deflection_compliance(params, encoder_side: str) -> np.ndarray:
@@ -178,47 +208,74 @@ def material_load(cfg: SimulationConfig, crusher, trajectory):
 
 class PlantLoad:
     """The plant's external load, a generalized force on X [N, N·m]: the paper's disturbance
-    d(t) of a config and the material bed (either may be absent). Callable as (t, X, Ẋ)."""
+    d(t) of a config, the material bed (× a feed surge's factor while it lasts) and tramp
+    (:class:`~crusher_pin.loads.tramp.TrampLoad`); any may be absent. Callable as (t, X, Ẋ)."""
 
-    def __init__(self, cfg: SimulationConfig, material=None) -> None:
-        self.cfg, self.material = cfg, material
+    def __init__(self, cfg: SimulationConfig, material=None, tramp=None, faults=None) -> None:
+        self.cfg, self.material, self.tramp = cfg, material, tramp
         self.disturbed = cfg.disturbance_amplitude != 0
+        self.surge = faults if faults is not None and faults.of("bed") else None
+
+    def _bed(self, t: float, X: np.ndarray, Xd: np.ndarray):
+        bed = self.material(t, X, Xd)
+        return bed if self.surge is None else self.surge.bed_factor(t) * bed
 
     def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
-        """d(t) + the bed's load at (t, X, Ẋ)."""
+        """d(t) + the bed's load + the tramp's at (t, X, Ẋ)."""
         if self.material is None:
             return self.cfg.disturbance(t)
-        if not self.disturbed:
-            return self.material(t, X, Xd)
-        return self.cfg.disturbance(t) + self.material(t, X, Xd)
+        out = self._bed(t, X, Xd)
+        if self.disturbed:
+            out = self.cfg.disturbance(t) + out
+        return out if self.tramp is None else out + self.tramp(t, X, Xd)
 
     def parts(self, t: float, X: np.ndarray, Xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(the whole load, the bed's part of it) at (t, X, Ẋ), the bed evaluated once."""
         if self.material is None:
             return self.cfg.disturbance(t), np.zeros(6)
-        bed = self.material(t, X, Xd)
-        return bed + (self.cfg.disturbance(t) if self.disturbed else 0.0), bed
+        bed = self._bed(t, X, Xd)
+        out = bed + (self.cfg.disturbance(t) if self.disturbed else 0.0)
+        return (out if self.tramp is None else out + self.tramp(t, X, Xd)), bed
 
     @property
     def compiled_parameters(self):
         """(disturbance (7,): amplitudes and frequency, or None; packed bed or None; the bed's
-        feed ramp [s]) for the compiled engine, or None when the bed has no compiled twin."""
+        feed ramp [s]) for the compiled engine, or None when the load has no compiled twin
+        (tramp and a feed surge have none)."""
         dist = (np.append(self.cfg.disturbance_amplitude * PAPER_DISTURBANCE,
                           self.cfg.disturbance_frequency) if self.disturbed else None)
         if self.material is None:
             return dist, None, 0.0
         packed = getattr(self.material, "packed", None)
-        if packed is None:
+        if packed is None or self.tramp is not None or self.surge is not None:
             return None
         return dist, packed, self.material.ramp
 
 
-def plant_load(cfg: SimulationConfig, material=None) -> PlantLoad | None:
-    """The plant's external load: the paper's disturbance and the material bed (either may be
-    absent), a generalized force on X; None without either."""
+def plant_load(cfg: SimulationConfig, material=None, tramp=None,
+               faults=None) -> PlantLoad | None:
+    """The plant's external load: the paper's disturbance, the material bed and tramp (any
+    may be absent), a generalized force on X; None without any."""
     if cfg.disturbance_amplitude == 0 and material is None:
         return None
-    return PlantLoad(cfg, material)
+    return PlantLoad(cfg, material, tramp, faults)
+
+
+def tramp_load(cfg: SimulationConfig, crusher, trajectory):
+    """The run's tramp in the plant's chamber (None without): each block checked against the
+    reference's open side at the discharge (its largest gap around the ring, the mean over a
+    gyration after the soft start)."""
+    if not cfg.tramp:
+        return None
+    from ..loads.tramp import TrampLoad, TrampParameters
+
+    p = crusher.params
+    period = 2 * np.pi / cfg.omega
+    poses = np.array([trajectory(cfg.soft_start + period * k / 36)[0] for k in range(36)])
+    phi = np.broadcast_to(2 * np.pi * np.arange(72) / 72, (len(poses), 72))
+    oss = float(p.chamber.discharge_gaps(poses, phi).max(axis=1).mean())
+    return TrampLoad(p.chamber, cfg.tramp, p.bed.fill_height, p.mantle_mass,
+                     TrampParameters.given(cfg.tramp_params), oss)
 
 
 def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray,
@@ -261,6 +318,7 @@ class RunParts:
     bed: object
     X0: np.ndarray
     V0: np.ndarray
+    tramp: object = None  # the blocks (crusher_pin.loads.tramp.TrampLoad) or None
 
     @classmethod
     def from_config(cls, cfg: SimulationConfig, crusher, model_params=None,
@@ -271,10 +329,38 @@ class RunParts:
         digital = (None if cfg.control_rate is None
                    else make_digital_controller(cfg, crusher, traj, law, model_params))
         bed = material_load(cfg, crusher, traj)
+        tramp = tramp_load(cfg, crusher, traj)
         X0 = crusher.params.home_pose if cfg.X0 is None else np.asarray(cfg.X0, dtype=float)
         V0 = np.zeros(6) if cfg.Xd0 is None else np.asarray(cfg.Xd0, dtype=float)
         check_initial_state(crusher, X0, V0)
-        return cls(cfg, crusher, traj, law, digital, plant_load(cfg, bed), bed, X0, V0)
+        faults = None if digital is None else digital.faults
+        return cls(cfg, crusher, traj, law, digital, plant_load(cfg, bed, tramp, faults), bed,
+                   X0, V0, tramp)
+
+    def after_interval(self, t: float, dt: float, plant) -> None:
+        """After the output interval ending at t [s]: the tramp carried down the chamber, a
+        failed pressure sensor failed in the drive (docs/faults.md)."""
+        if self.tramp is not None:
+            X, Xd, _ = plant.sense(False)
+            self.tramp.advance(t, X, Xd, dt)
+        faults = None if self.digital is None else self.digital.faults
+        drive = getattr(plant, "drive", None)
+        if faults is not None and drive is not None and faults.of("pressure"):
+            drive.sensor_failed = faults.pressure_failed(t)
+
+    def record(self) -> dict:
+        """What the run's metadata adds of its tramp, faults and supervisor: ``events``
+        (:func:`crusher_pin.sim.events.events`), ``tramp`` (each block's record)."""
+        from .events import events
+
+        sup = None if self.digital is None else self.digital.supervisor
+        out = {"events": events(self.cfg.faults or [], self.tramp,
+                                [] if sup is None else sup.detections)}
+        if self.tramp is not None:
+            out["tramp_blocks"] = self.tramp.describe()
+        if sup is not None:
+            out["supervisor_envelope"] = dict(sup.envelope)
+        return out
 
     @property
     def label(self) -> str:

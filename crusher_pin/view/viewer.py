@@ -19,6 +19,8 @@ so the legs stay attached in every frame. What it adds for a person:
   :func:`leg_colouring`; the legend is in the side panel);
 - in error mode, the run drawn from the end of its start-up on (:func:`start_up_end`, or
   ``t_from``), so that the steady error is what one sees; about the centre, the whole run;
+- a run's events (docs/faults.md) on the error plot's timeline (onset dashed, detection solid)
+  and listed beside it, a faulty leg red from its detection;
 - for a run with the material bed (``crushing``), the chamber in sectors coloured by the
   bed's pressure (white: none, dark red: the run's highest);
 - animations that loop with their controls open, showing the time; the HTML export
@@ -371,7 +373,11 @@ class CrusherViewer:
                     frame[node].set_transform(T)
                 if ghost:
                     frame[GHOST].set_transform(_pose_matrix(self._shown_desired(result.X_d[i])))
-                for j, rgb in enumerate(self._force_colors(self.legs[0][i], lo, hi)):
+                colours = self._force_colors(self.legs[0][i], lo, hi)
+                for j, t_seen in faulty_legs(result):
+                    if result.t[i] >= t_seen:
+                        colours[j] = FAULTY_LEG
+                for j, rgb in enumerate(colours):
                     # the mesh is the node's "<object>" child (Meshcat keeps the node a group)
                     frame[self._nodes[f"leg{j + 1}_cylinder_0"] + "/<object>"].set_property(
                         "material.color", "color", [*map(float, rgb)])
@@ -531,6 +537,12 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=3, loc="lower center", bbox_to_anchor=(0.5, 1.0),
                   frameon=False)  # above the axes: it covers no curve
+    for e in result.events:  # the events on the timeline: onset dashed, detection solid
+        for ax in axes:
+            if e.get("time") is not None:
+                ax.axvline(e["time"], color="tab:red", lw=0.8, ls="--")
+            if e.get("detected_at") is not None:
+                ax.axvline(e["detected_at"], color="tab:red", lw=0.8)
     axes[-1].set_xlabel("t [s]")
     fig.suptitle("tracking error |X − X_d|", fontsize=10)
     fig.tight_layout()
@@ -564,7 +576,33 @@ def _side_panel(result: SimulationResult, exaggerate: float, lo: float, hi: floa
                f"gap) {1e3 * m['css']['reference']:.2f} mm by the reference; the run's deviation "
                f"for t ≥ 1 s: RMS {_length(m['css']['rms'])}, max {_length(m['css']['max'])}"
                f"</p>")
+            + _events_html(result)
             + f"<img alt='tracking error' src='{_png_data(buf.getvalue())}' width='400'>")
+
+
+def _events_html(result: SimulationResult) -> str:
+    """The side panel's list of a run's events (docs/faults.md); empty for a clean run."""
+    if not result.events:
+        return ""
+    items = []
+    for e in result.events:
+        leg = "" if e.get("leg") is None else f" leg {e['leg']}"
+        when = "" if e.get("time") is None else f" at {e['time']:.3f} s"
+        seen = ("not detected" if e.get("detected_at") is None else
+                f"detected {e['detected_at']:.3f} s: {e.get('action')}")
+        items.append(f"<li>{e['kind']}{leg}{when}; {seen}</li>")
+    return ("<div id='events' style='font-size:12px'>events (red lines: onset dashed, "
+            "detection solid; a faulty leg red from its detection):<ul>" + "".join(items)
+            + "</ul></div>")
+
+
+FAULTY_LEG = (1.0, 0.0, 0.0)  # the colour of a leg from its fault's detection
+
+
+def faulty_legs(result: SimulationResult) -> list[tuple[int, float]]:
+    """(leg index 0..5, detection time [s]) of each detected leg or encoder fault."""
+    return [(int(e["leg"]) - 1, float(e["detected_at"])) for e in result.events
+            if e.get("leg") is not None and e.get("detected_at") is not None]
 
 
 def _legs_legend(result: SimulationResult, lo: float, hi: float, drive: dict | None) -> str:

@@ -60,9 +60,18 @@ class DigitalController:
 
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
-                 offsets=None, bed=None, compliance=None, backend: str = "auto"):
+                 offsets=None, bed=None, compliance=None, backend: str = "auto",
+                 faults=None, supervisor=None):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
+        #: the injected faults (:class:`~.faults.Faults`) and the supervisor
+        #: (:class:`~.supervisor.Supervisor`), or None; either runs this Python chain
+        self.faults, self.supervisor = faults, supervisor
+        if supervisor is not None:  # the law tracks the supervisor's reshaped reference
+            reference = supervisor.reference
+        #: whether the forces the legs make pass through Python (faults on them): the
+        #: compiled held-force steps then do not apply
+        self.python_force = faults is not None and bool(faults.of("force"))
         self.law, self.reference, self.rate = law, reference, float(rate)
         self.sensor, self.observer, self.geometry = sensor, observer, geometry
         self.delay, self.actuator = delay, actuator
@@ -118,8 +127,14 @@ class DigitalController:
                 self._u = self._known_acceleration(self.estimate, self.rate_estimate, tau0)
         if self.compiled is not None:
             self.compiled.close()
-        self.compiled = (compiled_step(self) if self.backend == "auto" and self.compliance is None
-                         else None)  # the compiled step has no deflection compensation
+        if self.faults is not None:
+            self.faults.reset()
+        if self.supervisor is not None:
+            self.supervisor.reset()
+        plain = self.compliance is None and self.faults is None and self.supervisor is None
+        self.compiled = (compiled_step(self) if self.backend == "auto" and plain
+                         else None)  # the compiled step has no deflection compensation,
+        # fault injection or supervisor (issue 46: the supervisor is not compiled yet)
         if self.compiled is not None:
             self.compiled.start(self.estimate, self.rate_estimate, hold)
 
@@ -137,6 +152,12 @@ class DigitalController:
         if callable(lengths):  # the leg lengths only when the sensor reads them
             lengths = lengths() if self.sensor.kind != "ideal" else None
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
+        if self.faults is not None and reading is not None:
+            reading = self.faults.reading(t, reading)
+        if self.supervisor is not None and reading is not None:
+            ahead = self.estimate + self.rate_estimate / self.rate  # one sample on
+            predicted = kinematics.leg_lengths(self.geometry, ahead) + self.offsets
+            reading = self.supervisor.screen(t, reading, predicted)
         if self.compiled is not None:  # the whole sample in compiled code
             if reading is not None:
                 self.reading = reading
@@ -157,11 +178,17 @@ class DigitalController:
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()
+            if self.supervisor is not None:  # f̂ as leg forces: r = Ĵ⁻ᵀ·M̂·f̂ [N]
+                M, _, _, J = self.model.terms(self.estimate, self.rate_estimate, check=False)
+                w = M @ self.disturbance
+                self.supervisor.check(t, np.linalg.solve(J.T, w), w)
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
+        f_hat = self.disturbance if self.supervisor is None else self.supervisor.disturbance(
+            t, self.disturbance)
         args = (self.estimate, self.rate_estimate, ref) + (
-            (self.disturbance,) if self.takes_disturbance else ())
+            (f_hat,) if self.takes_disturbance else ())
         tau = guarded(self.law, self.law, t, *args)
         terms = None
         if self.bed is not None:  # the bed model's wrench at the reference, fed forward
@@ -181,5 +208,8 @@ class DigitalController:
         self.samples += 1
 
     def force(self, t: float) -> np.ndarray:
-        """The actuator forces acting at t [N] (between this sample and the next)."""
+        """The actuator forces acting at t [N] (between this sample and the next), as the
+        legs make them (a faulty leg's, :class:`~.faults.Faults`)."""
+        if self.python_force:
+            return self.faults.force(t, self.actuator.force(t))
         return self.actuator.force(t)

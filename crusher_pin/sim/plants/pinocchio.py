@@ -98,9 +98,10 @@ class PinocchioPlant(Plant):
         self.system.hold(digital.force)
         if self.integ.adaptive:
             tol = self.cfg.step_tolerance
-            self.held = (CompiledHeldForces.make(self.system, digital.actuator, piece, HELD_STEP,
-                                                 tol)
-                         or HeldForces(self.system, piece, HELD_STEP, tol))
+            compiled = None if digital.python_force else CompiledHeldForces.make(
+                self.system, digital.actuator, piece, HELD_STEP, tol)  # a faulty leg's
+            # force is the injector's (Python)
+            self.held = compiled or HeldForces(self.system, piece, HELD_STEP, tol)
             self.held.reset(self.t, self.y)
 
     def sampled(self) -> None:

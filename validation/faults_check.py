@@ -1,0 +1,247 @@
+"""Tramp and faults (docs/faults.md, issue 46): what the supervisor detects and what the machine
+survives, measured at the production point (356 rpm, the calibrated bed fed forward, 50 kN
+legs saturating, ADRC ω_c = 2π·60 at 2 kHz on 1 µm leg encoders, one sample of delay).
+
+1. **Tramp**: a steel block midway between the closed-side and the open-side setting at the
+   discharge, and one as large as the open side, entering at 1.5 s; with and without the
+   supervisor (recorded every sample): first contact, detection, the block's peak contact
+   force and exit, the legs' peak force against the rating, the least stroke margin, the
+   least liner gap anywhere on the mantle, and the accuracy once back on the gyration (RMS
+   over the last second) against the same run without tramp.
+2. **Faults**: each kind on leg 1 at 1.2 s (a feed surge: the bed 3× for a second), 2.5 s runs
+   with the supervisor: detection delay, action, whether the run survived or where it ended,
+   the legs' peak force, the least stroke margin and liner gap.
+3. **No false alarm**: 20 s fault-free runs with the supervisor at the paper's point
+   (`disturbed`, 2 kHz) and the production point: their events (none expected).
+4. **Cost**: the Python chain's wall time per sample with and without the supervisor (the
+   same fault-free production run, one after the other).
+
+Writes ``validation/results/faults.{json,md}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import crusher_pin as cp
+from crusher_pin import io
+from crusher_pin.reports import host
+
+RESULTS = Path(__file__).resolve().parent / "results"
+RATING = 5e4  # [N] the production legs'
+FC = 60.0  # [Hz] ADRC's ω_c/2π at 2 kHz (validation/production_control.py)
+FAULTS = [{"kind": "encoder_freeze", "leg": 1}, {"kind": "encoder_dropout", "leg": 1},
+          {"kind": "encoder_step", "leg": 1, "value": 2e-4},
+          {"kind": "encoder_drift", "leg": 1, "value": 1e-3},
+          {"kind": "force_loss", "leg": 1}, {"kind": "force_stuck", "leg": 1},
+          {"kind": "force_limited", "leg": 1, "value": 0.3},
+          {"kind": "feed_surge", "value": 3.0}]
+
+
+def production(duration: float, dt: float = 1e-3, **extra):
+    """A production run (the module docstring's settings), recorded every ``dt`` [s]."""
+    nominal = cp.default_parameters()
+    plant = cp.build(nominal.replace(effort_limit=RATING))
+    wc = 2 * np.pi * FC
+    return cp.simulate("adrc", "crushing", duration, dt, trajectory="production",
+                       crusher=plant, model_params=nominal, control_rate=2000.0,
+                       sensing="encoders", control_delay=1, encoder_resolution=1e-6,
+                       actuator_limits=True, bed_feedforward=1.0,
+                       gains={"omega_c": wc, "omega_o": 4 * wc}, **extra)
+
+
+def _figures(r) -> dict:
+    """The legs' peak force, the least stroke margin and liner gap of a result."""
+    p = cp.default_parameters()
+    margin = float(min(r.leg_lengths.min() - p.stroke_min, p.stroke_max - r.leg_lengths.max()))
+    gaps = [float(np.nanmin(p.chamber.gap(X)[0])) for X in r.X[::5]]
+    return {"peak_force_n": float(np.abs(r.tau).max()), "stroke_margin_m": margin,
+            "least_gap_m": float(min(gaps)), "css_min_m": float(r.css[:, 0].min()),
+            "ended": r.meta.get("ended"), "t_end": float(r.t[-1])}
+
+
+def _rms_last(r, seconds: float = 1.0) -> dict:
+    sel = r.t >= r.t[-1] - seconds
+    e = r.error[sel]
+    return {d: float(np.sqrt(np.mean(e[:, i] ** 2))) for i, d in enumerate(
+        ("x", "y", "z", "alpha", "beta", "gamma"))}
+
+
+def tramp(duration: float = 3.5) -> dict:
+    """Part 1."""
+    from crusher_pin.control.trajectory import PrecessionTrajectory
+    from crusher_pin.sim.setup import resolve_config, tramp_load
+
+    cfg = resolve_config(scenario="crushing", trajectory="production", control_rate=2000.0,
+                         duration=duration, tramp=[{"time": 1.0, "size": 0.01, "angle": 0.0}])
+    p = cp.default_parameters()
+    ref = PrecessionTrajectory(cfg.d, cfg.theta, cfg.omega, params=p,
+                               soft_start=cfg.soft_start)
+    oss = tramp_load(cfg, cp.build(p), ref).oss
+    t0 = time.perf_counter()
+    clean = production(duration)
+    out = {"oss_m": oss, "css_m": float(clean.css[:, 1].mean()),
+           "clean": {"rms_last_s": _rms_last(clean), **_figures(clean),
+                     "wall_s": time.perf_counter() - t0}, "runs": []}
+    for label, size in (("midway", 0.5 * (oss + out["css_m"])), ("open side", oss)):
+        for supervised in (True, False):
+            t0 = time.perf_counter()
+            row = {"block": label, "size_m": size, "supervisor": supervised}
+            try:
+                # recorded every sample: the block's first contact to 0.5 ms
+                r = production(duration, dt=5e-4, supervisor=supervised,
+                               tramp=[{"time": 1.5, "size": size, "angle": 0.7}])
+                ev = next(e for e in r.events if e["kind"] == "tramp")
+                row.update(event=ev, false_alarms=[e for e in r.events
+                                                   if e["kind"] == "false_alarm"],
+                           rms_last_s=_rms_last(r), **_figures(r))
+            except cp.CrusherError as exc:
+                row["failed"] = str(exc)
+            row["wall_s"] = time.perf_counter() - t0
+            print(row, flush=True)
+            out["runs"].append(row)
+    return out
+
+
+def faults(duration: float = 2.5) -> list[dict]:
+    """Part 2."""
+    out = []
+    for f in FAULTS:
+        t0 = time.perf_counter()
+        row = {"fault": dict(f, time=1.2)}
+        try:
+            r = production(duration, faults=[dict(f, time=1.2)])
+            ev = next(e for e in r.events if e["kind"] == f["kind"])
+            row.update(event=ev, false_alarms=[e for e in r.events if e["kind"] == "false_alarm"],
+                       **_figures(r))
+        except cp.CrusherError as exc:
+            row["failed"] = str(exc)
+        row["wall_s"] = time.perf_counter() - t0
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
+def clean(duration: float = 20.0) -> list[dict]:
+    """Part 3."""
+    out = []
+    for point in ("paper", "production"):
+        t0 = time.perf_counter()
+        if point == "paper":
+            r = cp.simulate("adrc", "disturbed", duration, control_rate=2000.0,
+                            control_delay=1, sensing="encoders", supervisor=True)
+        else:
+            r = production(duration, supervisor=True)
+        row = {"point": point, "duration_s": duration, "events": r.events,
+               "envelope": r.meta["supervisor_envelope"],
+               "rating_n": r.meta["effort_limit"], "wall_s": time.perf_counter() - t0}
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
+def cost(duration: float = 3.0) -> dict:
+    """Part 4: the Python chain with and without the supervisor (a fault-free run)."""
+    walls = {}
+    for supervised in (False, True):
+        # without the supervisor the chain would be compiled: a fault list that acts only
+        # after the run keeps both on the Python chain
+        extra = {"faults": [{"kind": "force_limited", "leg": 1, "time": duration - 1e-3,
+                             "value": 1.0}], "supervisor": supervised}
+        t0 = time.perf_counter()
+        r = production(duration, **extra)
+        walls[supervised] = (time.perf_counter() - t0, r.meta["control_samples"])
+    per = {k: w / n for k, (w, n) in walls.items()}
+    return {"without_s": walls[False][0], "with_s": walls[True][0],
+            "samples": walls[True][1], "per_sample_us": 1e6 * (per[True] - per[False])}
+
+
+def _ms(v):
+    return "–" if v is None else f"{1e3 * v:.1f} ms"
+
+
+def markdown(res: dict) -> str:
+    """The report's text."""
+    lines = ["# Tramp and faults", "",
+             f"Written by `python validation/faults_check.py` {host.sentence(res['host'])}.", "",
+             "The production point (356 rpm, the calibrated bed fed forward, 50 kN legs "
+             "saturating, ADRC ω_c = 2π·60 at 2 kHz, 1 µm leg encoders, one sample of delay).",
+             ""]
+    t = res["tramp"]
+    lines += [f"Tramp (the reference's closed side {1e3 * t['css_m']:.1f} mm, open side "
+              f"{1e3 * t['oss_m']:.1f} mm at the discharge; the block at 1.5 s, 0.7 rad):", "",
+              "| block | supervisor | first contact → detected | block's peak force | left at | "
+              "legs' peak [kN] | stroke margin [mm] | least gap [mm] | x, α RMS last 1 s "
+              "[µm, µrad] |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in t["runs"]:
+        head = f"| {r['block']} ({1e3 * r['size_m']:.1f} mm) | {'on' if r['supervisor'] else 'off'} |"
+        if "failed" in r:
+            lines.append(f"{head} failed: {r['failed'][:90]} | | | | | | |")
+            continue
+        e = r["event"]
+        det = ("not detected" if e["detected_at"] is None or e["first_contact"] is None else
+               f"{e['first_contact']:.3f} s → +{_ms(e['detected_at'] - e['first_contact'])}")
+        left = "still in" if e["left"] is None else f"{e['left']:.3f} s"
+        q = r["rms_last_s"]
+        lines.append(f"{head} {det} | {e['peak_force_n'] / 1e3:.0f} kN | {left} | "
+                     f"{r['peak_force_n'] / 1e3:.1f} | {1e3 * r['stroke_margin_m']:.1f} | "
+                     f"{1e3 * r['least_gap_m']:.1f} | {1e6 * q['x']:.3g}, {1e6 * q['alpha']:.3g} |")
+    c = t["clean"]
+    lines += ["", f"Without tramp the same run holds x {1e6 * c['rms_last_s']['x']:.3g} µm, α "
+              f"{1e6 * c['rms_last_s']['alpha']:.3g} µrad RMS over its last second.", "",
+              "Faults on leg 1 at 1.2 s (a feed surge: the bed 3× for a second), the "
+              "supervisor on:", "",
+              "| fault | detected after | action | outcome | legs' peak [kN] | stroke margin "
+              "[mm] | least gap [mm] |", "|---|---|---|---|---|---|---|"]
+    for r in res["faults"]:
+        f = r["fault"]
+        name = f["kind"] + ("" if "value" not in f else f" ({f['value']:g})")
+        if "failed" in r:
+            lines.append(f"| {name} | | | failed: {r['failed'][:90]} | | | |")
+            continue
+        e = r["event"]
+        det = "not detected" if e["detected_at"] is None else _ms(e["detected_at"] - e["time"])
+        outcome = ("ran to its end" if r["ended"] is None else
+                   f"ended at {r['ended']['time']:.3f} s "
+                   f"({r['ended']['why'].split(': ', 1)[-1][:70]})")
+        if r["false_alarms"]:
+            outcome += f"; {len(r['false_alarms'])} false alarm(s)"
+        lines.append(f"| {name} | {det} | {e['action'] or '–'} | {outcome} | "
+                     f"{r['peak_force_n'] / 1e3:.1f} | {1e3 * r['stroke_margin_m']:.1f} | "
+                     f"{1e3 * r['least_gap_m']:.1f} |")
+    lines += ["", "Fault-free runs with the supervisor:", ""]
+    for r in res["clean"]:
+        env = r["envelope"]
+        lines.append(f"- {r['point']}, {r['duration_s']:g} s: "
+                     + ("no event" if not r["events"] else
+                        f"{len(r['events'])} event(s): {r['events'][0]}")
+                     + f"; the largest leg-force residual {env['residual_n']:.0f} N "
+                     f"({env['residual_n'] / r['rating_n']:.3f} of the rating), the largest "
+                     f"reading innovation {1e6 * env['innovation_m']:.2g} µm")
+    k = res["cost"]
+    lines += ["", f"The supervisor costs {k['per_sample_us']:.1f} µs a sample on the Python "
+              f"chain ({k['with_s']:.1f} s against {k['without_s']:.1f} s for "
+              f"{k['samples']} samples); it is not compiled."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    """Run the four parts; write the results."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    res = {"host": host.describe(), "tramp": tramp(), "faults": faults(), "clean": clean(),
+           "cost": cost()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    io.write_json(args.out / "faults.json", res)
+    io.write_text(args.out / "faults.md", markdown(res))
+    print(f"wrote {args.out / 'faults.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
