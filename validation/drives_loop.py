@@ -27,6 +27,8 @@ what the time-domain runs measure — the first measurements of issue 45.
 7. **Valves** (linear, as part 2): the production cylinder on faster valves, the force loop at
    a third of the valve's 90° point (Moog's rule): the bandwidth chosen, or the best PM and
    Ms over ω_c = 2π·(5 … 80) Hz when none meets the margins.
+8. **Production at 2 kHz** on the motor's legs: the bandwidth chosen for them there (the model
+   knowing their mass) and the run as part 5's, again at half the plant's step.
 
 Writes ``validation/results/drives_loop.{json,md}``.
 """
@@ -176,6 +178,39 @@ def production(lin: list[dict], duration: float) -> list[dict]:
                             actuator_limits=True, bed_feedforward=1.0,
                             drive="electromechanical", model_drive_mass=True,
                             gains={"omega_c": w, "omega_o": ratio * w})
+            row.update(rms=_rms(r), extremes=r.meta["drive"]["extremes"],
+                       peak_force_n=float(np.abs(r.tau).max()))
+        except cp.CrusherError as exc:
+            row["failed"] = str(exc)
+        finally:
+            elastic_plant.STEP_FRACTION = keep
+        row["wall_s"] = time.perf_counter() - t0
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
+def production_2k(duration: float) -> list[dict]:
+    """Part 8."""
+    from crusher_pin.sim.plants import elastic as elastic_plant
+
+    p = machine("production")
+    d = make_drive("electromechanical", None, p)
+    ch = choose_bandwidth(drive_machine(d, p), 2000.0, drive=d, model_drive_mass=d.moving_mass)
+    fc, ratio = ch.omega_c / (2 * np.pi), ch.omega_o / ch.omega_c
+    out, keep = [], elastic_plant.STEP_FRACTION
+    for half in (False, True):
+        elastic_plant.STEP_FRACTION = keep / 2 if half else keep
+        t0 = time.perf_counter()
+        row = {"drive": "electromechanical", "rate_hz": 2000.0, "fc_hz": fc, "ratio": ratio,
+               "pm_deg": ch.analysis.phase_margin_deg, "ms": ch.analysis.ms, "half_step": half}
+        try:
+            r = cp.simulate("adrc", "crushing", duration, 1e-3, trajectory="production",
+                            crusher=cp.build(p), control_rate=2000.0, sensing="encoders",
+                            control_delay=1, encoder_resolution=1e-6, actuator_limits=True,
+                            bed_feedforward=1.0, drive="electromechanical",
+                            model_drive_mass=True, gains={"omega_c": ch.omega_c,
+                                                          "omega_o": ch.omega_o})
             row.update(rms=_rms(r), extremes=r.meta["drive"]["extremes"],
                        peak_force_n=float(np.abs(r.tau).max()))
         except cp.CrusherError as exc:
@@ -343,6 +378,14 @@ def markdown(res: dict) -> str:
                          f"α {_g3(e['alpha'] * 1e6)} µrad, γ {_g3(e['gamma'] * 1e6)} µrad; "
                          f"peak force {r['peak_force_n'] / 1e3:.1f} kN; current "
                          f"{x['current_a'][0]:.1f} … {x['current_a'][1]:.1f} A")
+    for r in res.get("production_2k", []):
+        if r["half_step"] or "failed" in r:
+            continue
+        e, x = r["rms"], r["extremes"]
+        lines += ["", f"Production at 2 kHz, the motor's legs (ω_c = 2π·{r['fc_hz']:.1f} Hz "
+                  f"chosen for them: {r['pm_deg']:.0f}°, {r['ms']:.2f}): x "
+                  f"{_g3(e['x'] * 1e6)} µm, α {_g3(e['alpha'] * 1e6)} µrad; currents "
+                  f"{x['current_a'][0]:.0f} … {x['current_a'][1]:.0f} A."]
     if res.get("valves"):
         lines += ["", "The production cylinder on faster valves (10 kHz, leg encoders, the model "
                   "knowing the piston's mass; the force loop at a third of the valve's 90° "
@@ -378,11 +421,12 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the seven parts (or one, merged); write the results."""
+    """Run the eight parts (or one, merged); write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--duration", type=float, default=3.0)
-    ap.add_argument("--only", choices=("sizing", "production", "cost", "valves"), default=None,
+    ap.add_argument("--only", choices=("sizing", "production", "cost", "valves",
+                                       "production_2k"), default=None,
                     help="run that part alone and merge it into the existing result file")
     args = ap.parse_args(argv)
     if args.only:
@@ -391,7 +435,7 @@ def main(argv=None) -> int:
         res = json.loads((args.out / "drives_loop.json").read_text())
         part = {"sizing": lambda: sizing(), "production": lambda: production(
             res["linear"], args.duration), "cost": lambda: cost(res["linear"], args.duration),
-                "valves": valves}
+                "valves": valves, "production_2k": lambda: production_2k(args.duration)}
         res[args.only] = part[args.only]()
         io.write_json(args.out / "drives_loop.json", res)
         io.write_text(args.out / "drives_loop.md", markdown(res))
@@ -402,6 +446,7 @@ def main(argv=None) -> int:
     res = {"host": host.describe(), "duration_s": args.duration, "force_loops": loops,
            "linear": lin, "time_domain": time_domain(lin, args.duration), "sizing": sizing(),
            "production": production(lin, args.duration), "valves": valves(),
+           "production_2k": production_2k(args.duration),
            "cost": cost(lin, args.duration)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "drives_loop.json", res)
