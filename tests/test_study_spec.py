@@ -273,3 +273,28 @@ def test_a_rows_drive_figures_come_from_the_drives_states():
     em = drive_figures({"current_a": {"min": -50.0, "max": 12.0}})
     assert em["current_peak"] == 50.0 and np.isnan(em["pressure_max"])
     assert all(np.isnan(v) for v in drive_figures({}).values())
+
+
+def test_a_study_sweeps_faults_and_true_or_false_settings():
+    """``fault`` tables with ``fault.<field>`` over them become one fault a run (a feed surge
+    takes no leg, so its legs are one run); a boolean setting's grid lists true and false."""
+    spec = StudySpec.from_dict({
+        "study": {"kind": "grid", "controllers": ["adrc"], "control_rate": 2000.0,
+                  "duration": 2.0, "scenario": "crushing"},
+        "vary": {"fault": [{"kind": "force_loss"}, {"kind": "feed_surge", "value": 3.0}],
+                 "fault.leg": [1, 2], "fault.time": [1.2], "supervisor": [True, False]}})
+    runs = spec.runs()
+    faults = [r.settings["faults"] for r in runs]
+    assert len(runs) == 6  # 2 legs x 2 for the leg's fault, 1 x 2 for the surge
+    assert [{"kind": "force_loss", "leg": 2, "time": 1.2}] in faults
+    assert [{"kind": "feed_surge", "value": 3.0, "time": 1.2}] in faults
+    assert {r.settings["supervisor"] for r in runs} == {True, False}
+    assert runs[0].values["fault"] == "force_loss" and {
+        r.values["fault"] for r in runs} == {"force_loss", "feed_surge (3)"}
+    with pytest.raises(ConfigurationError, match="supervisor: grid values must be true or false"):
+        StudySpec.from_dict({"study": {"kind": "grid", "control_rate": 2000.0},
+                             "vary": {"supervisor": [1, 0]}})
+    with pytest.raises(ConfigurationError, match="unknown kind 'melt'"):
+        StudySpec.from_dict({"study": {"kind": "grid", "control_rate": 2000.0, "duration": 2.0},
+                             "vary": {"fault": [{"kind": "melt"}], "fault.leg": [1],
+                                      "fault.time": [1.2]}})

@@ -16,7 +16,10 @@ legs saturating, ADRC ω_c = 2π·60 at 2 kHz on 1 µm leg encoders, one sample 
 4. **Cost**: the Python chain's wall time per sample with and without the supervisor (the
    same fault-free production run, one after the other).
 
-Writes ``validation/results/faults.{json,md}``.
+Writes ``validation/results/faults.{json,md}``. ``--figure`` draws
+``validation/results/faults_study.png`` from the `faults` and `faults_paper` studies' tables
+(``python validation/run_studies.py faults faults_paper``): per kind of fault, the share of
+runs that end as they should with and without the supervisor, and the detection delays.
 """
 
 from __future__ import annotations
@@ -160,6 +163,75 @@ def cost(duration: float = 3.0) -> dict:
             "samples": walls[True][1], "per_sample_us": 1e6 * (per[True] - per[False])}
 
 
+STUDIES = RESULTS / "studies"
+
+
+def study_summary(results: Path = RESULTS) -> dict:
+    """Per study and kind of fault: runs, detected (supervisor on), the detection delays
+    [s] (their median and largest), and the runs that end as they should — to their end, or
+    recorded after a detection — with and without the supervisor."""
+    import pandas as pd
+
+    out = {}
+    for name in ("faults", "faults_paper"):
+        path = results / "studies" / name / "runs.parquet"
+        if not path.is_file():
+            continue
+        f = pd.read_parquet(path)
+        rows = {}
+        for kind, g in f.groupby(f["fault"].str.split(" ").str[0], sort=False):
+            on, off = g[g["supervisor"]], g[~g["supervisor"]]
+            seen = on[on["status"] == "ok"]["detected_after"].dropna()
+            rows[kind] = {"runs": int(len(on)), "detected": int(len(seen)),
+                          "delay_median_s": float(seen.median()) if len(seen) else None,
+                          "delay_max_s": float(seen.max()) if len(seen) else None,
+                          "false_alarms": int(on["false_alarms"].fillna(0).sum()),
+                          "ran_to_end_on": int(((on["status"] == "ok")
+                                                & on["ended_at"].isna()).sum()),
+                          "ended_recorded_on": int(on["ended_at"].notna().sum()),
+                          "ok_off": int(((off["status"] == "ok")
+                                         & off["ended_at"].isna()).sum()),
+                          "runs_off": int(len(off))}
+        out[name] = rows
+    return out
+
+
+def figure(summary: dict, path: Path) -> Path:
+    """The study figure (module docstring)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(summary), figsize=(6.5 * len(summary), 4.4),
+                             squeeze=False)
+    for ax, (name, rows) in zip(axes[0], summary.items()):
+        kinds = list(rows)
+        y = np.arange(len(kinds))
+        on = [rows[k]["ran_to_end_on"] / rows[k]["runs"] for k in kinds]
+        rec = [rows[k]["ended_recorded_on"] / rows[k]["runs"] for k in kinds]
+        off = [rows[k]["ok_off"] / max(1, rows[k]["runs_off"]) for k in kinds]
+        ax.barh(y - 0.2, on, height=0.4, color="tab:green", label="supervisor: ran to its end")
+        ax.barh(y - 0.2, rec, left=on, height=0.4, color="tab:olive",
+                label="supervisor: ended, recorded")
+        ax.barh(y + 0.2, off, height=0.4, color="tab:gray", label="no supervisor: ran to its end")
+        for k, kind in enumerate(kinds):
+            d = rows[kind]["delay_max_s"]
+            ax.text(1.02, k, "not detected" if d is None else f"≤ {1e3 * d:.1f} ms",
+                    va="center", fontsize=7)
+        ax.set_yticks(y, kinds, fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlim(0, 1.25)
+        ax.set_xlabel("share of the runs (every leg, three onsets)")
+        ax.set_title(f"{name}: detection delay at the right", fontsize=9)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3,
+                  frameon=False)
+    fig.tight_layout()
+    path = io.savefig(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _ms(v):
     return "–" if v is None else f"{1e3 * v:.1f} ms"
 
@@ -233,7 +305,12 @@ def main(argv=None) -> int:
     """Run the four parts; write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--figure", action="store_true",
+                    help="only draw the fault studies' figure (faults_study.png)")
     args = ap.parse_args(argv)
+    if args.figure:
+        print(f"wrote {figure(study_summary(args.out), args.out / 'faults_study.png')}")
+        return 0
     res = {"host": host.describe(), "tramp": tramp(), "faults": faults(), "clean": clean(),
            "cost": cost()}
     args.out.mkdir(parents=True, exist_ok=True)

@@ -1190,6 +1190,18 @@ def render_faults(results: Path = RESULTS) -> str:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     body = mod.markdown(_load(results, "faults")).splitlines()[2:]  # from "Written by"
+    for name, rows in mod.study_summary(results).items():
+        point = "production" if name == "faults" else "the paper's"
+        body += ["", f"`crusher-pin study {name}` (every leg, onsets 1.2, 1.5, 1.8 s; {point} "
+                 "point; with the supervisor / without it; figure `faults_study.png`):", "",
+                 "| fault | detected | delay median, max | ran to its end | ended, recorded | "
+                 "false alarms | without: ran to its end |", "|---|---|---|---|---|---|---|"]
+        for kind, r in rows.items():
+            delay = ("–" if r["delay_max_s"] is None else
+                     f"{1e3 * r['delay_median_s']:.1f}, {1e3 * r['delay_max_s']:.1f} ms")
+            body.append(f"| {kind} | {r['detected']}/{r['runs']} | {delay} | "
+                        f"{r['ran_to_end_on']}/{r['runs']} | {r['ended_recorded_on']} | "
+                        f"{r['false_alarms']} | {r['ok_off']}/{r['runs_off']} |")
     return "\n".join([FA_BEGIN, "", *body, FA_END])
 
 

@@ -4,8 +4,10 @@ supervisor detected and did, and what it detected with nothing injected (a false
 An event is ``{"kind", "leg", "time" (onset), "detected_at", "action", "cleared_at"}`` (legs
 1..6, None where none applies; times [s], None where it did not happen). A fault is paired
 with the first detection of its class on its leg at or after its onset (tramp and a feed
-surge: the first overload after the block's entry or the surge's start); a detection paired
-with nothing is an event of kind ``"false_alarm"`` whose ``time`` is None.
+surge: the first overload after the block's entry or the surge's start), and a leg's fault
+with the later detections on that leg too (a re-zeroed encoder then excluded: one event, its
+actions joined); a detection paired with nothing is an event of kind ``"false_alarm"``
+whose ``time`` is None.
 """
 
 from __future__ import annotations
@@ -34,10 +36,17 @@ def events(faults: list[dict], tramp, detections: list[dict]) -> list[dict]:
                       and d["class"] == cls and d["detected_at"] >= f["time"]
                       and (cls == "overload" or d["leg"] == f.get("leg"))), None)
         d = detections[match] if match is not None else {}
-        if match is not None:
-            used.add(match)
+        actions = []
+        if match is not None:  # and the later detections of the same class and leg: its own
+            for k, x in enumerate(detections):
+                if k not in used and k >= match and x["class"] == cls and (
+                        cls == "overload" and k == match or cls != "overload"
+                        and x["leg"] == f.get("leg")):
+                    used.add(k)
+                    actions.append(x["action"])
         out.append({**f, "leg": f.get("leg"), "detected_at": d.get("detected_at"),
-                    "action": d.get("action"), "cleared_at": d.get("cleared_at")})
+                    "action": "; then ".join(actions) or None,
+                    "cleared_at": d.get("cleared_at")})
     for k, d in enumerate(detections):
         if k not in used:
             out.append({"kind": "false_alarm", "class": d["class"], "leg": d["leg"],

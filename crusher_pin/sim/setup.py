@@ -372,6 +372,7 @@ class RunParts:
         cfg, c, law = self.cfg, self.crusher, self.law
         meta = dataclasses.asdict(cfg)
         meta.update(effort_limit=c.params.effort_limit, velocity_limit=c.params.velocity_limit,
+                    stroke=[c.params.stroke_min, c.params.stroke_max],
                     law_name=getattr(law, "name", type(law).__name__),
                     law_class=law_path(type(law)))
         return meta

@@ -23,6 +23,15 @@ def _drive_names() -> tuple:
 
 #: ``drive.<name>``: a real drive's parameter (docs/drives.md), over its preset's
 DRIVE_NAMES = _drive_names()
+#: ``fault.<field>``: one fault injected in each run (docs/faults.md), gathered into
+#: ``faults = [{kind, leg, time[, value]}]``; ``fault`` a table of some of them (a grid of
+#: kinds with their values), the fields over it
+FAULT_NAMES = ("fault", "fault.kind", "fault.leg", "fault.time", "fault.value")
+#: a row's fault figures (NaN where none applies): when the supervisor detected the run's
+#: first event after its onset [s], how many false alarms it raised, when a run that failed
+#: after a detected fault ended [s], the legs' least margin to their stroke [m] and the
+#: least closed-side setting [m] over the whole run
+FAULT_METRICS = ("detected_after", "false_alarms", "ended_at", "stroke_margin", "css_min")
 #: a row's real-drive figures over t >= t_from (NaN without the drive): the chambers' lowest
 #: and highest pressure [Pa], the spool's largest opening |x_v| (1: rated), the motors' largest
 #: current |i| [A]

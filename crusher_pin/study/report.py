@@ -22,7 +22,7 @@ import numpy as np
 from .. import io
 from .engine import Throughput
 from .names import salib
-from .spec import DOFS, StudySpec
+from .spec import DOFS, StudySpec, fault_label
 
 UNITS = {"x": ("µm", 1e6), "y": ("µm", 1e6), "z": ("µm", 1e6), "alpha": ("µrad", 1e6),
          "beta": ("µrad", 1e6), "gamma": ("µrad", 1e6)}
@@ -92,7 +92,8 @@ def write(out: Path, spec: StudySpec, frame, tp: Throughput, reused_now: bool = 
               f"in µrad. Every row is in `runs.parquet`.", ""]
     if spec.vary:
         lines += ["Varied:", ""] + [f"- `{n}`: " + (
-            ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v.values)
+            ", ".join(f"{x:g}" if isinstance(x, float) else fault_label(x)
+                      if isinstance(x, dict) else str(x) for x in v.values)
             if v.values is not None else f"{v.distribution}{list(v.parameters)}")
             for n, v in spec.vary.items()] + [""]
     if len(failed):
@@ -352,6 +353,8 @@ def _grid_heatmaps(out: Path, spec: StudySpec, ok, a: str, b: str, frame_all=Non
     sel = ok.dropna(subset=[a, b])
     for n in others:
         first = spec.vary[n].values[0]
+        if isinstance(first, dict):  # a fault's table: the table shows its label
+            first = fault_label(first)
         sel = sel[sel[n].isna()] if first == "default" else sel[sel[n] == first]
     xs, ys = sorted(sel[b].unique()), sorted(sel[a].unique())
     lost = frame_all[frame_all["status"] != "ok"] if frame_all is not None else ok.iloc[:0]

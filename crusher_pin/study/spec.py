@@ -22,7 +22,10 @@ continuous law). A name is a :class:`~crusher_pin.SimulationConfig` field (what 
 believes, or how the run is set up), ``plant.<name>`` (how the real machine
 differs from the nominal model the controller keeps, see :data:`PLANT_NAMES`) or
 ``drive.<name>`` (a real drive's parameter over its preset, gathered into ``drive_params``:
-``"drive.valve_hz" = [60, 120, 250]`` with ``drive = "hydraulic"``).
+``"drive.valve_hz" = [60, 120, 250]`` with ``drive = "hydraulic"``) or ``fault.<field>`` (one
+fault injected, gathered into ``faults``: ``"fault.kind" = ["force_loss", "encoder_step"]``,
+``"fault.leg"``, ``"fault.time"``, ``"fault.value"``; or ``fault = [{ kind = "encoder_step",
+value = 2e-4 }, ...]``, tables under them — a feed surge takes no leg).
 ``kind = "list"`` takes explicit runs instead: ``[[run]]`` tables with a
 ``name`` and settings (``gains = { ... }`` too: each run's own).
 
@@ -49,7 +52,15 @@ from .. import io
 from ..control.laws.custom import law_identity
 from ..errors import ConfigurationError
 from ..sim.config import CONTROLLERS, LAW_PATH, SimulationConfig
-from .names import DOFS, DRIVE_NAMES, PLANT_COMPLIANCE, PLANT_DERIVED, PLANT_SCALARS, salib
+from .names import (
+    DOFS,
+    DRIVE_NAMES,
+    FAULT_NAMES,
+    PLANT_COMPLIANCE,
+    PLANT_DERIVED,
+    PLANT_SCALARS,
+    salib,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -65,6 +76,11 @@ CONFIG_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
 #: settings whose values are names, not numbers (a grid may list them)
 TEXT_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
                    if f.name in CONFIG_NAMES and isinstance(f.default, str))
+#: settings that are true or false (a grid may list both)
+BOOL_NAMES = tuple(f.name for f in dataclasses.fields(SimulationConfig)
+                   if f.name in CONFIG_NAMES and isinstance(f.default, bool)) + ("supervisor",)
+#: names a spec may use beside the settings: the plant's, a real drive's, one fault's
+EXTRA_NAMES = (*PLANT_NAMES, *DRIVE_NAMES, *FAULT_NAMES)
 STUDY_KEYS = ("kind", "name", "description", "controllers", "calibrations", "samples", "seed",
               "keep_series", "thresholds", "thresholds_source", "t_from", "report", "outputs")
 MAX_CALIBRATION_POSES = 1000  # a campaign of more poses is a typo, not a design
@@ -217,8 +233,7 @@ class StudySpec:
         if not isinstance(study, dict):
             raise ConfigurationError(f"{where}: a spec needs a [study] table")
         study = dict(study)
-        unknown = sorted(set(study) - set(STUDY_KEYS) - set(CONFIG_NAMES) - set(PLANT_NAMES)
-                         - set(DRIVE_NAMES))
+        unknown = sorted(set(study) - set(STUDY_KEYS) - set(CONFIG_NAMES) - set(EXTRA_NAMES))
         if unknown:  # before anything reads a key: a typo is named, not taken for a default
             raise ConfigurationError(f"{where}: unknown setting(s) in [study]: "
                                      + "; ".join(_unknown(n) for n in unknown))
@@ -312,7 +327,7 @@ class StudySpec:
                 raise ConfigurationError(f"{where}: kind \"list\" needs [[run]] tables")
             for r in listed:
                 bad = sorted(set(r) - {"name", "controller", "gains", *CONFIG_NAMES,
-                                       *PLANT_NAMES, *DRIVE_NAMES})
+                                       *EXTRA_NAMES})
                 if bad:
                     raise ConfigurationError(f"{where}: unknown setting(s) {', '.join(bad)} in "
                                              f"[[run]] {r.get('name', '')!r}")
@@ -381,12 +396,16 @@ class StudySpec:
                 controllers, label = self.controllers, ""
             for c, n_cal in ((c, n) for c in controllers for n in self.calibrations):
                 settings = {n: v for n, v in self.fixed.items()
-                            if not n.startswith(("plant.", "drive."))}
+                            if not n.startswith(("plant.", "drive.", "fault."))}
                 if c in self.law_gains:
                     settings["gains"] = dict(self.law_gains[c])
-                plant, drive = {}, {}
+                plant, drive, fault = {}, {}, {}
                 for name, value in {**self.fixed, **point}.items():
-                    if name.startswith("drive."):
+                    if name == "fault":  # a table of fields, under the fault.<field> ones
+                        fault = {**value, **fault}
+                    elif name.startswith("fault."):
+                        fault[name[6:]] = value  # checked by the config
+                    elif name.startswith("drive."):
                         if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
                                 not math.isfinite(value):
                             raise ConfigurationError(f"{self.source}: {name} = {value!r} must "
@@ -402,6 +421,10 @@ class StudySpec:
                         settings[name] = value
                 if drive:
                     settings["drive_params"] = {**(settings.get("drive_params") or {}), **drive}
+                if fault:
+                    if fault.get("kind") == "feed_surge":  # the bed's: fault.leg not for it
+                        fault.pop("leg", None)
+                    settings["faults"] = [fault]
                 if plant.get("hinge_error") or plant.get("encoder_offset"):
                     # Monte Carlo: every sample its own pattern of offsets; else one pattern,
                     # scaled by the error (grid lines, Sobol' inputs)
@@ -415,7 +438,8 @@ class StudySpec:
                 if self.t_from >= cfg.duration:
                     raise ConfigurationError(f"{self.source}: t_from = {self.t_from:g} s leaves "
                                              f"nothing of a {cfg.duration:g} s run to measure")
-                values = {n: (None if v == DEFAULT else v) for n, v in point.items()
+                values = {n: (None if v == DEFAULT else fault_label(v) if n == "fault" else v)
+                          for n, v in point.items()
                           if n != "gains"}  # a listed run's own gains: its label says them
                 run = Run(c, settings, plant, values, label, self.t_from, self.keep_series,
                           calibration=n_cal)
@@ -425,12 +449,16 @@ class StudySpec:
         return out
 
 
+def fault_label(table: dict) -> str:
+    """A fault table as the study's table shows it: ``kind`` or ``kind (value)``."""
+    return table["kind"] + ("" if "value" not in table else f" ({table['value']:g})")
+
+
 def _unknown(name: str) -> str:
     """``name`` and the known names closest to it (a short message, not the whole list)."""
     import difflib
 
-    close = difflib.get_close_matches(name, (*STUDY_KEYS, *CONFIG_NAMES, *PLANT_NAMES,
-                                             *DRIVE_NAMES), n=3)
+    close = difflib.get_close_matches(name, (*STUDY_KEYS, *CONFIG_NAMES, *EXTRA_NAMES), n=3)
     return f"{name!r}" + (f" (did you mean {' or '.join(close)}?)" if close else
                           " (the study keys, settings and plant names are in README, Studies)")
 
@@ -457,7 +485,7 @@ def _thresholds(value: object, where: str) -> dict:
 
 
 def _variable(name: str, value: object, kind: str, where: str) -> Variable:
-    if name not in CONFIG_NAMES and name not in PLANT_NAMES and name not in DRIVE_NAMES:
+    if name not in CONFIG_NAMES and name not in EXTRA_NAMES:
         raise ConfigurationError(f"{where}: unknown name in [vary]: {_unknown(name)}")
     if kind == "grid":
         if not isinstance(value, list):
@@ -467,7 +495,19 @@ def _variable(name: str, value: object, kind: str, where: str) -> Variable:
         if (name in PLANT_NAMES or name in DRIVE_NAMES) and DEFAULT in value:
             raise ConfigurationError(f"{where}: {name}: a plant or drive name has no "
                                      f"{DEFAULT!r} value")
-        if name in TEXT_NAMES:  # a choice (scenario, sensing, ...): checked by the config
+        if name == "fault":  # tables of a fault's fields
+            bad = [v for v in value if not isinstance(v, dict) or "kind" not in v]
+            if bad:
+                raise ConfigurationError(f"{where}: fault: grid values must be tables with a "
+                                         f"kind, got {bad[0]!r}")
+            return Variable(name, values=tuple(value))
+        if name in BOOL_NAMES:  # true or false
+            bad = [v for v in value if not isinstance(v, bool)]
+            if bad:
+                raise ConfigurationError(f"{where}: {name}: grid values must be true or false, "
+                                         f"got {bad[0]!r}")
+            return Variable(name, values=tuple(value))
+        if name in TEXT_NAMES or name == "fault.kind":  # a choice: checked by the config
             bad = [v for v in value if not isinstance(v, str)]
             if bad:
                 raise ConfigurationError(f"{where}: {name}: grid values must be names, got "

@@ -22,7 +22,7 @@ from ..calibration import calibrate
 from ..errors import CrusherError, StudyError
 from ..machine.as_built import plant_parameters
 from ..machine.parameters import DEFAULT_PARAMETER_FILE
-from .names import DOFS, DRIVE_METRICS
+from .names import DOFS, DRIVE_METRICS, FAULT_METRICS
 
 #: the energy figures of a run (SimulationResult.cycle_energy) kept in its row [J, W]
 ENERGY = ("energy_per_cycle", "material_work_per_cycle", "mean_power")
@@ -144,7 +144,7 @@ def execute(job: dict) -> dict:
             row[f"rms_{d}"] = row[f"max_{d}"] = float("nan")
         row.update(peak_force=float("nan"), loop_drift=float("nan"), steps=0, duration=0.0,
                    css_rms=float("nan"), css_max=float("nan"),
-                   **{k: float("nan") for k in (*ENERGY, *DRIVE_METRICS)})
+                   **{k: float("nan") for k in (*ENERGY, *DRIVE_METRICS, *FAULT_METRICS)})
         out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())
         return out
     t2 = time.perf_counter()
@@ -157,6 +157,7 @@ def execute(job: dict) -> dict:
     row.update(css_rms=float(css.get("rms", float("nan"))),
                css_max=float(css.get("max", float("nan"))))
     row.update(drive_figures(m.get("drive") or {}))
+    row.update(fault_figures(r))
     row.update(peak_force=max(abs(f) for f in m["force_range"]),  # over t >= t_from
                loop_drift=m["max_loop_drift"], steps=int(r.meta["steps"]),
                duration=float(r.t[-1]),
@@ -165,6 +166,24 @@ def execute(job: dict) -> dict:
         out["result"] = r
     out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())  # not in the row:
     return out  # a row is a pure function of the run's settings
+
+
+def fault_figures(r) -> dict:
+    """The row's :data:`~.names.FAULT_METRICS` of result ``r``."""
+    nan = float("nan")
+    ev = [e for e in r.events if e["kind"] != "false_alarm"]
+    first = ev[0] if ev else None
+    p = r.meta
+    lo, hi = float(r.leg_lengths.min()), float(r.leg_lengths.max())
+    stroke = r.meta.get("stroke")
+    margin = nan if stroke is None else min(lo - stroke[0], stroke[1] - hi)
+    ended = p.get("ended")
+    return {"detected_after": nan if first is None or first.get("detected_at") is None
+            else float(first["detected_at"] - first["time"]),
+            "false_alarms": float(sum(e["kind"] == "false_alarm" for e in r.events)),
+            "ended_at": nan if not ended else float(ended["time"]),
+            "stroke_margin": float(margin),
+            "css_min": nan if r.css is None else float(r.css[:, 0].min())}
 
 
 def drive_figures(states: dict) -> dict:

@@ -30,9 +30,13 @@ Actions:
   the gyration over ``return_s``; meanwhile the law gets the disturbance estimate of
   ``before_s`` before the detection (it stops rejecting the block: ADRC would otherwise push
   the mantle into it with all the legs' rating);
-- an encoder fault: the reading excluded (replaced by the leg length of the observer's
-  one-sample prediction, the model and the other five holding the pose), then a controlled
-  stop;
+- a jump: the encoder re-zeroed — the jump (the reading less its prediction) taken off its
+  readings from then on, the run going on (an incremental encoder's miscount: the leg did
+  not move, its count did); a second jump within ``clear_s`` is no miscount (a frozen or
+  erratic reading): excluded as below;
+- a missing or frozen reading: the reading excluded (replaced by the leg length of the
+  observer's one-sample prediction, the model and the other five holding the pose), then a
+  controlled stop;
 - a leg fault: a controlled stop.
 
 A controlled stop blends the gyration into its centre pose over ``stop_s`` and lowers the
@@ -105,6 +109,8 @@ class Supervisor:
         """No detection, no action (a run's start)."""
         self.detections: list[dict] = []  # {"class", "leg", "detected_at", "action", "cleared_at"}
         self.excluded = np.zeros(6, dtype=bool)
+        self.rezero = np.zeros(6)  # [m] jumps taken off the readings (re-zeroed encoders)
+        self._rezeroed_at = np.full(6, -np.inf)  # [s] when each was last re-zeroed
         self._last = None  # the last readings [m]
         self._frozen_since = np.full(6, np.nan)  # when each reading last changed [s]
         self._frozen_ref = np.full(6, np.nan)  # the reference's leg length then [m]
@@ -156,6 +162,7 @@ class Supervisor:
         if t < self.p.arm_s:  # the start-up's transients are the start's
             self._last = reading.copy()
             return reading
+        reading = reading - self.rezero  # the re-zeroed encoders' readings
         ref_legs = kinematics.leg_lengths(self.geometry, self.reference(t)[0])
         err = np.abs(reading - predicted)
         ok = np.isfinite(reading) & ~self.excluded
@@ -178,7 +185,16 @@ class Supervisor:
                     why = "frozen"
             else:
                 self._frozen_since[i] = np.nan
-            if why is not None:
+            if why == "jump" and t - self._rezeroed_at[i] < self.p.clear_s:
+                why = "jumping again"  # not a miscount: a reading that will not hold
+            if why == "jump":  # a miscount: the jump taken off the leg's reading from now on
+                self._rezeroed_at[i] = t
+                jump = float(reading[i] - predicted[i])
+                self.rezero[i] += jump
+                reading[i] -= jump
+                self._detect(t, "encoder", i + 1,
+                             f"reading jumped {1e6 * jump:+.0f} um: re-zeroed, running on")
+            elif why is not None:
                 if not self.excluded.any():  # the law keeps the estimate from before
                     self._f_before = self._history[0][1] if self._history else None
                 self.excluded[i] = True
