@@ -245,21 +245,9 @@ def _fault(text: str) -> dict:
 
 def _events_lines(r) -> list[str]:
     """The run summary's lines of its events (docs/faults.md)."""
-    out = []
-    for e in r.events:
-        leg = "" if e.get("leg") is None else f" leg {e['leg']}"
-        when = "" if e.get("time") is None else f" at {e['time']:.4g} s"
-        seen = ("not detected" if e.get("detected_at") is None else
-                f"detected at {e['detected_at']:.4g} s: {e['action']}")
-        cleared = "" if e.get("cleared_at") is None else f", cleared at {e['cleared_at']:.4g} s"
-        extra = ""
-        if e["kind"] == "tramp":
-            extra = (f" (a {1e3 * e['size']:.3g} mm block; first contact "
-                     + ("none" if e["first_contact"] is None else f"{e['first_contact']:.4g} s")
-                     + f", peak {e['peak_force_n'] / 1e3:.3g} kN, "
-                     + ("still in" if e["left"] is None else f"left at {e['left']:.4g} s") + ")")
-        what = e["kind"] if e["kind"] != "false_alarm" else f"FALSE ALARM ({e['class']})"
-        out.append(f"  event: {what}{leg}{when}{extra}; {seen}{cleared}")
+    from .sim.events import describe
+
+    out = [f"  event: {describe(e)}" for e in r.events]
     ended = r.meta.get("ended")
     if ended:
         out.append(f"  the run ended at t = {ended['time']:.4g} s after the fault: {ended['why']}")

@@ -142,7 +142,7 @@ def test_events_are_saved_loaded_and_shown(tmp_path):
     assert loaded.events == r.events != []
     (leg, seen), = faulty_legs(loaded)
     assert leg == 1 and 1.1 <= seen <= 1.1006
-    assert "encoder_dropout leg 2 at 1.100 s; detected" in _events_html(loaded)
+    assert "encoder_dropout leg 2 at 1.1 s; detected at" in _events_html(loaded)
 
 
 @pytest.mark.parametrize("kw, match", [

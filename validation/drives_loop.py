@@ -156,24 +156,22 @@ def sizing() -> list[dict]:
     return out
 
 
-def production(lin: list[dict], duration: float) -> list[dict]:
-    """Part 5."""
+def _motor_production(rate: float, fc: float, ratio: float, duration: float,
+                      extra: dict) -> list[dict]:
+    """The motor's legs at the production point at ``rate`` [Hz], ADRC at ω_c = 2π·fc and
+    ω_o = ratio·ω_c, the model knowing their mass; the run again at half the plant's step.
+    Each row carries ``extra``."""
     from crusher_pin.sim.plants import elastic as elastic_plant
 
-    row0 = next(r for r in lin if r["drive"] == "electromechanical"
-                and r["preset"] == "production")
-    c = next(r for r in row0["chosen"] if r["encoder_side"] == "leg" and r["model_drive_mass_kg"])
-    w, ratio = 2 * np.pi * c["fc_hz"], c["ratio"]
-    out = []
-    keep = elastic_plant.STEP_FRACTION
+    w, out, keep = 2 * np.pi * fc, [], elastic_plant.STEP_FRACTION
     for half in (False, True):
         elastic_plant.STEP_FRACTION = keep / 2 if half else keep
         t0 = time.perf_counter()
-        row = {"drive": "electromechanical", "fc_hz": c["fc_hz"], "ratio": ratio,
+        row = {"drive": "electromechanical", "fc_hz": fc, "ratio": ratio, **extra,
                "half_step": half}
         try:
             r = cp.simulate("adrc", "crushing", duration, 1e-3, trajectory="production",
-                            crusher=cp.build(machine("production")), control_rate=10000.0,
+                            crusher=cp.build(machine("production")), control_rate=rate,
                             sensing="encoders", control_delay=1, encoder_resolution=1e-6,
                             actuator_limits=True, bed_feedforward=1.0,
                             drive="electromechanical", model_drive_mass=True,
@@ -190,37 +188,22 @@ def production(lin: list[dict], duration: float) -> list[dict]:
     return out
 
 
-def production_2k(duration: float) -> list[dict]:
-    """Part 8."""
-    from crusher_pin.sim.plants import elastic as elastic_plant
+def production(lin: list[dict], duration: float) -> list[dict]:
+    """Part 5: at 10 kHz with the design part 2 chose."""
+    row0 = next(r for r in lin if r["drive"] == "electromechanical"
+                and r["preset"] == "production")
+    c = next(r for r in row0["chosen"] if r["encoder_side"] == "leg" and r["model_drive_mass_kg"])
+    return _motor_production(10000.0, c["fc_hz"], c["ratio"], duration, {})
 
+
+def production_2k(duration: float) -> list[dict]:
+    """Part 8: at 2 kHz with the bandwidth chosen for it there."""
     p = machine("production")
     d = make_drive("electromechanical", None, p)
     ch = choose_bandwidth(drive_machine(d, p), 2000.0, drive=d, model_drive_mass=d.moving_mass)
-    fc, ratio = ch.omega_c / (2 * np.pi), ch.omega_o / ch.omega_c
-    out, keep = [], elastic_plant.STEP_FRACTION
-    for half in (False, True):
-        elastic_plant.STEP_FRACTION = keep / 2 if half else keep
-        t0 = time.perf_counter()
-        row = {"drive": "electromechanical", "rate_hz": 2000.0, "fc_hz": fc, "ratio": ratio,
-               "pm_deg": ch.analysis.phase_margin_deg, "ms": ch.analysis.ms, "half_step": half}
-        try:
-            r = cp.simulate("adrc", "crushing", duration, 1e-3, trajectory="production",
-                            crusher=cp.build(p), control_rate=2000.0, sensing="encoders",
-                            control_delay=1, encoder_resolution=1e-6, actuator_limits=True,
-                            bed_feedforward=1.0, drive="electromechanical",
-                            model_drive_mass=True, gains={"omega_c": ch.omega_c,
-                                                          "omega_o": ch.omega_o})
-            row.update(rms=_rms(r), extremes=r.meta["drive"]["extremes"],
-                       peak_force_n=float(np.abs(r.tau).max()))
-        except cp.CrusherError as exc:
-            row["failed"] = str(exc)
-        finally:
-            elastic_plant.STEP_FRACTION = keep
-        row["wall_s"] = time.perf_counter() - t0
-        print(row, flush=True)
-        out.append(row)
-    return out
+    return _motor_production(2000.0, ch.omega_c / (2 * np.pi), ch.omega_o / ch.omega_c,
+                             duration, {"rate_hz": 2000.0, "pm_deg": ch.analysis.phase_margin_deg,
+                                        "ms": ch.analysis.ms})
 
 
 def cost(lin: list[dict], duration: float) -> list[dict]:

@@ -15,6 +15,9 @@ legs saturating, ADRC ω_c = 2π·60 at 2 kHz on 1 µm leg encoders, one sample 
    (`disturbed`, 2 kHz) and the production point: their events (none expected).
 4. **Cost**: the Python chain's wall time per sample with and without the supervisor (the
    same fault-free production run, one after the other).
+5. **10 kHz**: the open-side block at the production point on the 10 kHz design (ω_c =
+   2π·160, ω_o = 4·ω_c, the observer holding the gyration's harmonic): its events and the
+   accuracy over the last second.
 
 Writes ``validation/results/faults.{json,md}``. ``--figure`` draws
 ``validation/results/faults_study.png`` from the `faults` and `faults_paper` studies' tables
@@ -45,13 +48,14 @@ FAULTS = [{"kind": "encoder_freeze", "leg": 1}, {"kind": "encoder_dropout", "leg
           {"kind": "feed_surge", "value": 3.0}]
 
 
-def production(duration: float, dt: float = 1e-3, **extra):
+def production(duration: float, dt: float = 1e-3, rate: float = 2000.0, fc: float = FC,
+               **extra):
     """A production run (the module docstring's settings), recorded every ``dt`` [s]."""
     nominal = cp.default_parameters()
     plant = cp.build(nominal.replace(effort_limit=RATING))
-    wc = 2 * np.pi * FC
+    wc = 2 * np.pi * fc
     return cp.simulate("adrc", "crushing", duration, dt, trajectory="production",
-                       crusher=plant, model_params=nominal, control_rate=2000.0,
+                       crusher=plant, model_params=nominal, control_rate=rate,
                        sensing="encoders", control_delay=1, encoder_resolution=1e-6,
                        actuator_limits=True, bed_feedforward=1.0,
                        gains={"omega_c": wc, "omega_o": 4 * wc}, **extra)
@@ -107,6 +111,17 @@ def tramp(duration: float = 3.5) -> dict:
             row["wall_s"] = time.perf_counter() - t0
             print(row, flush=True)
             out["runs"].append(row)
+    return out
+
+
+def tramp_10k(size: float, duration: float = 3.5) -> dict:
+    """Part 5."""
+    t0 = time.perf_counter()
+    r = production(duration, dt=5e-4, rate=10000.0, fc=160.0, observer_harmonics=[1],
+                   tramp=[{"time": 1.5, "size": size, "angle": 0.7}])
+    out = {"size_m": size, "events": r.events, "rms_last_s": _rms_last(r), **_figures(r),
+           "wall_s": time.perf_counter() - t0}
+    print(out, flush=True)
     return out
 
 
@@ -294,6 +309,20 @@ def markdown(res: dict) -> str:
                      + f"; the largest leg-force residual {env['residual_n']:.0f} N "
                      f"({env['residual_n'] / r['rating_n']:.3f} of the rating), the largest "
                      f"reading innovation {1e6 * env['innovation_m']:.2g} µm")
+    if res.get("tramp_10k"):
+        r = res["tramp_10k"]
+        b = next(e for e in r["events"] if e["kind"] == "tramp")
+        alarms = [e for e in r["events"] if e["kind"] == "false_alarm"]
+        text = (f"At 10 kHz (ω_c = 2π·160, the harmonic observer) the open-side block "
+                f"({1e3 * r['size_m']:.1f} mm): first contact {b['first_contact']:.4f} s, "
+                f"detected {b['detected_at']:.4f} s, left {b['left']:.3f} s")
+        if alarms:
+            text += (f"; then {len(alarms)} more overload(s) with nothing in the chamber, on "
+                     f"the return to the gyration (the first at "
+                     f"{alarms[0]['detected_at']:.3f} s)")
+        q = r["rms_last_s"]
+        lines += ["", text + f"; x, α RMS over the last second {1e6 * q['x']:,.0f} µm, "
+                  f"{1e6 * q['alpha']:,.0f} µrad."]
     k = res["cost"]
     lines += ["", f"The supervisor costs {k['per_sample_us']:.1f} µs a sample on the Python "
               f"chain ({k['with_s']:.1f} s against {k['without_s']:.1f} s for "
@@ -302,7 +331,7 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the four parts; write the results."""
+    """Run the five parts; write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--figure", action="store_true",
@@ -312,7 +341,7 @@ def main(argv=None) -> int:
         print(f"wrote {figure(study_summary(args.out), args.out / 'faults_study.png')}")
         return 0
     res = {"host": host.describe(), "tramp": tramp(), "faults": faults(), "clean": clean(),
-           "cost": cost()}
+           "cost": cost(), "tramp_10k": tramp_10k(0.0871)}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "faults.json", res)
     io.write_text(args.out / "faults.md", markdown(res))

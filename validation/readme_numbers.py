@@ -1120,31 +1120,23 @@ def render_drives(results: Path = RESULTS) -> str:
             lines.append(f"- {what}: x {g3(e['x'] * 1e6)} µm, z {g3(e['z'] * 1e6)} µm, "
                          f"α {g3(e['alpha'] * 1e6)} µrad; peak force "
                          f"{r['peak_force_n'] / 1e3:.2f} kN")
-    for r in d.get("production", []):
-        if r["half_step"] or "failed" in r:
+    for key in ("production", "production_2k"):
+        rows = d.get(key, [])
+        r = next((r for r in rows if not r["half_step"] and "failed" not in r), None)
+        if r is None:
             continue
         e, x = r["rms"], r["extremes"]
-        half = next((h for h in d["production"] if h["half_step"] and "rms" in h), None)
+        half = next((h for h in rows if h["half_step"] and "rms" in h), None)
         moved = "" if half is None else (f" (at half the plant's step x moves "
                                          f"{abs(half['rms']['x'] / e['x'] - 1):.0e})")
-        lines += ["", f"Production (10 kHz, 356 rpm, the calibrated bed fed forward, 50 kN "
-                  f"legs, {d['duration_s']:g} s): the motor's legs with ω_c = "
-                  f"2π·{r['fc_hz']:.1f} Hz, the model knowing their mass: x "
-                  f"{e['x'] * 1e6:.4g} µm, α {e['alpha'] * 1e6:.3g} µrad, γ "
-                  f"{e['gamma'] * 1e6:.2g} µrad RMS over t >= 1 s{moved}; peak force "
-                  f"{r['peak_force_n'] / 1e3:.1f} kN, currents {x['current_a'][0]:.0f} … "
-                  f"{x['current_a'][1]:.0f} A."]
-    for r in d.get("production_2k", []):
-        if r["half_step"] or "failed" in r:
-            continue
-        e, x = r["rms"], r["extremes"]
-        half = next((h for h in d["production_2k"] if h["half_step"] and "rms" in h), None)
-        moved = "" if half is None else (f" (at half the plant's step x moves "
-                                         f"{abs(half['rms']['x'] / e['x'] - 1):.0e})")
-        lines += ["", f"Production at 2 kHz, the motor's legs with the bandwidth chosen for them "
-                  f"there (ω_c = 2π·{r['fc_hz']:.1f} Hz: {r['pm_deg']:.0f}°, {r['ms']:.2f}), "
-                  f"the model knowing their mass: x {e['x'] * 1e6:.3g} µm, α "
-                  f"{e['alpha'] * 1e6:.3g} µrad RMS over t >= 1 s{moved}; currents "
+        head = (f"Production (10 kHz, 356 rpm, the calibrated bed fed forward, 50 kN legs, "
+                f"{d['duration_s']:g} s): the motor's legs with ω_c = 2π·{r['fc_hz']:.1f} Hz"
+                if key == "production" else
+                f"Production at 2 kHz, the motor's legs with the bandwidth chosen for them "
+                f"there (ω_c = 2π·{r['fc_hz']:.1f} Hz: {r['pm_deg']:.0f}°, {r['ms']:.2f})")
+        lines += ["", f"{head}, the model knowing their mass: x {e['x'] * 1e6:.4g} µm, α "
+                  f"{e['alpha'] * 1e6:.3g} µrad, γ {e['gamma'] * 1e6:.2g} µrad RMS over "
+                  f"t >= 1 s{moved}; peak force {r['peak_force_n'] / 1e3:.1f} kN, currents "
                   f"{x['current_a'][0]:.0f} … {x['current_a'][1]:.0f} A."]
     if d.get("valves"):
         lines += ["", "The production cylinder on faster valves, the force loop at a third of "

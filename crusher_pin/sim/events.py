@@ -53,3 +53,20 @@ def events(faults: list[dict], tramp, detections: list[dict]) -> list[dict]:
                         "time": None, "detected_at": d["detected_at"], "action": d["action"],
                         "cleared_at": d["cleared_at"]})
     return out
+
+
+def describe(e: dict) -> str:
+    """One event in words: what, on which leg, when, and what the supervisor did."""
+    leg = "" if e.get("leg") is None else f" leg {e['leg']}"
+    when = "" if e.get("time") is None else f" at {e['time']:.4g} s"
+    extra = ""
+    if e["kind"] == "tramp":
+        extra = (f" (a {1e3 * e['size']:.3g} mm block; first contact "
+                 + ("none" if e["first_contact"] is None else f"{e['first_contact']:.4g} s")
+                 + f", peak {e['peak_force_n'] / 1e3:.3g} kN, "
+                 + ("still in" if e["left"] is None else f"left at {e['left']:.4g} s") + ")")
+    seen = ("not detected" if e.get("detected_at") is None else
+            f"detected at {e['detected_at']:.4g} s: {e['action']}")
+    cleared = "" if e.get("cleared_at") is None else f", cleared at {e['cleared_at']:.4g} s"
+    what = e["kind"] if e["kind"] != "false_alarm" else f"FALSE ALARM ({e['class']})"
+    return f"{what}{leg}{when}{extra}; {seen}{cleared}"

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import html
 import io as _io
 import math
 from pathlib import Path
@@ -584,13 +585,9 @@ def _events_html(result: SimulationResult) -> str:
     """The side panel's list of a run's events (docs/faults.md); empty for a clean run."""
     if not result.events:
         return ""
-    items = []
-    for e in result.events:
-        leg = "" if e.get("leg") is None else f" leg {e['leg']}"
-        when = "" if e.get("time") is None else f" at {e['time']:.3f} s"
-        seen = ("not detected" if e.get("detected_at") is None else
-                f"detected {e['detected_at']:.3f} s: {e.get('action')}")
-        items.append(f"<li>{e['kind']}{leg}{when}; {seen}</li>")
+    from ..sim.events import describe
+
+    items = [f"<li>{html.escape(describe(e))}</li>" for e in result.events]
     return ("<div id='events' style='font-size:12px'>events (red lines: onset dashed, "
             "detection solid; a faulty leg red from its detection):<ul>" + "".join(items)
             + "</ul></div>")

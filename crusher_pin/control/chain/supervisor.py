@@ -27,9 +27,10 @@ Actions:
   from, atan2(−F_y, −F_x) (the block pushes the mantle away from the concave there) — by
   blending over ``retract_s`` into the gyration's pose whose open side faces it, lowered by
   ``retract_m``, held while the overload lasts and ``clear_s`` after, then blended back into
-  the gyration over ``return_s``; meanwhile the law gets the disturbance estimate of
-  ``before_s`` before the detection (it stops rejecting the block: ADRC would otherwise push
-  the mantle into it with all the legs' rating);
+  the gyration over ``return_s`` (during which a new overload must be ``return_factor`` ×
+  larger: the bed re-engaging loads the mantle too); meanwhile the law gets the disturbance
+  estimate of ``before_s`` before the detection (it stops rejecting the block: ADRC would
+  otherwise push the mantle into it with all the legs' rating);
 - a jump: the encoder re-zeroed — the jump (the reading less its prediction) taken off its
   readings from then on, the run going on (an incremental encoder's miscount: the leg did
   not move, its count did); a second jump within ``clear_s`` is no miscount (a frozen or
@@ -71,6 +72,7 @@ class SupervisorParameters:
     return_s: float = 0.5
     stop_s: float = 0.5
     before_s: float = 0.005
+    return_factor: float = 3.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -233,7 +235,10 @@ class Supervisor:
             return
         over = top > p.overload_fraction * self.rating and (
             self._overload is not None or top <= p.isolation * second)
-        if over and self._overload is None and self._stop is None:
+        returning = self._retract is not None and self._retract[1] is not None and (
+            t - self._retract[1] < p.return_s)  # back into the gyration: the bed re-engaging
+        if over and self._overload is None and self._stop is None and not (
+                returning and top < p.return_factor * p.overload_fraction * self.rating):
             phi = None
             if wrench is not None and self.facing is not None:
                 phi = float(np.arctan2(-wrench[1], -wrench[0]))
