@@ -210,6 +210,7 @@ class TrampLoad:
         return Q, forces
 
     def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
+        """The generalized force on X [N, N·m] of the blocks at (t, X, Ẋ)."""
         return self.wrench(t, X, Xd)[0]
 
     def advance(self, t: float, X: np.ndarray, Xd: np.ndarray, dt: float) -> None:
