@@ -18,6 +18,9 @@ legs saturating, ADRC ω_c = 2π·60 at 2 kHz on 1 µm leg encoders, one sample 
 5. **10 kHz**: the open-side block at the production point on the 10 kHz design (ω_c =
    2π·160, ω_o = 4·ω_c, the observer holding the gyration's harmonic): its events and the
    accuracy over the last second.
+6. **Converged**: the midway block's run again at the plant's tolerance ÷ 10 and at half the
+   output interval (the block's descent is updated once an interval): its first contact,
+   detection, exit, peak contact force and final accuracy.
 
 Writes ``validation/results/faults.{json,md}``. ``--figure`` draws
 ``validation/results/faults_study.png`` from the `faults` and `faults_paper` studies' tables
@@ -122,6 +125,23 @@ def tramp_10k(size: float, duration: float = 3.5) -> dict:
     out = {"size_m": size, "events": r.events, "rms_last_s": _rms_last(r), **_figures(r),
            "wall_s": time.perf_counter() - t0}
     print(out, flush=True)
+    return out
+
+
+def converged(duration: float = 3.5) -> list[dict]:
+    """Part 6."""
+    from crusher_pin.sim.config import DEFAULT_TOLERANCE
+
+    out = []
+    for label, kw in (("as run", {"dt": 5e-4}),
+                      ("tolerance ÷ 10", {"dt": 5e-4, "tolerance": DEFAULT_TOLERANCE / 10}),
+                      ("output interval ÷ 2", {"dt": 2.5e-4})):
+        r = production(duration, tramp=[{"time": 1.5, "size": 0.0717, "angle": 0.7}], **kw)
+        e = next(x for x in r.events if x["kind"] == "tramp")
+        out.append({"case": label, "first_contact": e["first_contact"],
+                    "detected_at": e["detected_at"], "left": e["left"],
+                    "peak_force_n": e["peak_force_n"], "rms_last_s": _rms_last(r)})
+        print(out[-1], flush=True)
     return out
 
 
@@ -323,6 +343,15 @@ def markdown(res: dict) -> str:
         q = r["rms_last_s"]
         lines += ["", text + f"; x, α RMS over the last second {1e6 * q['x']:,.0f} µm, "
                   f"{1e6 * q['alpha']:,.0f} µrad."]
+    if res.get("converged"):
+        lines += ["", "Converged (the midway block's run, supervisor on):", "",
+                  "| run | first contact | detected | left | block's peak force | x, α RMS last "
+                  "1 s [µm, µrad] |", "|---|---|---|---|---|---|"]
+        for c in res["converged"]:
+            q = c["rms_last_s"]
+            lines.append(f"| {c['case']} | {c['first_contact']:.4f} s | {c['detected_at']:.4f} s "
+                         f"| {c['left']:.4f} s | {c['peak_force_n'] / 1e3:.1f} kN | "
+                         f"{1e6 * q['x']:.2f}, {1e6 * q['alpha']:.1f} |")
     k = res["cost"]
     lines += ["", f"The supervisor costs {k['per_sample_us']:.1f} µs a sample on the Python "
               f"chain ({k['with_s']:.1f} s against {k['without_s']:.1f} s for "
@@ -331,17 +360,28 @@ def markdown(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the five parts; write the results."""
+    """Run the six parts (or one, merged: ``--only``); write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--only", choices=("converged", "cost"), default=None,
+                    help="run that part alone and merge it into faults.json")
     ap.add_argument("--figure", action="store_true",
                     help="only draw the fault studies' figure (faults_study.png)")
     args = ap.parse_args(argv)
     if args.figure:
         print(f"wrote {figure(study_summary(args.out), args.out / 'faults_study.png')}")
         return 0
+    if args.only:  # that part alone, merged into the result file
+        import json
+
+        res = json.loads((args.out / "faults.json").read_text())
+        res[args.only] = {"converged": converged, "cost": cost}[args.only]()
+        io.write_json(args.out / "faults.json", res)
+        io.write_text(args.out / "faults.md", markdown(res))
+        print(f"wrote {args.out / 'faults.md'}")
+        return 0
     res = {"host": host.describe(), "tramp": tramp(), "faults": faults(), "clean": clean(),
-           "cost": cost(), "tramp_10k": tramp_10k(0.0871)}
+           "cost": cost(), "tramp_10k": tramp_10k(0.0871), "converged": converged()}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "faults.json", res)
     io.write_text(args.out / "faults.md", markdown(res))
