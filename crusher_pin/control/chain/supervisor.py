@@ -63,7 +63,7 @@ class SupervisorParameters:
     jump_m: float = 50e-6
     quiet_m: float = 10e-6
     freeze_m: float = 20e-6
-    force_fraction: float = 0.1
+    force_fraction: float = 0.05
     isolation: float = 2.0
     overload_fraction: float = 0.1
     retract_m: float = 0.005
