@@ -175,13 +175,14 @@ class DigitalController:
                                                            - self.quasi_static_force)
                 lengths = lengths - self.compliance * self.quasi_static_force
             X_meas, _ = kinematics.forward_kinematics(self.geometry, lengths, self.estimate)
+        terms = None  # the model's terms at the estimate, once a sample
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()
             if self.supervisor is not None:  # f̂ as leg forces: r = Ĵ⁻ᵀ·M̂·f̂ [N]
-                M, _, _, J = self.model.terms(self.estimate, self.rate_estimate, check=False)
-                w = M @ self.disturbance
-                self.supervisor.check(t, np.linalg.solve(J.T, w), w)
+                terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
+                w = terms[0] @ self.disturbance
+                self.supervisor.check(t, np.linalg.solve(terms[3].T, w), w)
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
@@ -190,9 +191,9 @@ class DigitalController:
         args = (self.estimate, self.rate_estimate, ref) + (
             (f_hat,) if self.takes_disturbance else ())
         tau = guarded(self.law, self.law, t, *args)
-        terms = None
         if self.bed is not None:  # the bed model's wrench at the reference, fed forward
-            terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
+            if terms is None:
+                terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
             ahead = t + self.lead
             X_a, Xd_a, _ = self.reference(ahead)
             w = np.asarray(self.bed(ahead, X_a, Xd_a), dtype=float)

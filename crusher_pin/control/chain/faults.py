@@ -35,8 +35,8 @@ KINDS = {
     "sensor_fail": ("pressure", False, None),
     "feed_surge": ("bed", True, "factor"),
 }
-SURGE_SECONDS = 1.0  # [s] how long a feed surge lasts
-MAX_SURGE = 10.0  # a bed more than this many times stronger is not a surge
+SURGE_SECONDS = 1.0  # [s] how long a feed surge lasts (the issue's "for a second")
+MAX_SURGE = 10.0  # CHOSEN: a bed more than this many times stronger is not a surge
 
 
 def check_faults(faults, duration: float) -> list[dict]:
@@ -99,10 +99,12 @@ class Faults:
         self.faults = [dict(f) for f in faults]
         self.rating = float(rating)
         self._held: dict[int, float] = {}
+        self._on = {s: [(k, f) for k, f in enumerate(self.faults) if KINDS[f["kind"]][0] == s]
+                    for s in {v[0] for v in KINDS.values()}}  # asked at every force evaluation
 
     def of(self, signal: str) -> list[tuple[int, dict]]:
         """(index, fault) of the faults on ``signal``."""
-        return [(k, f) for k, f in enumerate(self.faults) if KINDS[f["kind"]][0] == signal]
+        return self._on[signal]
 
     def reset(self) -> None:
         """Forget what the faults held (a run's start)."""

@@ -59,20 +59,22 @@ from ...machine import kinematics
 class SupervisorParameters:
     """The supervisor's thresholds and motions (SI); how each was chosen: docs/faults.md."""
 
-    arm_s: float = 0.5
-    jump_m: float = 50e-6
-    quiet_m: float = 10e-6
-    freeze_m: float = 20e-6
-    force_fraction: float = 0.05
-    isolation: float = 2.0
-    overload_fraction: float = 0.1
-    retract_m: float = 0.005
-    retract_s: float = 0.05
-    clear_s: float = 0.2
-    return_s: float = 0.5
-    stop_s: float = 0.5
-    before_s: float = 0.005
-    return_factor: float = 3.0
+    # every value CHOSEN; the thresholds against the fault-free runs' envelopes
+    # (validation/faults_check.py: residual <= 0.014 of the rating, innovation <= 3.6 µm)
+    arm_s: float = 0.5  # [s] after the start-up's transients (the soft start's 0.5 s)
+    jump_m: float = 50e-6  # [m] ~14x the largest fault-free innovation
+    quiet_m: float = 10e-6  # [m] ~3x it: the other legs' readings where one alone jumped
+    freeze_m: float = 20e-6  # [m] 20 quanta of the 1 µm encoders
+    force_fraction: float = 0.05  # of the rating: 3.5x the fault-free residual
+    isolation: float = 2.0  # one leg's residual this many times the next: the leg's own
+    overload_fraction: float = 0.1  # of the rating: 7x the fault-free residual
+    retract_m: float = 0.005  # [m] the mantle lowered (~1.4 mm more gap), within the stroke
+    retract_s: float = 0.05  # [s] a third of a gyration at 356 rpm: the legs within rating
+    clear_s: float = 0.2  # [s] quiet before the chamber closes again (about a gyration)
+    return_s: float = 0.5  # [s] back into the gyration: the production soft start's
+    stop_s: float = 0.5  # [s] the controlled stop's blend, as the soft start's
+    before_s: float = 0.005  # [s] the disturbance estimate kept: before the ESO saw the load
+    return_factor: float = 3.0  # the re-engaging bed's overload room during return_s
 
     def __post_init__(self) -> None:
         for f in fields(self):
