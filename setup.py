@@ -53,12 +53,12 @@ setup(
             ["crusher_pin/_ext/module.c", "crusher_pin/_ext/closure.c", "crusher_pin/_ext/lagrange.c",
              "crusher_pin/_ext/laws.c", "crusher_pin/_ext/stage.c", "crusher_pin/_ext/bed.c",
              "crusher_pin/_ext/engine.c", "crusher_pin/_ext/chain.c", "crusher_pin/_ext/css.c",
-             "crusher_pin/_ext/pychain.c"],
+             "crusher_pin/_ext/pychain.c", "crusher_pin/_ext/supervise.c"],
             depends=["crusher_pin/_ext/closure.h", "crusher_pin/_ext/lagrange.h",
                      "crusher_pin/_ext/laws.h", "crusher_pin/_ext/stage.h", "crusher_pin/_ext/bed.h",
                      "crusher_pin/_ext/css.h",
                      "crusher_pin/_ext/engine.h", "crusher_pin/_ext/crusher_chain.h",
-                     "crusher_pin/_ext/pychain.h",
+                     "crusher_pin/_ext/pychain.h", "crusher_pin/_ext/supervise.h",
                      "crusher_pin/_ext/buffers.h", "crusher_pin/_ext/checks.h"],
             # no errno to set (sqrt inlines) and no trapping floating point (branch-free
             # selects): the bed's ring loops vectorize; the values are IEEE's either way. No

@@ -79,15 +79,14 @@ def test_each_injector_changes_exactly_its_signal_from_its_time():
 
 
 def test_a_clean_run_with_the_supervisor_has_no_event_and_is_the_run_without_it():
-    """No fault, no action: the run is the one without the supervisor (on the Python chain
-    rather than the compiled one, whose round-off differs: on 1 µm encoders a reading then
-    and again falls into the next quantum, so the two agree to a few quanta, not bits)."""
+    """No fault, no action: the run is the one without the supervisor, to the bit (both on
+    the compiled step: the supervised one sampled by Python, the other inside the engine)."""
     a = cp.simulate("adrc", "disturbed", 1.5, supervisor=True, **PAPER)
     b = cp.simulate("adrc", "disturbed", 1.5, **PAPER)
-    assert a.events == [] and a.meta["ended"] is None and a.meta["chain"] == "python"
-    assert np.abs(a.X - b.X).max() < 3e-6
-    for d in ("z", "alpha"):
-        assert a.metrics()[d]["rms"] == pytest.approx(b.metrics()[d]["rms"], rel=0.1)
+    assert a.events == [] and a.meta["ended"] is None and a.meta["chain"] == "compiled"
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert 0 < a.meta["supervisor_envelope"]["residual_n"] < 0.05 * 1e4
 
 
 @pytest.mark.parametrize("fault, within", [

@@ -12,9 +12,11 @@ legs saturating, ADRC ω_c = 2π·60 at 2 kHz on 1 µm leg encoders, one sample 
    with the supervisor: detection delay, action, whether the run survived or where it ended,
    the legs' peak force, the least stroke margin and liner gap.
 3. **No false alarm**: 20 s fault-free runs with the supervisor at the paper's point
-   (`disturbed`, 2 kHz) and the production point: their events (none expected).
-4. **Cost**: the Python chain's wall time per sample with and without the supervisor (the
-   same fault-free production run, one after the other).
+   (`disturbed`, 2 kHz) and the production point (2 and 10 kHz), and the
+   `crushing_production` study's runs (every controller, bed scale, with and without the bed
+   model) at 20 s with the supervisor, on Dask: their events (none expected).
+4. **Cost**: the compiled controller step's time per sample with and without the supervisor
+   (the same fault-free production run's readings, the two steps in turn).
 5. **10 kHz**: the open-side block at the production point on the 10 kHz design (ω_c =
    2π·160, ω_o = 4·ω_c, the observer holding the gyration's harmonic): its events and the
    accuracy over the last second.
@@ -165,15 +167,18 @@ def faults(duration: float = 2.5) -> list[dict]:
 
 
 def clean(duration: float = 20.0) -> list[dict]:
-    """Part 3."""
+    """Part 3: the paper's point, the production point at 2 and 10 kHz."""
     out = []
-    for point in ("paper", "production"):
+    for point in ("paper", "production", "production, 10 kHz"):
         t0 = time.perf_counter()
         if point == "paper":
             r = cp.simulate("adrc", "disturbed", duration, control_rate=2000.0,
                             control_delay=1, sensing="encoders", supervisor=True)
-        else:
+        elif point == "production":
             r = production(duration, supervisor=True)
+        else:
+            r = production(duration, rate=10000.0, fc=160.0, observer_harmonics=[1],
+                           supervisor=True)
         row = {"point": point, "duration_s": duration, "events": r.events,
                "envelope": r.meta["supervisor_envelope"],
                "rating_n": r.meta["effort_limit"], "wall_s": time.perf_counter() - t0}
@@ -182,20 +187,77 @@ def clean(duration: float = 20.0) -> list[dict]:
     return out
 
 
-def cost(duration: float = 3.0) -> dict:
-    """Part 4: the Python chain with and without the supervisor (a fault-free run)."""
-    walls = {}
+def clean_study(duration: float = 20.0, workers: int = 2) -> dict:
+    """Part 3, the study: `crushing_production` (every controller, bed scale and bed model)
+    with the supervisor and ``duration`` [s] runs, on Dask: each run's false alarms, or its
+    failure (as in the study: a controller that cannot hold the bed)."""
+    import tempfile
+
+    import tomllib
+
+    from crusher_pin import study
+
+    table = tomllib.loads(study.SHIPPED["crushing_production"].read_text())
+    table["study"].update(name="crushing_production_supervised", duration=duration,
+                          supervisor=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = study.run(table, Path(tmp), workers=workers, progress=False)
+        rows = res.table
+    keep = ("controller", "material_scale", "bed_feedforward", "status", "message",
+            "false_alarms", "rms_x", "rms_alpha")
+    runs = [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items() if k in keep}
+            for row in rows.to_dict("records")]
+    ok = [r for r in runs if r["status"] == "ok"]
+    return {"duration_s": duration, "runs": runs, "ok": len(ok),
+            "false_alarms": int(sum(r["false_alarms"] for r in ok))}
+
+
+def cost(duration: float = 5.0) -> dict:
+    """Part 4: the compiled controller step with and without the supervisor, on the same
+    readings (a fault-free production run's, every sample), the two steps called in turn at
+    each sample, each call timed (perf_counter_ns, the Python call included, the same in
+    both): the medians and their difference."""
+    from crusher_pin import _compiled
+    from crusher_pin.sim.simulation import (
+        make_digital_controller,
+        reference_and_controller,
+        resolve_config,
+    )
+
+    nominal = cp.default_parameters()
+    plant = cp.build(nominal.replace(effort_limit=RATING))
+    r = production(duration, dt=5e-4, supervisor=True)
+    assert not r.events and r.meta["chain"] == "compiled", r.events
+    wc = 2 * np.pi * FC
+    steps = {}
     for supervised in (False, True):
-        # without the supervisor the chain would be compiled: a fault list that acts only
-        # after the run keeps both on the Python chain
-        extra = {"faults": [{"kind": "force_limited", "leg": 1, "time": duration - 1e-3,
-                             "value": 1.0}], "supervisor": supervised}
-        t0 = time.perf_counter()
-        r = production(duration, **extra)
-        walls[supervised] = (time.perf_counter() - t0, r.meta["control_samples"])
-    per = {k: w / n for k, (w, n) in walls.items()}
-    return {"without_s": walls[False][0], "with_s": walls[True][0],
-            "samples": walls[True][1], "per_sample_us": 1e6 * (per[True] - per[False])}
+        cfg = resolve_config(controller="adrc", scenario="crushing", duration=duration,
+                             dt=5e-4, trajectory="production", control_rate=2000.0,
+                             sensing="encoders", control_delay=1, encoder_resolution=1e-6,
+                             actuator_limits=True, bed_feedforward=1.0,
+                             gains={"omega_c": wc, "omega_o": 4 * wc}, supervisor=supervised)
+        traj, ctrl = reference_and_controller(cfg, plant, nominal)
+        dc = make_digital_controller(cfg, plant, traj, ctrl, nominal)
+        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
+        assert (dc.compiled.supervisor is not None) == supervised
+        steps[supervised] = dc.compiled
+    ns = {False: np.empty(len(r.t)), True: np.empty(len(r.t))}
+    outs = {k: (np.zeros(6), *(np.zeros(6) for _ in range(4))) for k in steps}
+    for k, t in enumerate(r.t):
+        reading = np.ascontiguousarray(r.l_measured[k])
+        for supervised in ((False, True) if k % 2 else (True, False)):  # in turn
+            h, out = steps[supervised].handle, outs[supervised]
+            t0 = time.perf_counter_ns()
+            _compiled.chain_step(h, float(t), reading, *out)
+            ns[supervised][k] = time.perf_counter_ns() - t0
+    agree = float(np.abs(outs[True][0] - outs[False][0]).max())  # no action: the same command
+    events = _compiled.chain_events(steps[True].handle)[0]
+    med = {k: float(np.median(v)) * 1e-9 for k, v in ns.items()}
+    return {"samples": len(r.t), "without_median_s": med[False], "with_median_s": med[True],
+            "with_p999_s": float(np.quantile(ns[True], 0.999)) * 1e-9,
+            "per_sample_s": med[True] - med[False], "target_s": 2e-6,
+            "met": med[True] - med[False] <= 2e-6, "detections": int(events),
+            "last_command_difference_n": agree}
 
 
 STUDIES = RESULTS / "studies"
@@ -329,6 +391,16 @@ def markdown(res: dict) -> str:
                      + f"; the largest leg-force residual {env['residual_n']:.0f} N "
                      f"({env['residual_n'] / r['rating_n']:.3f} of the rating), the largest "
                      f"reading innovation {1e6 * env['innovation_m']:.2g} µm")
+    if res.get("clean_study"):
+        c = res["clean_study"]
+        failed = [r for r in c["runs"] if r["status"] != "ok"]
+        lines += [f"- the `crushing_production` study with the supervisor, {c['duration_s']:g} s "
+                  f"runs (every controller, bed scale and bed model): {c['false_alarms']} false "
+                  f"alarm(s) in the {c['ok']} runs that hold the bed"
+                  + ("" if not failed else
+                     f"; {len(failed)} fail as they do without the supervisor (the study's "
+                     f"controllers that cannot hold the bed: "
+                     + ", ".join(sorted({f"{r['controller']}" for r in failed})) + ")")]
     if res.get("tramp_10k"):
         r = res["tramp_10k"]
         b = next(e for e in r["events"] if e["kind"] == "tramp")
@@ -353,9 +425,13 @@ def markdown(res: dict) -> str:
                          f"| {c['left']:.4f} s | {c['peak_force_n'] / 1e3:.1f} kN | "
                          f"{1e6 * q['x']:.2f}, {1e6 * q['alpha']:.1f} |")
     k = res["cost"]
-    lines += ["", f"The supervisor costs {k['per_sample_us']:.1f} µs a sample on the Python "
-              f"chain ({k['with_s']:.1f} s against {k['without_s']:.1f} s for "
-              f"{k['samples']} samples); it is not compiled."]
+    lines += ["", f"The supervisor, compiled into the controller step, costs "
+              f"{1e6 * k['per_sample_s']:.2f} µs a sample (median "
+              f"{1e6 * k['with_median_s']:.2f} µs with it, {1e6 * k['without_median_s']:.2f} µs "
+              f"without, the Python call included in both; p99.9 "
+              f"{1e6 * k['with_p999_s']:.1f} µs with it) on {k['samples']} samples of the "
+              f"fault-free production run at 2 kHz, the two steps called in turn: target "
+              f"≤ 2 µs {'met' if k['met'] else 'not met'}."]
     return "\n".join(lines) + "\n"
 
 
@@ -363,7 +439,8 @@ def main(argv=None) -> int:
     """Run the six parts (or one, merged: ``--only``); write the results."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
-    ap.add_argument("--only", choices=("converged", "cost"), default=None,
+    ap.add_argument("--only", choices=("converged", "cost", "clean", "clean_study"),
+                    default=None,
                     help="run that part alone and merge it into faults.json")
     ap.add_argument("--figure", action="store_true",
                     help="only draw the fault studies' figure (faults_study.png)")
@@ -375,13 +452,15 @@ def main(argv=None) -> int:
         import json
 
         res = json.loads((args.out / "faults.json").read_text())
-        res[args.only] = {"converged": converged, "cost": cost}[args.only]()
+        res[args.only] = {"converged": converged, "cost": cost, "clean": clean,
+                          "clean_study": clean_study}[args.only]()
         io.write_json(args.out / "faults.json", res)
         io.write_text(args.out / "faults.md", markdown(res))
         print(f"wrote {args.out / 'faults.md'}")
         return 0
     res = {"host": host.describe(), "tramp": tramp(), "faults": faults(), "clean": clean(),
-           "cost": cost(), "tramp_10k": tramp_10k(0.0871), "converged": converged()}
+           "clean_study": clean_study(), "cost": cost(), "tramp_10k": tramp_10k(0.0871),
+           "converged": converged()}
     args.out.mkdir(parents=True, exist_ok=True)
     io.write_json(args.out / "faults.json", res)
     io.write_text(args.out / "faults.md", markdown(res))

@@ -8,6 +8,7 @@
 #include "lagrange.h"
 #include "laws.h"
 #include "stage.h"
+#include "supervise.h"
 
 #define CHAIN_PI 3.14159265358979323846
 
@@ -37,6 +38,8 @@ typedef struct {
     double ramp, lead;
     double X[6], Xd[6], f[6], applied[6], w[6];
     long samples;
+    double screened[6];                 /* the readings the last step's estimator used */
+    Sup *sup;                           /* the supervisor (allocated with it), or NULL */
 } Chain;
 
 static Chain *table[CHAIN_MAX_HANDLES];
@@ -77,9 +80,15 @@ static double feed(const Chain *c, double t) {
     return 0.5 * (1.0 - cos(CHAIN_PI * (t > 0.0 ? t : 0.0) / c->ramp));
 }
 
+/* the reference at t: the trajectory's, reshaped by the supervisor's actions */
+static void reference(const Chain *c, double t, double *ref) {
+    stage_precession(c->traj, t, ref);
+    if (c->sup != NULL) sup_reference(c->sup, t, ref);
+}
+
 static void bed_wrench(const Chain *c, double t, double *w) {
     double ref[18];
-    stage_precession(c->traj, t, ref);
+    reference(c, t, ref);
     bed_load(c->bed, ref, ref + 6, w, NULL);
     double k = feed(c, t);
     if (k != 1.0)
@@ -139,6 +148,9 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         return CHAIN_E_NONFINITE;
     if (cfg->bed != NULL && !finite_n(cfg->bed, cfg->bed_length)) return CHAIN_E_NONFINITE;
     if (cfg->bed != NULL && !bed_check(cfg->bed, cfg->bed_length)) return CHAIN_E_ARGUMENT;
+    if (cfg->supervisor != NULL && (cfg->supervisor_length < CHAIN_SUP_LENGTH(0)
+                                    || cfg->supervisor_length > CHAIN_SUP_LENGTH(CHAIN_SUP_FACING)))
+        return CHAIN_E_ARGUMENT;
     int slot = -1;
     for (int k = 0; k < CHAIN_MAX_HANDLES; k++)
         if (table[k] == NULL) { slot = k; break; }
@@ -146,6 +158,17 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
     long extra = cfg->bed != NULL ? cfg->bed_length : 0;
     Chain *c = calloc(1, sizeof(Chain) + (size_t)extra * sizeof(double));
     if (c == NULL) return CHAIN_E_FULL;
+    if (cfg->supervisor != NULL) {
+        c->sup = calloc(1, sizeof(Sup));
+        int st = c->sup == NULL ? CHAIN_E_FULL
+                 : sup_init(c->sup, cfg->supervisor, cfg->supervisor_length, cfg->rate);
+        if (st < 0) {
+            if (c->sup != NULL) sup_release(c->sup);
+            free(c->sup);
+            free(c);
+            return st;
+        }
+    }
     c->rate = cfg->rate;
     c->T = 1.0 / cfg->rate;
     c->law = cfg->law;
@@ -188,6 +211,8 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         transpose6(J, JT);
         for (int i = 0; i < 6; i++) r[i] = cw[i] + G[i];
         if (solve6(JT, r, tau) < 0 || known(M, cw, G, J, tau, zero, c->u) < 0) {
+            if (c->sup != NULL) sup_release(c->sup);
+            free(c->sup);
             free(c);
             return CHAIN_E_SINGULAR;
         }
@@ -224,9 +249,31 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     Chain *c = lookup(handle);
     if (c == NULL) return CHAIN_E_HANDLE;
     if (readings == NULL || command == NULL) return CHAIN_E_ARGUMENT;
-    if (!isfinite(t) || !finite6(readings)) return CHAIN_E_NONFINITE;
-    double y[6];
+    /* with a supervisor a reading may be missing (NaN): it screens them */
+    if (!isfinite(t) || ((c->sup == NULL || c->pose_input) && !finite6(readings)))
+        return CHAIN_E_NONFINITE;
+    double y[6], ref[18], screened[6];
     int iterations = 0;
+    stage_precession(c->traj, t, ref); /* the trajectory's; the supervisor reshapes it */
+    if (c->sup != NULL && !c->pose_input) {
+        /* each reading against the leg readings of the one-sample prediction; the
+         * reference's leg lengths for a frozen one */
+        double ahead[6], now[18];
+        Pose st;
+        for (int i = 0; i < 6; i++) ahead[i] = c->X[i] + c->Xd[i] / c->rate;
+        lagrange_pose(&c->p, ahead, &st);
+        double predicted[6], legs[6], ref_legs[6];
+        memcpy(legs, st.l, sizeof legs);
+        for (int i = 0; i < 6; i++) predicted[i] = st.l[i] + c->offsets[i];
+        memcpy(now, ref, sizeof now);
+        sup_reference(c->sup, t, now);
+        lagrange_pose(&c->p, now, &st);
+        memcpy(ref_legs, st.l, sizeof ref_legs);
+        sup_screen(c->sup, t, readings, predicted, legs, ref_legs, screened);
+        if (!finite6(screened)) return CHAIN_E_NONFINITE; /* before it is armed */
+        readings = screened;
+    }
+    memcpy(c->screened, readings, sizeof c->screened); /* (the record: a refused sample's too) */
     if (c->pose_input) {
         memcpy(y, readings, sizeof y);
     } else {
@@ -261,19 +308,31 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     }
     /* the law, and the model terms at the estimate (one evaluation for everything: the law
      * and the observer's known input share the pose, M, G, J and C(X, Xd) Xd) */
-    double ref[18], M[36], cw[6], G[6], J[36], JT[36], tau[6], w[6] = {0}, w_now[6], u[6];
+    double M[36], cw[6], G[6], J[36], JT[36], tau[6], w[6] = {0}, w_now[6], u[6], fl[6];
     Pose pose;
-    stage_precession(c->traj, t, ref);
     lagrange_pose(&c->p, X, &pose);
     lagrange_mass(&c->p, &pose, M);
     lagrange_gravity(&c->p, &pose, G);
     lagrange_jacobian(&pose, J);
     lagrange_quadratic(&c->p, &pose, Xd, cw);
     transpose6(J, JT);
+    memcpy(fl, f, sizeof fl);
+    if (c->sup != NULL) { /* f as leg forces, r = J^-T M f: a leg's fault, an overload */
+        double wr[6], res[6];
+        for (int i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
+            wr[i] = s;
+        }
+        if (solve6(JT, wr, res) < 0) return CHAIN_E_SINGULAR;
+        sup_check(c->sup, t, res, wr);
+        sup_reference(c->sup, t, ref); /* the reference after its actions */
+        sup_disturbance(c->sup, t, f, fl);
+    }
     if (c->law == CHAIN_LAW_ADRC) {
         double a[6], F[6];
         for (int i = 0; i < 6; i++)
-            a[i] = ref[12 + i] + c->kd * (ref[6 + i] - Xd[i]) + c->kp * (ref[i] - X[i]) - f[i];
+            a[i] = ref[12 + i] + c->kd * (ref[6 + i] - Xd[i]) + c->kp * (ref[i] - X[i]) - fl[i];
         for (int i = 0; i < 6; i++) {
             double s = 0.0;
             for (int j = 0; j < 6; j++) s += M[6 * i + j] * a[j];
@@ -337,8 +396,35 @@ int crusher_chain_free(int handle) {
     Chain *c = lookup(handle);
     if (c == NULL) return CHAIN_E_HANDLE;
     table[handle - 1] = NULL;
+    if (c->sup != NULL) sup_release(c->sup);
+    free(c->sup);
     free(c);
     return CHAIN_OK;
+}
+
+int crusher_chain_readings(int handle, double *readings) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (readings == NULL) return CHAIN_E_ARGUMENT;
+    memcpy(readings, c->screened, sizeof c->screened);
+    return CHAIN_OK;
+}
+
+int crusher_chain_events(int handle, crusher_chain_event *events, int capacity, int *version,
+                         double *envelope) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (capacity < 0 || (capacity > 0 && events == NULL)) return CHAIN_E_ARGUMENT;
+    const Sup *s = c->sup;
+    if (version) *version = s == NULL ? 0 : s->version;
+    if (envelope) {
+        envelope[0] = s == NULL ? 0.0 : s->residual_max;
+        envelope[1] = s == NULL ? 0.0 : s->innovation_max;
+    }
+    if (s == NULL) return 0;
+    int kept = s->events < CHAIN_SUP_EVENTS ? s->events : CHAIN_SUP_EVENTS;
+    for (int k = 0; k < kept && k < capacity; k++) events[k] = s->record[k];
+    return s->events;
 }
 
 const char *crusher_chain_message(int status) {

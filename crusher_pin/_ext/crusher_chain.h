@@ -37,6 +37,34 @@
 #define CHAIN_E_SINGULAR -6  /* the leg Jacobian or the mass matrix is singular */
 #define CHAIN_E_FULL -7      /* every handle is in use */
 
+/* The supervisor (supervise.h; docs/faults.md): its packed settings' size, its fixed memory */
+#define CHAIN_SUP_FACING 144   /* facing poses of the gyration */
+#define CHAIN_SUP_HISTORY 1024 /* samples of the disturbance estimate kept (before_s) */
+#define CHAIN_SUP_EVENTS 64    /* detections recorded (later ones counted, not kept) */
+#define CHAIN_SUP_LENGTH(n) (15 + 1 + 1 + 6 + 1 + 7 * (n)) /* the settings, n facing poses */
+#define CHAIN_SUP_WINDOW 1000000 /* samples of the residual's baseline window, at most */
+
+/* what a detection was, and what the supervisor did */
+#define CHAIN_EVENT_ENCODER 0
+#define CHAIN_EVENT_LEG 1
+#define CHAIN_EVENT_OVERLOAD 2
+#define CHAIN_ACT_REZERO 0   /* an encoder's jump taken off its readings; value: the jump [m] */
+#define CHAIN_ACT_MISSING 1  /* a reading missing: excluded, controlled stop */
+#define CHAIN_ACT_FROZEN 2   /* a reading frozen: excluded, controlled stop */
+#define CHAIN_ACT_JUMPING 3  /* a reading jumping again: excluded, controlled stop */
+#define CHAIN_ACT_STOP 4     /* a leg fault: controlled stop */
+#define CHAIN_ACT_OPEN 5     /* an overload: the chamber opened; value: the azimuth [rad]
+                                (NaN: toward the centre pose) */
+
+typedef struct {
+    int kind;            /* CHAIN_EVENT_* */
+    int leg;             /* 1 ... 6, 0: none (an overload) */
+    int action;          /* CHAIN_ACT_* */
+    double detected_at;  /* [s] */
+    double cleared_at;   /* [s], NaN: not cleared */
+    double value;        /* CHAIN_ACT_*'s */
+} crusher_chain_event;
+
 typedef struct {
     double rate;              /* [Hz] the sample rate */
     int law;                  /* CHAIN_LAW_* */
@@ -60,6 +88,9 @@ typedef struct {
     double lead;              /* [s] how far ahead the bed's wrench is taken */
     const double *X0, *Xd0;   /* the start state (the estimate at power-up) */
     int hold;                 /* 1: the delay line starts at the holding force */
+    const double *supervisor; /* the supervisor's packed settings (supervise.h) or NULL: none;
+                                 with one, a reading may be NaN (missing): it screens them */
+    long supervisor_length;   /* CHAIN_SUP_LENGTH(n) */
 } crusher_chain_config;
 
 /* A controller from cfg; returns its handle (> 0) or a negative status. */
@@ -73,6 +104,19 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
 /* The state after the last step: pose and rate estimates, disturbance estimate f [m/s^2,
  * rad/s^2], the command acting now (after the delay line) [N]; any pointer may be NULL. */
 int crusher_chain_state(int handle, double *X, double *Xd, double *f, double *applied);
+
+/* The supervisor's record: up to capacity detections copied to events (may be NULL with
+ * capacity 0); returns how many were detected (>= 0, more than CHAIN_SUP_EVENTS: the later
+ * ones not kept) or a negative status. version (may be NULL) changes with every new or
+ * cleared detection; envelope (2, may be NULL): the largest leg-force residual [N] and reading
+ * innovation [m] seen while armed and before any detection. A controller without a
+ * supervisor has none: 0. */
+int crusher_chain_events(int handle, crusher_chain_event *events, int capacity, int *version,
+                         double *envelope);
+
+/* The leg readings [m] (6) the last step's estimator used: as given, or as its supervisor
+ * screened them (a re-zeroed encoder's less its jump, an excluded one's the prediction). */
+int crusher_chain_readings(int handle, double *readings);
 
 /* Release a controller; a second call returns CHAIN_E_HANDLE. */
 int crusher_chain_free(int handle);

@@ -25,19 +25,21 @@ static PyObject *failed(int status) {
 
 /* chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets,
  *           pose_input, delay, Phi, Gamma, L, fvec, bed or None, bed_ramp, lead, X0, Xd0,
- *           hold) -> handle */
+ *           hold[, supervisor]) -> handle; supervisor: its packed settings (supervise.h) */
 static PyObject *py_chain_new(PyObject *self, PyObject *args) {
     double rate, smin, smax, ramp, lead;
     int law, pose_input, delay, hold;
-    Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0};
-    PyObject *bedo, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p", &rate, &law, f64_in, &lv,
+    Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0}, sup = {0};
+    PyObject *bedo, *supo = Py_None, *ret = NULL;
+    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|O", &rate, &law, f64_in, &lv,
                           f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
                           &pose_input, &delay, f64_in, &Phi, f64_in, &Gamma, f64_in, &L,
-                          f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold))
+                          f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold,
+                          &supo))
         return NULL;
     Py_ssize_t n = Gamma.len / (Py_ssize_t)sizeof(double);
     if (bedo != Py_None && !get_f64(bedo, &bed, 0, "bed")) goto done;
+    if (supo != Py_None && !get_f64(supo, &sup, 0, "supervisor")) goto done;
     if (sized(&model, LAGRANGE_NPARAM, "model") && sized(&traj, STAGE_NTRAJ, "trajectory")
         && sized(&off, 6, "offsets") && sized(&Phi, n * n, "Phi") && sized(&L, n, "L")
         && sized(&fvec, n, "fvec") && sized(&X0, 6, "X0") && sized(&Xd0, 6, "Xd0")) {
@@ -49,12 +51,16 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
             .Gamma = Gamma.buf, .L = L.buf, .fvec = fvec.buf,
             .bed = bedo == Py_None ? NULL : bed.buf,
             .bed_length = bedo == Py_None ? 0 : (long)(bed.len / (Py_ssize_t)sizeof(double)),
-            .bed_ramp = ramp, .lead = lead, .X0 = X0.buf, .Xd0 = Xd0.buf, .hold = hold};
+            .bed_ramp = ramp, .lead = lead, .X0 = X0.buf, .Xd0 = Xd0.buf, .hold = hold,
+            .supervisor = supo == Py_None ? NULL : sup.buf,
+            .supervisor_length = supo == Py_None ? 0
+                                 : (long)(sup.len / (Py_ssize_t)sizeof(double))};
         int h = crusher_chain_new(&cfg);
         ret = h > 0 ? PyLong_FromLong(h) : failed(h);
     }
 done:
     if (bed.obj) PyBuffer_Release(&bed);
+    if (sup.obj) PyBuffer_Release(&sup);
     PyBuffer_Release(&lv); PyBuffer_Release(&model); PyBuffer_Release(&traj);
     PyBuffer_Release(&off); PyBuffer_Release(&Phi); PyBuffer_Release(&Gamma);
     PyBuffer_Release(&L); PyBuffer_Release(&fvec); PyBuffer_Release(&X0);
@@ -120,6 +126,58 @@ static PyObject *py_chain_free(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* chain_readings(handle, out): the readings the last step's estimator used */
+static PyObject *py_chain_readings(PyObject *self, PyObject *args) {
+    int h;
+    Py_buffer out;
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "iO&", &h, f64_out, &out)) return NULL;
+    if (sized(&out, 6, "readings")) {
+        int s = crusher_chain_readings(h, out.buf);
+        if (s == 0) {
+            ret = Py_None;
+            Py_INCREF(ret);
+        } else {
+            ret = failed(s);
+        }
+    }
+    PyBuffer_Release(&out);
+    return ret;
+}
+
+/* chain_version(handle) -> the supervisor's record version (crusher_chain_events) */
+static PyObject *py_chain_version(PyObject *self, PyObject *args) {
+    int h, version;
+    if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
+    int s = crusher_chain_events(h, NULL, 0, &version, NULL);
+    if (s < 0) return failed(s);
+    return PyLong_FromLong(version);
+}
+
+/* chain_events(handle) -> (detected, [(kind, leg, action, detected_at, cleared_at, value)],
+ * (residual_max, innovation_max)) */
+static PyObject *py_chain_events(PyObject *self, PyObject *args) {
+    int h, version;
+    double envelope[2];
+    static crusher_chain_event ev[CHAIN_SUP_EVENTS];
+    if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
+    int s = crusher_chain_events(h, ev, CHAIN_SUP_EVENTS, &version, envelope);
+    if (s < 0) return failed(s);
+    int kept = s < CHAIN_SUP_EVENTS ? s : CHAIN_SUP_EVENTS;
+    PyObject *list = PyList_New(kept);
+    if (list == NULL) return NULL;
+    for (int k = 0; k < kept; k++) {
+        PyObject *e = Py_BuildValue("(iiiddd)", ev[k].kind, ev[k].leg, ev[k].action,
+                                    ev[k].detected_at, ev[k].cleared_at, ev[k].value);
+        if (e == NULL) {
+            Py_DECREF(list);
+            return NULL;
+        }
+        PyList_SET_ITEM(list, k, e);
+    }
+    return Py_BuildValue("(iN(dd))", s, list, envelope[0], envelope[1]);
+}
+
 /* chain_message(status) -> the status in words */
 static PyObject *py_chain_message(PyObject *self, PyObject *args) {
     int s;
@@ -130,12 +188,20 @@ static PyObject *py_chain_message(PyObject *self, PyObject *args) {
 static PyMethodDef chain_methods[] = {
     {"chain_new", py_chain_new, METH_VARARGS,
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
-     "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold) -> handle"},
+     "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold"
+     "[, supervisor]) -> handle"},
     {"chain_step", py_chain_step, METH_VARARGS,
      "chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> forward-kinematics "
      "iterations (the state outputs filled in the same call)"},
     {"chain_state", py_chain_state, METH_VARARGS, "chain_state(handle, X, Xd, f, applied)"},
     {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
+    {"chain_readings", py_chain_readings, METH_VARARGS,
+     "chain_readings(handle, out): the readings [m] the last step's estimator used"},
+    {"chain_version", py_chain_version, METH_VARARGS,
+     "chain_version(handle) -> the supervisor's record version (changes with each detection)"},
+    {"chain_events", py_chain_events, METH_VARARGS,
+     "chain_events(handle) -> (detections, [(kind, leg, action, detected_at, cleared_at, "
+     "value)], (residual_max [N], innovation_max [m]))"},
     {"chain_message", py_chain_message, METH_VARARGS, "chain_message(status) -> str"},
     {NULL, NULL, 0, NULL}};
 

@@ -152,7 +152,7 @@ def supervision(cfg: SimulationConfig, crusher, trajectory, geometry):
     reference ``trajectory`` about the gyration's centre (its mean pose over a period), the
     legs' rating the machine's."""
     from ..control.chain.faults import Faults
-    from ..control.chain.supervisor import Supervisor, SupervisorParameters
+    from ..control.chain.supervisor import FacingTable, Supervisor, SupervisorParameters
 
     rating = crusher.params.effort_limit
     faults = Faults(cfg.faults, rating) if cfg.faults else None
@@ -165,14 +165,10 @@ def supervision(cfg: SimulationConfig, crusher, trajectory, geometry):
     if cfg.omega:  # each pose's open side: the discharge ring's largest gap, its azimuth
         ring = 2 * np.pi * np.arange(144) / 144
         gaps = crusher.params.chamber.discharge_gaps(poses, np.broadcast_to(ring, (72, 144)))
-        open_side = ring[np.argmax(gaps, axis=1)]
-
-        def facing(phi: float) -> np.ndarray:
-            """The pose of the gyration whose open side faces azimuth φ [rad]."""
-            off = np.abs(np.angle(np.exp(1j * (open_side - phi))))
-            return poses[int(np.argmin(off))]
+        facing = FacingTable(poses, ring[np.argmax(gaps, axis=1)])
     return faults, Supervisor(trajectory, centre, rating, geometry,
-                              SupervisorParameters(**(cfg.supervisor_params or {})), facing)
+                              SupervisorParameters(**(cfg.supervisor_params or {})), facing,
+                              period if cfg.omega else 0.0)
 
 
 def deflection_compliance(params, encoder_side: str) -> np.ndarray:
@@ -354,6 +350,8 @@ class RunParts:
         from .events import events
 
         sup = None if self.digital is None else self.digital.supervisor
+        if sup is not None and self.digital.compiled is not None:
+            self.digital.compiled.sync()  # the compiled supervisor's record, read back
         out = {"events": events(self.cfg.faults or [], self.tramp,
                                 [] if sup is None else sup.detections)}
         if self.tramp is not None:

@@ -65,7 +65,8 @@ class DigitalController:
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         #: the injected faults (:class:`~.faults.Faults`) and the supervisor
-        #: (:class:`~.supervisor.Supervisor`), or None; either runs this Python chain
+        #: (:class:`~.supervisor.Supervisor`), or None (the compiled step has the supervisor
+        #: in it; the faults act on what it is given and on what the legs make)
         self.faults, self.supervisor = faults, supervisor
         if supervisor is not None:  # the law tracks the supervisor's reshaped reference
             reference = supervisor.reference
@@ -131,10 +132,8 @@ class DigitalController:
             self.faults.reset()
         if self.supervisor is not None:
             self.supervisor.reset()
-        plain = self.compliance is None and self.faults is None and self.supervisor is None
-        self.compiled = (compiled_step(self) if self.backend == "auto" and plain
-                         else None)  # the compiled step has no deflection compensation,
-        # fault injection or supervisor (issue 46: the supervisor is not compiled yet)
+        self.compiled = (compiled_step(self) if self.backend == "auto" and self.compliance is None
+                         else None)  # the compiled step has no deflection compensation
         if self.compiled is not None:
             self.compiled.start(self.estimate, self.rate_estimate, hold)
 
@@ -154,19 +153,20 @@ class DigitalController:
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
         if self.faults is not None and reading is not None:
             reading = self.faults.reading(t, reading)
-        if self.supervisor is not None and reading is not None:
-            ahead = self.estimate + self.rate_estimate / self.rate  # one sample on
-            predicted = kinematics.leg_lengths(self.geometry, ahead) + self.offsets
-            reading = self.supervisor.screen(t, reading, predicted)
-        if self.compiled is not None:  # the whole sample in compiled code
-            if reading is not None:
-                self.reading = reading
+        if self.compiled is not None:  # the whole sample in compiled code, the supervisor's too
             self.command = self.compiled.step(t, reading if reading is not None else X_meas)
+            if reading is not None:  # as the estimator used them
+                self.reading = (reading if self.supervisor is None
+                                else self.compiled.readings())
             self.estimate, self.rate_estimate, self.disturbance, self.applied = (
                 self.compiled.state())
             self.actuator.command(t, self.applied)
             self.samples += 1
             return
+        if self.supervisor is not None and reading is not None:
+            ahead = self.estimate + self.rate_estimate / self.rate  # one sample on
+            legs = kinematics.leg_lengths(self.geometry, ahead)
+            reading = self.supervisor.screen(t, reading, legs + self.offsets, legs)
         if reading is not None:
             self.reading = reading
             lengths = reading - self.offsets
