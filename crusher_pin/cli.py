@@ -131,6 +131,10 @@ def _simulate(args) -> int:
         settings["faults"] = [_fault(f) for f in args.fault]
     if args.supervisor is not None:
         settings["supervisor"] = args.supervisor
+    if args.bed_profile is not None:
+        settings["bed_profile"] = _bed_profile(args.bed_profile)
+    if args.bed_estimator is not None:
+        settings["bed_estimator"] = None if args.bed_estimator == "none" else args.bed_estimator
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
@@ -187,6 +191,11 @@ def _simulate(args) -> int:
               f"{1e3 * css['rms']:.3g} mm, max {1e3 * css['max']:.3g} mm (t >= {m['t_from']:g} s)")
     if "drive" in m:
         print("  " + _drive_line(r.meta.get("drive", {}), m["drive"]))
+    if "bed_factor" in m:
+        b = m["bed_factor"]
+        print(f"  bed learnt: {b['final']:.3f} × the calibrated bed at the end (the plant's "
+              f"{b['final_true']:.3f}); error RMS {b['rms_error']:.3g}, max "
+              f"{b['max_error']:.3g} (t >= {m['t_from']:g} s)")
     for line in _events_lines(r):
         print(line)
     e = m.get("energy")
@@ -228,6 +237,25 @@ def _numbers(flag: str, text: str, names: tuple) -> dict:
     if values is None or len(values) != len(names):
         raise ConfigurationError(f"{flag} {text!r} must be {','.join(names)} (numbers)")
     return dict(zip(names, values))
+
+
+def _bed_profile(text: str):
+    """``--bed-profile T:F,T:F,...`` (piecewise linear) or ``walk:SEED`` as a bed profile."""
+    if text.startswith("walk"):
+        _, _, seed = text.partition(":")
+        if not seed.strip().isdigit():
+            raise ConfigurationError(f"--bed-profile {text!r}: a walk is walk:SEED (an integer "
+                                     f">= 0)")
+        return {"kind": "walk", "seed": int(seed)}
+    points = []
+    for part in text.split(","):
+        t, _, f = part.partition(":")
+        try:
+            points.append((float(t), float(f)))
+        except ValueError:
+            raise ConfigurationError(f"--bed-profile {text!r} must be T:FACTOR,T:FACTOR,... "
+                                     f"(numbers) or walk:SEED") from None
+    return points
 
 
 def _fault(text: str) -> dict:
@@ -724,6 +752,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--supervisor", action=argparse.BooleanOptionalAction, default=None,
                    help="the supervisor beside the controller (default: on with faults or "
                         "tramp)")
+    p.add_argument("--bed-profile", default=None, metavar="T:F,T:F,...|walk:SEED",
+                   help="the plant's bed times a factor over time: piecewise linear through "
+                        "the points, or a seeded random walk within ±30 %% (docs/crushing.md)")
+    p.add_argument("--bed-estimator", default=None, choices=("rls", "none"),
+                   help="the controller learns the bed's factor online (rls: recursive least "
+                        "squares feeding the bed feedforward)")
     p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")

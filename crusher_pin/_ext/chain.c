@@ -39,6 +39,8 @@ typedef struct {
     double X[6], Xd[6], f[6], applied[6], w[6];
     long samples;
     double screened[6];                 /* the readings the last step's estimator used */
+    int has_est;                        /* the bed estimator: lambda, bounds, weights, state */
+    double lam, lower, upper, W[6], theta, S, est_limit;
     Sup *sup;                           /* the supervisor (allocated with it), or NULL */
 } Chain;
 
@@ -148,6 +150,16 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         return CHAIN_E_NONFINITE;
     if (cfg->bed != NULL && !finite_n(cfg->bed, cfg->bed_length)) return CHAIN_E_NONFINITE;
     if (cfg->bed != NULL && !bed_check(cfg->bed, cfg->bed_length)) return CHAIN_E_ARGUMENT;
+    if (cfg->estimator != NULL) {
+        const double *e = cfg->estimator;
+        if (!finite_n(e, CHAIN_EST_LENGTH)) return CHAIN_E_NONFINITE;
+        if (cfg->bed == NULL || !(e[0] > 0.0 && e[0] <= 1.0) || !(0.0 < e[1] && e[1] < 1.0
+                                                                 && 1.0 < e[2]))
+            return CHAIN_E_ARGUMENT;
+        for (int i = 0; i < 6; i++)
+            if (!(e[3 + i] >= 0.0)) return CHAIN_E_ARGUMENT;
+        if (!(e[9] >= 0.0)) return CHAIN_E_ARGUMENT;
+    }
     if (cfg->supervisor != NULL && (cfg->supervisor_length < CHAIN_SUP_LENGTH(0)
                                     || cfg->supervisor_length > CHAIN_SUP_LENGTH(CHAIN_SUP_FACING)))
         return CHAIN_E_ARGUMENT;
@@ -199,6 +211,15 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         c->ramp = cfg->bed_ramp;
         c->lead = cfg->lead;
     }
+    if (cfg->estimator != NULL) {
+        c->has_est = 1;
+        c->lam = cfg->estimator[0];
+        c->lower = cfg->estimator[1];
+        c->upper = cfg->estimator[2];
+        memcpy(c->W, cfg->estimator + 3, sizeof c->W);
+        c->est_limit = cfg->estimator[9];
+    }
+    c->theta = 1.0;
     memcpy(c->X, cfg->X0, sizeof c->X);
     memcpy(c->Xd, cfg->Xd0, sizeof c->Xd);
     for (int i = 0; i < 6; i++) { /* the observer starts at the start state */
@@ -329,6 +350,27 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         sup_reference(c->sup, t, ref); /* the reference after its actions */
         sup_disturbance(c->sup, t, f, fl);
     }
+    double theta = c->theta, S = c->S; /* the bed estimator: committed with the step */
+    int saturated = 0; /* a command acting at the actuators' limit: f holds its clipping */
+    for (int i = 0; c->has_est && c->est_limit > 0.0 && i < 6; i++)
+        saturated |= fabs(c->applied[i]) >= c->est_limit;
+    if (c->has_est && !saturated) { /* y = M f + w_a on the model's bed at the estimate */
+        double y[6], phi[6], sw = 0.0, se = 0.0, k = feed(c, t);
+        bed_load(c->bed, X, Xd, phi, NULL);
+        for (int i = 0; i < 6; i++) {
+            double s = 0.0;
+            for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
+            y[i] = s + c->w[i];
+            phi[i] = k == 1.0 ? phi[i] : k * phi[i];
+        }
+        for (int i = 0; i < 6; i++) sw += (c->W[i] * phi[i]) * phi[i];
+        S = c->lam * S + sw;
+        if (S > 0.0) {
+            for (int i = 0; i < 6; i++) se += (c->W[i] * phi[i]) * (y[i] - theta * phi[i]);
+            theta = theta + se / S;
+            theta = theta < c->lower ? c->lower : theta > c->upper ? c->upper : theta;
+        }
+    }
     if (c->law == CHAIN_LAW_ADRC) {
         double a[6], F[6];
         for (int i = 0; i < 6; i++)
@@ -348,6 +390,8 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     if (c->has_bed) { /* the bed model's wrench at the hold the command will act in */
         double ff[6];
         bed_wrench(c, t + c->lead, w);
+        if (c->has_est) /* times the learnt factor */
+            for (int i = 0; i < 6; i++) w[i] = theta * w[i];
         if (solve6(JT, w, ff) < 0) return CHAIN_E_SINGULAR;
         for (int i = 0; i < 6; i++) tau[i] -= ff[i];
     }
@@ -376,6 +420,8 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     memcpy(c->f, f, sizeof f);
     memcpy(c->applied, applied, sizeof applied);
     memcpy(c->w, w_now, sizeof w_now);
+    c->theta = theta;
+    c->S = S;
     memcpy(c->u, u, sizeof u);
     memcpy(command, tau, sizeof tau);
     c->samples++;
@@ -399,6 +445,14 @@ int crusher_chain_free(int handle) {
     if (c->sup != NULL) sup_release(c->sup);
     free(c->sup);
     free(c);
+    return CHAIN_OK;
+}
+
+int crusher_chain_bed_factor(int handle, double *theta) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (theta == NULL) return CHAIN_E_ARGUMENT;
+    *theta = c->theta;
     return CHAIN_OK;
 }
 

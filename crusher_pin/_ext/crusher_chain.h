@@ -91,7 +91,13 @@ typedef struct {
     const double *supervisor; /* the supervisor's packed settings (supervise.h) or NULL: none;
                                  with one, a reading may be NaN (missing): it screens them */
     long supervisor_length;   /* CHAIN_SUP_LENGTH(n) */
+    /* the bed estimator (crusher_pin.control.chain.bed_estimator: the bed's factor by
+     * recursive least squares) or NULL: none; with one, the bed model's wrench is fed
+     * forward times the learnt factor. {lambda in (0, 1], lower, upper, 6 weights, the
+     * actuators' limit [N] (0: none): no update while a command acting reaches it} */
+    const double *estimator;
 } crusher_chain_config;
+#define CHAIN_EST_LENGTH 10
 
 /* A controller from cfg; returns its handle (> 0) or a negative status. */
 int crusher_chain_new(const crusher_chain_config *cfg);
@@ -117,6 +123,9 @@ int crusher_chain_events(int handle, crusher_chain_event *events, int capacity, 
 /* The leg readings [m] (6) the last step's estimator used: as given, or as its supervisor
  * screened them (a re-zeroed encoder's less its jump, an excluded one's the prediction). */
 int crusher_chain_readings(int handle, double *readings);
+
+/* The bed estimator's factor theta (1 at the start; a controller without one: 1). */
+int crusher_chain_bed_factor(int handle, double *theta);
 
 /* Release a controller; a second call returns CHAIN_E_HANDLE. */
 int crusher_chain_free(int handle);

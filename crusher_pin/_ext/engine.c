@@ -59,6 +59,8 @@ typedef struct {
     double resolution, offsets[6], reading[6], f[6];
 } Digital;
 
+#define ENGINE_MAX_PROFILE 4096 /* points of a bed profile */
+
 typedef struct {
     PyObject_HEAD
     Stage stage;
@@ -67,6 +69,8 @@ typedef struct {
     int has_bed, has_dist, project;
     double dist[7]; /* amplitudes (6) of the paper's disturbance, its frequency [rad/s] */
     double ramp;    /* [s] the bed's feed ramp */
+    int nprofile;   /* points of the bed's factor over time (0: none), then (t, factor) */
+    double ptime[ENGINE_MAX_PROFILE], pfactor[ENGINE_MAX_PROFILE];
     /* the plant: pin.constraintDynamics(model, data, q, v, tau, cms, cds, prox) and solve */
     PyObject *cd, *cd_args, *solve, *unit;
     Py_buffer qb, vb, taub;
@@ -162,6 +166,20 @@ static int read_matrix(PyObject *o, Py_ssize_t r0, Py_ssize_t rows, Py_ssize_t c
     return 0;
 }
 
+/* the bed profile's factor at t: piecewise linear, held outside (numpy.interp's formula) */
+static double profile(const EngineObject *e, double t) {
+    int n = e->nprofile;
+    if (t <= e->ptime[0]) return e->pfactor[0];
+    if (t >= e->ptime[n - 1]) return e->pfactor[n - 1];
+    int lo = 0, hi = n - 1; /* ptime[lo] <= t < ptime[hi] */
+    while (hi - lo > 1) {
+        int mid = (lo + hi) / 2;
+        if (e->ptime[mid] <= t) lo = mid; else hi = mid;
+    }
+    double slope = (e->pfactor[hi] - e->pfactor[lo]) / (e->ptime[hi] - e->ptime[lo]);
+    return slope * (t - e->ptime[lo]) + e->pfactor[lo];
+}
+
 /* the plant's external load d(t, X, Xd) on X; with bed not NULL also the bed's part of it */
 static void loads(EngineObject *e, double t, const double *X, const double *Xd, double *d,
                   double *bed) {
@@ -175,8 +193,10 @@ static void loads(EngineObject *e, double t, const double *X, const double *Xd, 
         double Q[6];
         bed_load(e->bed.buf, X, Xd, Q, NULL);
         double f = t >= e->ramp ? 1.0 : 0.5 * (1.0 - cos(M_PI * (t > 0 ? t : 0.0) / e->ramp));
+        double k = e->nprofile > 0 ? profile(e, t) : 1.0;
         for (int i = 0; i < 6; i++) {
             Q[i] = f == 1.0 ? Q[i] : f * Q[i];
+            Q[i] = e->nprofile > 0 ? k * Q[i] : Q[i];
             d[i] += Q[i];
             if (bed) bed[i] = Q[i];
         }
@@ -992,7 +1012,40 @@ static int Engine_init(EngineObject *e, PyObject *args, PyObject *kwds) {
     return 0;
 }
 
+/* bed_profile(times, factors): the bed's load times a piecewise-linear factor over time
+ * (crusher_pin.loads.profile), times strictly increasing, factors finite and >= 0 */
+static PyObject *Engine_bed_profile(EngineObject *e, PyObject *args) {
+    PyObject *to, *fo;
+    Py_buffer tb, fb;
+    if (!PyArg_ParseTuple(args, "OO", &to, &fo)) return NULL;
+    if (!get_f64(to, &tb, 0, "times")) return NULL;
+    if (!get_f64(fo, &fb, 0, "factors")) {
+        PyBuffer_Release(&tb);
+        return NULL;
+    }
+    Py_ssize_t n = tb.len / (Py_ssize_t)sizeof(double);
+    const double *t = tb.buf, *f = fb.buf;
+    int ok = n >= 1 && n <= ENGINE_MAX_PROFILE && fb.len == tb.len && e->has_bed;
+    for (Py_ssize_t i = 0; ok && i < n; i++)
+        ok = isfinite(t[i]) && isfinite(f[i]) && f[i] >= 0.0 && (i == 0 || t[i] > t[i - 1]);
+    if (ok) {
+        memcpy(e->ptime, t, (size_t)n * sizeof(double));
+        memcpy(e->pfactor, f, (size_t)n * sizeof(double));
+        e->nprofile = (int)n;
+    }
+    PyBuffer_Release(&tb);
+    PyBuffer_Release(&fb);
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "bed_profile: 1 ... %d points, times increasing, factors "
+                     "finite and >= 0, on an engine with a bed", ENGINE_MAX_PROFILE);
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef Engine_methods[] = {
+    {"bed_profile", (PyCFunction)Engine_bed_profile, METH_VARARGS,
+     "bed_profile(times, factors): the bed's load times a piecewise-linear factor over time"},
     {"start", (PyCFunction)Engine_start, METH_VARARGS,
      "start(t) -> ok: the first stage at the shared state y (False: the law is singular)."},
     {"advance_to", (PyCFunction)Engine_advance_to, METH_VARARGS,

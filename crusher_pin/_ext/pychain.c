@@ -25,21 +25,25 @@ static PyObject *failed(int status) {
 
 /* chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets,
  *           pose_input, delay, Phi, Gamma, L, fvec, bed or None, bed_ramp, lead, X0, Xd0,
- *           hold[, supervisor]) -> handle; supervisor: its packed settings (supervise.h) */
+ *           hold[, supervisor[, estimator]]) -> handle; supervisor: its packed settings
+ *           (supervise.h), estimator: the bed estimator's (CHAIN_EST_LENGTH), None: none */
 static PyObject *py_chain_new(PyObject *self, PyObject *args) {
     double rate, smin, smax, ramp, lead;
     int law, pose_input, delay, hold;
-    Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0}, sup = {0};
-    PyObject *bedo, *supo = Py_None, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|O", &rate, &law, f64_in, &lv,
+    Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0}, sup = {0},
+              est = {0};
+    PyObject *bedo, *supo = Py_None, *esto = Py_None, *ret = NULL;
+    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|OO", &rate, &law, f64_in, &lv,
                           f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
                           &pose_input, &delay, f64_in, &Phi, f64_in, &Gamma, f64_in, &L,
                           f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold,
-                          &supo))
+                          &supo, &esto))
         return NULL;
     Py_ssize_t n = Gamma.len / (Py_ssize_t)sizeof(double);
     if (bedo != Py_None && !get_f64(bedo, &bed, 0, "bed")) goto done;
     if (supo != Py_None && !get_f64(supo, &sup, 0, "supervisor")) goto done;
+    if (esto != Py_None && (!get_f64(esto, &est, 0, "estimator")
+                            || !sized(&est, CHAIN_EST_LENGTH, "estimator"))) goto done;
     if (sized(&model, LAGRANGE_NPARAM, "model") && sized(&traj, STAGE_NTRAJ, "trajectory")
         && sized(&off, 6, "offsets") && sized(&Phi, n * n, "Phi") && sized(&L, n, "L")
         && sized(&fvec, n, "fvec") && sized(&X0, 6, "X0") && sized(&Xd0, 6, "Xd0")) {
@@ -54,13 +58,15 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
             .bed_ramp = ramp, .lead = lead, .X0 = X0.buf, .Xd0 = Xd0.buf, .hold = hold,
             .supervisor = supo == Py_None ? NULL : sup.buf,
             .supervisor_length = supo == Py_None ? 0
-                                 : (long)(sup.len / (Py_ssize_t)sizeof(double))};
+                                 : (long)(sup.len / (Py_ssize_t)sizeof(double)),
+            .estimator = esto == Py_None ? NULL : est.buf};
         int h = crusher_chain_new(&cfg);
         ret = h > 0 ? PyLong_FromLong(h) : failed(h);
     }
 done:
     if (bed.obj) PyBuffer_Release(&bed);
     if (sup.obj) PyBuffer_Release(&sup);
+    if (est.obj) PyBuffer_Release(&est);
     PyBuffer_Release(&lv); PyBuffer_Release(&model); PyBuffer_Release(&traj);
     PyBuffer_Release(&off); PyBuffer_Release(&Phi); PyBuffer_Release(&Gamma);
     PyBuffer_Release(&L); PyBuffer_Release(&fvec); PyBuffer_Release(&X0);
@@ -145,6 +151,16 @@ static PyObject *py_chain_readings(PyObject *self, PyObject *args) {
     return ret;
 }
 
+/* chain_bed_factor(handle) -> the bed estimator's factor */
+static PyObject *py_chain_bed_factor(PyObject *self, PyObject *args) {
+    int h;
+    double theta;
+    if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
+    int s = crusher_chain_bed_factor(h, &theta);
+    if (s < 0) return failed(s);
+    return PyFloat_FromDouble(theta);
+}
+
 /* chain_version(handle) -> the supervisor's record version (crusher_chain_events) */
 static PyObject *py_chain_version(PyObject *self, PyObject *args) {
     int h, version;
@@ -189,7 +205,7 @@ static PyMethodDef chain_methods[] = {
     {"chain_new", py_chain_new, METH_VARARGS,
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
      "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold"
-     "[, supervisor]) -> handle"},
+     "[, supervisor[, estimator]]) -> handle"},
     {"chain_step", py_chain_step, METH_VARARGS,
      "chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> forward-kinematics "
      "iterations (the state outputs filled in the same call)"},
@@ -197,6 +213,8 @@ static PyMethodDef chain_methods[] = {
     {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
     {"chain_readings", py_chain_readings, METH_VARARGS,
      "chain_readings(handle, out): the readings [m] the last step's estimator used"},
+    {"chain_bed_factor", py_chain_bed_factor, METH_VARARGS,
+     "chain_bed_factor(handle) -> the bed estimator's factor (1 without one)"},
     {"chain_version", py_chain_version, METH_VARARGS,
      "chain_version(handle) -> the supervisor's record version (changes with each detection)"},
     {"chain_events", py_chain_events, METH_VARARGS,

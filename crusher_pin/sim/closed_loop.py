@@ -386,12 +386,12 @@ class ClosedLoop:
         if (self._kernel is None and self._called is None) or not self._compiled_reference \
                 or not self.fuse:
             return None
-        dist, bed, ramp = None, None, 0.0
+        dist, bed, ramp, profile = None, None, 0.0, None
         if self.load is not None:
             known = getattr(self.load, "compiled_parameters", None)
             if known is None:
                 return None
-            dist, bed, ramp = known
+            dist, bed, ramp, profile = known
         pl, tab, ctrl = self.plant, tableau, self.controller
         q, v, tau = np.zeros(pl.nq), np.zeros(pl.nv), np.zeros(pl.nv)
         args = (pl.model, pl.data, q, v, tau, pl.cms, pl.cds, pl.prox)
@@ -400,7 +400,7 @@ class ClosedLoop:
         law = ctrl.law_vector() if self._called is None else self._called.engine_argument()
         if self._called is not None and self.held is None:
             self.law_called = "implicit" if self._called.implicit else "explicit"
-        return _compiled.Engine(
+        engine = _compiled.Engine(
             pl.c.closure_geometry, ctrl.model.compiled_parameters, law,
             self.reference.compiled_parameters,
             (np.ascontiguousarray(tab.AE), np.ascontiguousarray(tab.AI),
@@ -409,6 +409,9 @@ class ClosedLoop:
             pl.mantle_rows.start, np.asarray(pl.actuator_indices, dtype=float), dist, bed,
             float(ramp),
             bool(self.project), state)
+        if profile is not None:  # the bed that moves: its factor over time
+            engine.bed_profile(*(np.ascontiguousarray(v, dtype=float) for v in profile))
+        return engine
 
     # -- states --------------------------------------------------------------------------
     def state(self, crusher, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:

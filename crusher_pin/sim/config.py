@@ -231,6 +231,14 @@ class SimulationConfig:
     #: faults or tramp, else off
     supervisor: bool | None = None
     supervisor_params: dict | None = None  # its thresholds and motions over the defaults
+    #: the bed that moves (docs/crushing.md): the plant's bed times a factor over time,
+    #: [(t [s], factor), ...] piecewise linear, or a seeded walk {kind = "walk", seed = N}
+    bed_profile: list | dict | None = None
+    #: the controller learns the bed online (docs/crushing.md): None or "rls" (the bed's
+    #: factor by recursive least squares, feeding the bed feedforward; it starts from
+    #: bed_feedforward, 1 when not given)
+    bed_estimator: str | None = None
+    bed_estimator_params: dict | None = None  # memory_s, forgetting, lower, upper
     #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
     #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
     engine: str = "pinocchio"
@@ -324,6 +332,7 @@ class SimulationConfig:
             self.disturbance_frequency = self.omega
         self._check_start()
         self._check_faults()
+        self._check_bed()
 
     def _check_faults(self) -> None:
         """``tramp``, ``faults`` and ``supervisor`` (issue 46's rules; the tramp's size against
@@ -363,6 +372,30 @@ class SimulationConfig:
         if self.tramp and not self.material_scale:
             raise ConfigurationError("tramp enters with the feed: it needs a material bed "
                                      "(scenario 'crushing' or material_scale > 0)")
+
+    def _check_bed(self) -> None:
+        """``bed_profile`` and ``bed_estimator`` (issue 47's rules)."""
+        from ..control.chain.bed_estimator import ESTIMATORS, EstimatorParameters
+        from ..loads.profile import check_profile
+
+        if self.bed_profile is not None:
+            if not self.material_scale:
+                raise ConfigurationError("bed_profile moves the material bed: it needs one "
+                                         "(scenario 'crushing' or material_scale > 0)")
+            prof = check_profile(self.bed_profile, self.duration)
+            self.bed_profile = prof.source if prof.source is not None else prof.as_points()
+        if self.bed_estimator is not None:
+            self.bed_estimator = _choice("bed_estimator", self.bed_estimator, ESTIMATORS)
+            if not self.material_scale or self.control_rate is None:
+                raise ConfigurationError(f"bed_estimator = {self.bed_estimator!r} learns the "
+                                         f"material bed on the digital chain: it needs a bed "
+                                         f"(scenario 'crushing') and a control_rate [Hz]")
+            if self.bed_feedforward is None:  # it starts from the calibrated bed's model
+                self.bed_feedforward = 1.0
+            if self.bed_feedforward == 0:
+                raise ConfigurationError("bed_estimator learns a factor on the controller's "
+                                         "bed model: bed_feedforward = 0 leaves it none")
+        EstimatorParameters.given(self.bed_estimator_params)
 
     def _check_start(self) -> None:
         """The soft start and the bed feedforward (issue 32's rules)."""

@@ -230,8 +230,10 @@ class CompiledHeldForces:
         ``legs_q``), or, when it reads the exact state with no observer or bed model, this
         loop's compiled law. True if so (then drive the run with :meth:`advance_sampled`)."""
         sensor, step = digital.sensor, digital.compiled
-        if digital.faults is not None or digital.supervisor is not None:
-            return False  # the faults act on what the step reads, in Python, sample by sample
+        if digital.faults is not None or digital.supervisor is not None \
+                or digital.estimator is not None:
+            return False  # the faults act on what the step reads, in Python, sample by sample;
+            # the supervisor's and the estimator's record follows each sample
         chain = (step is not None and step.handle is not None and legs_q is not None
                  and (sensor.kind == "ideal"
                       or (sensor.kind == "encoders" and sensor.noise == 0)))

@@ -54,6 +54,7 @@ def run(plant, parts, progress: bool = False) -> SimulationResult:
     encoders = cfg.sensing == "encoders"
     check_schedule(plant.caps, cfg)
     rec = Recorder(cfg, parts.crusher, sampled)
+    rec.profile = getattr(parts.load, "profile", None)
     plant.bind(parts.law, parts.trajectory, parts.load)
     plant.reset(0.0, parts.X0, parts.V0)
     bar = Progress(n, parts.label, progress)

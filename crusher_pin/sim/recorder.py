@@ -34,6 +34,9 @@ class Recorder:
         m = cfg.steps // cfg.record_every + 1
         self.rows = {k: np.zeros((m, 6)) for k in _ROWS + (_CHAIN if sampled else ())}
         self.drive: dict = {}  # a real drive's states by name, (m, 6) each, from the first row
+        #: (m, 2) the plant's bed factor and the controller's estimate (a bed estimator's run)
+        self.bed_factor = np.zeros((m, 2)) if sampled and cfg.bed_estimator else None
+        self.profile = None  # the plant's bed profile (RunParts sets it)
         self.t, self.drift = np.zeros(m), np.zeros(m)
         self.residual, self.energy = np.zeros(m), np.zeros(m)
         p = crusher.params
@@ -76,6 +79,9 @@ class Recorder:
         if self.sampled:
             r["tau_cmd"][j], r["X_hat"][j] = digital.command, digital.estimate
             r["l_measured"][j] = digital.reading
+            if self.bed_factor is not None:
+                self.bed_factor[j] = (1.0 if self.profile is None else self.profile(out.t),
+                                      digital.bed_factor)
         self.t[j], self.drift[j] = out.t, drift
         self.residual[j], self.energy[j] = out.loop_residual, out.energy
 
@@ -97,6 +103,8 @@ class Recorder:
         """Keep the first ``rows`` rows (a run that ended early, after a detected fault)."""
         self.rows = {k: v[:rows] for k, v in self.rows.items()}
         self.drive = {k: v[:rows] for k, v in self.drive.items()}
+        if self.bed_factor is not None:
+            self.bed_factor = self.bed_factor[:rows]
         self.t, self.drift = self.t[:rows], self.drift[:rows]
         self.residual, self.energy = self.residual[:rows], self.energy[:rows]
 
@@ -113,6 +121,8 @@ class Recorder:
             after = self.t >= self.cfg.soft_start  # the gyration, not its soft start
             meta["oss_reference"] = open_side_reference(self.c.params.chamber,
                                                         Xr[after] if after.any() else Xr)
+        if self.bed_factor is not None:
+            chain["bed_factor"] = self.bed_factor
         if self.sampled and self.cfg.sensing != "encoders":
             chain["l_measured"] = None
         return SimulationResult(t=self.t, X=r["X"], Xd=r["Xd"], X_d=Xr, Xd_d=Xdr, tau=r["tau"],

@@ -52,8 +52,9 @@ _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual",
            "energy")
 #: arrays of later versions: a result without them reads them as absent (None)
 _OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured",
-             "css")
-_WIDTH = {"t": None, "loop_residual": None, "loop_drift": None, "energy": None, "css": 2}
+             "css", "bed_factor")
+_WIDTH = {"t": None, "loop_residual": None, "loop_drift": None, "energy": None, "css": 2,
+          "bed_factor": 2}
 #: a real drive's states are saved as ``drive_<name>`` arrays, (N, 6) each
 _DRIVE = "drive_"
 
@@ -116,6 +117,10 @@ class SimulationResult:
     smallest liner gap of the discharge ring over the circumference at the run's pose and at
     the reference's (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`).
 
+    A run whose controller learns the bed (``bed_estimator``) records ``bed_factor`` (N, 2):
+    the plant's bed over the calibrated one (its profile, 1 without) and the controller's
+    estimate of it (docs/crushing.md).
+
     A run on real drives (``drive = "hydraulic"`` or ``"electromechanical"``) records their
     states, ``drive_states`` {name: (N, 6)}, units in the names (``pressure_a_pa``,
     ``spool``, ``current_a``, ...); ``meta["drive"]`` names the drive, the state a viewer
@@ -139,6 +144,7 @@ class SimulationResult:
     X_hat: np.ndarray | None = None
     l_measured: np.ndarray | None = None
     css: np.ndarray | None = None
+    bed_factor: np.ndarray | None = None
     drive_states: dict | None = None
     meta: dict = field(default_factory=dict)
 
@@ -196,6 +202,12 @@ class SimulationResult:
                           "min": float(np.min(self.css[sel, 0])),
                           "reference": float(np.mean(self.css[sel, 1])),
                           "oss_reference": self.meta.get("oss_reference")}
+        if self.bed_factor is not None:  # the learnt bed against the plant's
+            err = self.bed_factor[sel, 1] - self.bed_factor[sel, 0]
+            out["bed_factor"] = {"rms_error": _rms(t, err),
+                                 "max_error": float(np.max(np.abs(err))),
+                                 "final": float(self.bed_factor[-1, 1]),
+                                 "final_true": float(self.bed_factor[-1, 0])}
         if self.drive_states:  # each drive state's range over the window and the whole run
             out["drive"] = {k: {"min": float(v[sel].min()), "max": float(v[sel].max()),
                                 "min_run": float(v.min()), "max_run": float(v.max())}
@@ -332,13 +344,13 @@ class SimulationResult:
         buf = _io.StringIO()
         w = csv.writer(buf)
         extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured",
-                             "css") if getattr(self, k) is not None]
+                             "css", "bed_factor") if getattr(self, k) is not None]
         names = {"leg_rates": [f"ldot{i}" for i in range(1, 7)],
                  "external_load": [f"load_{n}" for n in DOF],
                  "tau_cmd": [f"tau_cmd{i}" for i in range(1, 7)],
                  "X_hat": [f"{n}_hat" for n in DOF],
                  "l_measured": [f"l_meas{i}" for i in range(1, 7)],
-                 "css": ["css", "css_d"]}
+                 "css": ["css", "css_d"], "bed_factor": ["bed_factor", "bed_factor_hat"]}
         states = self.drive_states or {}
         w.writerow(["t"] + [f"{n}" for n in DOF] + [f"{n}_d" for n in DOF]
                    + [f"tau{i}" for i in range(1, 7)] + [f"l{i}" for i in range(1, 7)]

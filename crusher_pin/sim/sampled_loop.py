@@ -138,7 +138,7 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
               omega_o: float | None = None, encoder_side: str = "leg",
               scenario: str = "disturbed", X: np.ndarray | None = None,
               model_params=None, harmonics=(), trajectory: str | None = None,
-              drive=None, model_drive_mass: float = 0.0) -> LoopAnalysis:
+              drive=None, model_drive_mass: float = 0.0, estimator=None) -> LoopAnalysis:
     """The linearised sampled ADRC loop on ``crusher`` at pose X (default home): control
     ``rate`` [Hz], ``delay`` [samples], bandwidths ``omega_c`` and ``omega_o`` (default
     4·ω_c) [rad/s], the encoders on ``encoder_side``, the controller holding the model of
@@ -148,7 +148,11 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     (:mod:`crusher_pin.drives`, on the elastic machine it makes: ``crusher`` built by
     :func:`crusher_pin.drives.drive_machine`) its states and force loop linearised in the
     plant, the controller's force its command; ``model_drive_mass`` [kg] a mass on each leg's
-    axis in the controller's model (M̂ + Jᵀ·m·J: a drive side it knows of)."""
+    axis in the controller's model (M̂ + Jᵀ·m·J: a drive side it knows of); ``estimator``
+    ``(memory_s, phi, weights)`` the bed's factor learnt online
+    (:mod:`crusher_pin.control.chain.bed_estimator`) with the regressor frozen at the bed's
+    wrench ``phi`` [N, N·m] (a pose of the gyration): its estimate θ̂ a state of the loop, the
+    command carrying the feedforward −Ĵ⁻ᵀ·φ·θ̂ and the observer its wrench φ·θ̂ₐ."""
     if encoder_side not in ENCODER_SIDES:
         raise ConfigurationError(f"encoder_side = {encoder_side!r} must be one of "
                                  f"{', '.join(ENCODER_SIDES)}")
@@ -177,17 +181,36 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     U = np.linalg.solve(M, J.T)  # δu = U·δτ
     nx, d = Ad.shape[0], delay
     q = d + 1  # the commands c_k … c_{k−d} in the delay line, newest first
-    n = nx + 6 * m + 6 * q
+    ne = 0 if estimator is None else 1 + q  # θ̂ and the factors of the wrenches in the line
+    n = nx + 6 * m + 6 * q + ne
+    if estimator is not None:
+        memory, phi, weights = estimator
+        phi, weights = np.asarray(phi, float), np.asarray(weights, float)
+        lam = 1.0 - T / float(memory)
+        gain = (1.0 - lam) / float(weights * phi @ phi)  # 1/S at its steady value
+        Mphi = np.linalg.solve(M, phi)  # the wrench's known acceleration
+        ff = -np.linalg.solve(J.T, phi)  # the feedforward per unit θ̂
 
     def step(s, w):
         """(s_{k+1}, y): one period with the command w entering the delay line; y the command
         the controller computes at the next sample (the loop closes with w = y)."""
-        x, z, c = s[:nx], s[nx:nx + 6 * m].reshape(m, 6), s[nx + 6 * m:].reshape(q, 6)
+        x, z = s[:nx], s[nx:nx + 6 * m].reshape(m, 6)
+        c = s[nx + 6 * m:nx + 6 * m + 6 * q].reshape(q, 6)
         x1 = Ad @ x + Bd @ c[-1]  # what acts over the period: the oldest command
-        zbar = Phi @ z + np.outer(Gamma, U @ c[-1])  # the observer knows what acted
+        known = U @ c[-1]
+        if ne:
+            theta, line = s[n - ne], s[n - ne + 1:]
+            known = known + Mphi * line[-1]  # the wrench the model fed forward acts too
+        zbar = Phi @ z + np.outer(Gamma, known)  # the observer knows what acted
         z1 = zbar + np.outer(L, Jinv_C @ x1 - zbar[0])
         y = -K @ (kp * z1[0] + kd * z1[1] + wf @ z1)
-        return np.concatenate([x1, z1.ravel(), w, c[:-1].ravel()]), y
+        out = [x1, z1.ravel(), w, c[:-1].ravel()]
+        if ne:  # θ̂ from y = M̂·f̂ + φ·θ̂ₐ on φ, then the new command's feedforward
+            reg = M @ (wf @ z1) + phi * line[-1]
+            theta1 = theta + gain * float(weights * phi @ (reg - phi * theta))
+            y = y + ff * theta1
+            out += [[theta1], [theta1], line[:-1]]
+        return np.concatenate(out), y
 
     eye, zero = np.eye(n), np.zeros(6)
     cols = [step(eye[k], zero) for k in range(n)]

@@ -138,13 +138,25 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
         if cfg.deflection_compensation else None
     geometry = kinematics.geometry_from_params(believed)
     faults, supervisor = supervision(cfg, crusher, trajectory, geometry)
+    estimator = None
+    if cfg.bed_estimator is not None:
+        from ..control.chain.bed_estimator import BedFactorRLS, EstimatorParameters
+
+        if observer is None:
+            raise ConfigurationError(f"bed_estimator = {cfg.bed_estimator!r} learns from the "
+                                     f"observer's disturbance estimate: the {cfg.controller} "
+                                     f"law on {cfg.sensing} sensing has none (use encoders)")
+        estimator = BedFactorRLS(cfg.control_rate,
+                                 EstimatorParameters.given(cfg.bed_estimator_params),
+                                 believed.mantle_radius, limit)
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              geometry, DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),
                              offsets=believed.encoder_offsets,  # what the controller believes
                              bed=bed, compliance=compliance,
                              backend="python" if cfg.backend == "numpy" else "auto",
-                             faults=faults, supervisor=supervisor)
+                             faults=faults, supervisor=supervisor, estimator=estimator,
+                             bed_scale=cfg.bed_feedforward or 0.0)
 
 
 def supervision(cfg: SimulationConfig, crusher, trajectory, geometry):
@@ -204,16 +216,24 @@ def material_load(cfg: SimulationConfig, crusher, trajectory):
 
 class PlantLoad:
     """The plant's external load, a generalized force on X [N, N·m]: the paper's disturbance
-    d(t) of a config, the material bed (× a feed surge's factor while it lasts) and tramp
-    (:class:`~crusher_pin.loads.tramp.TrampLoad`); any may be absent. Callable as (t, X, Ẋ)."""
+    d(t) of a config, the material bed (× its profile's factor, a bed that moves, and × a feed
+    surge's factor while it lasts) and tramp (:class:`~crusher_pin.loads.tramp.TrampLoad`);
+    any may be absent. Callable as (t, X, Ẋ)."""
 
     def __init__(self, cfg: SimulationConfig, material=None, tramp=None, faults=None) -> None:
+        from ..loads.profile import check_profile
+
         self.cfg, self.material, self.tramp = cfg, material, tramp
         self.disturbed = cfg.disturbance_amplitude != 0
         self.surge = faults if faults is not None and faults.of("bed") else None
+        #: the bed's factor over time (:class:`~crusher_pin.loads.profile.BedProfile`) or None
+        self.profile = (None if material is None
+                        else check_profile(cfg.bed_profile, cfg.duration))
 
     def _bed(self, t: float, X: np.ndarray, Xd: np.ndarray):
         bed = self.material(t, X, Xd)
+        if self.profile is not None:
+            bed = self.profile(t) * bed
         return bed if self.surge is None else self.surge.bed_factor(t) * bed
 
     def __call__(self, t: float, X: np.ndarray, Xd: np.ndarray) -> np.ndarray:
@@ -236,16 +256,20 @@ class PlantLoad:
     @property
     def compiled_parameters(self):
         """(disturbance (7,): amplitudes and frequency, or None; packed bed or None; the bed's
-        feed ramp [s]) for the compiled engine, or None when the load has no compiled twin
-        (tramp and a feed surge have none)."""
+        feed ramp [s]; the bed profile's (times, factors) or None) for the compiled engine, or
+        None when the load has no compiled twin (tramp and a feed surge have none)."""
         dist = (np.append(self.cfg.disturbance_amplitude * PAPER_DISTURBANCE,
                           self.cfg.disturbance_frequency) if self.disturbed else None)
         if self.material is None:
-            return dist, None, 0.0
+            return dist, None, 0.0, None
         packed = getattr(self.material, "packed", None)
         if packed is None or self.tramp is not None or self.surge is not None:
             return None
-        return dist, packed, self.material.ramp
+        prof = self.profile
+        if prof is not None and len(prof.times) > 4096:  # engine.c ENGINE_MAX_PROFILE
+            return None
+        return dist, packed, self.material.ramp, (
+            None if prof is None else (prof.times, prof.factors))
 
 
 def plant_load(cfg: SimulationConfig, material=None, tramp=None,

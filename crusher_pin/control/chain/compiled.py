@@ -8,6 +8,7 @@ in it has a compiled twin — a built-in law (CTC, the robust law, ADRC) on its 
 an extended state observer, the precession reference, leg encoders or an ideal sensor, the
 controller's own geometry, a bed model with a packed twin or none, the supervisor
 (:class:`~crusher_pin.control.chain.supervisor.Supervisor`, compiled in ``supervise.c``) or
+none, the bed estimator (:class:`~crusher_pin.control.chain.bed_estimator.BedFactorRLS`) or
 none — and None otherwise (then the Python chain runs). Injected faults stay outside: they
 change what the step is given (a reading) or what the legs make of its command.
 """
@@ -81,7 +82,8 @@ class CompiledStep:
             np.ascontiguousarray(obs.Gamma), np.ascontiguousarray(obs.L),
             np.ascontiguousarray(obs.disturbance_weights), packed, 0.0 if bed is None else float(bed.ramp),
             float(dc.lead), np.array(X0, dtype=float), np.array(Xd0, dtype=float), bool(hold),
-            None if self.supervisor is None else self.supervisor.packed(MAX_FACING))
+            None if self.supervisor is None else self.supervisor.packed(MAX_FACING),
+            None if dc.estimator is None else dc.estimator.compiled_parameters)
         self.max_iterations = 0
         self._version = 0
 
@@ -139,6 +141,10 @@ class CompiledStep:
                                    self.dc.model.params.condition_limit) from None
         raise CrusherError(text) from None
 
+    def bed_factor(self) -> float:
+        """The bed estimator's factor θ̂ after the last sample (1 without one)."""
+        return _compiled.chain_bed_factor(self.handle)
+
     def readings(self) -> np.ndarray:
         """The leg readings [m] the last sample's estimator used: as given, or as the
         supervisor screened them (a new array; with a supervisor only)."""
@@ -190,6 +196,11 @@ def compiled_step(dc) -> CompiledStep | None:
         return None
     if not _same_geometry(kinematics.geometry_from_params(dc.model.params), dc.geometry):
         return None
+    if dc.estimator is not None:
+        from .bed_estimator import BedFactorRLS
+
+        if type(dc.estimator) is not BedFactorRLS or dc.bed is None:
+            return None
     sup = dc.supervisor
     if sup is not None:
         from .supervisor import Supervisor

@@ -61,7 +61,7 @@ class DigitalController:
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
                  offsets=None, bed=None, compliance=None, backend: str = "auto",
-                 faults=None, supervisor=None):
+                 faults=None, supervisor=None, estimator=None, bed_scale: float = 1.0):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         #: the injected faults (:class:`~.faults.Faults`) and the supervisor
@@ -78,6 +78,14 @@ class DigitalController:
         self.delay, self.actuator = delay, actuator
         self.offsets = np.zeros(6) if offsets is None else np.asarray(offsets, dtype=float)
         self.model, self.bed = law.model, bed
+        #: the bed estimator (:mod:`.bed_estimator`) or None, and the controller's bed model
+        #: over the calibrated bed (its bed_feedforward): the estimate of the plant's bed is
+        #: bed_scale·θ̂ (:attr:`bed_factor`)
+        self.estimator, self.bed_scale = estimator, float(bed_scale)
+        if estimator is not None and bed is None:
+            raise ValueError("a bed estimator learns the factor on the controller's bed model: "
+                             "give it one (bed)")
+
         #: (6,) [m/N] the compliance outside the encoders the controller believes: each reading
         #: corrected by −compliance·τ̄, τ̄ the force that acted through a first-order low-pass
         #: at COMPENSATION_BANDWIDTH (the static and quasi-static deflection only), or None
@@ -113,6 +121,8 @@ class DigitalController:
         self._u = np.zeros(6)
         self._w = np.zeros(6)
         self._w_line.reset(np.zeros(6))  # the bed starts empty (its feed ramp)
+        if self.estimator is not None:
+            self.estimator.reset()
         self.samples = 0
         tau0 = None
         if hold:
@@ -179,10 +189,14 @@ class DigitalController:
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()
-            if self.supervisor is not None:  # f̂ as leg forces: r = Ĵ⁻ᵀ·M̂·f̂ [N]
+            if self.supervisor is not None or self.estimator is not None:
                 terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
-                w = terms[0] @ self.disturbance
-                self.supervisor.check(t, np.linalg.solve(terms[3].T, w), w)
+                w = terms[0] @ self.disturbance  # f̂ as a generalized force, M̂·f̂
+                if self.supervisor is not None:  # and as leg forces: r = Ĵ⁻ᵀ·M̂·f̂ [N]
+                    self.supervisor.check(t, np.linalg.solve(terms[3].T, w), w)
+                if self.estimator is not None:  # the bed: y = M̂·f̂ + ŵₐ on ŵ₀(t, X̂, Ẋ̂)
+                    phi = np.asarray(self.bed(t, self.estimate, self.rate_estimate), float)
+                    self.estimator.update(w + self._w, phi, self.applied)
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
@@ -197,6 +211,8 @@ class DigitalController:
             ahead = t + self.lead
             X_a, Xd_a, _ = self.reference(ahead)
             w = np.asarray(self.bed(ahead, X_a, Xd_a), dtype=float)
+            if self.estimator is not None:  # the model's wrench times the learnt factor
+                w = self.estimator.theta * w
             self.feedforward = -np.linalg.solve(terms[3].T, w)
             self._w = self._w_line.push(w)  # the wrench of the command that acts now
             tau = np.asarray(tau, dtype=float) + self.feedforward
@@ -207,6 +223,16 @@ class DigitalController:
             self._u = self._known_acceleration(self.estimate, self.rate_estimate, self.applied,
                                                terms)
         self.samples += 1
+
+    @property
+    def bed_factor(self) -> float:
+        """The controller's estimate of the plant's bed over the calibrated one: its bed
+        model's scale times the estimator's θ̂ (the scale alone without an estimator)."""
+        if self.estimator is None:
+            return self.bed_scale
+        theta = (self.estimator.theta if self.compiled is None
+                 else self.compiled.bed_factor())
+        return self.bed_scale * theta
 
     def force(self, t: float) -> np.ndarray:
         """The actuator forces acting at t [N] (between this sample and the next), as the

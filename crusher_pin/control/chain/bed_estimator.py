@@ -1,0 +1,143 @@
+"""Learning the bed online (docs/crushing.md, issue 47): the controller starts with the
+calibrated bed's model and learns how far the bed it crushes is from it.
+
+**The bed's factor by recursive least squares** (``bed_estimator = "rls"``). The controller's
+bed model gives the wrench ŵ₀(t) [N, N·m] of its bed at the reference; the plant's bed is
+θ·ŵ₀ for an unknown factor θ (the bed's coefficients scaled: the feed's hardness, the fill;
+:mod:`crusher_pin.loads.profile`). The feedforward and the observer's known input take θ̂·ŵ₀,
+so the extended state observer's disturbance estimate f̂ holds what that misses; as a force,
+M̂·f̂ ≈ (θ − θ̂_a)·ŵ₀,a with θ̂_a, ŵ₀,a those of the command acting now. Hence the regression
+
+    y = M̂·f̂ + θ̂_a·ŵ₀,a = θ·ŵ₀,a + (what else the observer holds),
+
+solved for θ by least squares with exponential forgetting λ (a memory of 1/((1 − λ)·f_s)
+seconds), each of the six rows weighted by W = diag(1, 1, 1, ℓ⁻², ℓ⁻², ℓ⁻²) (ℓ the machine's
+length scale, so a moment counts as the force at ℓ):
+
+    S_k = λ·S_{k−1} + φᵀWφ,   θ̂_k = Π(θ̂_{k−1} + φᵀW(y − θ̂_{k−1}·φ) / S_k),   φ = ŵ₀,a
+
+(the scalar case of RLS, S = 1/P), Π the projection onto [lower, upper]. While a command
+acting reaches the actuators' limit the estimate holds (f̂ then holds the clipping too: a
+bed too strong for the legs would otherwise look stronger still).
+
+The regressor is the model's bed at the *estimated* state (X̂, Ẋ̂), not at the reference:
+the plant's bed acts where the mantle is, and a bed is stiff — taken at the reference, an
+over-estimate pushes the mantle into the bed, which then pushes harder, and the estimate
+climbs (a 30 % step learnt as 76 %).
+
+*Boundedness and stability.* θ̂ stays in [lower, upper] by the projection, so the fed-forward
+wrench is bounded. With the regressor exciting (the bed's wrench, nonzero while crushing)
+the error θ̂ − θ obeys S_k·(θ̂_k − θ) = λ·S_{k−1}·(θ̂_{k−1} − θ) + φᵀW·ε (ε the observer's
+other content): it decays with λ and is bounded by the forgetting-weighted mean of ε's
+projection on φ. Without noise it recovers θ in one sample (tests). The estimate closes a
+new, slow loop through f̂: θ̂ a first-order low-pass of f̂'s projection on φ with the memory's
+time constant (0.02 s, CHOSEN: 7.5 × ADRC's 1/ω_c = 2.7 ms at the production point, 2 kHz).
+:func:`crusher_pin.sim.sampled_loop.adrc_loop` (``estimator=``) linearises it with the
+loop, the regressor frozen at the bed's wrench of a pose of the gyration, and computes the
+margins with it: docs/crushing.md.
+
+Every parameter CHOSEN (:class:`EstimatorParameters`, with why).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ...errors import ConfigurationError
+
+ESTIMATORS = ("rls",)
+
+
+@dataclass(frozen=True)
+class EstimatorParameters:
+    """The bed estimator's settings (the module docstring); every value CHOSEN."""
+
+    #: [s] the forgetting's memory: long against the loop (1/ω_c ~ 3 ms: the margins computed
+    #: with it, docs/crushing.md), short against the bed's change (0.05 s held a ±30 % walk
+    #: to 43 µrad at 2 kHz, 0.02 s to 36 µrad)
+    memory_s: float = 0.02
+    #: λ per sample in (0, 1] (None: 1 − 1/(memory_s·f_s)); 1: no forgetting
+    forgetting: float | None = None
+    lower: float = 0.2  # the projection's bounds on θ̂: a bed 5× weaker or stronger than believed
+    upper: float = 5.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None and f.name == "forgetting":
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigurationError(f"bed_estimator_params {f.name} = {v!r} must be a "
+                                         f"finite number")
+        if self.forgetting is not None and not 0.0 < self.forgetting <= 1.0:
+            raise ConfigurationError(f"bed_estimator_params forgetting = {self.forgetting!r} "
+                                     f"must lie in (0, 1] (1: no forgetting)")
+        if not self.memory_s > 0:
+            raise ConfigurationError(f"bed_estimator_params memory_s = {self.memory_s!r} must "
+                                     f"be > 0 [s]")
+        if not 0.0 < self.lower < 1.0 < self.upper:
+            raise ConfigurationError(f"bed_estimator_params lower = {self.lower!r}, upper = "
+                                     f"{self.upper!r} must satisfy 0 < lower < 1 < upper (the "
+                                     f"believed bed, factor 1, inside)")
+
+    @classmethod
+    def given(cls, table: dict | None) -> EstimatorParameters:
+        """The parameters of a config's ``bed_estimator_params`` table over the defaults."""
+        if table is None:
+            return cls()
+        if not isinstance(table, dict):
+            raise ConfigurationError(f"bed_estimator_params = {table!r:.60} must be a table")
+        known = [f.name for f in fields(cls)]
+        bad = [k for k in table if k not in known]
+        if bad:
+            raise ConfigurationError(f"bed_estimator_params: unknown {bad[0]!r} (known: "
+                                     f"{', '.join(known)})")
+        return cls(**table)
+
+    def lam(self, rate: float) -> float:
+        """λ per sample at ``rate`` [Hz]."""
+        return self.forgetting if self.forgetting is not None else 1.0 - 1.0 / (
+            self.memory_s * rate)
+
+
+class BedFactorRLS:
+    """θ̂, the plant's bed over the controller's model (the module docstring), at ``rate``
+    [Hz]; ``length_scale`` ℓ [m] weighs the moments."""
+
+    kind = "rls"
+
+    def __init__(self, rate: float, params: EstimatorParameters | None = None,
+                 length_scale: float = 0.28, limit: float | None = None) -> None:
+        self.p = params or EstimatorParameters()
+        #: [N] the actuators' limit (None: none): no update while a command acting reaches it
+        self.limit = limit
+        self.lam = self.p.lam(rate)
+        self.weights = np.array([1.0, 1.0, 1.0] + [length_scale ** -2] * 3)
+        self.reset()
+
+    def reset(self) -> None:
+        """θ̂ = 1 (the believed bed), no data."""
+        self.theta, self.S = 1.0, 0.0
+
+    def update(self, y: np.ndarray, phi: np.ndarray, applied: np.ndarray | None = None) -> float:
+        """One sample: ``y`` = M̂·f̂ + ŵ_a (the wrench fed forward with the command acting now)
+        and the regressor ``phi`` = ŵ₀ at the estimated state [N, N·m], the command acting
+        ``applied`` [N]; returns θ̂."""
+        if self.limit is not None and applied is not None and np.abs(applied).max() >= self.limit:
+            return self.theta
+        wphi = self.weights * phi
+        self.S = self.lam * self.S + float(wphi @ phi)
+        if self.S > 0.0:
+            theta = self.theta + float(wphi @ (y - self.theta * phi)) / self.S
+            self.theta = min(max(theta, self.p.lower), self.p.upper)
+        return self.theta
+
+    @property
+    def compiled_parameters(self) -> np.ndarray:
+        """(λ, lower, upper, the six weights, the limit or 0) for the compiled step
+        (crusher_chain.h)."""
+        return np.concatenate([[self.lam, self.p.lower, self.p.upper], self.weights,
+                               [0.0 if self.limit is None else self.limit]])

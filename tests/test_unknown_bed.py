@@ -1,0 +1,166 @@
+"""The bed nobody knows (docs/crushing.md, issue 47): the bed that moves, the estimator that
+learns it (its known answers, the compiled step against the Python chain, its margins), and
+the bad inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin.control.chain.bed_estimator import BedFactorRLS, EstimatorParameters
+from crusher_pin.errors import ConfigurationError
+from crusher_pin.loads.profile import check_profile
+from crusher_pin.sim import setup as sim_setup
+from crusher_pin.sim.simulation import (
+    make_digital_controller,
+    reference_and_controller,
+    resolve_config,
+)
+
+W = 2 * np.pi * 60
+PRODUCTION = dict(trajectory="production", control_rate=2000.0, sensing="encoders",
+                  control_delay=1, encoder_resolution=1e-6, actuator_limits=True,
+                  gains={"omega_c": W, "omega_o": 4 * W})
+STEP = [(0.0, 1.0), (1.0, 1.0), (1.001, 1.3), (9.0, 1.3)]
+
+
+@pytest.fixture(scope="module")
+def legs65():
+    """The production machine on legs rated for the bed's +30 % (65 kN, docs/crushing.md)."""
+    return cp.build(cp.default_parameters().replace(effort_limit=6.5e4))
+
+
+def test_a_profile_is_piecewise_linear_held_outside_and_a_walk_is_seeded_and_bounded():
+    p = check_profile([(1.0, 1.0), (2.0, 1.4)], 5.0)
+    assert [p(0.0), p(1.5), p(2.0), p(9.0)] == pytest.approx([1.0, 1.2, 1.4, 1.4])
+    a, b = (check_profile({"kind": "walk", "seed": 3}, 20.0) for _ in range(2))
+    np.testing.assert_array_equal(a.factors, b.factors)
+    assert 0.7 <= a.factors.min() and a.factors.max() <= 1.3 and a.times[-1] >= 20.0
+    c = check_profile({"kind": "walk", "seed": 4}, 20.0)
+    assert not np.array_equal(a.factors, c.factors)
+
+
+def test_rls_recovers_the_factor_of_a_synthetic_bed_exactly_and_stays_within_its_bounds():
+    """Without noise the estimate is the factor from the first sample on; after a step it
+    forgets the old one with its memory; a wild sample is projected onto the bounds."""
+    rng = np.random.default_rng(0)
+    est = BedFactorRLS(2000.0, EstimatorParameters(memory_s=0.02))
+
+    def phi():
+        return rng.normal(size=6) * [3e4, 3e4, 1e5, 4e3, 4e3, 10.0]
+
+    for _ in range(50):
+        p = phi()
+        assert est.update(1.3 * p, p) == pytest.approx(1.3, rel=1e-12)
+    errors = []
+    for _ in range(400):  # 0.2 s at 2 kHz: ten memories
+        p = phi()
+        errors.append(abs(est.update(0.75 * p, p) - 0.75))
+    assert errors[0] > 0.1 and errors[-1] < 1e-3 * errors[0]
+    est.reset()
+    p = phi()
+    assert est.update(100.0 * p, p) == est.p.upper  # from no data: the sample's 100, projected
+    est.reset()
+    est.limit = 5e4  # a command at the actuators' limit: no update
+    assert est.update(2 * p, p, applied=np.full(6, 5e4)) == 1.0
+
+
+def test_a_constant_profile_and_no_estimator_are_todays_run_to_the_bit(legs65):
+    kw = dict(crusher=legs65, bed_feedforward=1.0, **PRODUCTION)
+    a = cp.simulate("adrc", "crushing", 0.6, 1e-3, **kw)
+    b = cp.simulate("adrc", "crushing", 0.6, 1e-3, bed_profile=[(0.0, 1.0)], **kw)
+    np.testing.assert_array_equal(a.X, b.X)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert a.bed_factor is None and a.meta["chain"] == b.meta["chain"] == "compiled"
+
+
+def test_the_compiled_engines_profile_is_the_python_loads(legs65, monkeypatch):
+    kw = dict(crusher=legs65, bed_feedforward=1.0, bed_profile=[(0.0, 1.0), (0.3, 1.3)],
+              **PRODUCTION)
+    a = cp.simulate("adrc", "crushing", 0.5, 1e-3, **kw)
+    monkeypatch.setattr(sim_setup.PlantLoad, "compiled_parameters", property(lambda s: None))
+    b = cp.simulate("adrc", "crushing", 0.5, 1e-3, **kw)
+    np.testing.assert_allclose(a.material_load, b.material_load, rtol=1e-6, atol=1e-3)
+    np.testing.assert_allclose(a.X, b.X, rtol=0, atol=1e-9)
+
+
+def test_the_compiled_estimator_is_the_python_one_on_the_same_readings(legs65):
+    nominal = cp.default_parameters()
+    r = cp.simulate("adrc", "crushing", 1.6, 5e-4, crusher=legs65, model_params=nominal,
+                    bed_profile=STEP, bed_estimator="rls", **PRODUCTION)
+    assert r.meta["chain"] == "compiled"
+    cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.6, dt=5e-4,
+                         bed_profile=STEP, bed_estimator="rls", **PRODUCTION)
+    pair = []
+    for backend in ("python", "auto"):
+        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
+        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
+        dc.backend = backend
+        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
+        pair.append(dc)
+    assert pair[0].compiled is None and pair[1].compiled is not None
+    diff = size = dtheta = 0.0
+    for k in range(len(r.t)):
+        for dc in pair:
+            dc.sample(float(r.t[k]), None, None, r.l_measured[k])
+        size = max(size, float(np.abs(pair[0].command).max()))
+        diff = max(diff, float(np.abs(pair[1].command - pair[0].command).max()))
+        dtheta = max(dtheta, abs(pair[1].bed_factor - pair[0].bed_factor))
+    assert diff <= 1e-9 * size and dtheta < 1e-9
+    assert pair[0].bed_factor == pytest.approx(1.3, rel=0.02)  # the step learnt
+    assert r.bed_factor[-1, 1] == pytest.approx(pair[1].bed_factor, abs=1e-9)  # the run's
+
+
+def test_a_step_is_learnt_within_5_percent_in_a_second_and_a_constant_bed_does_not_drift(legs65):
+    kw = dict(crusher=legs65, model_params=cp.default_parameters(), bed_estimator="rls",
+              **PRODUCTION)
+    r = cp.simulate("adrc", "crushing", 2.2, 1e-3, bed_profile=STEP, **kw)
+    late = r.t >= 1.001 + 1.0 - 1e-9
+    assert np.abs(r.bed_factor[late, 1] / 1.3 - 1).max() < 0.05
+    c = cp.simulate("adrc", "crushing", 2.0, 1e-3, **kw)
+    assert np.abs(c.bed_factor[c.t >= 0.5, 1] - 1).max() < 0.01
+    assert c.metrics()["bed_factor"]["final_true"] == 1.0
+
+
+def test_the_loop_with_the_estimator_keeps_its_margins():
+    from crusher_pin.sim.sampled_loop import adrc_loop
+
+    c = cp.load(with_visuals=False)
+    cfg = resolve_config(controller="adrc", scenario="crushing", trajectory="production",
+                         duration=2.0, control_rate=2000.0, sensing="encoders",
+                         bed_feedforward=1.0)
+    traj, _ = reference_and_controller(cfg, c)
+    bed = sim_setup.material_load(cfg, c, traj)
+    X, Xd, _ = traj(1.0)
+    weights = BedFactorRLS(2000.0, length_scale=c.params.mantle_radius).weights
+    a = adrc_loop(c, 2000.0, 1, W, 4 * W, scenario="crushing", trajectory="production",
+                  estimator=(EstimatorParameters().memory_s, bed(1.0, X, Xd), weights))
+    assert a.stable and np.nanmin(a.phase_margins_deg) >= 40.0 and a.ms <= 1.6
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(bed_profile=[(0.0, 1.0), (1.0, float("nan"))]), "finite"),
+    (dict(bed_profile=[(0.0, 1.0), (1.0, -0.2)]), "negative"),
+    (dict(bed_profile=[(1.0, 1.0), (0.5, 1.2)]), "increase"),
+    (dict(bed_profile={"kind": "walk", "seed": 1, "spread": 1.2}), "spread"),
+    (dict(bed_profile={"kind": "drift"}), "walk"),
+    (dict(bed_estimator="kalman"), "unknown bed_estimator"),
+    (dict(bed_estimator="rls", bed_estimator_params={"forgetting": 1.5}), r"\(0, 1\]"),
+    (dict(bed_estimator="rls", bed_estimator_params={"lower": 1.2}), "lower"),
+])
+def test_bad_bed_settings_are_refused_naming_the_value_and_the_rule(kw, match):
+    with pytest.raises(ConfigurationError, match=match):
+        resolve_config(controller="adrc", scenario="crushing", duration=2.0, **PRODUCTION, **kw)
+
+
+def test_a_bed_profile_needs_a_bed_and_the_cli_refuses_a_bad_one_in_one_line(tmp_path, capsys):
+    with pytest.raises(ConfigurationError, match="needs one"):
+        resolve_config(controller="ctc", scenario="disturbed", bed_profile=[(0.0, 1.2)])
+    from crusher_pin.cli import main
+
+    out = tmp_path / "run"
+    rc = main(["simulate", "--scenario", "crushing", "--controller", "adrc", "--duration", "1",
+               "--control-rate", "2000", "--bed-profile", "0:1,1:-2", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "negative" in err[0] and not out.exists()
