@@ -135,6 +135,8 @@ def _simulate(args) -> int:
         settings["bed_profile"] = _bed_profile(args.bed_profile)
     if args.bed_estimator is not None:
         settings["bed_estimator"] = None if args.bed_estimator == "none" else args.bed_estimator
+    if args.css_setpoint is not None:
+        settings["css_setpoint"] = _css_setpoint(args.css_setpoint)
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
@@ -189,6 +191,9 @@ def _simulate(args) -> int:
         print(f"  closed-side setting: {1e3 * css['min']:.2f} mm at its smallest, against the "
               f"reference motion's {1e3 * css['reference']:.2f} mm; deviation RMS "
               f"{1e3 * css['rms']:.3g} mm, max {1e3 * css['max']:.3g} mm (t >= {m['t_from']:g} s)")
+        if "setpoint_rms" in css:
+            print(f"  CSS held at its setpoint: off by {1e3 * css['setpoint_rms']:.3g} mm RMS, "
+                  f"{1e3 * css['setpoint_max']:.3g} mm at most")
     if "drive" in m:
         print("  " + _drive_line(r.meta.get("drive", {}), m["drive"]))
     if "bed_factor" in m:
@@ -256,6 +261,17 @@ def _bed_profile(text: str):
             raise ConfigurationError(f"--bed-profile {text!r} must be T:FACTOR,T:FACTOR,... "
                                      f"(numbers) or walk:SEED") from None
     return points
+
+
+def _css_setpoint(text: str):
+    """``--css-setpoint CSS`` [m] or ``T:CSS,T:CSS,...`` as a CSS setpoint."""
+    try:
+        if ":" not in text:
+            return float(text)
+        return [tuple(float(x) for x in part.split(":", 1)) for part in text.split(",")]
+    except ValueError:
+        raise ConfigurationError(f"--css-setpoint {text!r} must be a CSS [m] or T:CSS,T:CSS,... "
+                                 f"(numbers)") from None
 
 
 def _fault(text: str) -> dict:
@@ -758,6 +774,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bed-estimator", default=None, choices=("rls", "none"),
                    help="the controller learns the bed's factor online (rls: recursive least "
                         "squares feeding the bed feedforward)")
+    p.add_argument("--css-setpoint", default=None, metavar="CSS|T:CSS,...",
+                   help="[m] hold the closed-side setting there (an outer loop on the "
+                        "gyration's height), or follow T:CSS points, piecewise linear")
     p.add_argument("--config", type=Path, default=None, help="TOML file of settings")
     p.add_argument("--out", type=Path, default=Path("results/simulate"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")

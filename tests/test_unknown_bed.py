@@ -164,3 +164,64 @@ def test_a_bed_profile_needs_a_bed_and_the_cli_refuses_a_bad_one_in_one_line(tmp
                "--control-rate", "2000", "--bed-profile", "0:1,1:-2", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "negative" in err[0] and not out.exists()
+
+
+CSS_CHANGE = [(0.0, 0.05513), (1.0, 0.05513), (2.0, 0.05713)]  # +2 mm over a second
+
+
+def test_the_css_follows_a_setpoint_change_of_2_mm_within_the_rating():
+    """The production machine on its 50 kN legs: the CSS loop moves the gyration's height so
+    the CSS follows a 2 mm product change made in 1 s, within µm, the legs within rating."""
+    plant = cp.build(cp.default_parameters().replace(effort_limit=5e4))
+    r = cp.simulate("adrc", "crushing", 2.5, 1e-3, crusher=plant, bed_feedforward=1.0,
+                    css_setpoint=CSS_CHANGE, **PRODUCTION)
+    css = r.metrics(0.6)["css"]
+    assert css["setpoint_max"] < 20e-6 and np.abs(r.tau).max() <= 5e4
+    assert r.css[-1, 0] == pytest.approx(0.05713, abs=2e-5)
+    assert r.css_loop[-1, 1] == pytest.approx(-2e-3 / 0.2919, rel=0.02)  # δz = ΔCSS / k_z
+    assert r.metrics(0.6)["z"]["rms"] < 5e-6  # the pose loop tracks the raised reference
+
+
+def test_the_compiled_css_loop_is_the_python_one_on_the_same_readings(legs65):
+    nominal = cp.default_parameters()
+    kw = dict(bed_feedforward=1.0, css_setpoint=CSS_CHANGE, **PRODUCTION)
+    r = cp.simulate("adrc", "crushing", 1.4, 5e-4, crusher=legs65, model_params=nominal, **kw)
+    cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.4, dt=5e-4, **kw)
+    pair = []
+    for backend in ("python", "auto"):
+        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
+        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
+        dc.backend = backend
+        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
+        pair.append(dc)
+    assert pair[0].compiled is None and pair[1].compiled is not None
+    diff = size = doff = 0.0
+    for k in range(len(r.t)):
+        for dc in pair:
+            dc.sample(float(r.t[k]), None, None, r.l_measured[k])
+        size = max(size, float(np.abs(pair[0].command).max()))
+        diff = max(diff, float(np.abs(pair[1].command - pair[0].command).max()))
+        doff = max(doff, abs(pair[1].css_state[0] - pair[0].css_state[0]))
+    assert diff <= 1e-9 * size and doff < 1e-12
+    assert pair[1].css_state[1] == pytest.approx(pair[0].css_state[1], abs=1e-12)
+
+
+@pytest.mark.parametrize("setpoint, match", [
+    (-0.01, "must be > 0"),
+    (0.2, "open side"),
+    (0.02, "outside the stroke"),
+    ([(1.0, 0.055), (0.5, 0.056)], "increase"),
+])
+def test_a_css_setpoint_beyond_the_chamber_or_the_stroke_is_refused(setpoint, match):
+    kw = dict(bed_feedforward=1.0, css_setpoint=setpoint, **PRODUCTION)
+    with pytest.raises(ConfigurationError, match=match):
+        cp.simulate("adrc", "crushing", 1.0, 1e-3, **kw)
+
+
+def test_a_css_setpoint_needs_a_soft_start_and_a_bed():
+    with pytest.raises(ConfigurationError, match="soft start"):
+        resolve_config(controller="adrc", scenario="crushing", duration=1.0, soft_start=0.0,
+                       css_setpoint=0.055, **PRODUCTION)
+    with pytest.raises(ConfigurationError, match="crushing chamber"):
+        resolve_config(controller="adrc", scenario="disturbed", duration=1.0,
+                       control_rate=2000.0, css_setpoint=0.055)

@@ -5,6 +5,7 @@
 
 #include "bed.h"
 #include "crusher_chain.h"
+#include "css.h"
 #include "lagrange.h"
 #include "laws.h"
 #include "stage.h"
@@ -41,6 +42,11 @@ typedef struct {
     double screened[6];                 /* the readings the last step's estimator used */
     int has_est;                        /* the bed estimator: lambda, bounds, weights, state */
     double lam, lower, upper, W[6], theta, S, est_limit;
+    int has_css;                        /* the CSS loop: settings, chamber, state */
+    double css0, kz, cssgain, cssstart, csst[CHAIN_CSS_POINTS], cssv[CHAIN_CSS_POINTS];
+    int ncss;
+    double *chamber;                    /* allocated after the bed */
+    double cssint, cssmeas, t_last;
     Sup *sup;                           /* the supervisor (allocated with it), or NULL */
 } Chain;
 
@@ -82,9 +88,48 @@ static double feed(const Chain *c, double t) {
     return 0.5 * (1.0 - cos(CHAIN_PI * (t > 0.0 ? t : 0.0) / c->ramp));
 }
 
-/* the reference at t: the trajectory's, reshaped by the supervisor's actions */
+/* the CSS setpoint at t and its rate (css_loop.py CSSSetpoint: numpy.interp's formula) */
+static void setpoint(const Chain *c, double t, double *s, double *ds) {
+    int n = c->ncss;
+    *ds = 0.0;
+    if (t <= c->csst[0]) { *s = c->cssv[0]; if (n > 1 && t == c->csst[0]) goto rate; return; }
+    if (t >= c->csst[n - 1]) { *s = c->cssv[n - 1]; return; }
+rate:;
+    int lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        int mid = (lo + hi) / 2;
+        if (c->csst[mid] <= t) lo = mid; else hi = mid;
+    }
+    double slope = (c->cssv[hi] - c->cssv[lo]) / (c->csst[hi] - c->csst[lo]);
+    *s = slope * (t - c->csst[lo]) + c->cssv[lo];
+    *ds = slope;
+}
+
+/* the CSS loop's height offset and its rate at t (CSSLoop.offset) */
+static void css_offset(const Chain *c, double t, double *dz, double *dzd) {
+    double s, ds;
+    if (t < c->cssstart) { /* blended in with the soft start */
+        setpoint(c, c->cssstart, &s, &ds);
+        double a = CHAIN_PI * (t > 0.0 ? t : 0.0) / c->cssstart, ff = (s - c->css0) / c->kz;
+        *dz = ff * (0.5 * (1.0 - cos(a))) + c->cssint;
+        *dzd = ff * 0.5 * CHAIN_PI * sin(a) / c->cssstart;
+        return;
+    }
+    setpoint(c, t, &s, &ds);
+    *dz = (s - c->css0) / c->kz + c->cssint;
+    *dzd = ds / c->kz;
+}
+
+/* the reference at t: the trajectory's, raised by the CSS loop, reshaped by the
+ * supervisor's actions */
 static void reference(const Chain *c, double t, double *ref) {
     stage_precession(c->traj, t, ref);
+    if (c->has_css) {
+        double dz, dzd;
+        css_offset(c, t, &dz, &dzd);
+        ref[2] += dz;
+        ref[8] += dzd;
+    }
     if (c->sup != NULL) sup_reference(c->sup, t, ref);
 }
 
@@ -160,6 +205,20 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
             if (!(e[3 + i] >= 0.0)) return CHAIN_E_ARGUMENT;
         if (!(e[9] >= 0.0)) return CHAIN_E_ARGUMENT;
     }
+    if (cfg->css_loop != NULL) {
+        const double *q = cfg->css_loop;
+        if (cfg->css_loop_length < 5 || cfg->chamber == NULL
+            || !css_check(cfg->chamber, cfg->chamber_length))
+            return CHAIN_E_ARGUMENT;
+        if (!finite_n(q, cfg->css_loop_length)) return CHAIN_E_NONFINITE;
+        double n = q[4];
+        if (!(n >= 1 && n <= CHAIN_CSS_POINTS && n == floor(n))
+            || cfg->css_loop_length != 5 + 2 * (long)n || q[1] == 0.0
+            || !(q[2] > 0.0 && q[2] < 2.0) || !(q[3] > 0.0))
+            return CHAIN_E_ARGUMENT;
+        for (long k = 1; k < (long)n; k++)
+            if (!(q[5 + k] > q[4 + k])) return CHAIN_E_ARGUMENT;
+    }
     if (cfg->supervisor != NULL && (cfg->supervisor_length < CHAIN_SUP_LENGTH(0)
                                     || cfg->supervisor_length > CHAIN_SUP_LENGTH(CHAIN_SUP_FACING)))
         return CHAIN_E_ARGUMENT;
@@ -167,7 +226,8 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
     for (int k = 0; k < CHAIN_MAX_HANDLES; k++)
         if (table[k] == NULL) { slot = k; break; }
     if (slot < 0) return CHAIN_E_FULL;
-    long extra = cfg->bed != NULL ? cfg->bed_length : 0;
+    long extra = (cfg->bed != NULL ? cfg->bed_length : 0)
+                 + (cfg->css_loop != NULL ? cfg->chamber_length : 0);
     Chain *c = calloc(1, sizeof(Chain) + (size_t)extra * sizeof(double));
     if (c == NULL) return CHAIN_E_FULL;
     if (cfg->supervisor != NULL) {
@@ -220,6 +280,20 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         c->est_limit = cfg->estimator[9];
     }
     c->theta = 1.0;
+    c->cssmeas = NAN;
+    if (cfg->css_loop != NULL) {
+        const double *q = cfg->css_loop;
+        c->has_css = 1;
+        c->css0 = q[0];
+        c->kz = q[1];
+        c->cssgain = q[2];
+        c->cssstart = q[3];
+        c->ncss = (int)q[4];
+        memcpy(c->csst, q + 5, (size_t)c->ncss * sizeof(double));
+        memcpy(c->cssv, q + 5 + c->ncss, (size_t)c->ncss * sizeof(double));
+        c->chamber = (double *)(c + 1) + (cfg->bed != NULL ? cfg->bed_length : 0);
+        memcpy(c->chamber, cfg->chamber, (size_t)cfg->chamber_length * sizeof(double));
+    }
     memcpy(c->X, cfg->X0, sizeof c->X);
     memcpy(c->Xd, cfg->Xd0, sizeof c->Xd);
     for (int i = 0; i < 6; i++) { /* the observer starts at the start state */
@@ -275,7 +349,6 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         return CHAIN_E_NONFINITE;
     double y[6], ref[18], screened[6];
     int iterations = 0;
-    stage_precession(c->traj, t, ref); /* the trajectory's; the supervisor reshapes it */
     if (c->sup != NULL && !c->pose_input) {
         /* each reading against the leg readings of the one-sample prediction; the
          * reference's leg lengths for a frozen one */
@@ -286,8 +359,7 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         double predicted[6], legs[6], ref_legs[6];
         memcpy(legs, st.l, sizeof legs);
         for (int i = 0; i < 6; i++) predicted[i] = st.l[i] + c->offsets[i];
-        memcpy(now, ref, sizeof now);
-        sup_reference(c->sup, t, now);
+        reference(c, t, now);
         lagrange_pose(&c->p, now, &st);
         memcpy(ref_legs, st.l, sizeof ref_legs);
         sup_screen(c->sup, t, readings, predicted, legs, ref_legs, screened);
@@ -338,6 +410,15 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     lagrange_quadratic(&c->p, &pose, Xd, cw);
     transpose6(J, JT);
     memcpy(fl, f, sizeof fl);
+    double cssint = c->cssint, cssmeas = c->cssmeas; /* restored if the step fails */
+    if (c->has_css) { /* the CSS loop's integrator on the CSS at the estimate */
+        css_closed_side(c->chamber, 1, X, &c->cssmeas);
+        if (t >= c->cssstart) {
+            double s, ds;
+            setpoint(c, t, &s, &ds);
+            c->cssint += c->cssgain * (s - c->cssmeas) / c->kz;
+        }
+    }
     if (c->sup != NULL) { /* f as leg forces, r = J^-T M f: a leg's fault, an overload */
         double wr[6], res[6];
         for (int i = 0; i < 6; i++) {
@@ -345,11 +426,11 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
             for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
             wr[i] = s;
         }
-        if (solve6(JT, wr, res) < 0) return CHAIN_E_SINGULAR;
+        if (solve6(JT, wr, res) < 0) goto singular;
         sup_check(c->sup, t, res, wr);
-        sup_reference(c->sup, t, ref); /* the reference after its actions */
         sup_disturbance(c->sup, t, f, fl);
     }
+    reference(c, t, ref); /* after the CSS loop's and the supervisor's actions */
     double theta = c->theta, S = c->S; /* the bed estimator: committed with the step */
     int saturated = 0; /* a command acting at the actuators' limit: f holds its clipping */
     for (int i = 0; c->has_est && c->est_limit > 0.0 && i < 6; i++)
@@ -380,19 +461,19 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
             for (int j = 0; j < 6; j++) s += M[6 * i + j] * a[j];
             F[i] = s + cw[i] + G[i];
         }
-        if (solve6(JT, F, tau) < 0) return CHAIN_E_SINGULAR;
+        if (solve6(JT, F, tau) < 0) goto singular;
         if (c->limit > 0.0)
             for (int i = 0; i < 6; i++)
                 if (fabs(tau[i]) > c->limit) tau[i] = tau[i] > 0.0 ? c->limit : -c->limit;
     } else if (law_forces(&c->p, c->lawv, &pose, M, G, J, cw, X, Xd, ref, tau) < 0) {
-        return CHAIN_E_SINGULAR;
+        goto singular;
     }
     if (c->has_bed) { /* the bed model's wrench at the hold the command will act in */
         double ff[6];
         bed_wrench(c, t + c->lead, w);
         if (c->has_est) /* times the learnt factor */
             for (int i = 0; i < 6; i++) w[i] = theta * w[i];
-        if (solve6(JT, w, ff) < 0) return CHAIN_E_SINGULAR;
+        if (solve6(JT, w, ff) < 0) goto singular;
         for (int i = 0; i < 6; i++) tau[i] -= ff[i];
     }
     double applied[6];
@@ -412,7 +493,7 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
                 memcpy(c->wqueue[head], oldest_w, sizeof oldest_w);
             }
         }
-        return CHAIN_E_SINGULAR;
+        goto singular;
     }
     memcpy(c->z, z, sizeof z);
     memcpy(c->X, X, sizeof X);
@@ -422,10 +503,15 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     memcpy(c->w, w_now, sizeof w_now);
     c->theta = theta;
     c->S = S;
+    c->t_last = t;
     memcpy(c->u, u, sizeof u);
     memcpy(command, tau, sizeof tau);
     c->samples++;
     return iterations;
+singular: /* the step refused: the CSS loop's state as it was */
+    c->cssint = cssint;
+    c->cssmeas = cssmeas;
+    return CHAIN_E_SINGULAR;
 }
 
 int crusher_chain_state(int handle, double *X, double *Xd, double *f, double *applied) {
@@ -445,6 +531,17 @@ int crusher_chain_free(int handle) {
     if (c->sup != NULL) sup_release(c->sup);
     free(c->sup);
     free(c);
+    return CHAIN_OK;
+}
+
+int crusher_chain_css(int handle, double *offset, double *measured) {
+    Chain *c = lookup(handle);
+    if (c == NULL) return CHAIN_E_HANDLE;
+    if (offset == NULL || measured == NULL) return CHAIN_E_ARGUMENT;
+    double dzd;
+    *offset = 0.0;
+    *measured = c->cssmeas;
+    if (c->has_css) css_offset(c, c->t_last, offset, &dzd);
     return CHAIN_OK;
 }
 

@@ -96,8 +96,17 @@ typedef struct {
      * forward times the learnt factor. {lambda in (0, 1], lower, upper, 6 weights, the
      * actuators' limit [N] (0: none): no update while a command acting reaches it} */
     const double *estimator;
+    /* the CSS loop (crusher_pin.control.chain.css_loop) or NULL: none; with one, the reference
+     * is raised by the height that holds the closed-side setting at its setpoint.
+     * {CSS0 [m], k_z, omega T, start [s], n <= CHAIN_CSS_POINTS, times (n), values [m] (n)}
+     * and the controller's chamber (css.h) */
+    const double *css_loop;
+    long css_loop_length;
+    const double *chamber;
+    long chamber_length;
 } crusher_chain_config;
 #define CHAIN_EST_LENGTH 10
+#define CHAIN_CSS_POINTS 256
 
 /* A controller from cfg; returns its handle (> 0) or a negative status. */
 int crusher_chain_new(const crusher_chain_config *cfg);
@@ -123,6 +132,11 @@ int crusher_chain_events(int handle, crusher_chain_event *events, int capacity, 
 /* The leg readings [m] (6) the last step's estimator used: as given, or as its supervisor
  * screened them (a re-zeroed encoder's less its jump, an excluded one's the prediction). */
 int crusher_chain_readings(int handle, double *readings);
+
+/* The CSS loop's height offset [m] of the reference (feedforward and integral) at the last
+ * sample and the CSS it measured on the estimate [m] (NaN before the first; a controller
+ * without one: 0 and NaN). */
+int crusher_chain_css(int handle, double *offset, double *measured);
 
 /* The bed estimator's factor theta (1 at the start; a controller without one: 1). */
 int crusher_chain_bed_factor(int handle, double *theta);

@@ -25,25 +25,30 @@ static PyObject *failed(int status) {
 
 /* chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets,
  *           pose_input, delay, Phi, Gamma, L, fvec, bed or None, bed_ramp, lead, X0, Xd0,
- *           hold[, supervisor[, estimator]]) -> handle; supervisor: its packed settings
- *           (supervise.h), estimator: the bed estimator's (CHAIN_EST_LENGTH), None: none */
+ *           hold[, supervisor[, estimator[, css_loop, chamber]]]) -> handle; supervisor: its
+ *           packed settings (supervise.h), estimator: the bed estimator's (CHAIN_EST_LENGTH),
+ *           css_loop and chamber: the CSS loop's and the controller's chamber (css.h); None:
+ *           none */
 static PyObject *py_chain_new(PyObject *self, PyObject *args) {
     double rate, smin, smax, ramp, lead;
     int law, pose_input, delay, hold;
     Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0}, sup = {0},
-              est = {0};
-    PyObject *bedo, *supo = Py_None, *esto = Py_None, *ret = NULL;
-    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|OO", &rate, &law, f64_in, &lv,
-                          f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
+              est = {0}, cssl = {0}, cham = {0};
+    PyObject *bedo, *supo = Py_None, *esto = Py_None, *csso = Py_None, *chamo = Py_None;
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|OOOO", &rate, &law, f64_in,
+                          &lv, f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
                           &pose_input, &delay, f64_in, &Phi, f64_in, &Gamma, f64_in, &L,
                           f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold,
-                          &supo, &esto))
+                          &supo, &esto, &csso, &chamo))
         return NULL;
     Py_ssize_t n = Gamma.len / (Py_ssize_t)sizeof(double);
     if (bedo != Py_None && !get_f64(bedo, &bed, 0, "bed")) goto done;
     if (supo != Py_None && !get_f64(supo, &sup, 0, "supervisor")) goto done;
     if (esto != Py_None && (!get_f64(esto, &est, 0, "estimator")
                             || !sized(&est, CHAIN_EST_LENGTH, "estimator"))) goto done;
+    if (csso != Py_None && (!get_f64(csso, &cssl, 0, "css_loop")
+                            || !get_f64(chamo, &cham, 0, "chamber"))) goto done;
     if (sized(&model, LAGRANGE_NPARAM, "model") && sized(&traj, STAGE_NTRAJ, "trajectory")
         && sized(&off, 6, "offsets") && sized(&Phi, n * n, "Phi") && sized(&L, n, "L")
         && sized(&fvec, n, "fvec") && sized(&X0, 6, "X0") && sized(&Xd0, 6, "Xd0")) {
@@ -59,7 +64,11 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
             .supervisor = supo == Py_None ? NULL : sup.buf,
             .supervisor_length = supo == Py_None ? 0
                                  : (long)(sup.len / (Py_ssize_t)sizeof(double)),
-            .estimator = esto == Py_None ? NULL : est.buf};
+            .estimator = esto == Py_None ? NULL : est.buf,
+            .css_loop = csso == Py_None ? NULL : cssl.buf,
+            .css_loop_length = csso == Py_None ? 0 : (long)(cssl.len / (Py_ssize_t)sizeof(double)),
+            .chamber = csso == Py_None ? NULL : cham.buf,
+            .chamber_length = csso == Py_None ? 0 : (long)(cham.len / (Py_ssize_t)sizeof(double))};
         int h = crusher_chain_new(&cfg);
         ret = h > 0 ? PyLong_FromLong(h) : failed(h);
     }
@@ -67,6 +76,8 @@ done:
     if (bed.obj) PyBuffer_Release(&bed);
     if (sup.obj) PyBuffer_Release(&sup);
     if (est.obj) PyBuffer_Release(&est);
+    if (cssl.obj) PyBuffer_Release(&cssl);
+    if (cham.obj) PyBuffer_Release(&cham);
     PyBuffer_Release(&lv); PyBuffer_Release(&model); PyBuffer_Release(&traj);
     PyBuffer_Release(&off); PyBuffer_Release(&Phi); PyBuffer_Release(&Gamma);
     PyBuffer_Release(&L); PyBuffer_Release(&fvec); PyBuffer_Release(&X0);
@@ -151,6 +162,16 @@ static PyObject *py_chain_readings(PyObject *self, PyObject *args) {
     return ret;
 }
 
+/* chain_css(handle) -> (the CSS loop's height offset [m], the CSS it measured [m]) */
+static PyObject *py_chain_css(PyObject *self, PyObject *args) {
+    int h;
+    double off, meas;
+    if (!PyArg_ParseTuple(args, "i", &h)) return NULL;
+    int s = crusher_chain_css(h, &off, &meas);
+    if (s < 0) return failed(s);
+    return Py_BuildValue("(dd)", off, meas);
+}
+
 /* chain_bed_factor(handle) -> the bed estimator's factor */
 static PyObject *py_chain_bed_factor(PyObject *self, PyObject *args) {
     int h;
@@ -205,7 +226,7 @@ static PyMethodDef chain_methods[] = {
     {"chain_new", py_chain_new, METH_VARARGS,
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
      "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold"
-     "[, supervisor[, estimator]]) -> handle"},
+     "[, supervisor[, estimator[, css_loop, chamber]]]) -> handle"},
     {"chain_step", py_chain_step, METH_VARARGS,
      "chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> forward-kinematics "
      "iterations (the state outputs filled in the same call)"},
@@ -213,6 +234,8 @@ static PyMethodDef chain_methods[] = {
     {"chain_free", py_chain_free, METH_VARARGS, "chain_free(handle)"},
     {"chain_readings", py_chain_readings, METH_VARARGS,
      "chain_readings(handle, out): the readings [m] the last step's estimator used"},
+    {"chain_css", py_chain_css, METH_VARARGS,
+     "chain_css(handle) -> (the CSS loop's height offset [m], the CSS measured [m])"},
     {"chain_bed_factor", py_chain_bed_factor, METH_VARARGS,
      "chain_bed_factor(handle) -> the bed estimator's factor (1 without one)"},
     {"chain_version", py_chain_version, METH_VARARGS,

@@ -239,6 +239,9 @@ class SimulationConfig:
     #: bed_feedforward, 1 when not given)
     bed_estimator: str | None = None
     bed_estimator_params: dict | None = None  # memory_s, forgetting, lower, upper
+    #: hold the closed-side setting (docs/crushing.md): None (the nominal trajectory), a CSS
+    #: [m] or (t [s], css [m]) points, piecewise linear (a product change)
+    css_setpoint: float | list | None = None
     #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
     #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
     engine: str = "pinocchio"
@@ -396,6 +399,18 @@ class SimulationConfig:
                 raise ConfigurationError("bed_estimator learns a factor on the controller's "
                                          "bed model: bed_feedforward = 0 leaves it none")
         EstimatorParameters.given(self.bed_estimator_params)
+        if self.css_setpoint is not None:
+            from ..control.chain.css_loop import check_setpoint
+
+            sp = check_setpoint(self.css_setpoint, self.duration)
+            if not self.material_scale or self.control_rate is None or not self.omega:
+                raise ConfigurationError("css_setpoint holds the closed-side setting of a "
+                                         "crushing chamber: it needs the gyration, a bed "
+                                         "(scenario 'crushing') and a control_rate [Hz]")
+            if not self.soft_start:
+                raise ConfigurationError("css_setpoint needs a soft start (soft_start > 0): "
+                                         "the height it asks blends in with it")
+            self.css_setpoint = [[float(a), float(b)] for a, b in zip(sp.times, sp.values)]
 
     def _check_start(self) -> None:
         """The soft start and the bed feedforward (issue 32's rules)."""

@@ -37,6 +37,8 @@ class Recorder:
         #: (m, 2) the plant's bed factor and the controller's estimate (a bed estimator's run)
         self.bed_factor = np.zeros((m, 2)) if sampled and cfg.bed_estimator else None
         self.profile = None  # the plant's bed profile (RunParts sets it)
+        #: (m, 2) the CSS setpoint [m] and the reference's height offset [m] (a CSS loop's run)
+        self.css_loop = np.zeros((m, 2)) if sampled and cfg.css_setpoint else None
         self.t, self.drift = np.zeros(m), np.zeros(m)
         self.residual, self.energy = np.zeros(m), np.zeros(m)
         p = crusher.params
@@ -82,6 +84,10 @@ class Recorder:
             if self.bed_factor is not None:
                 self.bed_factor[j] = (1.0 if self.profile is None else self.profile(out.t),
                                       digital.bed_factor)
+            if self.css_loop is not None:
+                loop = digital.css_loop
+                self.css_loop[j] = (loop.setpoint(out.t)[0], loop.offset(out.t)[0]
+                                    if digital.compiled is None else digital.css_state[0])
         self.t[j], self.drift[j] = out.t, drift
         self.residual[j], self.energy[j] = out.loop_residual, out.energy
 
@@ -105,6 +111,8 @@ class Recorder:
         self.drive = {k: v[:rows] for k, v in self.drive.items()}
         if self.bed_factor is not None:
             self.bed_factor = self.bed_factor[:rows]
+        if self.css_loop is not None:
+            self.css_loop = self.css_loop[:rows]
         self.t, self.drift = self.t[:rows], self.drift[:rows]
         self.residual, self.energy = self.residual[:rows], self.energy[:rows]
 
@@ -115,6 +123,10 @@ class Recorder:
         r = self.rows
         Xr, Xdr, _ = trajectory(self.t)
         chain = {k: r[k] for k in _CHAIN} if self.sampled else {}
+        if self.css_loop is not None:  # the reference the controller tracked: raised by it
+            Xr = np.array(Xr, dtype=float)
+            Xr[:, 2] += self.css_loop[:, 1]
+            chain["css_loop"] = self.css_loop
         if bed is not None:
             chain["css"] = closed_side_record(self.c.params.chamber, r["X"], Xr,
                                               "numpy" if backend == "numpy" else "auto")

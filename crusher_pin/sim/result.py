@@ -52,9 +52,9 @@ _ARRAYS = ("t", "X", "Xd", "X_d", "Xd_d", "tau", "leg_lengths", "loop_residual",
            "energy")
 #: arrays of later versions: a result without them reads them as absent (None)
 _OPTIONAL = ("leg_rates", "external_load", "material_load", "tau_cmd", "X_hat", "l_measured",
-             "css", "bed_factor")
+             "css", "bed_factor", "css_loop")
 _WIDTH = {"t": None, "loop_residual": None, "loop_drift": None, "energy": None, "css": 2,
-          "bed_factor": 2}
+          "bed_factor": 2, "css_loop": 2}
 #: a real drive's states are saved as ``drive_<name>`` arrays, (N, 6) each
 _DRIVE = "drive_"
 
@@ -121,6 +121,10 @@ class SimulationResult:
     the plant's bed over the calibrated one (its profile, 1 without) and the controller's
     estimate of it (docs/crushing.md).
 
+    A run that holds the CSS at a setpoint (``css_setpoint``) records ``css_loop`` (N, 2): the
+    setpoint [m] and the height [m] its outer loop raised the reference by (``X_d`` is the
+    reference so raised, the one the pose loop tracked).
+
     A run on real drives (``drive = "hydraulic"`` or ``"electromechanical"``) records their
     states, ``drive_states`` {name: (N, 6)}, units in the names (``pressure_a_pa``,
     ``spool``, ``current_a``, ...); ``meta["drive"]`` names the drive, the state a viewer
@@ -145,6 +149,7 @@ class SimulationResult:
     l_measured: np.ndarray | None = None
     css: np.ndarray | None = None
     bed_factor: np.ndarray | None = None
+    css_loop: np.ndarray | None = None
     drive_states: dict | None = None
     meta: dict = field(default_factory=dict)
 
@@ -202,6 +207,10 @@ class SimulationResult:
                           "min": float(np.min(self.css[sel, 0])),
                           "reference": float(np.mean(self.css[sel, 1])),
                           "oss_reference": self.meta.get("oss_reference")}
+            if self.css_loop is not None:  # against the operator's setpoint
+                off = self.css[sel, 0] - self.css_loop[sel, 0]
+                out["css"].update(setpoint_rms=_rms(t, off),
+                                  setpoint_max=float(np.max(np.abs(off))))
         if self.bed_factor is not None:  # the learnt bed against the plant's
             err = self.bed_factor[sel, 1] - self.bed_factor[sel, 0]
             out["bed_factor"] = {"rms_error": _rms(t, err),
@@ -344,13 +353,14 @@ class SimulationResult:
         buf = _io.StringIO()
         w = csv.writer(buf)
         extra = [k for k in ("leg_rates", "external_load", "tau_cmd", "X_hat", "l_measured",
-                             "css", "bed_factor") if getattr(self, k) is not None]
+                             "css", "bed_factor", "css_loop") if getattr(self, k) is not None]
         names = {"leg_rates": [f"ldot{i}" for i in range(1, 7)],
                  "external_load": [f"load_{n}" for n in DOF],
                  "tau_cmd": [f"tau_cmd{i}" for i in range(1, 7)],
                  "X_hat": [f"{n}_hat" for n in DOF],
                  "l_measured": [f"l_meas{i}" for i in range(1, 7)],
-                 "css": ["css", "css_d"], "bed_factor": ["bed_factor", "bed_factor_hat"]}
+                 "css": ["css", "css_d"], "bed_factor": ["bed_factor", "bed_factor_hat"],
+                 "css_loop": ["css_setpoint", "css_height_offset"]}
         states = self.drive_states or {}
         w.writerow(["t"] + [f"{n}" for n in DOF] + [f"{n}_d" for n in DOF]
                    + [f"tau{i}" for i in range(1, 7)] + [f"l{i}" for i in range(1, 7)]

@@ -137,7 +137,9 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
     compliance = deflection_compliance(believed, cfg.encoder_side) \
         if cfg.deflection_compensation else None
     geometry = kinematics.geometry_from_params(believed)
-    faults, supervisor = supervision(cfg, crusher, trajectory, geometry)
+    css_loop = make_css_loop(cfg, believed, trajectory, geometry)
+    faults, supervisor = supervision(cfg, crusher, trajectory if css_loop is None
+                                     else css_loop.reference, geometry)
     estimator = None
     if cfg.bed_estimator is not None:
         from ..control.chain.bed_estimator import BedFactorRLS, EstimatorParameters
@@ -156,7 +158,31 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                              bed=bed, compliance=compliance,
                              backend="python" if cfg.backend == "numpy" else "auto",
                              faults=faults, supervisor=supervisor, estimator=estimator,
-                             bed_scale=cfg.bed_feedforward or 0.0)
+                             bed_scale=cfg.bed_feedforward or 0.0, css_loop=css_loop)
+
+
+def make_css_loop(cfg: SimulationConfig, believed, trajectory, geometry):
+    """The run's CSS loop (docs/crushing.md) on the controller's chamber, or None: the nominal
+    CSS and ∂CSS/∂z from a gyration of the reference after the soft start; a setpoint beyond
+    what the chamber and the stroke allow refused, naming it."""
+    if cfg.css_setpoint is None:
+        return None
+    from ..control.chain.css_loop import CSSLoop, check_range, check_setpoint
+
+    sp = check_setpoint(cfg.css_setpoint, cfg.duration)
+    period = 2 * np.pi / abs(cfg.omega)
+    poses = np.array([trajectory(cfg.soft_start + period * k / 36)[0] for k in range(36)])
+    ch = believed.chamber
+    backend = "numpy" if cfg.backend == "numpy" else "auto"
+    css0 = float(ch.closed_side(poses, backend).mean())
+    up = poses.copy()
+    up[:, 2] += 1e-3
+    k_z = (float(ch.closed_side(up, backend).mean()) - css0) / 1e-3
+    ring = np.broadcast_to(2 * np.pi * np.arange(72) / 72, (len(poses), 72))
+    oss = float(ch.discharge_gaps(poses, ring).max(axis=1).mean())
+    check_range(sp, css0, k_z, poses, geometry, oss)
+    return CSSLoop(trajectory, sp, ch, css0, k_z, cfg.control_rate, cfg.soft_start,
+                   backend=backend)
 
 
 def supervision(cfg: SimulationConfig, crusher, trajectory, geometry):

@@ -36,6 +36,10 @@ FAULT_METRICS = ("detected_after", "false_alarms", "ended_at", "stroke_margin", 
 #: and highest pressure [Pa], the spool's largest opening |x_v| (1: rated), the motors' largest
 #: current |i| [A]
 DRIVE_METRICS = ("pressure_min", "pressure_max", "spool_peak", "current_peak")
+#: a row's learnt-bed figures over t >= t_from (NaN without a bed estimator): the estimate's
+#: RMS and largest error against the plant's bed factor, and the last time it was more than
+#: 5 % off (its convergence, for a profile that changes once) [s]
+BED_METRICS = ("bed_error_rms", "bed_error_max", "bed_error_last")
 
 
 def salib(module: str):

@@ -438,7 +438,8 @@ class StudySpec:
                 if self.t_from >= cfg.duration:
                     raise ConfigurationError(f"{self.source}: t_from = {self.t_from:g} s leaves "
                                              f"nothing of a {cfg.duration:g} s run to measure")
-                values = {n: (None if v == DEFAULT else fault_label(v) if n == "fault" else v)
+                values = {n: (None if v == DEFAULT else fault_label(v) if n == "fault"
+                              else _compact(v) if isinstance(v, (list, dict)) else v)
                           for n, v in point.items()
                           if n != "gains"}  # a listed run's own gains: its label says them
                 run = Run(c, settings, plant, values, label, self.t_from, self.keep_series,
@@ -447,6 +448,12 @@ class StudySpec:
                     seen.add(run.run_id)
                     out.append(run)
         return out
+
+
+def _compact(value) -> str:
+    """A list or table setting (a bed profile, a setpoint's points) as one short text: a
+    table's column holds one kind of value."""
+    return json.dumps(value, separators=(",", ":"))
 
 
 def fault_label(table: dict) -> str:

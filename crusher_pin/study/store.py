@@ -21,13 +21,13 @@ from pathlib import Path
 from .. import io
 from ..errors import ResultError
 from ..sim.config import SimulationConfig
-from .names import DRIVE_METRICS, FAULT_METRICS
+from .names import BED_METRICS, DRIVE_METRICS, FAULT_METRICS
 from .spec import DOFS, Run, StudySpec
 
 #: the table's metric columns, after the run's identity and varied names
 METRICS = (*(f"rms_{d}" for d in DOFS), *(f"max_{d}" for d in DOFS), "peak_force", "loop_drift",
            "css_rms", "css_max", "energy_per_cycle", "material_work_per_cycle", "mean_power",
-           *DRIVE_METRICS, *FAULT_METRICS, "steps", "build_time", "wall_time")
+           *DRIVE_METRICS, *FAULT_METRICS, *BED_METRICS, "steps", "build_time", "wall_time")
 
 
 def run_path(out: Path, run_id: str) -> Path:

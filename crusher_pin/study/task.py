@@ -17,12 +17,14 @@ from collections import OrderedDict
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from .._version import __version__
 from ..calibration import calibrate
 from ..errors import CrusherError, StudyError
 from ..machine.as_built import plant_parameters
 from ..machine.parameters import DEFAULT_PARAMETER_FILE
-from .names import DOFS, DRIVE_METRICS, FAULT_METRICS
+from .names import BED_METRICS, DOFS, DRIVE_METRICS, FAULT_METRICS
 
 #: the energy figures of a run (SimulationResult.cycle_energy) kept in its row [J, W]
 ENERGY = ("energy_per_cycle", "material_work_per_cycle", "mean_power")
@@ -144,7 +146,8 @@ def execute(job: dict) -> dict:
             row[f"rms_{d}"] = row[f"max_{d}"] = float("nan")
         row.update(peak_force=float("nan"), loop_drift=float("nan"), steps=0, duration=0.0,
                    css_rms=float("nan"), css_max=float("nan"),
-                   **{k: float("nan") for k in (*ENERGY, *DRIVE_METRICS, *FAULT_METRICS)})
+                   **{k: float("nan") for k in (*ENERGY, *DRIVE_METRICS, *FAULT_METRICS,
+                                                *BED_METRICS)})
         out["timing"] = (os.getpid(), socket.gethostname(), started, time.time())
         return out
     t2 = time.perf_counter()
@@ -158,6 +161,7 @@ def execute(job: dict) -> dict:
                css_max=float(css.get("max", float("nan"))))
     row.update(drive_figures(m.get("drive") or {}))
     row.update(fault_figures(r))
+    row.update(bed_figures(r, job["t_from"]))
     row.update(peak_force=max(abs(f) for f in m["force_range"]),  # over t >= t_from
                loop_drift=m["max_loop_drift"], steps=int(r.meta["steps"]),
                duration=float(r.t[-1]),
@@ -184,6 +188,18 @@ def fault_figures(r) -> dict:
             "ended_at": nan if not ended else float(ended["time"]),
             "stroke_margin": float(margin),
             "css_min": nan if r.css is None else float(r.css[:, 0].min())}
+
+
+def bed_figures(r, t_from: float) -> dict:
+    """The row's :data:`~.names.BED_METRICS` of result ``r`` over t >= ``t_from``."""
+    nan = float("nan")
+    if r.bed_factor is None:
+        return dict.fromkeys(BED_METRICS, nan)
+    m = r.metrics(t_from)["bed_factor"]
+    sel = r.t >= t_from - 1e-12
+    off = np.abs(r.bed_factor[sel, 1] / r.bed_factor[sel, 0] - 1.0) > 0.05
+    return {"bed_error_rms": m["rms_error"], "bed_error_max": m["max_error"],
+            "bed_error_last": float(r.t[sel][off][-1]) if off.any() else nan}
 
 
 def drive_figures(states: dict) -> dict:

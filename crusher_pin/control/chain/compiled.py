@@ -83,7 +83,9 @@ class CompiledStep:
             np.ascontiguousarray(obs.disturbance_weights), packed, 0.0 if bed is None else float(bed.ramp),
             float(dc.lead), np.array(X0, dtype=float), np.array(Xd0, dtype=float), bool(hold),
             None if self.supervisor is None else self.supervisor.packed(MAX_FACING),
-            None if dc.estimator is None else dc.estimator.compiled_parameters)
+            None if dc.estimator is None else dc.estimator.compiled_parameters,
+            *((None, None) if dc.css_loop is None else (
+                dc.css_loop.compiled_parameters, dc.css_loop.chamber.compiled_parameters)))
         self.max_iterations = 0
         self._version = 0
 
@@ -141,6 +143,10 @@ class CompiledStep:
                                    self.dc.model.params.condition_limit) from None
         raise CrusherError(text) from None
 
+    def css_state(self) -> tuple[float, float]:
+        """(the CSS loop's height offset [m], the CSS it measured [m]) after the last sample."""
+        return _compiled.chain_css(self.handle)
+
     def bed_factor(self) -> float:
         """The bed estimator's factor θ̂ after the last sample (1 without one)."""
         return _compiled.chain_bed_factor(self.handle)
@@ -174,7 +180,10 @@ class CompiledStep:
 
 
 def _trajectory(dc):
-    """The reference the digital controller ``dc`` tracks before a supervisor reshapes it."""
+    """The reference the digital controller ``dc`` tracks before a CSS loop raises it and a
+    supervisor reshapes it."""
+    if dc.css_loop is not None:
+        return dc.css_loop.nominal
     return dc.reference if dc.supervisor is None else dc.supervisor.nominal
 
 
@@ -196,6 +205,11 @@ def compiled_step(dc) -> CompiledStep | None:
         return None
     if not _same_geometry(kinematics.geometry_from_params(dc.model.params), dc.geometry):
         return None
+    if dc.css_loop is not None:
+        from .css_loop import CSSLoop
+
+        if type(dc.css_loop) is not CSSLoop or len(dc.css_loop.setpoint.times) > 256:
+            return None
     if dc.estimator is not None:
         from .bed_estimator import BedFactorRLS
 

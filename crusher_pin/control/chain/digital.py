@@ -61,13 +61,19 @@ class DigitalController:
     def __init__(self, law, reference, rate: float, sensor, observer: ExtendedStateObserver | None,
                  geometry: kinematics.LegGeometry, delay: DelayLine, actuator: ForceActuator,
                  offsets=None, bed=None, compliance=None, backend: str = "auto",
-                 faults=None, supervisor=None, estimator=None, bed_scale: float = 1.0):
+                 faults=None, supervisor=None, estimator=None, bed_scale: float = 1.0,
+                 css_loop=None):
         if observer is None and sensor.kind != "ideal":
             raise ValueError("a sensor that does not read the rates needs an observer")
         #: the injected faults (:class:`~.faults.Faults`) and the supervisor
         #: (:class:`~.supervisor.Supervisor`), or None (the compiled step has the supervisor
         #: in it; the faults act on what it is given and on what the legs make)
         self.faults, self.supervisor = faults, supervisor
+        #: the CSS loop (:class:`~.css_loop.CSSLoop`) or None: it raises the reference (the
+        #: supervisor's nominal is then the loop's reference)
+        self.css_loop = css_loop
+        if css_loop is not None and supervisor is None:
+            reference = css_loop.reference
         if supervisor is not None:  # the law tracks the supervisor's reshaped reference
             reference = supervisor.reference
         #: whether the forces the legs make pass through Python (faults on them): the
@@ -103,6 +109,7 @@ class DigitalController:
         self.compiled = None  # the compiled step (reset makes it), or None: this Python chain
         self.takes_disturbance = bool(getattr(law, "uses_disturbance_estimate", False))
         self.samples = 0
+        self._t = 0.0  # the last sample's time [s]
         self.reading = np.full(6, np.nan)  # the last leg readings [m] (NaN: none, ideal sensing)
         self.estimate = np.zeros(6)  # X̂ [m, rad]
         self.rate_estimate = np.zeros(6)  # Ẋ̂
@@ -123,6 +130,8 @@ class DigitalController:
         self._w_line.reset(np.zeros(6))  # the bed starts empty (its feed ramp)
         if self.estimator is not None:
             self.estimator.reset()
+        if self.css_loop is not None:
+            self.css_loop.reset()
         self.samples = 0
         tau0 = None
         if hold:
@@ -158,6 +167,7 @@ class DigitalController:
         """Read the sensor at t [s], estimate, compute and issue the next command. ``lengths``
         [m] are the legs' (or a function giving them, called only by a sensor that reads
         them)."""
+        self._t = t
         if callable(lengths):  # the leg lengths only when the sensor reads them
             lengths = lengths() if self.sensor.kind != "ideal" else None
         X_meas, Xd_meas, reading = self.sensor.read(X, Xd, lengths)
@@ -189,6 +199,8 @@ class DigitalController:
         if self.observer is not None:
             Xh, Xdh, fh = self.observer.update(X_meas, self._u)
             self.estimate, self.rate_estimate, self.disturbance = Xh.copy(), Xdh.copy(), fh.copy()
+            if self.css_loop is not None:  # the CSS at the estimate: the outer loop steps
+                self.css_loop.update(t, self.estimate)
             if self.supervisor is not None or self.estimator is not None:
                 terms = self.model.terms(self.estimate, self.rate_estimate, check=False)
                 w = terms[0] @ self.disturbance  # f̂ as a generalized force, M̂·f̂
@@ -223,6 +235,16 @@ class DigitalController:
             self._u = self._known_acceleration(self.estimate, self.rate_estimate, self.applied,
                                                terms)
         self.samples += 1
+
+    @property
+    def css_state(self) -> tuple[float, float]:
+        """(the CSS loop's height offset of the reference [m], the CSS it measured on the
+        estimate [m]) after the last sample; (0, NaN) without the loop."""
+        if self.css_loop is None:
+            return 0.0, float("nan")
+        if self.compiled is not None:
+            return self.compiled.css_state()
+        return self.css_loop.offset(self._t)[0], self.css_loop.measured
 
     @property
     def bed_factor(self) -> float:
