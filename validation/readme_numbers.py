@@ -23,6 +23,8 @@ MJ_BEGIN, MJ_END = "<!-- mujoco:begin (validation/readme_numbers.py) -->", "<!--
 AD_BEGIN, AD_END = "<!-- adrc:begin (validation/readme_numbers.py) -->", "<!-- adrc:end -->"
 ADRC_DOC = README.parent / "docs" / "adrc.md"
 CR_BEGIN, CR_END = "<!-- crushing:begin (validation/readme_numbers.py) -->", "<!-- crushing:end -->"
+UB_BEGIN, UB_END = ("<!-- unknown-bed:begin (validation/readme_numbers.py) -->",
+                    "<!-- unknown-bed:end -->")
 CRUSHING_DOC = README.parent / "docs" / "crushing.md"
 CA_BEGIN = "<!-- calibration:begin (validation/readme_numbers.py) -->"
 CA_END = "<!-- calibration:end -->"
@@ -609,6 +611,85 @@ def render_crushing(results: Path = RESULTS) -> str:
            if not run.get("rms_deviations_from_fine") else "RMS errors NOT converged")
         + " (`python validation/crushing_checks.py`).",
         CR_END])
+
+
+def render_unknown_bed(results: Path = RESULTS) -> str:
+    """The bed nobody knows (README and docs/crushing.md): unknown_bed.json and the
+    crushing_unknown_bed study's runs.parquet."""
+    import pandas as pd
+
+    ub = _load(results, "unknown_bed")
+
+    def um(v):
+        return f"{1e6 * v:.2g}" if v < 1e-5 else f"{1e6 * v:.3g}"
+
+    def pair(r):
+        return f"x {um(r['x'])} µm, α {um(r['alpha'])} µrad"
+
+    hid = {(r["rate"], r["case"].split(",")[0] if r["case"] == "exact bed" else r["case"]): r
+           for r in ub["hidden"]}
+    lines = [UB_BEGIN]
+    for rate, target in ((2000.0, (50e-6, 50e-6)), (10000.0, (10e-6, 25e-6))):
+        ex, no = hid[(rate, "exact bed")], hid[(rate, "hidden walk, no estimator")]
+        rl = hid[(rate, "hidden walk, rls + CSS loop")]
+        met = rl["x"] <= target[0] and rl["alpha"] <= target[1] and rl["beta"] <= target[1]
+        lines.append(
+            f"- **{rate / 1e3:g} kHz, the bed unknown** (`python validation/unknown_bed.py`: "
+            f"the production point, 65 kN legs, a hidden ±30 % walk, 20 s, RMS over t ≥ 1 s): "
+            f"with the bed's factor learnt online {pair(rl)} (target ≤ {um(target[0])} µm / "
+            f"{um(target[1])} µrad: {'met' if met else 'not met'}); without {pair(no)}; the "
+            f"exact bed {pair(ex)}. The estimate's error RMS {rl['bed_error_rms']:.3f}, at most "
+            f"{rl['bed_error_max']:.3f}; the CSS off its setpoint by "
+            f"{um(rl['css_setpoint_rms_m'])} µm RMS (target ≤ 100 µm); peak force "
+            f"{rl['peak_force_n'] / 1e3:.1f} kN.")
+    st = ub["steps"]
+    lines.append(
+        "- **A step of the bed** (2 kHz): "
+        + "; ".join(f"{s['size']:+.0%}: the estimate within 5 % after "
+                    f"{1e3 * s['within_5_percent_s']:.0f} ms (target ≤ 1 s), the step's peak α "
+                    f"{1e3 * s['peak_alpha_rad']:.2g} mrad, α RMS {um(s['rms_2s']['alpha'])} µrad "
+                    f"over the 2 s after it and {um(s['rms_last_s']['alpha'])} µrad in the last "
+                    f"second" for s in st)
+        + f". On a constant bed (20 s) the estimate stays within "
+        f"{100 * ub['constant']['max_wander']:.2g} % of it.")
+    pc = ub["product_change"]
+    lines.append(
+        "- **The CSS held at a setpoint** (`css_setpoint`, 2 kHz, 50 kN legs): a product change "
+        + "; ".join(f"of {1e3 * p['change_m']:+.0f} mm in 2 s is followed within "
+                    f"{um(p['max_deviation_m'])} µm"
+                    + ("" if p["max_deviation_m"] <= 10e-6 else
+                       f", within 10 µm {1e3 * p['settled_after_ramp_s']:.0f} ms after the ramp")
+                    + f", the legs at {p['peak_force_n'] / 1e3:.1f} kN at most" for p in pc)
+        + " (target: 2 mm in ≤ 2 s within the rating).")
+    mg = ub["margins"]
+    ok = all(m["with"]["pm_deg"] >= 40 and m["with"]["ms"] <= 1.6 for m in mg)
+    lines.append(
+        "- **Margins with the estimator** (the linearised loop, its regressor the bed's wrench "
+        "at six poses of the gyration, the worst): "
+        + "; ".join(f"{m['rate'] / 1e3:g} kHz PM {m['without']['pm_deg']:.1f}° → "
+                    f"{m['with']['pm_deg']:.1f}°, Ms {m['without']['ms']:.2f} → "
+                    f"{m['with']['ms']:.2f}" for m in mg)
+        + f" (PM ≥ 40°, Ms ≤ 1.6: {'met' if ok else 'not met'} at every rate).")
+    cv = ub["converged"]
+    moved = max(abs(cv[1][k] / cv[0][k] - 1) for k in ("x", "alpha"))
+    lines.append(f"- **Converged**: the 2 kHz hidden-bed run at the tolerance ÷ 10 moves x and "
+                 f"α by {100 * moved:.2g} %.")
+    path = results / "studies" / "crushing_unknown_bed" / "runs.parquet"
+    if path.is_file():
+        t = pd.read_parquet(path)
+        profiles = list(dict.fromkeys(lab.split(", ")[1] for lab in t["label"]))
+        lines += ["", "`crusher-pin study crushing_unknown_bed` (8 s runs, RMS over t ≥ 1 s, α "
+                  "[µrad] without → with the estimator; figure `unknown_bed.png`):", "",
+                  "| bed | 2 kHz | 5 kHz | 10 kHz |", "|---|---|---|---|"]
+        for p in profiles:
+            cells = []
+            for rate in ("2 kHz", "5 kHz", "10 kHz"):
+                a, b = (float(t["rms_alpha"][t["label"] == f"{rate}, {p}, {e}"].iloc[0])
+                        for e in ("no estimator", "rls"))
+                cells.append(f"{um(a)} → {um(b)}")
+            lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    lines.append(UB_END)
+    return "\n".join(lines)
 
 
 def _moved(deviations: list[str], *kinds: str) -> float:
@@ -1201,7 +1282,7 @@ BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
           (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
           (LO_BEGIN, LO_END, render_load), (EN_BEGIN, EN_END, render_engines),
-          (EL_BEGIN, EL_END, render_elastic))
+          (EL_BEGIN, EL_END, render_elastic), (UB_BEGIN, UB_END, render_unknown_bed))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),
@@ -1210,7 +1291,8 @@ DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, LO_BEGIN, LO_END, render_load),
               (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic),
               (DRIVES_DOC, DR_BEGIN, DR_END, render_drives),
-              (FAULTS_DOC, FA_BEGIN, FA_END, render_faults))
+              (FAULTS_DOC, FA_BEGIN, FA_END, render_faults),
+              (CRUSHING_DOC, UB_BEGIN, UB_END, render_unknown_bed))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:

@@ -41,7 +41,7 @@ typedef struct {
     long samples;
     double screened[6];                 /* the readings the last step's estimator used */
     int has_est;                        /* the bed estimator: lambda, bounds, weights, state */
-    double lam, lower, upper, W[6], theta, S, est_limit;
+    double lam, lower, upper, W[6], theta, S, est_limit, est_start;
     int has_css;                        /* the CSS loop: settings, chamber, state */
     double css0, kz, cssgain, cssstart, csst[CHAIN_CSS_POINTS], cssv[CHAIN_CSS_POINTS];
     int ncss;
@@ -203,7 +203,7 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
             return CHAIN_E_ARGUMENT;
         for (int i = 0; i < 6; i++)
             if (!(e[3 + i] >= 0.0)) return CHAIN_E_ARGUMENT;
-        if (!(e[9] >= 0.0)) return CHAIN_E_ARGUMENT;
+        if (!(e[9] >= 0.0) || !(e[10] >= 0.0)) return CHAIN_E_ARGUMENT;
     }
     if (cfg->css_loop != NULL) {
         const double *q = cfg->css_loop;
@@ -278,6 +278,7 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
         c->upper = cfg->estimator[2];
         memcpy(c->W, cfg->estimator + 3, sizeof c->W);
         c->est_limit = cfg->estimator[9];
+        c->est_start = cfg->estimator[10];
     }
     c->theta = 1.0;
     c->cssmeas = NAN;
@@ -435,7 +436,7 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     int saturated = 0; /* a command acting at the actuators' limit: f holds its clipping */
     for (int i = 0; c->has_est && c->est_limit > 0.0 && i < 6; i++)
         saturated |= fabs(c->applied[i]) >= c->est_limit;
-    if (c->has_est && !saturated) { /* y = M f + w_a on the model's bed at the estimate */
+    if (c->has_est && !saturated && t >= c->est_start) { /* y = M f + w_a on ŵ0(X, Xd) */
         double y[6], phi[6], sw = 0.0, se = 0.0, k = feed(c, t);
         bed_load(c->bed, X, Xd, phi, NULL);
         for (int i = 0; i < 6; i++) {

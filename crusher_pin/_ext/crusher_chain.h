@@ -94,7 +94,8 @@ typedef struct {
     /* the bed estimator (crusher_pin.control.chain.bed_estimator: the bed's factor by
      * recursive least squares) or NULL: none; with one, the bed model's wrench is fed
      * forward times the learnt factor. {lambda in (0, 1], lower, upper, 6 weights, the
-     * actuators' limit [N] (0: none): no update while a command acting reaches it} */
+     * actuators' limit [N] (0: none): no update while a command acting reaches it, the time
+     * [s] it starts learning at} */
     const double *estimator;
     /* the CSS loop (crusher_pin.control.chain.css_loop) or NULL: none; with one, the reference
      * is raised by the height that holds the closed-side setting at its setpoint.
@@ -105,7 +106,7 @@ typedef struct {
     const double *chamber;
     long chamber_length;
 } crusher_chain_config;
-#define CHAIN_EST_LENGTH 10
+#define CHAIN_EST_LENGTH 11
 #define CHAIN_CSS_POINTS 256
 
 /* A controller from cfg; returns its handle (> 0) or a negative status. */

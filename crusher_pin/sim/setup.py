@@ -150,7 +150,7 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                                      f"law on {cfg.sensing} sensing has none (use encoders)")
         estimator = BedFactorRLS(cfg.control_rate,
                                  EstimatorParameters.given(cfg.bed_estimator_params),
-                                 believed.mantle_radius, limit)
+                                 believed.mantle_radius, limit, cfg.soft_start)
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              geometry, DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),

@@ -18,7 +18,8 @@ length scale, so a moment counts as the force at ℓ):
 
 (the scalar case of RLS, S = 1/P), Π the projection onto [lower, upper]. While a command
 acting reaches the actuators' limit the estimate holds (f̂ then holds the clipping too: a
-bed too strong for the legs would otherwise look stronger still).
+bed too strong for the legs would otherwise look stronger still); before ``start_s`` (the
+soft start's end) it holds 1: the mantle is blended into the gyration and the bed fed in.
 
 The regressor is the model's bed at the *estimated* state (X̂, Ẋ̂), not at the reference:
 the plant's bed acts where the mantle is, and a bed is stiff — taken at the reference, an
@@ -110,8 +111,10 @@ class BedFactorRLS:
     kind = "rls"
 
     def __init__(self, rate: float, params: EstimatorParameters | None = None,
-                 length_scale: float = 0.28, limit: float | None = None) -> None:
+                 length_scale: float = 0.28, limit: float | None = None,
+                 start_s: float = 0.0) -> None:
         self.p = params or EstimatorParameters()
+        self.start_s = float(start_s)  # [s] it learns from then on
         #: [N] the actuators' limit (None: none): no update while a command acting reaches it
         self.limit = limit
         self.lam = self.p.lam(rate)
@@ -122,11 +125,14 @@ class BedFactorRLS:
         """θ̂ = 1 (the believed bed), no data."""
         self.theta, self.S = 1.0, 0.0
 
-    def update(self, y: np.ndarray, phi: np.ndarray, applied: np.ndarray | None = None) -> float:
-        """One sample: ``y`` = M̂·f̂ + ŵ_a (the wrench fed forward with the command acting now)
-        and the regressor ``phi`` = ŵ₀ at the estimated state [N, N·m], the command acting
-        ``applied`` [N]; returns θ̂."""
+    def update(self, y: np.ndarray, phi: np.ndarray, applied: np.ndarray | None = None,
+               t: float | None = None) -> float:
+        """One sample at t [s] (None: learning): ``y`` = M̂·f̂ + ŵ_a (the wrench fed forward
+        with the command acting now) and the regressor ``phi`` = ŵ₀ at the estimated state
+        [N, N·m], the command acting ``applied`` [N]; returns θ̂."""
         if self.limit is not None and applied is not None and np.abs(applied).max() >= self.limit:
+            return self.theta
+        if t is not None and t < self.start_s:
             return self.theta
         wphi = self.weights * phi
         self.S = self.lam * self.S + float(wphi @ phi)
@@ -137,7 +143,7 @@ class BedFactorRLS:
 
     @property
     def compiled_parameters(self) -> np.ndarray:
-        """(λ, lower, upper, the six weights, the limit or 0) for the compiled step
+        """(λ, lower, upper, the six weights, the limit or 0, the start) for the compiled step
         (crusher_chain.h)."""
         return np.concatenate([[self.lam, self.p.lower, self.p.upper], self.weights,
-                               [0.0 if self.limit is None else self.limit]])
+                               [0.0 if self.limit is None else self.limit, self.start_s]])

@@ -208,7 +208,7 @@ class DigitalController:
                     self.supervisor.check(t, np.linalg.solve(terms[3].T, w), w)
                 if self.estimator is not None:  # the bed: y = M̂·f̂ + ŵₐ on ŵ₀(t, X̂, Ẋ̂)
                     phi = np.asarray(self.bed(t, self.estimate, self.rate_estimate), float)
-                    self.estimator.update(w + self._w, phi, self.applied)
+                    self.estimator.update(w + self._w, phi, self.applied, t)
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
