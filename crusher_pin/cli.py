@@ -771,9 +771,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bed-profile", default=None, metavar="T:F,T:F,...|walk:SEED",
                    help="the plant's bed times a factor over time: piecewise linear through "
                         "the points, or a seeded random walk within ±30 %% (docs/crushing.md)")
-    p.add_argument("--bed-estimator", default=None, choices=("rls", "none"),
-                   help="the controller learns the bed's factor online (rls: recursive least "
-                        "squares feeding the bed feedforward)")
+    p.add_argument("--bed-estimator", default=None, choices=("rls", "repetitive", "none"),
+                   help="the controller learns the bed online: rls, its factor by recursive "
+                        "least squares; repetitive, the gyration's harmonics of what its bed "
+                        "model misses (docs/crushing.md)")
     p.add_argument("--css-setpoint", default=None, metavar="CSS|T:CSS,...",
                    help="[m] hold the closed-side setting there (an outer loop on the "
                         "gyration's height), or follow T:CSS points, piecewise linear")

@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 import crusher_pin as cp
-from crusher_pin.control.chain.bed_estimator import BedFactorRLS, EstimatorParameters
+from crusher_pin.control.chain.bed_estimator import (
+    BedFactorRLS,
+    EstimatorParameters,
+    HarmonicCompensator,
+)
 from crusher_pin.errors import ConfigurationError
 from crusher_pin.loads.profile import check_profile
 from crusher_pin.sim import setup as sim_setup
@@ -225,3 +229,115 @@ def test_a_css_setpoint_needs_a_soft_start_and_a_bed():
     with pytest.raises(ConfigurationError, match="crushing chamber"):
         resolve_config(controller="adrc", scenario="disturbed", duration=1.0,
                        control_rate=2000.0, css_setpoint=0.055)
+
+
+def _observer(rate=2000.0):
+    from crusher_pin.control.chain.observer import ExtendedStateObserver
+
+    return ExtendedStateObserver(rate, 4 * W)
+
+
+def test_the_observers_response_is_one_at_rest_and_what_it_does_to_a_sinusoid():
+    """observer_response: 1 for a constant; at 30 Hz the amplitude and phase of f̂ when the
+    observer runs on a double integrator pushed by a sinusoid (its known input cancelling)."""
+    from crusher_pin.control.chain.bed_estimator import observer_response
+
+    rate, obs = 2000.0, _observer()
+    assert observer_response(obs, rate, 1e-6) == pytest.approx(1.0, abs=1e-6)
+    w = 2 * np.pi * 30.0
+    T, n = 1 / rate, 4000
+    x, xd, out = 0.0, 0.0, []
+    obs.reset(np.zeros(1) if obs.n == 1 else np.zeros(6), np.zeros(6))
+    for k in range(n):  # f held over each period at its middle
+        f = np.cos(w * (k + 0.5) * T)
+        x, xd = x + T * xd + 0.5 * T * T * f, xd + T * f
+        out.append(obs.update(np.full(6, x), np.zeros(6))[2][0])
+    t = np.arange(1, n + 1) * T
+    late = t > 1.0
+    G = observer_response(obs, rate, w)
+    np.testing.assert_allclose(np.array(out)[late], np.real(G * np.exp(1j * w * t[late])),
+                               atol=1e-9)
+
+
+def test_the_harmonic_compensator_cancels_its_harmonics_and_passes_the_next():
+    """Its internal model: on a synthetic loop y = d − w (the observer's response taken as 1)
+    a residual of harmonics 1 … H is cancelled (each to 1e-4 of its size); harmonic H + 1 is
+    not (more than half of it stays: only the learnt ones' tails touch it)."""
+    omega, rate = 2 * np.pi * 6.0, 2000.0  # whole periods in a second: exact harmonics
+    comp = HarmonicCompensator(rate, omega, _observer(), 0.0)
+    comp.gains = np.full(len(comp.h), 2.0 / (comp.p.learning_s * rate))  # G = 1
+    H = len(comp.h)
+    amp = np.array([3e3, -1e3, 2e2, 5e2, 1e2, 4e1])
+    n = int(10.0 * rate)
+    ys = np.empty((n, 6))
+    for k in range(n):
+        t = k / rate
+        d = sum(amp * np.cos(h * omega * t + 0.3 * h) for h in range(1, H + 2))
+        ys[k] = d - comp.wrench(t)
+        comp.update(ys[k], None, t)
+    t = np.arange(n)[-int(rate):] / rate
+    for h in range(1, H + 2):
+        left = 2 * np.abs(np.exp(-1j * h * omega * t) @ ys[-int(rate):]) / len(t)
+        if h <= H:
+            assert np.all(left <= 1e-4 * np.abs(amp)), (h, left)
+        else:
+            assert np.all(left >= 0.5 * np.abs(amp)), (h, left)
+
+
+@pytest.mark.parametrize("error_deg, converges", [(80.0, True), (100.0, False)])
+def test_the_compensator_converges_while_its_phase_model_is_within_90_degrees(error_deg,
+                                                                               converges):
+    """Its stability bound: with the loop's phase off its model by less than 90° the learning
+    converges; beyond, it does not."""
+    omega, rate = 37.28, 2000.0
+    comp = HarmonicCompensator(rate, omega, _observer(), 0.0,
+                               EstimatorParameters(harmonics=1, learning_s=0.1))
+    comp.gains = np.full(1, 2.0 / (0.1 * rate))
+    rot = np.exp(-1j * np.radians(error_deg))  # the true loop's phase against the model's
+    D = np.full(6, 1e3)
+    for k in range(int(6.0 * rate)):
+        t = k / rate
+        e = (D - comp.C[0]) * rot  # the residual's phasor through the true loop
+        comp.update(np.real(e * np.exp(1j * omega * t)), None, t)
+    err = np.abs(comp.C[0] - D).max() / 1e3
+    assert (err < 1e-3) == converges
+
+
+def test_the_compiled_compensator_is_the_python_one_and_its_loop_keeps_the_margins(legs65):
+    from crusher_pin.sim.sampled_loop import adrc_loop
+
+    nominal = cp.default_parameters()
+    kw = dict(bed_profile=STEP, bed_estimator="repetitive", **PRODUCTION)
+    r = cp.simulate("adrc", "crushing", 1.6, 5e-4, crusher=legs65, model_params=nominal,
+                    bed_feedforward=1.0, **kw)
+    cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.6, dt=5e-4,
+                         bed_feedforward=1.0, **kw)
+    pair = []
+    for backend in ("python", "auto"):
+        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
+        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
+        dc.backend = backend
+        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
+        pair.append(dc)
+    assert pair[1].compiled is not None and r.bed_factor is None
+    diff = size = 0.0
+    for k in range(len(r.t)):
+        for dc in pair:
+            dc.sample(float(r.t[k]), None, None, r.l_measured[k])
+        size = max(size, float(np.abs(pair[0].command).max()))
+        diff = max(diff, float(np.abs(pair[1].command - pair[0].command).max()))
+    assert diff <= 1e-9 * size
+    assert np.abs(pair[0].estimator.C).max() > 0  # it learnt
+    c = cp.load(with_visuals=False)
+    a = adrc_loop(c, 2000.0, 1, W, 4 * W, scenario="crushing", trajectory="production",
+                  estimator=pair[0].estimator)
+    assert a.stable and np.nanmin(a.phase_margins_deg) >= 40.0 and a.ms <= 1.6
+
+
+@pytest.mark.parametrize("params, match", [({"harmonics": 0}, "harmonics"),
+                                           ({"harmonics": 17}, "harmonics"),
+                                           ({"learning_s": 0.0}, "learning_s")])
+def test_bad_compensator_settings_are_refused(params, match):
+    with pytest.raises(ConfigurationError, match=match):
+        resolve_config(controller="adrc", scenario="crushing", duration=2.0,
+                       bed_estimator="repetitive", bed_estimator_params=params, **PRODUCTION)

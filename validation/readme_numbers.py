@@ -632,24 +632,32 @@ def render_unknown_bed(results: Path = RESULTS) -> str:
     for rate, target in ((2000.0, (50e-6, 50e-6)), (10000.0, (10e-6, 25e-6))):
         ex, no = hid[(rate, "exact bed")], hid[(rate, "hidden walk, no estimator")]
         rl = hid[(rate, "hidden walk, rls + CSS loop")]
-        met = rl["x"] <= target[0] and rl["alpha"] <= target[1] and rl["beta"] <= target[1]
+        rp = hid[(rate, "hidden walk, repetitive + CSS loop")]
+
+        def met(r, tgt=target):
+            return "met" if (r["x"] <= tgt[0] and r["alpha"] <= tgt[1]
+                             and r["beta"] <= tgt[1]) else "not met"
+
         lines.append(
             f"- **{rate / 1e3:g} kHz, the bed unknown** (`python validation/unknown_bed.py`: "
-            f"the production point, 65 kN legs, a hidden ±30 % walk, 20 s, RMS over t ≥ 1 s): "
-            f"with the bed's factor learnt online {pair(rl)} (target ≤ {um(target[0])} µm / "
-            f"{um(target[1])} µrad: {'met' if met else 'not met'}); without {pair(no)}; the "
-            f"exact bed {pair(ex)}. The estimate's error RMS {rl['bed_error_rms']:.3f}, at most "
+            f"the production point, 65 kN legs, a hidden ±30 % walk, 20 s, RMS over t ≥ 1 s; "
+            f"target ≤ {um(target[0])} µm / {um(target[1])} µrad): with the bed's factor "
+            f"learnt online (rls) {pair(rl)} ({met(rl)}); with the harmonic compensator "
+            f"(repetitive) {pair(rp)} ({met(rp)}); without {pair(no)}; the exact bed "
+            f"{pair(ex)}. The factor's error RMS {rl['bed_error_rms']:.3f}, at most "
             f"{rl['bed_error_max']:.3f}; the CSS off its setpoint by "
-            f"{um(rl['css_setpoint_rms_m'])} µm RMS (target ≤ 100 µm); peak force "
-            f"{rl['peak_force_n'] / 1e3:.1f} kN.")
+            f"{um(rl['css_setpoint_rms_m'])} / {um(rp['css_setpoint_rms_m'])} µm RMS (target "
+            f"≤ 100 µm); peak force {rl['peak_force_n'] / 1e3:.1f} kN.")
     st = ub["steps"]
     lines.append(
         "- **A step of the bed** (2 kHz): "
-        + "; ".join(f"{s['size']:+.0%}: the estimate within 5 % after "
-                    f"{1e3 * s['within_5_percent_s']:.0f} ms (target ≤ 1 s), the step's peak α "
-                    f"{1e3 * s['peak_alpha_rad']:.2g} mrad, α RMS {um(s['rms_2s']['alpha'])} µrad "
-                    f"over the 2 s after it and {um(s['rms_last_s']['alpha'])} µrad in the last "
-                    f"second" for s in st)
+        + "; ".join(f"{s['size']:+.0%}, {s['estimator']}: "
+                    + ("" if s["within_5_percent_s"] is None else
+                       f"the factor within 5 % after {1e3 * s['within_5_percent_s']:.0f} ms "
+                       f"(target ≤ 1 s), ")
+                    + f"the step's peak α {1e3 * s['peak_alpha_rad']:.2g} mrad, α RMS "
+                    f"{um(s['rms_2s']['alpha'])} µrad over the 2 s after it and "
+                    f"{um(s['rms_last_s']['alpha'])} µrad in the last second" for s in st)
         + f". On a constant bed (20 s) the estimate stays within "
         f"{100 * ub['constant']['max_wander']:.2g} % of it.")
     pc = ub["product_change"]
@@ -662,16 +670,19 @@ def render_unknown_bed(results: Path = RESULTS) -> str:
                     + f", the legs at {p['peak_force_n'] / 1e3:.1f} kN at most" for p in pc)
         + " (target: 2 mm in ≤ 2 s within the rating).")
     mg = ub["margins"]
-    ok = all(m["with"]["pm_deg"] >= 40 and m["with"]["ms"] <= 1.6 for m in mg)
+    ok = all(m[k]["pm_deg"] >= 40 and m[k]["ms"] <= 1.6 for m in mg
+             for k in ("with", "repetitive"))
     lines.append(
-        "- **Margins with the estimator** (the linearised loop, its regressor the bed's wrench "
-        "at six poses of the gyration, the worst): "
+        "- **Margins with each estimator** (the linearised loop: the rls one's regressor the "
+        "bed's wrench at six poses of the gyration, the worst; the repetitive one's phasors "
+        "states of the loop): "
         + "; ".join(f"{m['rate'] / 1e3:g} kHz PM {m['without']['pm_deg']:.1f}° → "
-                    f"{m['with']['pm_deg']:.1f}°, Ms {m['without']['ms']:.2f} → "
-                    f"{m['with']['ms']:.2f}" for m in mg)
-        + f" (PM ≥ 40°, Ms ≤ 1.6: {'met' if ok else 'not met'} at every rate).")
+                    f"{m['with']['pm_deg']:.1f}° / {m['repetitive']['pm_deg']:.1f}°, Ms "
+                    f"{m['without']['ms']:.2f} → {m['with']['ms']:.2f} / "
+                    f"{m['repetitive']['ms']:.2f}" for m in mg)
+        + f" (PM ≥ 40°, Ms ≤ 1.6: {'met' if ok else 'not met'} for both at every rate).")
     cv = ub["converged"]
-    moved = max(abs(cv[1][k] / cv[0][k] - 1) for k in ("x", "alpha"))
+    moved = max(abs(cv[1][k] / cv[0][k] - 1) for k in ("x", "alpha"))  # rls
     lines.append(f"- **Converged**: the 2 kHz hidden-bed run at the tolerance ÷ 10 moves x and "
                  f"α by {100 * moved:.2g} %.")
     path = results / "studies" / "crushing_unknown_bed" / "runs.parquet"
@@ -679,14 +690,15 @@ def render_unknown_bed(results: Path = RESULTS) -> str:
         t = pd.read_parquet(path)
         profiles = list(dict.fromkeys(lab.split(", ")[1] for lab in t["label"]))
         lines += ["", "`crusher-pin study crushing_unknown_bed` (8 s runs, RMS over t ≥ 1 s, α "
-                  "[µrad] without → with the estimator; figure `unknown_bed.png`):", "",
+                  "[µrad] without an estimator → with rls / repetitive; figure "
+                  "`unknown_bed.png`):", "",
                   "| bed | 2 kHz | 5 kHz | 10 kHz |", "|---|---|---|---|"]
         for p in profiles:
             cells = []
             for rate in ("2 kHz", "5 kHz", "10 kHz"):
-                a, b = (float(t["rms_alpha"][t["label"] == f"{rate}, {p}, {e}"].iloc[0])
-                        for e in ("no estimator", "rls"))
-                cells.append(f"{um(a)} → {um(b)}")
+                a, b, c = (float(t["rms_alpha"][t["label"] == f"{rate}, {p}, {e}"].iloc[0])
+                           for e in ("no estimator", "rls", "repetitive"))
+                cells.append(f"{um(a)} → {um(b)} / {um(c)}")
             lines.append(f"| {p} | " + " | ".join(cells) + " |")
     lines.append(UB_END)
     return "\n".join(lines)

@@ -87,6 +87,9 @@ def hidden(duration: float = 20.0) -> list[dict]:
                             ("hidden walk, no estimator", {"bed_profile": HIDDEN}),
                             ("hidden walk, rls + CSS loop",
                              {"bed_profile": HIDDEN, "bed_estimator": "rls",
+                              "css_setpoint": CSS0}),
+                            ("hidden walk, repetitive + CSS loop",
+                             {"bed_profile": HIDDEN, "bed_estimator": "repetitive",
                               "css_setpoint": CSS0})):
             t0 = time.perf_counter()
             r = run(rate, duration, **extra)
@@ -103,14 +106,18 @@ def hidden(duration: float = 20.0) -> list[dict]:
 def steps(duration: float = 5.0, at: float = 2.0) -> list[dict]:
     """Part 2."""
     out = []
-    for size in (0.3, -0.3):
+    for size, estimator in ((0.3, "rls"), (-0.3, "rls"), (0.3, "repetitive"),
+                            (-0.3, "repetitive")):
         prof = [(0.0, 1.0), (at, 1.0), (at + 1e-3, 1.0 + size)]
-        r = run(2000.0, duration, bed_profile=prof, bed_estimator="rls")
-        off = np.abs(r.bed_factor[:, 1] / r.bed_factor[:, 0] - 1) > 0.05
-        last = float(r.t[off & (r.t >= at)][-1]) if (off & (r.t >= at)).any() else at
+        r = run(2000.0, duration, bed_profile=prof, bed_estimator=estimator)
+        last = None
+        if r.bed_factor is not None:  # the factor's estimate
+            off = np.abs(r.bed_factor[:, 1] / r.bed_factor[:, 0] - 1) > 0.05
+            last = float(r.t[off & (r.t >= at)][-1]) if (off & (r.t >= at)).any() else at
         after = (r.t >= at) & (r.t <= at + 2.0)
         err = r.error
-        row = {"size": size, "within_5_percent_s": last - at,
+        row = {"size": size, "estimator": estimator,
+               "within_5_percent_s": None if last is None else last - at,
                "peak_alpha_rad": float(np.abs(err[after, 3]).max()),
                "peak_x_m": float(np.abs(err[after, 0]).max()),
                "rms_2s": {d: float(np.sqrt(np.mean(err[after, i] ** 2)))
@@ -157,6 +164,9 @@ def margins() -> list[dict]:
 
     c = cp.load(with_visuals=False)
     out = []
+    from crusher_pin.control.chain.bed_estimator import HarmonicCompensator
+    from crusher_pin.control.chain.observer import ExtendedStateObserver
+
     memory = EstimatorParameters().memory_s
     for rate, (fc, harmonics) in DESIGNS.items():
         cfg = resolve_config(controller="adrc", scenario="crushing", trajectory="production",
@@ -178,10 +188,16 @@ def margins() -> list[dict]:
             worst_pm = min(worst_pm, float(np.nanmin(a.phase_margins_deg)))
             worst_ms = max(worst_ms, a.ms)
             radius = max(radius, a.spectral_radius)
+        comp = HarmonicCompensator(rate, cfg.omega, ExtendedStateObserver(
+            rate, 4 * wc, harmonics=harmonics or (), omega=cfg.omega), 1.5 / rate)
+        r = adrc_loop(c, rate, 1, wc, 4 * wc, estimator=comp, **kw)
         row = {"rate": rate, "omega_c_hz": fc, "harmonics": harmonics,
                "without": {"pm_deg": float(np.nanmin(base.phase_margins_deg)), "ms": base.ms,
                            "radius": base.spectral_radius},
                "with": {"pm_deg": worst_pm, "ms": worst_ms, "radius": radius},
+               "repetitive": {"pm_deg": float(np.nanmin(r.phase_margins_deg)), "ms": r.ms,
+                              "radius": r.spectral_radius, "harmonics": len(comp.h),
+                              "learning_s": comp.p.learning_s},
                "memory_s": memory}
         print(row, flush=True)
         out.append(row)
@@ -231,13 +247,15 @@ def markdown(res: dict) -> str:
         lines.append(f"| {r['rate'] / 1e3:g} kHz | {r['case']} | {_um(r['x'])} | "
                      f"{_um(r['alpha'])} | {_um(r['beta'])} | {css} | "
                      f"{r['peak_force_n'] / 1e3:.1f} | {est} | {met} |")
-    lines += ["", "Steps of the bed at 2 s (2 kHz, the estimator on):", "",
-              "| step | estimate within 5 % after | peak x, α after the step [µm, µrad] | "
-              "RMS x, α over the 2 s after | RMS x, α over the last second |",
-              "|---|---|---|---|---|"]
+    lines += ["", "Steps of the bed at 2 s (2 kHz):", "",
+              "| step | estimator | factor within 5 % after | peak x, α after the step [µm, "
+              "µrad] | RMS x, α over the 2 s after | RMS x, α over the last second |",
+              "|---|---|---|---|---|---|"]
     for s in res["steps"]:
         q, L = s["rms_2s"], s["rms_last_s"]
-        lines.append(f"| {s['size']:+.0%} | {1e3 * s['within_5_percent_s']:.0f} ms | "
+        within = ("–" if s["within_5_percent_s"] is None
+                  else f"{1e3 * s['within_5_percent_s']:.0f} ms")
+        lines.append(f"| {s['size']:+.0%} | {s['estimator']} | {within} | "
                      f"{_um(s['peak_x_m'])}, {_um(s['peak_alpha_rad'])} | {_um(q['x'])}, "
                      f"{_um(q['alpha'])} | {_um(L['x'])}, {_um(L['alpha'])} |")
     c = res["constant"]
@@ -255,14 +273,15 @@ def markdown(res: dict) -> str:
     lines += ["", f"Margins of the linearised loop, without and with the estimator (memory "
               f"{1e3 * res['margins'][0]['memory_s']:g} ms; its regressor the bed's wrench at "
               f"six poses of the gyration, the worst):", "",
-              "| rate | ω_c | observer | PM without → with | Ms without → with | "
-              "spectral radius with |", "|---|---|---|---|---|---|"]
+              "| rate | ω_c | observer | PM: none, rls, repetitive | Ms: none, rls, "
+              "repetitive | spectral radius: rls, repetitive |", "|---|---|---|---|---|---|"]
     for m in res["margins"]:
-        w0, w1 = m["without"], m["with"]
+        w0, w1, w2 = m["without"], m["with"], m["repetitive"]
         lines.append(f"| {m['rate'] / 1e3:g} kHz | 2π·{m['omega_c_hz']:g} | "
-                     f"{'harmonic' if m['harmonics'] else 'constant'} | {w0['pm_deg']:.1f}° → "
-                     f"{w1['pm_deg']:.1f}° | {w0['ms']:.3f} → {w1['ms']:.3f} | "
-                     f"{w1['radius']:.4f} |")
+                     f"{'harmonic' if m['harmonics'] else 'constant'} | {w0['pm_deg']:.1f}°, "
+                     f"{w1['pm_deg']:.1f}°, {w2['pm_deg']:.1f}° | {w0['ms']:.3f}, "
+                     f"{w1['ms']:.3f}, {w2['ms']:.3f} | {w1['radius']:.4f}, "
+                     f"{w2['radius']:.4f} |")
     lines += ["", "Converged (the hidden-bed run at 2 kHz, the estimator and the CSS loop on):",
               "", "| run | x [µm] | α [µrad] | CSS off its setpoint RMS [µm] | estimate's "
               "error RMS |", "|---|---|---|---|---|"]
@@ -293,22 +312,25 @@ def plot(res: dict, path: Path, study: Path) -> Path:
         x = np.arange(len(profiles))
         for k, (rate, colour) in enumerate((("2 kHz", "C0"), ("5 kHz", "C1"),
                                             ("10 kHz", "C2"))):
-            for j, (est, shade) in enumerate((("no estimator", 0.35), ("rls", 1.0))):
+            for j, (est, shade) in enumerate((("no estimator", 0.3), ("repetitive", 0.6),
+                                              ("rls", 1.0))):
                 v = [float(t["rms_alpha"][names == f"{rate}, {p}, {est}"].iloc[0]) * 1e6
                      for p in profiles]
-                a.bar(x + (k - 1) * 0.28 + (j - 0.5) * 0.13, v, 0.13, color=colour,
+                a.bar(x + (k - 1) * 0.3 + (j - 1) * 0.095, v, 0.095, color=colour,
                       alpha=shade, label=f"{rate}, {est}")
         a.set_xticks(x, profiles, rotation=30, ha="right")
         a.set_yscale("log")
         a.set_ylabel("α RMS over t ≥ 1 s [µrad]")
         a.set_title("crusher-pin study crushing_unknown_bed")
-        a.legend(fontsize=7, ncol=2)
+        a.legend(fontsize=6, ncol=3)
+    s = truth = None
     for r in res["hidden"]:
         if "series" in r:
             s = r["series"]
             b.plot(s["t"], s["estimate"], label=f"{r['rate'] / 1e3:g} kHz, the estimate")
             truth = s["true"]
-    b.plot(s["t"], truth, "k--", label="the plant's bed (hidden walk)")
+    if s is not None:
+        b.plot(s["t"], truth, "k--", label="the plant's bed (hidden walk)")
     b.set_xlabel("t [s]")
     b.set_ylabel("bed / the calibrated bed")
     b.set_title("the bed's factor learnt online (rls)")

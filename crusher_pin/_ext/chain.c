@@ -42,6 +42,9 @@ typedef struct {
     double screened[6];                 /* the readings the last step's estimator used */
     int has_est;                        /* the bed estimator: lambda, bounds, weights, state */
     double lam, lower, upper, W[6], theta, S, est_limit, est_start;
+    int nrep;                           /* the harmonic compensator: harmonics (0: none) */
+    double rep_omega, rep_lead, rep_limit, rep_start, rep_g[CHAIN_REP_HARMONICS][2];
+    double rep_re[CHAIN_REP_HARMONICS][6], rep_im[CHAIN_REP_HARMONICS][6];
     int has_css;                        /* the CSS loop: settings, chamber, state */
     double css0, kz, cssgain, cssstart, csst[CHAIN_CSS_POINTS], cssv[CHAIN_CSS_POINTS];
     int ncss;
@@ -205,6 +208,15 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
             if (!(e[3 + i] >= 0.0)) return CHAIN_E_ARGUMENT;
         if (!(e[9] >= 0.0) || !(e[10] >= 0.0)) return CHAIN_E_ARGUMENT;
     }
+    if (cfg->repetitive != NULL) {
+        const double *q = cfg->repetitive;
+        if (cfg->repetitive_length < 5 || cfg->bed == NULL) return CHAIN_E_ARGUMENT;
+        if (!finite_n(q, cfg->repetitive_length)) return CHAIN_E_NONFINITE;
+        double n = q[0];
+        if (!(n >= 1 && n <= CHAIN_REP_HARMONICS && n == floor(n))
+            || cfg->repetitive_length != 5 + 2 * (long)n || !(q[3] >= 0.0) || !(q[4] >= 0.0))
+            return CHAIN_E_ARGUMENT;
+    }
     if (cfg->css_loop != NULL) {
         const double *q = cfg->css_loop;
         if (cfg->css_loop_length < 5 || cfg->chamber == NULL
@@ -282,6 +294,18 @@ int crusher_chain_new(const crusher_chain_config *cfg) {
     }
     c->theta = 1.0;
     c->cssmeas = NAN;
+    if (cfg->repetitive != NULL) {
+        const double *q = cfg->repetitive;
+        c->nrep = (int)q[0];
+        c->rep_omega = q[1];
+        c->rep_lead = q[2];
+        c->rep_limit = q[3];
+        c->rep_start = q[4];
+        for (int h = 0; h < c->nrep; h++) {
+            c->rep_g[h][0] = q[5 + 2 * h];
+            c->rep_g[h][1] = q[6 + 2 * h];
+        }
+    }
     if (cfg->css_loop != NULL) {
         const double *q = cfg->css_loop;
         c->has_css = 1;
@@ -433,6 +457,33 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     }
     reference(c, t, ref); /* after the CSS loop's and the supervisor's actions */
     double theta = c->theta, S = c->S; /* the bed estimator: committed with the step */
+    /* the harmonic compensator: C_h += g_h e^{-jh omega t} y, y = M f (committed with the
+     * step; bed_estimator.py HarmonicCompensator) */
+    double rep_re[CHAIN_REP_HARMONICS][6], rep_im[CHAIN_REP_HARMONICS][6];
+    if (c->nrep > 0) {
+        memcpy(rep_re, c->rep_re, sizeof rep_re);
+        memcpy(rep_im, c->rep_im, sizeof rep_im);
+        int held = t < c->rep_start;
+        for (int i = 0; c->rep_limit > 0.0 && i < 6; i++)
+            held |= fabs(c->applied[i]) >= c->rep_limit;
+        if (!held) {
+            double y[6];
+            for (int i = 0; i < 6; i++) {
+                double s = 0.0;
+                for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
+                y[i] = s;
+            }
+            for (int h = 0; h < c->nrep; h++) {
+                double a = (h + 1.0) * c->rep_omega * t, co = cos(a), si = sin(a);
+                double gr = c->rep_g[h][0], gi = c->rep_g[h][1];
+                double re = gr * co - gi * (-si), im = gr * (-si) + gi * co;
+                for (int i = 0; i < 6; i++) {
+                    rep_re[h][i] += re * y[i];
+                    rep_im[h][i] += im * y[i];
+                }
+            }
+        }
+    }
     int saturated = 0; /* a command acting at the actuators' limit: f holds its clipping */
     for (int i = 0; c->has_est && c->est_limit > 0.0 && i < 6; i++)
         saturated |= fabs(c->applied[i]) >= c->est_limit;
@@ -474,6 +525,17 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         bed_wrench(c, t + c->lead, w);
         if (c->has_est) /* times the learnt factor */
             for (int i = 0; i < 6; i++) w[i] = theta * w[i];
+        if (c->nrep > 0) { /* and the learnt harmonics at the hold the command acts in */
+            double tl = t + c->rep_lead;
+            for (int i = 0; i < 6; i++) {
+                double s = 0.0;
+                for (int h = 0; h < c->nrep; h++) {
+                    double a = (h + 1.0) * c->rep_omega * tl;
+                    s += cos(a) * rep_re[h][i] - sin(a) * rep_im[h][i];
+                }
+                w[i] += s;
+            }
+        }
         if (solve6(JT, w, ff) < 0) goto singular;
         for (int i = 0; i < 6; i++) tau[i] -= ff[i];
     }
@@ -505,6 +567,10 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
     c->theta = theta;
     c->S = S;
     c->t_last = t;
+    if (c->nrep > 0) {
+        memcpy(c->rep_re, rep_re, sizeof rep_re);
+        memcpy(c->rep_im, rep_im, sizeof rep_im);
+    }
     memcpy(c->u, u, sizeof u);
     memcpy(command, tau, sizeof tau);
     c->samples++;

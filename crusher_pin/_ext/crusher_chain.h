@@ -103,11 +103,17 @@ typedef struct {
      * and the controller's chamber (css.h) */
     const double *css_loop;
     long css_loop_length;
+    /* the harmonic compensator (bed_estimator.py HarmonicCompensator) or NULL: none; it needs
+     * the bed model. {H <= CHAIN_REP_HARMONICS, omega [rad/s], lead [s], the actuators'
+     * limit [N] (0: none), start [s], gains (re, im) x H} */
+    const double *repetitive;
+    long repetitive_length;
     const double *chamber;
     long chamber_length;
 } crusher_chain_config;
 #define CHAIN_EST_LENGTH 11
 #define CHAIN_CSS_POINTS 256
+#define CHAIN_REP_HARMONICS 16
 
 /* A controller from cfg; returns its handle (> 0) or a negative status. */
 int crusher_chain_new(const crusher_chain_config *cfg);

@@ -25,7 +25,8 @@ static PyObject *failed(int status) {
 
 /* chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets,
  *           pose_input, delay, Phi, Gamma, L, fvec, bed or None, bed_ramp, lead, X0, Xd0,
- *           hold[, supervisor[, estimator[, css_loop, chamber]]]) -> handle; supervisor: its
+ *           hold[, supervisor[, estimator[, css_loop, chamber[, repetitive]]]]) -> handle;
+ *           repetitive: the harmonic compensator's settings; supervisor: its
  *           packed settings (supervise.h), estimator: the bed estimator's (CHAIN_EST_LENGTH),
  *           css_loop and chamber: the CSS loop's and the controller's chamber (css.h); None:
  *           none */
@@ -33,14 +34,15 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
     double rate, smin, smax, ramp, lead;
     int law, pose_input, delay, hold;
     Py_buffer lv, model, traj, off, Phi, Gamma, L, fvec, X0, Xd0, bed = {0}, sup = {0},
-              est = {0}, cssl = {0}, cham = {0};
+              est = {0}, cssl = {0}, cham = {0}, repb = {0};
     PyObject *bedo, *supo = Py_None, *esto = Py_None, *csso = Py_None, *chamo = Py_None;
+    PyObject *repo = Py_None;
     PyObject *ret = NULL;
-    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|OOOO", &rate, &law, f64_in,
+    if (!PyArg_ParseTuple(args, "diO&O&ddO&O&iiO&O&O&O&OddO&O&p|OOOOO", &rate, &law, f64_in,
                           &lv, f64_in, &model, &smin, &smax, f64_in, &traj, f64_in, &off,
                           &pose_input, &delay, f64_in, &Phi, f64_in, &Gamma, f64_in, &L,
                           f64_in, &fvec, &bedo, &ramp, &lead, f64_in, &X0, f64_in, &Xd0, &hold,
-                          &supo, &esto, &csso, &chamo))
+                          &supo, &esto, &csso, &chamo, &repo))
         return NULL;
     Py_ssize_t n = Gamma.len / (Py_ssize_t)sizeof(double);
     if (bedo != Py_None && !get_f64(bedo, &bed, 0, "bed")) goto done;
@@ -49,6 +51,7 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
                             || !sized(&est, CHAIN_EST_LENGTH, "estimator"))) goto done;
     if (csso != Py_None && (!get_f64(csso, &cssl, 0, "css_loop")
                             || !get_f64(chamo, &cham, 0, "chamber"))) goto done;
+    if (repo != Py_None && !get_f64(repo, &repb, 0, "repetitive")) goto done;
     if (sized(&model, LAGRANGE_NPARAM, "model") && sized(&traj, STAGE_NTRAJ, "trajectory")
         && sized(&off, 6, "offsets") && sized(&Phi, n * n, "Phi") && sized(&L, n, "L")
         && sized(&fvec, n, "fvec") && sized(&X0, 6, "X0") && sized(&Xd0, 6, "Xd0")) {
@@ -68,7 +71,10 @@ static PyObject *py_chain_new(PyObject *self, PyObject *args) {
             .css_loop = csso == Py_None ? NULL : cssl.buf,
             .css_loop_length = csso == Py_None ? 0 : (long)(cssl.len / (Py_ssize_t)sizeof(double)),
             .chamber = csso == Py_None ? NULL : cham.buf,
-            .chamber_length = csso == Py_None ? 0 : (long)(cham.len / (Py_ssize_t)sizeof(double))};
+            .chamber_length = csso == Py_None ? 0 : (long)(cham.len / (Py_ssize_t)sizeof(double)),
+            .repetitive = repo == Py_None ? NULL : repb.buf,
+            .repetitive_length = repo == Py_None ? 0
+                                 : (long)(repb.len / (Py_ssize_t)sizeof(double))};
         int h = crusher_chain_new(&cfg);
         ret = h > 0 ? PyLong_FromLong(h) : failed(h);
     }
@@ -78,6 +84,7 @@ done:
     if (est.obj) PyBuffer_Release(&est);
     if (cssl.obj) PyBuffer_Release(&cssl);
     if (cham.obj) PyBuffer_Release(&cham);
+    if (repb.obj) PyBuffer_Release(&repb);
     PyBuffer_Release(&lv); PyBuffer_Release(&model); PyBuffer_Release(&traj);
     PyBuffer_Release(&off); PyBuffer_Release(&Phi); PyBuffer_Release(&Gamma);
     PyBuffer_Release(&L); PyBuffer_Release(&fvec); PyBuffer_Release(&X0);
@@ -226,7 +233,7 @@ static PyMethodDef chain_methods[] = {
     {"chain_new", py_chain_new, METH_VARARGS,
      "chain_new(rate, law, law_vector, model, stroke_min, stroke_max, trajectory, offsets, "
      "pose_input, delay, Phi, Gamma, L, fvec, bed, bed_ramp, lead, X0, Xd0, hold"
-     "[, supervisor[, estimator[, css_loop, chamber]]]) -> handle"},
+     "[, supervisor[, estimator[, css_loop, chamber[, repetitive]]]]) -> handle"},
     {"chain_step", py_chain_step, METH_VARARGS,
      "chain_step(handle, t, readings, command[, X, Xd, f, applied]) -> forward-kinematics "
      "iterations (the state outputs filled in the same call)"},

@@ -234,11 +234,13 @@ class SimulationConfig:
     #: the bed that moves (docs/crushing.md): the plant's bed times a factor over time,
     #: [(t [s], factor), ...] piecewise linear, or a seeded walk {kind = "walk", seed = N}
     bed_profile: list | dict | None = None
-    #: the controller learns the bed online (docs/crushing.md): None or "rls" (the bed's
+    #: the controller learns the bed online (docs/crushing.md): None, "rls" (the bed's
     #: factor by recursive least squares, feeding the bed feedforward; it starts from
-    #: bed_feedforward, 1 when not given)
+    #: bed_feedforward, 1 when not given) or "repetitive" (the gyration's first harmonics of
+    #: what the bed model misses, fed forward beside it)
     bed_estimator: str | None = None
-    bed_estimator_params: dict | None = None  # memory_s, forgetting, lower, upper
+    #: memory_s, forgetting, lower, upper (rls); harmonics, learning_s (repetitive)
+    bed_estimator_params: dict | None = None
     #: hold the closed-side setting (docs/crushing.md): None (the nominal trajectory), a CSS
     #: [m] or (t [s], css [m]) points, piecewise linear (a product change)
     css_setpoint: float | list | None = None

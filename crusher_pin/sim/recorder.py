@@ -34,8 +34,8 @@ class Recorder:
         m = cfg.steps // cfg.record_every + 1
         self.rows = {k: np.zeros((m, 6)) for k in _ROWS + (_CHAIN if sampled else ())}
         self.drive: dict = {}  # a real drive's states by name, (m, 6) each, from the first row
-        #: (m, 2) the plant's bed factor and the controller's estimate (a bed estimator's run)
-        self.bed_factor = np.zeros((m, 2)) if sampled and cfg.bed_estimator else None
+        #: (m, 2) the plant's bed factor and the controller's estimate (the rls estimator's run)
+        self.bed_factor = np.zeros((m, 2)) if sampled and cfg.bed_estimator == "rls" else None
         self.profile = None  # the plant's bed profile (RunParts sets it)
         #: (m, 2) the CSS setpoint [m] and the reference's height offset [m] (a CSS loop's run)
         self.css_loop = np.zeros((m, 2)) if sampled and cfg.css_setpoint else None

@@ -152,7 +152,10 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     ``(memory_s, phi, weights)`` the bed's factor learnt online
     (:mod:`crusher_pin.control.chain.bed_estimator`) with the regressor frozen at the bed's
     wrench ``phi`` [N, N·m] (a pose of the gyration): its estimate θ̂ a state of the loop, the
-    command carrying the feedforward −Ĵ⁻ᵀ·φ·θ̂ and the observer its wrench φ·θ̂ₐ."""
+    command carrying the feedforward −Ĵ⁻ᵀ·φ·θ̂ and the observer its wrench φ·θ̂ₐ; or a
+    :class:`~crusher_pin.control.chain.bed_estimator.HarmonicCompensator`: its rotating
+    phasors v_h = C_h·e^{jhωt} (an LTI resonator at each h·ω, v_h ← e^{jhωT}·(v_h + g_h·y))
+    states of the loop, the command carrying −Ĵ⁻ᵀ·w and the observer w, w its learnt force."""
     if encoder_side not in ENCODER_SIDES:
         raise ConfigurationError(f"encoder_side = {encoder_side!r} must be one of "
                                  f"{', '.join(ENCODER_SIDES)}")
@@ -181,9 +184,19 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
     U = np.linalg.solve(M, J.T)  # δu = U·δτ
     nx, d = Ad.shape[0], delay
     q = d + 1  # the commands c_k … c_{k−d} in the delay line, newest first
-    ne = 0 if estimator is None else 1 + q  # θ̂ and the factors of the wrenches in the line
+    harmonic = getattr(estimator, "kind", None) == "repetitive"
+    if harmonic:  # 12 per harmonic (six complex phasors), and the wrenches in the line
+        comp = estimator
+        H = len(comp.h)
+        rot = np.exp(1j * comp.h * comp.omega * T)
+        ahead = np.exp(1j * comp.h * comp.omega * comp.lead)
+        ne = 12 * H + 6 * q
+    else:
+        ne = 0 if estimator is None else 1 + q  # θ̂ and the factors of the wrenches in line
     n = nx + 6 * m + 6 * q + ne
-    if estimator is not None:
+    Mi = np.linalg.inv(M)
+    ffm = -np.linalg.inv(J.T)
+    if estimator is not None and not harmonic:
         memory, phi, weights = estimator
         phi, weights = np.asarray(phi, float), np.asarray(weights, float)
         lam = 1.0 - T / float(memory)
@@ -198,14 +211,25 @@ def adrc_loop(crusher, rate: float, delay: int = 1, omega_c: float = OMEGA_C,
         c = s[nx + 6 * m:nx + 6 * m + 6 * q].reshape(q, 6)
         x1 = Ad @ x + Bd @ c[-1]  # what acts over the period: the oldest command
         known = U @ c[-1]
-        if ne:
+        if harmonic:
+            v = s[n - ne:n - 6 * q].reshape(2, H, 6)
+            v = v[0] + 1j * v[1]
+            line = s[n - 6 * q:].reshape(q, 6)
+            known = known + Mi @ line[-1]  # the learnt force acting, known to the observer
+        elif ne:
             theta, line = s[n - ne], s[n - ne + 1:]
             known = known + Mphi * line[-1]  # the wrench the model fed forward acts too
         zbar = Phi @ z + np.outer(Gamma, known)  # the observer knows what acted
         z1 = zbar + np.outer(L, Jinv_C @ x1 - zbar[0])
         y = -K @ (kp * z1[0] + kd * z1[1] + wf @ z1)
         out = [x1, z1.ravel(), w, c[:-1].ravel()]
-        if ne:  # θ̂ from y = M̂·f̂ + φ·θ̂ₐ on φ, then the new command's feedforward
+        if harmonic:  # the residual's harmonics learnt, the new command's feedforward
+            u = v + np.outer(comp.gains, M @ (wf @ z1))
+            force = np.real(ahead @ u)
+            y = y + ffm @ force
+            v1 = rot[:, None] * u
+            out += [v1.real.ravel(), v1.imag.ravel(), force, line[:-1].ravel()]
+        elif ne:  # θ̂ from y = M̂·f̂ + φ·θ̂ₐ on φ, then the new command's feedforward
             reg = M @ (wf @ z1) + phi * line[-1]
             theta1 = theta + gain * float(weights * phi @ (reg - phi * theta))
             y = y + ff * theta1

@@ -142,15 +142,24 @@ def make_digital_controller(cfg: SimulationConfig, crusher, trajectory, controll
                                      else css_loop.reference, geometry)
     estimator = None
     if cfg.bed_estimator is not None:
-        from ..control.chain.bed_estimator import BedFactorRLS, EstimatorParameters
+        from ..control.chain.bed_estimator import (
+            BedFactorRLS,
+            EstimatorParameters,
+            HarmonicCompensator,
+        )
 
         if observer is None:
             raise ConfigurationError(f"bed_estimator = {cfg.bed_estimator!r} learns from the "
                                      f"observer's disturbance estimate: the {cfg.controller} "
                                      f"law on {cfg.sensing} sensing has none (use encoders)")
-        estimator = BedFactorRLS(cfg.control_rate,
-                                 EstimatorParameters.given(cfg.bed_estimator_params),
-                                 believed.mantle_radius, limit, cfg.soft_start)
+        params = EstimatorParameters.given(cfg.bed_estimator_params)
+        if cfg.bed_estimator == "rls":
+            estimator = BedFactorRLS(cfg.control_rate, params, believed.mantle_radius, limit,
+                                     cfg.soft_start)
+        else:  # the harmonics, fed forward as the bed is: at the hold the command acts in
+            estimator = HarmonicCompensator(cfg.control_rate, cfg.omega, observer,
+                                            (cfg.control_delay + 0.5) / cfg.control_rate,
+                                            params, limit, cfg.soft_start)
     return DigitalController(controller, trajectory, cfg.control_rate, sensor, observer,
                              geometry, DelayLine(cfg.control_delay),
                              ForceActuator(cfg.actuator_bandwidth, limit),

@@ -37,6 +37,31 @@ time constant (0.02 s, CHOSEN: 7.5 × ADRC's 1/ω_c = 2.7 ms at the production p
 loop, the regressor frozen at the bed's wrench of a pose of the gyration, and computes the
 margins with it: docs/crushing.md.
 
+**A high-order harmonic compensator at the gyration** (``bed_estimator = "repetitive"``;
+Bodson, Sacks & Khosla 1994, adaptive harmonic cancellation): what the bed model misses is
+periodic with the gyration, whatever its shape. The compensator learns its first H harmonics
+as a generalized force w(t) = Σ_h Re(C_h·e^{jhωt}) (C_h complex, six per harmonic), feeds it
+forward with the bed's (at t + lead, the hold the command acts in) and into the observer's
+known input, from the residual y = M̂·f̂ of each sample:
+
+    C_h ← C_h + (2 / (N_τ·Ĝ_h))·y_k·e^{−jhωt_k},    N_τ = τ·f_s,
+
+Ĝ_h the observer's own response to a disturbance at hω (its f̂ over the true f: computed
+from its Φ, Γ, L, :func:`observer_response`). Averaged over a period the update is
+C_h ← C_h + (G_h/Ĝ_h)·(D_h − C_h)/N_τ: each harmonic converges in τ (``learning_s``), and
+it converges at all while the phase of G_h/Ĝ_h is within ±90° (the averaging condition: the
+stability bound of the compensator's phase model) and N_τ ≫ 1. Its internal model: an
+integrator on each rotating phasor, infinite gain at h·ω, h = 1 … H (tests), so a periodic
+residual of those harmonics is cancelled exactly; above H nothing is learnt. H = 4 (up to
+24 Hz at 356 rpm, well below the 2 kHz loop's 60 Hz crossover and the observer's 240 Hz) and
+τ = 0.1 s CHOSEN: the fastest learning at which the linearised loop with the compensator in
+it (:func:`crusher_pin.sim.sampled_loop.adrc_loop`, its phasors states of the loop) keeps
+PM ≥ 40° and Ms ≤ 1.6 at 2 kHz (40.2°, 1.55; 0.07 s gives 39.3°). In the time domain at
+2 kHz on the ±30 % walks 0.05 s holds them best, 0.04 s degrades and 0.03 s diverges (the
+learnt force moves the mantle and the stiff bed answers, a path the linearised loop leaves
+out): 0.1 s keeps 2.5× from there. It holds while the legs saturate and before ``start_s``,
+as the RLS.
+
 Every parameter CHOSEN (:class:`EstimatorParameters`, with why).
 """
 
@@ -49,7 +74,8 @@ import numpy as np
 
 from ...errors import ConfigurationError
 
-ESTIMATORS = ("rls",)
+ESTIMATORS = ("rls", "repetitive")
+MAX_HARMONICS = 16  # crusher_chain.h CHAIN_REP_HARMONICS
 
 
 @dataclass(frozen=True)
@@ -64,6 +90,10 @@ class EstimatorParameters:
     forgetting: float | None = None
     lower: float = 0.2  # the projection's bounds on θ̂: a bed 5× weaker or stronger than believed
     upper: float = 5.0
+    #: the harmonic compensator's harmonics of the gyration (1 … H) and learning time [s]
+    #: (the module docstring: measured where it degrades and diverges)
+    harmonics: int = 4
+    learning_s: float = 0.1
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -73,6 +103,14 @@ class EstimatorParameters:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigurationError(f"bed_estimator_params {f.name} = {v!r} must be a "
                                          f"finite number")
+        if isinstance(self.harmonics, bool) or not isinstance(self.harmonics, int) or not (
+                1 <= self.harmonics <= MAX_HARMONICS):
+            raise ConfigurationError(f"bed_estimator_params harmonics = {self.harmonics!r} must "
+                                     f"be a whole number 1 ... {MAX_HARMONICS}")
+        if not self.learning_s > 0:
+            raise ConfigurationError(f"bed_estimator_params learning_s = {self.learning_s!r} "
+                                     f"must be > 0 [s] (the compensator's gain, 2/(τ·f_s), "
+                                     f"> 0)")
         if self.forgetting is not None and not 0.0 < self.forgetting <= 1.0:
             raise ConfigurationError(f"bed_estimator_params forgetting = {self.forgetting!r} "
                                      f"must lie in (0, 1] (1: no forgetting)")
@@ -147,3 +185,77 @@ class BedFactorRLS:
         (crusher_chain.h)."""
         return np.concatenate([[self.lam, self.p.lower, self.p.upper], self.weights,
                                [0.0 if self.limit is None else self.limit, self.start_s]])
+
+
+def observer_response(observer, rate: float, omega: float) -> complex:
+    """G(ω): the observer's f̂ over a disturbance f = Re(F·e^{jωt}) on ẍ = u + f, held over
+    each period (its value at the period's middle), the known input cancelling: the exact
+    discrete response of the double integrator and the current-form observer (its Φ, L)."""
+    T = 1.0 / float(rate)
+    n = observer.size
+    Ap = np.array([[1.0, T], [0.0, 1.0]])
+    Bp = np.array([0.5 * T * T, T])
+    IL = np.eye(n) - np.outer(observer.L, np.eye(n)[0])
+    A = np.zeros((2 + n, 2 + n))
+    A[:2, :2] = Ap
+    A[2:, :2] = np.outer(observer.L, Ap[0])
+    A[2:, 2:] = IL @ observer.Phi
+    B = np.concatenate([Bp, observer.L * Bp[0]])
+    C = np.concatenate([[0.0, 0.0], observer.disturbance_weights])
+    z = np.exp(1j * omega * T)
+    return complex(C @ np.linalg.solve(z * np.eye(2 + n) - A, B) * np.exp(0.5j * omega * T))
+
+
+class HarmonicCompensator:
+    """The gyration's first H harmonics of what the bed model misses, learnt online (the
+    module docstring): ``omega`` [rad/s] the gyration, ``observer`` the chain's
+    :class:`~crusher_pin.control.chain.observer.ExtendedStateObserver`, ``lead`` [s] how far
+    ahead its wrench is fed forward."""
+
+    kind = "repetitive"
+
+    def __init__(self, rate: float, omega: float, observer, lead: float,
+                 params: EstimatorParameters | None = None, limit: float | None = None,
+                 start_s: float = 0.0) -> None:
+        self.p = params or EstimatorParameters()
+        self.omega, self.lead = float(omega), float(lead)
+        self.limit, self.start_s = limit, float(start_s)
+        h = np.arange(1, self.p.harmonics + 1)
+        #: the observer's response at each harmonic, and the update's complex gains
+        self.response = np.array([observer_response(observer, rate, k * omega) for k in h])
+        self.gains = 2.0 / (self.p.learning_s * rate * self.response)
+        self.h = h.astype(float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Nothing learnt."""
+        self.C = np.zeros((len(self.h), 6), dtype=complex)
+
+    def update(self, y: np.ndarray, applied: np.ndarray | None, t: float) -> None:
+        """One sample at t [s]: the residual ``y`` = M̂·f̂ [N, N·m], the command acting
+        ``applied`` [N] (no update while it reaches the legs' limit, nor before start_s)."""
+        if self.limit is not None and applied is not None and np.abs(applied).max() >= self.limit:
+            return
+        if t < self.start_s:
+            return
+        a = self.h * self.omega * t
+        rot = np.cos(a) - 1j * np.sin(a)  # e^{−jhωt}
+        self.C += np.outer(self.gains * rot, np.asarray(y, dtype=float))
+
+    def wrench(self, t: float) -> np.ndarray:
+        """The learnt generalized force [N, N·m] at t [s] (to feed forward: t + lead)."""
+        a = self.h * self.omega * t
+        return np.real((np.cos(a) + 1j * np.sin(a)) @ self.C)
+
+    @property
+    def theta(self) -> float:
+        """1: it learns a force, not the bed's factor (the record's estimate)."""
+        return 1.0
+
+    @property
+    def compiled_parameters(self) -> np.ndarray:
+        """{H, ω, lead, limit or 0, start, gains (re, im) × H} for the compiled step."""
+        g = np.stack([self.gains.real, self.gains.imag], axis=1).ravel()
+        return np.concatenate([[len(self.h), self.omega, self.lead,
+                               0.0 if self.limit is None else self.limit, self.start_s], g])
+

@@ -75,6 +75,8 @@ class CompiledStep:
         bed = dc.bed
         packed = None if bed is None else bed.packed
         g = dc.geometry
+        est = dc.estimator  # the bed's factor or the harmonics, each its own settings
+        kinds = {} if est is None else {est.kind: est.compiled_parameters}
         self.handle = _compiled.chain_new(
             dc.rate, self.kind, self.vector, dc.model.compiled_parameters, g.stroke_min,
             g.stroke_max, _trajectory(dc).compiled_parameters, np.ascontiguousarray(dc.offsets),
@@ -83,9 +85,10 @@ class CompiledStep:
             np.ascontiguousarray(obs.disturbance_weights), packed, 0.0 if bed is None else float(bed.ramp),
             float(dc.lead), np.array(X0, dtype=float), np.array(Xd0, dtype=float), bool(hold),
             None if self.supervisor is None else self.supervisor.packed(MAX_FACING),
-            None if dc.estimator is None else dc.estimator.compiled_parameters,
+            kinds.get("rls"),
             *((None, None) if dc.css_loop is None else (
-                dc.css_loop.compiled_parameters, dc.css_loop.chamber.compiled_parameters)))
+                dc.css_loop.compiled_parameters, dc.css_loop.chamber.compiled_parameters)),
+            kinds.get("repetitive"))
         self.max_iterations = 0
         self._version = 0
 
@@ -211,9 +214,11 @@ def compiled_step(dc) -> CompiledStep | None:
         if type(dc.css_loop) is not CSSLoop or len(dc.css_loop.setpoint.times) > 256:
             return None
     if dc.estimator is not None:
-        from .bed_estimator import BedFactorRLS
+        from .bed_estimator import BedFactorRLS, HarmonicCompensator
 
-        if type(dc.estimator) is not BedFactorRLS or dc.bed is None:
+        if type(dc.estimator) not in (BedFactorRLS, HarmonicCompensator) or dc.bed is None:
+            return None
+        if dc.estimator.kind == "repetitive" and abs(dc.estimator.lead - dc.lead) > 0:
             return None
     sup = dc.supervisor
     if sup is not None:

@@ -206,9 +206,12 @@ class DigitalController:
                 w = terms[0] @ self.disturbance  # f̂ as a generalized force, M̂·f̂
                 if self.supervisor is not None:  # and as leg forces: r = Ĵ⁻ᵀ·M̂·f̂ [N]
                     self.supervisor.check(t, np.linalg.solve(terms[3].T, w), w)
-                if self.estimator is not None:  # the bed: y = M̂·f̂ + ŵₐ on ŵ₀(t, X̂, Ẋ̂)
+                if self.estimator is not None and self.estimator.kind == "rls":
+                    # the bed's factor: y = M̂·f̂ + ŵₐ on ŵ₀(t, X̂, Ẋ̂)
                     phi = np.asarray(self.bed(t, self.estimate, self.rate_estimate), float)
                     self.estimator.update(w + self._w, phi, self.applied, t)
+                elif self.estimator is not None:  # the harmonics of the residual M̂·f̂
+                    self.estimator.update(w, self.applied, t)
         else:
             self.estimate, self.rate_estimate = np.array(X_meas), np.array(Xd_meas)
         ref = self.reference(t)
@@ -223,8 +226,10 @@ class DigitalController:
             ahead = t + self.lead
             X_a, Xd_a, _ = self.reference(ahead)
             w = np.asarray(self.bed(ahead, X_a, Xd_a), dtype=float)
-            if self.estimator is not None:  # the model's wrench times the learnt factor
-                w = self.estimator.theta * w
+            if self.estimator is not None and self.estimator.kind == "rls":
+                w = self.estimator.theta * w  # the model's wrench times the learnt factor
+            elif self.estimator is not None:  # and the learnt harmonics
+                w = w + self.estimator.wrench(ahead)
             self.feedforward = -np.linalg.solve(terms[3].T, w)
             self._w = self._w_line.push(w)  # the wrench of the command that acts now
             tau = np.asarray(tau, dtype=float) + self.feedforward
@@ -250,7 +255,7 @@ class DigitalController:
     def bed_factor(self) -> float:
         """The controller's estimate of the plant's bed over the calibrated one: its bed
         model's scale times the estimator's θ̂ (the scale alone without an estimator)."""
-        if self.estimator is None:
+        if self.estimator is None or self.estimator.kind != "rls":
             return self.bed_scale
         theta = (self.estimator.theta if self.compiled is None
                  else self.compiled.bed_factor())
