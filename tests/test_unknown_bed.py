@@ -81,7 +81,7 @@ def test_a_constant_profile_and_no_estimator_are_todays_run_to_the_bit(legs65):
 
 def test_the_compiled_engines_profile_is_the_python_loads(legs65, monkeypatch):
     kw = dict(crusher=legs65, bed_feedforward=1.0, bed_profile=[(0.0, 1.0), (0.3, 1.3)],
-              **PRODUCTION)
+              **{**PRODUCTION, "encoder_resolution": 1e-12})  # (why: the wear's test)
     a = cp.simulate("adrc", "crushing", 0.5, 1e-3, **kw)
     monkeypatch.setattr(sim_setup.PlantLoad, "compiled_parameters", property(lambda s: None))
     b = cp.simulate("adrc", "crushing", 0.5, 1e-3, **kw)
@@ -341,3 +341,52 @@ def test_bad_compensator_settings_are_refused(params, match):
     with pytest.raises(ConfigurationError, match=match):
         resolve_config(controller="adrc", scenario="crushing", duration=2.0,
                        bed_estimator="repetitive", bed_estimator_params=params, **PRODUCTION)
+
+
+def test_a_worn_concave_opens_every_gap_by_its_depth_and_weakens_the_bed():
+    """Worn 1 mm along its normal the closed side opens by 1 mm over the cosine between the
+    liners' normals (within 20 %), the bed at the same pose and rate pushes less."""
+    from crusher_pin.loads.material import MaterialLoad
+
+    c = cp.load(with_visuals=False)
+    ch, X = c.params.chamber, c.params.home_pose.copy()
+    X[3] = 0.02
+    opened = ch.worn(1e-3).closed_side(X[None])[0] - ch.closed_side(X[None])[0]
+    assert 1e-3 <= opened <= 1.2e-3
+    assert ch.worn(0.0).segments == ch.segments and ch.worn(1e-3).worn(0.0).segments == \
+        ch.segments
+    bed = MaterialLoad(ch, c.params.bed)
+    Xd = np.zeros(6)
+    Xd[2] = 0.05  # closing: the bed loaded
+    fresh = np.abs(bed(1.0, X, Xd)).max()
+    bed.set_wear(1e-3)
+    worn = np.abs(bed(1.0, X, Xd)).max()
+    np.testing.assert_allclose(bed.packed, MaterialLoad(ch.worn(1e-3), c.params.bed).packed)
+    assert 0 < worn < fresh
+
+
+def test_a_run_on_a_wearing_concave_records_the_plants_css_and_the_engine_follows(
+        legs65, monkeypatch):
+    """The plant's CSS opens by the wear (the reference's is the drawing's); the compiled
+    engine, whose packed bed the wear moves in place, runs as the bed evaluated from Python
+    does (on encoders of 1e-12 m: on 1 µm ones a reading now and then falls into the next
+    quantum and the two agree to a few quanta, not round-off)."""
+    kw = dict(crusher=legs65, bed_feedforward=1.0, bed_wear=2e-3,
+              **{**PRODUCTION, "encoder_resolution": 1e-12})
+    a = cp.simulate("adrc", "crushing", 1.0, 1e-3, **kw)
+    opened = a.css[-1, 0] - a.css[-1, 1]  # the plant's against the drawn reference's
+    assert 1.8e-3 <= opened <= 2.6e-3
+    monkeypatch.setattr(sim_setup.PlantLoad, "compiled_parameters", property(lambda s: None))
+    b = cp.simulate("adrc", "crushing", 1.0, 1e-3, **kw)  # the bed evaluated from Python
+    np.testing.assert_allclose(a.X, b.X, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("wear, match", [(-1e-3, "0 ... 10 mm"), (0.02, "0 ... 10 mm"),
+                                         ([(1.0, 0.0), (0.5, 1e-3)], "increase"),
+                                         (float("inf"), "finite")])
+def test_bad_wear_is_refused(wear, match):
+    with pytest.raises(ConfigurationError, match=match):
+        resolve_config(controller="adrc", scenario="crushing", duration=2.0, bed_wear=wear,
+                       **PRODUCTION)
+    with pytest.raises(ConfigurationError, match="control_rate"):
+        resolve_config(controller="robust", scenario="crushing", duration=2.0, bed_wear=1e-3)

@@ -681,6 +681,15 @@ def render_unknown_bed(results: Path = RESULTS) -> str:
                     f"{m['without']['ms']:.2f} → {m['with']['ms']:.2f} / "
                     f"{m['repetitive']['ms']:.2f}" for m in mg)
         + f" (PM ≥ 40°, Ms ≤ 1.6: {'met' if ok else 'not met'} for both at every rate).")
+    if ub.get("wear"):
+        w0, w1 = ub["wear"]
+        lines.append(
+            f"- **A concave that wears** ({1e3 * w0['depth_m']:g} mm over 20 s, 2 kHz): the "
+            f"plant's CSS ends at {1e3 * w1['css_end_m']:.2f} mm against the "
+            f"{1e3 * w1['css_reference_m']:.2f} mm the CSS loop holds on the controller's "
+            f"model, which does not know the wear; the factor learnt reads the worn bed as "
+            f"{w1['factor_end']:.3f} of the calibrated one; {pair(w1)} with the estimator, "
+            f"{pair(w0)} without. Holding the true CSS needs it measured (not modelled).")
     cv = ub["converged"]
     moved = max(abs(cv[1][k] / cv[0][k] - 1) for k in ("x", "alpha"))  # rls
     lines.append(f"- **Converged**: the 2 kHz hidden-bed run at the tolerance ÷ 10 moves x and "

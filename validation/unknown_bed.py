@@ -22,6 +22,9 @@ calibrated bed, with ~15 % margin); on the 50 kN legs a bed 30 % stronger satura
    six poses of the gyration: the worst phase margin and Ms.
 6. **Converged**: the hidden-bed run at 2 kHz with the estimator again at the plant's
    tolerance ÷ 10.
+7. **Wear**: the concave worn 2 mm over a 20 s run at 2 kHz (the calibrated bed), without an
+   estimator and with the factor learnt and the CSS loop on: the plant's CSS against the
+   setpoint at the end, what the estimator makes of the worn bed, the pose RMS.
 
 Writes ``validation/results/unknown_bed.{json,md,png}`` (the figure: the study
 ``crushing_unknown_bed``'s tilt RMS per profile and rate, and the hidden run's estimate).
@@ -219,6 +222,20 @@ def converged(duration: float = 20.0) -> list[dict]:
     return out
 
 
+def wear(duration: float = 20.0, depth: float = 2e-3) -> list[dict]:
+    """Part 7."""
+    out = []
+    for case, extra in (("no estimator", {}),
+                        ("rls + CSS loop", {"bed_estimator": "rls", "css_setpoint": CSS0})):
+        r = run(2000.0, duration, bed_wear=depth, **extra)
+        row = {"case": case, "depth_m": depth, **figures(r),
+               "css_end_m": float(r.css[-1, 0]), "css_reference_m": float(r.css[-1, 1]),
+               "factor_end": None if r.bed_factor is None else float(r.bed_factor[-1, 1])}
+        print(row, flush=True)
+        out.append(row)
+    return out
+
+
 def _um(v):
     return f"{1e6 * v:.3g}"
 
@@ -288,6 +305,15 @@ def markdown(res: dict) -> str:
     for r in res["converged"]:
         lines.append(f"| {r['case']} | {_um(r['x'])} | {_um(r['alpha'])} | "
                      f"{_um(r['css_setpoint_rms_m'])} | {r['bed_error_rms']:.4f} |")
+    if res.get("wear"):
+        lines += ["", f"The concave worn {1e3 * res['wear'][0]['depth_m']:g} mm over 20 s (2 kHz, "
+                  "the calibrated bed):", "",
+                  "| case | x [µm] | α [µrad] | the plant's CSS at the end, against the "
+                  "setpoint [mm] | the factor learnt at the end |", "|---|---|---|---|---|"]
+        for w in res["wear"]:
+            lines.append(f"| {w['case']} | {_um(w['x'])} | {_um(w['alpha'])} | "
+                         f"{1e3 * w['css_end_m']:.2f} against {1e3 * CSS0:.2f} | "
+                         + ("–" if w["factor_end"] is None else f"{w['factor_end']:.3f}") + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -346,7 +372,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS)
     parts = {"hidden": hidden, "steps": steps, "constant": constant,
-             "product_change": product_change, "margins": margins, "converged": converged}
+             "product_change": product_change, "margins": margins, "converged": converged,
+             "wear": wear}
     ap.add_argument("--only", choices=tuple(parts), default=None,
                     help="run that part alone and merge it into the result file")
     ap.add_argument("--figure", action="store_true", help="only draw the figure")

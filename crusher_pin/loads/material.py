@@ -103,6 +103,21 @@ class MaterialLoad:
         self._bottom = lo
         self.packed = self._pack() if backend != "numpy" and _compiled is not None else None
         self._Q = np.empty(6)
+        self._unworn, self.wear = chamber, 0.0  # [m] the concave's wear (set_wear)
+
+    def set_wear(self, depth: float) -> None:
+        """The concave worn by ``depth`` [m] along its normal (a plant's bed that wears): its
+        chamber and, in place, the packed twin's concave pieces (an engine holding the packed
+        vector reads them at its next call)."""
+        depth = float(depth)
+        if depth == self.wear:
+            return
+        self.chamber = self._unworn.worn(depth)
+        if self.packed is not None:
+            nseg = len(self.chamber.segments)
+            seg = self.packed[len(self.packed) - 4 * nseg:]  # a view: {a, b, z0, z1} each
+            seg[0::4] = [s[0] for s in self.chamber.segments]
+        self.wear = depth
 
     def _pack(self) -> np.ndarray:
         """The bed as the compiled kernel's vector (see crusher_pin/_ext/bed.h)."""

@@ -11,6 +11,13 @@ over time, as the feed's size and hardness, the fill and the moisture change.
   step, 0.08; ``"start_s"``, its first knot, 1 s): a seeded walk from 1 reflected at
   1 ± spread, linear between knots — the hidden bed nobody tuned on.
 
+**Wear** (``bed_wear``): the concave worn away along its normal by a depth [m] that grows over
+the run — a number (from 0 at the start to it at the end, linearly) or (t, depth) points,
+piecewise linear — up to :data:`MAX_WEAR` (CHOSEN: a manganese liner is replaced long before;
+the issue's 2 mm over a run is the scale). It opens every gap of the plant's chamber, so the
+plant's bed is weaker and its closed-side setting wider than the controller's model says
+(:meth:`crusher_pin.machine.chamber.Chamber.worn`); applied at each output interval.
+
 The factor multiplies the bed's pressure (both coefficients of P(s) = k1·s + k2·s²) on the
 plant only: the controller's own bed model does not follow it (an estimator may learn it,
 :mod:`crusher_pin.control.chain.bed_estimator`). Every value CHOSEN: ±30 % over seconds is the
@@ -26,6 +33,7 @@ import numpy as np
 from ..errors import ConfigurationError
 
 WALK_DEFAULTS = {"step_s": 0.5, "spread": 0.3, "sigma": 0.08, "start_s": 1.0}
+MAX_WEAR = 0.01  # [m] CHOSEN: the module docstring
 
 
 class BedProfile:
@@ -117,3 +125,40 @@ def check_profile(value, duration: float) -> BedProfile | None:
         times.append(t)
         factors.append(f)
     return BedProfile(times, factors, [list(p) for p in points])
+
+
+def check_wear(value, duration: float) -> BedProfile | None:
+    """The run's wear depth over time [m] of ``bed_wear`` (None: none), or a
+    :class:`ConfigurationError` naming the value and the rule."""
+    if value is None:
+        return None
+    if isinstance(value, BedProfile):
+        return value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        points = [(0.0, 0.0), (float(duration), float(value))]
+    else:
+        try:
+            points = [tuple(p) for p in value]
+        except TypeError:
+            raise ConfigurationError(f"bed_wear = {value!r:.60} must be a depth [m] or (t [s], "
+                                     f"depth [m]) points") from None
+    if not points:
+        raise ConfigurationError("bed_wear = []: give a depth [m] or at least one point")
+    times, depths = [], []
+    for p in points:
+        if len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in p):
+            raise ConfigurationError(f"bed_wear point {p!r} must be (t [s], depth [m])")
+        t, d = float(p[0]), float(p[1])
+        if not (math.isfinite(t) and math.isfinite(d)):
+            raise ConfigurationError(f"bed_wear point ({p[0]!r}, {p[1]!r}) must be finite")
+        if not 0.0 <= d <= MAX_WEAR:
+            raise ConfigurationError(f"bed_wear {1e3 * d:g} mm at t = {t:g} s must lie in 0 ... "
+                                     f"{1e3 * MAX_WEAR:g} mm (a liner worn, not grown, and not "
+                                     f"through)")
+        if times and t <= times[-1]:
+            raise ConfigurationError(f"bed_wear times must increase: {t:g} s after "
+                                     f"{times[-1]:g} s")
+        times.append(t)
+        depths.append(d)
+    return BedProfile(times, depths, [list(p) for p in points])
+

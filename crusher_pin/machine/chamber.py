@@ -109,6 +109,21 @@ class Chamber:
         self.segments = [(c[i, 1] - b[i] * c[i, 0], b[i], c[i, 0], c[i + 1, 0])
                           for i in range(len(c) - 1)]
 
+    def worn(self, depth: float) -> Chamber:
+        """This chamber with its concave worn away by ``depth`` [m] along its normal (each
+        cone ρ = a + b·z moved out to a + depth·√(1 + b²)): a copy, the mantle's grid shared."""
+        import copy
+
+        out = copy.copy(self)
+        out.segments = [(a + depth * float(np.sqrt(1.0 + b * b)), b, z0, z1)
+                        for (a, b, z0, z1) in self._unworn_segments()]
+        out._unworn = self._unworn_segments()
+        out.wear = float(depth)
+        return out
+
+    def _unworn_segments(self) -> list:
+        return getattr(self, "_unworn", None) or self.segments
+
     # -- geometry at a pose ----------------------------------------------------------------
     def surface(self, X: np.ndarray):
         """Points and outward normals of the mantle grid at pose X, base frame:

@@ -244,6 +244,9 @@ class SimulationConfig:
     #: hold the closed-side setting (docs/crushing.md): None (the nominal trajectory), a CSS
     #: [m] or (t [s], css [m]) points, piecewise linear (a product change)
     css_setpoint: float | list | None = None
+    #: the plant's concave worn along its normal (docs/crushing.md): a depth [m] reached at
+    #: the end, linearly from 0, or (t [s], depth [m]) points; None: none
+    bed_wear: float | list | None = None
     #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
     #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
     engine: str = "pinocchio"
@@ -401,6 +404,15 @@ class SimulationConfig:
                 raise ConfigurationError("bed_estimator learns a factor on the controller's "
                                          "bed model: bed_feedforward = 0 leaves it none")
         EstimatorParameters.given(self.bed_estimator_params)
+        if self.bed_wear is not None:
+            from ..loads.profile import check_wear
+
+            wear = check_wear(self.bed_wear, self.duration)
+            if not self.material_scale or self.control_rate is None:
+                raise ConfigurationError("bed_wear wears the concave of a crushing chamber "
+                                         "between the output intervals of a sampled run: it "
+                                         "needs a bed (scenario 'crushing') and a control_rate")
+            self.bed_wear = [[float(a), float(b)] for a, b in zip(wear.times, wear.factors)]
         if self.css_setpoint is not None:
             from ..control.chain.css_loop import check_setpoint
 

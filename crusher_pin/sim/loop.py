@@ -55,6 +55,7 @@ def run(plant, parts, progress: bool = False) -> SimulationResult:
     check_schedule(plant.caps, cfg)
     rec = Recorder(cfg, parts.crusher, sampled)
     rec.profile = getattr(parts.load, "profile", None)
+    rec.wear = getattr(parts.load, "wear", None)
     plant.bind(parts.law, parts.trajectory, parts.load)
     plant.reset(0.0, parts.X0, parts.V0)
     bar = Progress(n, parts.label, progress)

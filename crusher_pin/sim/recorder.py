@@ -36,7 +36,8 @@ class Recorder:
         self.drive: dict = {}  # a real drive's states by name, (m, 6) each, from the first row
         #: (m, 2) the plant's bed factor and the controller's estimate (the rls estimator's run)
         self.bed_factor = np.zeros((m, 2)) if sampled and cfg.bed_estimator == "rls" else None
-        self.profile = None  # the plant's bed profile (RunParts sets it)
+        self.profile = None  # the plant's bed profile (the loop sets it)
+        self.wear = None  # the plant's concave wear over time (the loop sets it)
         #: (m, 2) the CSS setpoint [m] and the reference's height offset [m] (a CSS loop's run)
         self.css_loop = np.zeros((m, 2)) if sampled and cfg.css_setpoint else None
         self.t, self.drift = np.zeros(m), np.zeros(m)
@@ -129,7 +130,9 @@ class Recorder:
             chain["css_loop"] = self.css_loop
         if bed is not None:
             chain["css"] = closed_side_record(self.c.params.chamber, r["X"], Xr,
-                                              "numpy" if backend == "numpy" else "auto")
+                                              "numpy" if backend == "numpy" else "auto",
+                                              None if self.wear is None else
+                                              np.array([self.wear(t) for t in self.t]))
             after = self.t >= self.cfg.soft_start  # the gyration, not its soft start
             meta["oss_reference"] = open_side_reference(self.c.params.chamber,
                                                         Xr[after] if after.any() else Xr)

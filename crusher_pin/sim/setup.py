@@ -256,7 +256,7 @@ class PlantLoad:
     any may be absent. Callable as (t, X, Ẋ)."""
 
     def __init__(self, cfg: SimulationConfig, material=None, tramp=None, faults=None) -> None:
-        from ..loads.profile import check_profile
+        from ..loads.profile import check_profile, check_wear
 
         self.cfg, self.material, self.tramp = cfg, material, tramp
         self.disturbed = cfg.disturbance_amplitude != 0
@@ -264,6 +264,15 @@ class PlantLoad:
         #: the bed's factor over time (:class:`~crusher_pin.loads.profile.BedProfile`) or None
         self.profile = (None if material is None
                         else check_profile(cfg.bed_profile, cfg.duration))
+        #: the concave's wear over time [m] (a profile of depths) or None
+        self.wear = None if material is None else check_wear(cfg.bed_wear, cfg.duration)
+        if self.wear is not None:
+            material.set_wear(self.wear(0.0))
+
+    def advance(self, t: float) -> None:
+        """The load's state at the end of an output interval at t [s]: the concave's wear."""
+        if self.wear is not None:
+            self.material.set_wear(self.wear(t))
 
     def _bed(self, t: float, X: np.ndarray, Xd: np.ndarray):
         bed = self.material(t, X, Xd)
@@ -334,11 +343,17 @@ def tramp_load(cfg: SimulationConfig, crusher, trajectory):
 
 
 def closed_side_record(chamber, X: np.ndarray, X_d: np.ndarray,
-                       backend: str = "auto") -> np.ndarray:
+                       backend: str = "auto", wear=None) -> np.ndarray:
     """(N, 2) the closed-side setting [m] at the poses X and at the reference's X_d (N, 6), in
-    the plant's chamber (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`)."""
-    return np.stack([chamber.closed_side(X, backend), chamber.closed_side(X_d, backend)],
-                    axis=1)
+    the plant's chamber (:meth:`~crusher_pin.machine.chamber.Chamber.closed_side`); with
+    ``wear`` (the depths [m] at each row, (N,)) the run's in the chamber worn by them, the
+    reference's in the chamber as drawn."""
+    if wear is None:
+        run = chamber.closed_side(X, backend)
+    else:
+        run = np.array([chamber.worn(float(w)).closed_side(x[None, :], backend)[0]
+                        for x, w in zip(np.asarray(X, float), wear)])
+    return np.stack([run, chamber.closed_side(X_d, backend)], axis=1)
 
 
 def check_initial_state(c, X0: np.ndarray, V0: np.ndarray) -> None:
@@ -398,6 +413,8 @@ class RunParts:
         if self.tramp is not None:
             X, Xd, _ = plant.sense(False)
             self.tramp.advance(t, X, Xd, dt)
+        if self.load is not None and getattr(self.load, "wear", None) is not None:
+            self.load.advance(t)  # the concave worn a little more
         faults = None if self.digital is None else self.digital.faults
         drive = getattr(plant, "drive", None)
         if faults is not None and drive is not None and faults.of("pressure"):
