@@ -137,6 +137,8 @@ def _simulate(args) -> int:
         settings["bed_estimator"] = None if args.bed_estimator == "none" else args.bed_estimator
     if args.css_setpoint is not None:
         settings["css_setpoint"] = _css_setpoint(args.css_setpoint)
+    if args.bed_wear is not None:
+        settings["bed_wear"] = args.bed_wear
     given = {k: v for k, v in (("controller", args.controller), ("scenario", args.scenario),
                                ("duration", args.duration), ("dt", args.dt)) if v is not None}
     cfg = resolve_config(args.config, **given, **settings)  # every setting checked first,
@@ -775,6 +777,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the controller learns the bed online: rls, its factor by recursive "
                         "least squares; repetitive, the gyration's harmonics of what its bed "
                         "model misses (docs/crushing.md)")
+    p.add_argument("--bed-wear", type=float, default=None, metavar="DEPTH",
+                   help="[m] the plant's concave worn that deep by the run's end, linearly "
+                        "(up to 0.01; docs/crushing.md)")
     p.add_argument("--css-setpoint", default=None, metavar="CSS|T:CSS,...",
                    help="[m] hold the closed-side setting there (an outer loop on the "
                         "gyration's height), or follow T:CSS points, piecewise linear")

@@ -266,7 +266,7 @@ def test_a_c_program_runs_the_step_without_python_and_survives_misuse(strong, re
     _settings_file(cc, t, readings, tmp_path / "settings.txt")
     exe = tmp_path / "chain"
     sources = [str(EXT / f) for f in ("chain.c", "lagrange.c", "laws.c", "stage.c", "bed.c",
-                                      "closure.c", "supervise.c")]
+                                      "closure.c", "supervise.c", "css.c")]
     subprocess.run(["cc", "-O2", "-I", str(EXT), str(Path(__file__).parent / "c" /
                     "chain_main.c"), *sources, "-lm", "-o", str(exe)], check=True)
     out = subprocess.run([str(exe), str(tmp_path / "settings.txt")], capture_output=True,

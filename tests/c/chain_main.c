@@ -3,7 +3,7 @@
  * Then the misuse a loop must survive: unknown and freed handles, NaN, a reading beyond the
  * stroke; each must return its status, never crash.
  *
- *   cc -O2 -I crusher_pin/_ext chain_main.c crusher_pin/_ext/{chain,lagrange,laws,stage,bed,closure,supervise}.c -lm
+ *   cc -O2 -I crusher_pin/_ext chain_main.c crusher_pin/_ext/{chain,lagrange,laws,stage,bed,closure,supervise,css}.c -lm
  *   ./a.out settings.txt > commands.txt
  *
  * The file: one array per line, "name count v1 v2 ...", names as crusher_chain_config's. */
