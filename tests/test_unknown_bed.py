@@ -89,6 +89,19 @@ def test_the_compiled_engines_profile_is_the_python_loads(legs65, monkeypatch):
     np.testing.assert_allclose(a.X, b.X, rtol=0, atol=1e-9)
 
 
+def _pair(cfg, crusher, believed, start):
+    """The run's digital controller twice, the Python chain and the compiled step, started as
+    the run ``start`` was."""
+    pair = []
+    for backend in ("python", "auto"):
+        traj, ctrl = reference_and_controller(cfg, crusher, believed)
+        dc = make_digital_controller(cfg, crusher, traj, ctrl, believed)
+        dc.backend = backend
+        dc.reset(start.X[0], start.Xd[0], hold=cfg.soft_start > 0)
+        pair.append(dc)
+    return pair
+
+
 def test_the_compiled_estimator_is_the_python_one_on_the_same_readings(legs65):
     nominal = cp.default_parameters()
     r = cp.simulate("adrc", "crushing", 1.6, 5e-4, crusher=legs65, model_params=nominal,
@@ -96,13 +109,7 @@ def test_the_compiled_estimator_is_the_python_one_on_the_same_readings(legs65):
     assert r.meta["chain"] == "compiled"
     cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.6, dt=5e-4,
                          bed_profile=STEP, bed_estimator="rls", **PRODUCTION)
-    pair = []
-    for backend in ("python", "auto"):
-        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
-        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
-        dc.backend = backend
-        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
-        pair.append(dc)
+    pair = _pair(cfg, legs65, nominal, r)
     assert pair[0].compiled is None and pair[1].compiled is not None
     diff = size = dtheta = 0.0
     for k in range(len(r.t)):
@@ -191,13 +198,7 @@ def test_the_compiled_css_loop_is_the_python_one_on_the_same_readings(legs65):
     kw = dict(bed_feedforward=1.0, css_setpoint=CSS_CHANGE, **PRODUCTION)
     r = cp.simulate("adrc", "crushing", 1.4, 5e-4, crusher=legs65, model_params=nominal, **kw)
     cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.4, dt=5e-4, **kw)
-    pair = []
-    for backend in ("python", "auto"):
-        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
-        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
-        dc.backend = backend
-        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
-        pair.append(dc)
+    pair = _pair(cfg, legs65, nominal, r)
     assert pair[0].compiled is None and pair[1].compiled is not None
     diff = size = doff = 0.0
     for k in range(len(r.t)):
@@ -312,13 +313,7 @@ def test_the_compiled_compensator_is_the_python_one_and_its_loop_keeps_the_margi
                     bed_feedforward=1.0, **kw)
     cfg = resolve_config(controller="adrc", scenario="crushing", duration=1.6, dt=5e-4,
                          bed_feedforward=1.0, **kw)
-    pair = []
-    for backend in ("python", "auto"):
-        traj, ctrl = reference_and_controller(cfg, legs65, nominal)
-        dc = make_digital_controller(cfg, legs65, traj, ctrl, nominal)
-        dc.backend = backend
-        dc.reset(r.X[0], r.Xd[0], hold=cfg.soft_start > 0)
-        pair.append(dc)
+    pair = _pair(cfg, legs65, nominal, r)
     assert pair[1].compiled is not None and r.bed_factor is None
     diff = size = 0.0
     for k in range(len(r.t)):

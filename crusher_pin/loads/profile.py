@@ -18,6 +18,10 @@ the issue's 2 mm over a run is the scale). It opens every gap of the plant's cha
 plant's bed is weaker and its closed-side setting wider than the controller's model says
 (:meth:`crusher_pin.machine.chamber.Chamber.worn`); applied at each output interval.
 
+**A CSS setpoint** (``css_setpoint``, the CSS loop of
+:mod:`crusher_pin.control.chain.css_loop`): a closed-side setting [m], or (t, css) points,
+piecewise linear — a product change.
+
 The factor multiplies the bed's pressure (both coefficients of P(s) = k1·s + k2·s²) on the
 plant only: the controller's own bed model does not follow it (an estimator may learn it,
 :mod:`crusher_pin.control.chain.bed_estimator`). Every value CHOSEN: ±30 % over seconds is the
@@ -27,6 +31,7 @@ issue's "bed that moves"; no measured profile of a robotic crusher exists.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,6 +75,34 @@ class BedProfile:
         return cls(times, values)
 
 
+def time_points(name: str, value, what: str, check) -> tuple[list, list]:
+    """(times, values) of a setting ``name`` given as (t [s], value) points, times strictly
+    increasing, each value passed to ``check(t, v)`` (which raises naming the rule); ``what``
+    names the value and its unit in the messages. A :class:`ConfigurationError` otherwise."""
+    try:
+        points = [tuple(p) for p in value]
+    except TypeError:
+        raise ConfigurationError(f"{name} = {value!r:.80} must be (t [s], {what}) "
+                                 f"points") from None
+    if not points:
+        raise ConfigurationError(f"{name} = []: give at least one (t [s], {what}) point")
+    times, values = [], []
+    for p in points:
+        if len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                              for v in p):
+            raise ConfigurationError(f"{name} point {p!r} must be (t [s], {what})")
+        t, v = float(p[0]), float(p[1])
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise ConfigurationError(f"{name} point ({p[0]!r}, {p[1]!r}) must be finite")
+        check(t, v)
+        if times and t <= times[-1]:
+            raise ConfigurationError(f"{name} times must increase: {t:g} s after "
+                                     f"{times[-1]:g} s")
+        times.append(t)
+        values.append(v)
+    return times, values
+
+
 def check_profile(value, duration: float) -> BedProfile | None:
     """The run's :class:`BedProfile` of ``bed_profile`` (None: the constant bed), or a
     :class:`ConfigurationError` naming the value and the rule."""
@@ -100,31 +133,18 @@ def check_profile(value, duration: float) -> BedProfile | None:
         prof = BedProfile.walk(seed, duration, **{k: float(v) for k, v in kw.items()})
         prof.source = dict(value)
         return prof
-    try:
-        points = [tuple(p) for p in value]
-    except TypeError:
+    if not isinstance(value, (list, tuple)):
         raise ConfigurationError(f"bed_profile = {value!r:.80} must be a list of (t, factor) "
-                                 f"points or a walk's table") from None
-    if not points:
-        raise ConfigurationError("bed_profile = []: give at least one (t, factor) point")
-    times, factors = [], []
-    for p in points:
-        if len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                              for v in p):
-            raise ConfigurationError(f"bed_profile point {p!r} must be (t [s], factor)")
-        t, f = float(p[0]), float(p[1])
-        if not (math.isfinite(t) and math.isfinite(f)):
-            raise ConfigurationError(f"bed_profile point ({p[0]!r}, {p[1]!r}) must be finite")
+                                 f"points or a walk's table")
+
+    def factor(t: float, f: float) -> None:
         if f < 0:
             raise ConfigurationError(f"bed_profile factor {f:g} at t = {t:g} s is negative: it "
                                      f"would make the bed's coefficients negative (the bed "
                                      f"pushes, it never pulls)")
-        if times and t <= times[-1]:
-            raise ConfigurationError(f"bed_profile times must increase: {t:g} s after "
-                                     f"{times[-1]:g} s")
-        times.append(t)
-        factors.append(f)
-    return BedProfile(times, factors, [list(p) for p in points])
+
+    times, factors = time_points("bed_profile", value, "factor", factor)
+    return BedProfile(times, factors, [list(p) for p in value])
 
 
 def check_wear(value, duration: float) -> BedProfile | None:
@@ -135,30 +155,47 @@ def check_wear(value, duration: float) -> BedProfile | None:
     if isinstance(value, BedProfile):
         return value
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        points = [(0.0, 0.0), (float(duration), float(value))]
-    else:
-        try:
-            points = [tuple(p) for p in value]
-        except TypeError:
-            raise ConfigurationError(f"bed_wear = {value!r:.60} must be a depth [m] or (t [s], "
-                                     f"depth [m]) points") from None
-    if not points:
-        raise ConfigurationError("bed_wear = []: give a depth [m] or at least one point")
-    times, depths = [], []
-    for p in points:
-        if len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in p):
-            raise ConfigurationError(f"bed_wear point {p!r} must be (t [s], depth [m])")
-        t, d = float(p[0]), float(p[1])
-        if not (math.isfinite(t) and math.isfinite(d)):
-            raise ConfigurationError(f"bed_wear point ({p[0]!r}, {p[1]!r}) must be finite")
+        value = [(0.0, 0.0), (float(duration), float(value))]
+
+    def depth(t: float, d: float) -> None:
         if not 0.0 <= d <= MAX_WEAR:
             raise ConfigurationError(f"bed_wear {1e3 * d:g} mm at t = {t:g} s must lie in 0 ... "
                                      f"{1e3 * MAX_WEAR:g} mm (a liner worn, not grown, and not "
                                      f"through)")
-        if times and t <= times[-1]:
-            raise ConfigurationError(f"bed_wear times must increase: {t:g} s after "
-                                     f"{times[-1]:g} s")
-        times.append(t)
-        depths.append(d)
-    return BedProfile(times, depths, [list(p) for p in points])
 
+    times, depths = time_points("bed_wear", value, "depth [m]", depth)
+    return BedProfile(times, depths, [list(p) for p in value])
+
+
+@dataclass(frozen=True)
+class CSSSetpoint:
+    """s(t) [m]: piecewise linear through ``times`` [s] and ``values`` [m], held outside."""
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        """(s(t) [m], ṡ(t) [m/s]) (the rate of the piece t lies in; 0 outside)."""
+        ts, vs = self.times, self.values
+        s = float(np.interp(t, ts, vs))
+        if len(ts) < 2 or t < ts[0] or t >= ts[-1]:
+            return s, 0.0
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        return s, float((vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k]))
+
+
+def check_setpoint(value, duration: float) -> CSSSetpoint | None:
+    """The :class:`CSSSetpoint` of ``css_setpoint`` (None: the nominal trajectory), or a
+    :class:`ConfigurationError` naming the value and the rule (its range against the machine:
+    :func:`check_range`)."""
+    if value is None:
+        return None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [(0.0, float(value))]
+    def css(t: float, s: float) -> None:
+        if not s > 0:
+            raise ConfigurationError(f"css_setpoint {s:g} m at t = {t:g} s must be > 0: the "
+                                     f"liners would touch")
+
+    times, values = time_points("css_setpoint", value, "css [m]", css)
+    return CSSSetpoint(np.array(times), np.array(values))

@@ -414,7 +414,7 @@ class SimulationConfig:
                                          "needs a bed (scenario 'crushing') and a control_rate")
             self.bed_wear = [[float(a), float(b)] for a, b in zip(wear.times, wear.factors)]
         if self.css_setpoint is not None:
-            from ..control.chain.css_loop import check_setpoint
+            from ..loads.profile import check_setpoint
 
             sp = check_setpoint(self.css_setpoint, self.duration)
             if not self.material_scale or self.control_rate is None or not self.omega:

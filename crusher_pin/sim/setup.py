@@ -176,7 +176,8 @@ def make_css_loop(cfg: SimulationConfig, believed, trajectory, geometry):
     what the chamber and the stroke allow refused, naming it."""
     if cfg.css_setpoint is None:
         return None
-    from ..control.chain.css_loop import CSSLoop, check_range, check_setpoint
+    from ..control.chain.css_loop import CSSLoop, check_range
+    from ..loads.profile import check_setpoint
 
     sp = check_setpoint(cfg.css_setpoint, cfg.duration)
     period = 2 * np.pi / abs(cfg.omega)

@@ -21,13 +21,12 @@ a first-order loop on the CSS, unconditionally stable for ω_css·T < 2). It act
 blended in with the soft start as the gyration is.
 
 The setpoint ``css_setpoint`` is a number [m] or (t [s], css [m]) points, piecewise linear
-(a product change: a ramp between two points).
+(a product change: a ramp between two points): :func:`crusher_pin.loads.profile.check_setpoint`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,63 +35,14 @@ from ...errors import ConfigurationError
 BANDWIDTH_HZ = 0.5  # CHOSEN: the module docstring
 
 
-@dataclass(frozen=True)
-class CSSSetpoint:
-    """s(t) [m]: piecewise linear through ``times`` [s] and ``values`` [m], held outside."""
-
-    times: np.ndarray
-    values: np.ndarray
-
-    def __call__(self, t: float) -> tuple[float, float]:
-        """(s(t) [m], ṡ(t) [m/s]) (the rate of the piece t lies in; 0 outside)."""
-        ts, vs = self.times, self.values
-        s = float(np.interp(t, ts, vs))
-        if len(ts) < 2 or t < ts[0] or t >= ts[-1]:
-            return s, 0.0
-        k = int(np.searchsorted(ts, t, side="right")) - 1
-        return s, float((vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k]))
-
-
-def check_setpoint(value, duration: float) -> CSSSetpoint | None:
-    """The :class:`CSSSetpoint` of ``css_setpoint`` (None: the nominal trajectory), or a
-    :class:`ConfigurationError` naming the value and the rule (its range against the machine:
-    :func:`check_range`)."""
-    if value is None:
-        return None
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [(0.0, float(value))]
-    try:
-        points = [tuple(p) for p in value]
-    except TypeError:
-        raise ConfigurationError(f"css_setpoint = {value!r:.60} must be a CSS [m] or (t [s], "
-                                 f"css [m]) points") from None
-    if not points:
-        raise ConfigurationError("css_setpoint = []: give a CSS [m] or at least one point")
-    times, values = [], []
-    for p in points:
-        if len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in p):
-            raise ConfigurationError(f"css_setpoint point {p!r} must be (t [s], css [m])")
-        t, s = float(p[0]), float(p[1])
-        if not (math.isfinite(t) and math.isfinite(s)):
-            raise ConfigurationError(f"css_setpoint point ({p[0]!r}, {p[1]!r}) must be finite")
-        if not s > 0:
-            raise ConfigurationError(f"css_setpoint {s:g} m at t = {t:g} s must be > 0: the "
-                                     f"liners would touch")
-        if times and t <= times[-1]:
-            raise ConfigurationError(f"css_setpoint times must increase: {t:g} s after "
-                                     f"{times[-1]:g} s")
-        times.append(t)
-        values.append(s)
-    return CSSSetpoint(np.array(times), np.array(values))
-
-
 class CSSLoop:
     """The outer loop (the module docstring) on the nominal reference ``nominal`` (t ->
-    (X_d, Ẋ_d, Ẍ_d)): ``setpoint`` a :class:`CSSSetpoint`, ``chamber`` the controller's
+    (X_d, Ẋ_d, Ẍ_d)): ``setpoint`` a :class:`~crusher_pin.loads.profile.CSSSetpoint`,
+    ``chamber`` the controller's
     (:class:`~crusher_pin.machine.chamber.Chamber`), ``css0`` [m] the nominal CSS, ``k_z``
     ∂CSS/∂z, ``rate`` [Hz] the control rate, ``start_s`` [s] when the integrator starts."""
 
-    def __init__(self, nominal, setpoint: CSSSetpoint, chamber, css0: float, k_z: float,
+    def __init__(self, nominal, setpoint, chamber, css0: float, k_z: float,
                  rate: float, start_s: float, bandwidth_hz: float = BANDWIDTH_HZ,
                  backend: str = "auto") -> None:
         if not start_s > 0:
@@ -149,7 +99,7 @@ class CSSLoop:
         self.integral += self.gain * (s - self.measured) / self.k_z
 
 
-def check_range(setpoint: CSSSetpoint, css0: float, k_z: float, poses: np.ndarray, geometry,
+def check_range(setpoint, css0: float, k_z: float, poses: np.ndarray, geometry,
                 oss: float) -> None:
     """A :class:`ConfigurationError` when a setpoint is beyond what the chamber and the
     stroke allow: below zero (checked before), at or above the open side ``oss`` [m], or
