@@ -399,7 +399,8 @@ def _calibrate(args) -> int:
                   if machine is not None else None)
     out = io.output_folder(args.out)  # every input checked and the fit done: only now
     paths = [calibration.write_parameter_file(out / "calibrated.toml", result.params,
-                                              args.params or DEFAULT_PARAMETER_FILE),
+                                              args.params or DEFAULT_PARAMETER_FILE,
+                                              result.uncertainty),
              io.write_json(out / "calibration.json", report),
              calibration.write_csv(out / "campaign.csv", campaign)]
     if machine is not None:  # the simulated machine itself, for simulate --plant-params
@@ -408,6 +409,15 @@ def _calibrate(args) -> int:
     print(f"calibrated from {result.poses} poses: condition number "
           f"{result.condition_number:.0f}; residual RMS {1e6 * result.residual_rms_before:.1f} "
           f"µm -> {1e6 * result.residual_rms_after:.2f} µm")
+    print(f"  χ² {result.chi2:.0f} on {result.dof} degrees of freedom (P(larger) "
+          f"{result.chi2_p:.2g}); standard uncertainties: hinges "
+          f"{1e6 * result.uncertainty[:36].max():.0f} µm, encoder offsets "
+          f"{1e6 * result.uncertainty[36:].max():.0f} µm at most; pose from the parameters "
+          + ", ".join(f"{1e6 * v:.2g}" for v in report["pose_uncertainty_gyration"])
+          + " [µm, µrad] at most along the gyration")
+    for o in result.outliers:
+        print(f"  excluded row {o['row'] + 1}: {o['what']} off by "
+              f"{abs(o['normalised_residual']):.0f} σ")
     if report["pose_error_rms"] is not None:
         print("  pose error along the gyration (RMS): calibrated "
               + ", ".join(f"{1e6 * v:.2g}" for v in report["pose_error_rms"])

@@ -127,8 +127,11 @@ def test_a_simulated_run_on_the_calibrated_geometry_tracks_the_true_pose(calibra
 @pytest.mark.parametrize("make, match", [
     (lambda n: camp.Campaign(np.zeros((5, 6)) + n.home_pose, np.full((5, 6), 0.35)),
      "5 poses give 30 equations for 42 parameters: at least 7 poses"),
-    (lambda n: camp.Campaign(np.tile(n.home_pose, (10, 1)), np.full((10, 6), 0.35)),
+    (lambda n: camp.Campaign(np.tile(n.home_pose, (10, 1)),
+                             np.full((10, 6), 0.35) + 1e-7 * np.arange(10)[:, None]),
      "cannot identify .* direction"),
+    (lambda n: camp.Campaign(np.tile(n.home_pose, (10, 1)), np.full((10, 6), 0.35)),
+     "rows 1 and 2 are the same pose and readings"),
     (lambda n: camp.Campaign(np.zeros((8, 5)), np.zeros((8, 6))), r"poses must be \(n, 6\)"),
     (lambda n: camp.Campaign(np.zeros((8, 6)), np.full((8, 6), np.nan)),
      r"readings\[0, 0\] = nan is not finite"),

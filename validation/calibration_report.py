@@ -1,6 +1,10 @@
 """Calibrate 20 machines as built and measure what it buys: the pose error of the calibrated
 geometry along the gyration, designed poses against random ones of the same count, the
-parameters' errors, and the time a 60-pose calibration takes.
+parameters' errors, and the time a 60-pose calibration takes; and what it is worth as a
+measurement (issue 48): the truth's z-scores against the stated uncertainties, the χ² test,
+the identified encoder offsets against the truth and the drawing, the predicted pose
+uncertainty, and a campaign with one pose or one reading 1 mm off (named, excluded, the
+result against the clean campaign's).
 
 Each machine is ``cp.plant_parameters(nominal, {"hinge_error": 5e-4, "encoder_offset": 5e-4,
 "seed": s})``; each campaign has 60 poses, the default instrument (10 µm, 20 µrad) and 1 µm
@@ -31,6 +35,8 @@ TARGET = 5e-6  # [m, rad] RMS of the pose along the gyration (the issue's target
 
 def run_rule(rule: str, nominal) -> dict:
     """Every machine calibrated with ``rule``: pose errors, parameter errors, times."""
+    from crusher_pin.calibration import model
+
     rows = []
     for seed in MACHINES:
         machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA, "encoder_offset": SIGMA,
@@ -39,7 +45,14 @@ def run_rule(rule: str, nominal) -> dict:
         res = calibration.calibrate(machine, nominal, poses=POSES, rule=rule, seed=seed)
         seconds = time.perf_counter() - t0
         rep = calibration.report(res.calibration, nominal, machine)
-        rows.append(dict(rep, seed=seed, seconds=seconds))
+        c = res.calibration
+        truth = model.theta_of(machine)
+        z = (c.theta - truth) / c.uncertainty
+        o_hat, o_true, o_u = c.theta[36:], truth[36:], c.uncertainty[36:]
+        rows.append(dict(rep, seed=seed, seconds=seconds, z_scores=z.tolist(),
+                         offsets_closer=bool(np.all(np.abs(o_hat - o_true) < np.abs(o_true))),
+                         offsets_said=bool(np.all((np.abs(o_hat - o_true) < np.abs(o_true))
+                                                  | (o_u > np.abs(o_hat))))))
         print(f"{rule} machine {seed}: " + ", ".join(
             f"{1e6 * v:.2g}" for v in rep["pose_error_rms"]) + f" [µm, µrad] in {seconds:.1f} s",
             flush=True)
@@ -61,8 +74,43 @@ def run_rule(rule: str, nominal) -> dict:
         "condition_number_median": float(np.median([r["condition_number"] for r in rows])),
         "seconds_median": float(np.median([r["seconds"] for r in rows])),
         "seconds_max": float(max(r["seconds"] for r in rows)),
+        "z_rms": float(np.sqrt(np.mean(np.concatenate([r["z_scores"] for r in rows]) ** 2))),
+        "chi2_p_min": float(min(r["chi2_p"] for r in rows)),
+        "chi2_p_median": float(np.median([r["chi2_p"] for r in rows])),
+        "offsets_closer": int(sum(r["offsets_closer"] for r in rows)),
+        "offsets_said": int(sum(r["offsets_said"] for r in rows)),
+        "pose_uncertainty_gyration_median": dict(zip(DOFS, np.median(
+            [r["pose_uncertainty_gyration"] for r in rows], 0).tolist())),
+        "pose_uncertainty_workspace_median": dict(zip(DOFS, np.median(
+            [r["pose_uncertainty_workspace"] for r in rows], 0).tolist())),
         "machines": rows,
     }
+
+
+def outlier_cases(nominal, seed: int = 1) -> dict:
+    """Machine ``seed``'s designed campaign clean, with one pose 1 mm off in x and with one
+    reading 1 mm off: what the fit excludes and its pose error along the gyration."""
+    import dataclasses
+
+    machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA, "encoder_offset": SIGMA,
+                                            "seed": seed})
+    res = calibration.calibrate(machine, nominal, poses=POSES, seed=seed)
+    camp = res.campaign
+    out = {"clean": calibration.report(res.calibration, nominal, machine)["pose_error_rms"]}
+    for case, row in (("pose 1 mm off", 17), ("reading 1 mm off", 23)):
+        poses, readings = camp.poses.copy(), camp.readings.copy()
+        if case.startswith("pose"):
+            poses[row, 0] += 1e-3
+        else:
+            readings[row, 2] += 1e-3
+        cal = calibration.identify(dataclasses.replace(camp, poses=poses, readings=readings),
+                                   nominal)
+        err = calibration.report(cal, nominal, machine)["pose_error_rms"]
+        worst = max(abs(a / b - 1) for a, b in zip(err, out["clean"]))
+        out[case] = {"row": row, "outliers": cal.outliers, "pose_error_rms": err,
+                     "largest_change_from_clean": worst}
+        print(case, cal.outliers, f"{100 * worst:.0f} % from clean", flush=True)
+    return out
 
 
 def main() -> int:
@@ -71,7 +119,8 @@ def main() -> int:
     out = {"machines": len(MACHINES), "hinge_error_m": SIGMA, "encoder_offset_m": SIGMA,
            "poses": POSES, "pose_noise": list(calibration.POSE_NOISE),
            "encoder_resolution_m": 1e-6, "target_rms": TARGET,
-           "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")}}
+           "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")},
+           "outliers": outlier_cases(nominal)}
     g, r = out["designs"]["greedy"], out["designs"]["random"]
     md = ["# Calibration of machines as built", "",
           f"Written by `python validation/calibration_report.py`: {len(MACHINES)} machines "
@@ -85,7 +134,23 @@ def main() -> int:
             f"{1e6 * d['pose_error_rms_median'][k]:.2g} / {1e6 * d['pose_error_rms_max'][k]:.2g}"
             for k in DOFS) + f" | {d['machines_within_target']} | {d['seconds_median']:.1f} |")
     md += ["", "The drawing's geometry on the same machines (median): " + ", ".join(
-        f"{k} {1e6 * v:.3g}" for k, v in g["nominal_pose_error_rms_median"].items()) + "."]
+        f"{k} {1e6 * v:.3g}" for k, v in g["nominal_pose_error_rms_median"].items()) + ".",
+           "", f"As a measurement (the designed campaigns): the truth's z-scores against the "
+           f"stated uncertainties RMS {g['z_rms']:.2f} (target 0.7 ... 1.3); χ² P(larger) "
+           f"median {g['chi2_p_median']:.2f}, smallest {g['chi2_p_min']:.2g}; the encoder "
+           f"offsets closer to the truth than the drawing on {g['offsets_closer']} of "
+           f"{len(MACHINES)} machines, closer or with an uncertainty larger than their size on "
+           f"{g['offsets_said']}; the predicted pose uncertainty (median, largest along the "
+           f"gyration) " + ", ".join(f"{k} {1e6 * v:.2g}" for k, v in
+                                     g["pose_uncertainty_gyration_median"].items()) + "."]
+    o = out["outliers"]
+    for case in ("pose 1 mm off", "reading 1 mm off"):
+        c = o[case]
+        md.append(f"- {case} (row {c['row']}): excluded "
+                  + (", ".join(f"row {e['row']} ({e['what']}, {abs(e['normalised_residual']):.0f} σ)"
+                               for e in c["outliers"]) or "nothing")
+                  + f"; the pose error along the gyration within "
+                  f"{100 * c['largest_change_from_clean']:.0f} % of the clean campaign's")
     io.write_text(RESULTS / "calibration.json", json.dumps(out, indent=2) + "\n")
     io.write_text(RESULTS / "calibration.md", "\n".join(md) + "\n")
     print(f"wrote {RESULTS / 'calibration.json'}")

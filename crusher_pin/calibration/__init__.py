@@ -78,10 +78,27 @@ def report(cal: Calibration, nominal: CrusherParameters,
     simulated campaign), the parameters' errors against it and the pose errors [m, rad] of
     the calibrated and of the nominal geometry from the machine's readings, along the
     gyration and over random workspace poses."""
+    u = cal.uncertainty
+    gyr = gyration_poses()
+    ws = candidates(nominal, WORKSPACE_SAMPLES, seed=workspace_seed)
+
+    def predicted(poses):  # each coordinate's largest standard uncertainty over the poses
+        cov = model.pose_covariance(cal.theta, cal.covariance, poses)
+        return np.sqrt(np.einsum("nii->ni", cov)).max(axis=0).tolist()
+
     out = {"poses": cal.poses, "condition_number": cal.condition_number,
            "singular_values": cal.singular_values.tolist(),
            "residual_rms_before_m": cal.residual_rms_before,
            "residual_rms_after_m": cal.residual_rms_after,
+           "chi2": cal.chi2, "dof": cal.dof, "chi2_p": cal.chi2_p,
+           # the standard uncertainty (k = 1) of every identified value [m], by name
+           "uncertainty": {name: float(v) for name, v in zip(model.NAMES, u)},
+           "outliers": list(cal.outliers),
+           "normalised_residual_max": float(np.abs(cal.normalised_residuals).max()),
+           # the pose the calibrated geometry computes: its standard uncertainty from the
+           # parameters' [m, rad], the largest along the gyration and over the workspace
+           "pose_uncertainty_gyration": predicted(gyr),
+           "pose_uncertainty_workspace": predicted(ws),
            "hinge_error_rms_m": None, "encoder_offset_error_rms_m": None,
            "well_identified_directions": None, "well_identified_error_rms_m": None,
            "pose_error_rms": None, "nominal_pose_error_rms": None,
@@ -98,8 +115,6 @@ def report(cal: Calibration, nominal: CrusherParameters,
     out["well_identified_directions"] = int(well.sum())
     out["well_identified_error_rms_m"] = float(np.sqrt(np.mean((cal.directions[well] @ err)
                                                                ** 2)))
-    gyr = gyration_poses()
-    ws = candidates(nominal, WORKSPACE_SAMPLES, seed=workspace_seed)
     out["pose_error_rms"] = rms(pose_errors(cal.params, machine, gyr, encoder_resolution)).tolist()
     out["nominal_pose_error_rms"] = rms(pose_errors(nominal, machine, gyr,
                                                     encoder_resolution)).tolist()
@@ -109,11 +124,14 @@ def report(cal: Calibration, nominal: CrusherParameters,
 
 
 def write_parameter_file(path: str | Path, params: CrusherParameters,
-                         template: str | Path = DEFAULT_PARAMETER_FILE) -> Path:
+                         template: str | Path = DEFAULT_PARAMETER_FILE,
+                         uncertainty: np.ndarray | None = None) -> Path:
     """Write ``params`` as a parameter file (atomically): the ``template`` file (the nominal
     one) with a ``[calibration]`` table of the hinge offsets and encoder offsets [mm] that
-    :meth:`CrusherParameters.from_file` reads. Only the calibrated quantities differ from
-    the template; a ``[calibration]`` table already in it is replaced."""
+    :meth:`CrusherParameters.from_file` reads, and with ``uncertainty`` (θ's standard
+    uncertainties [m], 42) each value's beside it (``*_u_mm``, k = 1; read by nothing, there
+    for who uses the file). Only the calibrated quantities differ from the template; a
+    ``[calibration]`` table already in it is replaced."""
     text = Path(template).read_text()
     text = re.sub(r"\n\[calibration\].*?(?=\n\[|\Z)", "", text, flags=re.S).rstrip() + "\n"
 
@@ -125,12 +143,19 @@ def write_parameter_file(path: str | Path, params: CrusherParameters,
     base = zero if params.base_offsets is None else params.base_offsets
     mantle = zero if params.mantle_offsets is None else params.mantle_offsets
     table = ("\n[calibration]                   # identified (crusher-pin calibrate): the machine "
-             "as built\n"
+             "as built, within the uncertainties below\n"
              f"base_offsets_mm = {rows(base)}       # added to b_i, base frame\n"
              f"mantle_offsets_mm = {rows(mantle)}   # added to a_i, mantle frame\n"
              "encoder_offsets_mm = ["
              + ", ".join(repr(float(x) * MM) for x in params.encoder_offsets)
              + "]   # leg i's encoder reads l_i + offset_i\n")
+    if uncertainty is not None:  # the standard uncertainty (k = 1) of each value above [mm]
+        u = np.asarray(uncertainty, dtype=float)
+        table += (f"base_offsets_u_mm = {rows(u[:18].reshape(6, 3))}   # standard "
+                  f"uncertainties (k = 1)\n"
+                  f"mantle_offsets_u_mm = {rows(u[18:36].reshape(6, 3))}\n"
+                  "encoder_offsets_u_mm = [" + ", ".join(repr(float(x) * MM) for x in u[36:])
+                  + "]\n")
     path = io.write_text(path, text + table)
     back = CrusherParameters.from_file(path)  # what is written reads back as it was meant
     if not np.allclose(model.theta_of(back), model.theta_of(params), rtol=0, atol=1e-12):

@@ -5,16 +5,37 @@
 the analytic Jacobian), from the nominal geometry. :func:`pose_errors` measures what the
 result is for: the pose the calibrated geometry computes from the real machine's readings,
 against the true pose, along the gyration and over the workspace.
+
+What the fit is worth (GUM: the uncertainty of a measurement result), from the whitened
+residuals r_w (each pose's six residuals times W_j, unit variance if the noise model holds)
+and the whitened Jacobian J at the solution:
+
+- **χ² = Σ r_w²** against its 6n − 42 degrees of freedom, and the probability of a larger
+  one if the model and the noise are right (``chi2_p``): a p-value near 0 says the model
+  misses something (or the stated noise is too small);
+- **the covariance** of θ, s²·(JᵀJ)⁻¹ with s² = χ²/dof (the noise scaled to what the
+  residuals show, the usual a-posteriori estimate), and each value's **standard
+  uncertainty** √diag;
+- **normalised residuals**: each reading's residual over its standard deviation as the fit
+  leaves it, r / (σ·√(1 − h)), σ its noise (the instrument's through the pose and the
+  encoder's) and h its leverage (the hat matrix's diagonal, taken on the whitened rows);
+- **outliers**: while the largest normalised residual exceeds :data:`OUTLIER_Z` the pose
+  holding it is excluded and the campaign fitted again (at most :data:`MAX_OUTLIERS` of its
+  poses): a pose measured wrong, or one leg's reading wrong, is named and reported, not
+  absorbed. A pose whose readings leave their fit on more than one leg is called the pose's
+  error; on one leg, that reading's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.stats import chi2 as chi2_distribution
 
 from ..control.chain.sensors import EncoderSensor
+from ..errors import ConfigurationError
 from ..machine import kinematics
 from ..machine.parameters import CrusherParameters
 from . import model
@@ -35,16 +56,85 @@ class Calibration:
     residual_rms_before: float
     residual_rms_after: float
     poses: int
+    #: χ² of the whitened residuals, its degrees of freedom, P(χ² larger | the model holds)
+    chi2: float = float("nan")
+    dof: int = 0
+    chi2_p: float = float("nan")
+    covariance: np.ndarray | None = None  # (42, 42) of θ [m²], s²·(JᵀJ)⁻¹
+    #: the campaign's rows excluded as outliers: {"row" (0-based), "legs" (1-based, the
+    #: readings beyond OUTLIER_Z), "normalised_residual" (the largest), "what"}
+    outliers: list = field(default_factory=list)
+    #: (n, 6) each kept reading's normalised residual (the rows not excluded, in order)
+    normalised_residuals: np.ndarray | None = None
+
+    @property
+    def uncertainty(self) -> np.ndarray:
+        """(42,) the standard uncertainty of each identified value [m] (√diag of the
+        covariance)."""
+        return np.sqrt(np.diag(self.covariance))
 
 
-def identify(campaign: Campaign, nominal: CrusherParameters) -> Calibration:
+#: a reading whose normalised residual exceeds this is an outlier (CHOSEN: among the 360
+#: readings of a 60-pose campaign a Gaussian one exceeds 5σ with probability ~2e-4)
+OUTLIER_Z = 5.0
+MAX_OUTLIERS = 0.1  # of the campaign's poses, at most, excluded (CHOSEN: beyond, it is bad)
+
+
+def check_duplicates(campaign: Campaign) -> None:
+    """A :class:`ConfigurationError` naming the first two rows (1-based, as a file's data
+    lines) that repeat a pose and its readings: a campaign pasted twice counts each pose once
+    in truth, twice in the fit."""
+    rows = np.hstack([campaign.poses, campaign.readings])
+    seen: dict = {}
+    for k, row in enumerate(rows):
+        key = row.tobytes()
+        if key in seen:
+            raise ConfigurationError(f"campaign rows {seen[key] + 1} and {k + 1} are the same "
+                                     f"pose and readings (a campaign repeated?): each pose "
+                                     f"once")
+        seen[key] = k
+
+
+def identify(campaign: Campaign, nominal: CrusherParameters,
+             outliers: bool = True) -> Calibration:
     """The least-squares θ of ``campaign`` from the nominal geometry (see the module
     docstring), each pose's residuals whitened by the noise they carry
     (:func:`model.whitening` at the nominal geometry: the maximum-likelihood weighting). A
     campaign with too few poses, or one whose Jacobian leaves a direction unidentified, is
-    refused before any fitting (:func:`model.check_identifiable`)."""
+    refused before any fitting (:func:`model.check_identifiable`), one that repeats a row
+    too. ``outliers``: exclude and report them (the module docstring)."""
+    n = len(campaign.poses)
+    if 6 * n < model.N_PARAMETERS:
+        model.check_identifiable(np.zeros((6 * n, model.N_PARAMETERS)), n)  # names the count
+    check_duplicates(campaign)
+    keep = np.arange(n)
+    excluded: list = []
+    while True:
+        cal = _fit(campaign, nominal, keep)
+        z = cal.normalised_residuals
+        worst = int(np.argmax(np.abs(z).max(axis=1)))
+        if not outliers or np.abs(z[worst]).max() <= OUTLIER_Z:
+            break
+        if len(excluded) + 1 > MAX_OUTLIERS * len(campaign.poses):
+            raise ConfigurationError(
+                f"the campaign has more than {MAX_OUTLIERS:.0%} of its poses off the fit by "
+                f"more than {OUTLIER_Z:g} σ (rows "
+                + ", ".join(str(e["row"] + 1) for e in excluded[:5])
+                + f", {keep[worst] + 1}, ...): not outliers but a model, a unit or an "
+                  f"instrument that does not hold")
+        legs = [int(k) + 1 for k in np.flatnonzero(np.abs(z[worst]) > OUTLIER_Z)]
+        excluded.append({"row": int(keep[worst]), "legs": legs,
+                         "normalised_residual": float(z[worst][np.argmax(np.abs(z[worst]))]),
+                         "what": ("the pose" if len(legs) > 1 else
+                                  f"leg {legs[0]}'s reading")})
+        keep = np.delete(keep, worst)
+    return Calibration(**{**cal.__dict__, "outliers": excluded})
+
+
+def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray) -> Calibration:
+    """The fit of the campaign's rows ``keep``, with its uncertainty and residuals."""
     theta0 = model.theta_of(nominal)
-    poses, readings = campaign.poses, campaign.readings
+    poses, readings = campaign.poses[keep], campaign.readings[keep]
     n = len(poses)
     W = model.whitening(theta0, poses, campaign.pose_noise, campaign.reading_noise)
 
@@ -60,12 +150,24 @@ def identify(campaign: Campaign, nominal: CrusherParameters) -> Calibration:
     J = weighted_jacobian(fit.x)
     ident = model.identifiability(J)
     rms = lambda th: float(np.sqrt(np.mean(model.residuals(th, poses, readings) ** 2)))  # noqa: E731
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    rw = weighted(fit.x)
+    chi2 = float(rw @ rw)
+    dof = 6 * n - model.N_PARAMETERS
+    s2 = chi2 / dof if dof > 0 else float("nan")
+    cov = s2 * (Vt.T / sv ** 2) @ Vt
+    # each reading's residual over its standard deviation as the fit leaves it: the noise's
+    # σ of the reading (the pose's covariance diagonal), the leverage of its whitened row
+    sigma = np.sqrt(np.einsum("nij,nij->ni", np.linalg.inv(W), np.linalg.inv(W)))
+    lev = np.clip(np.sum(U ** 2, axis=1).reshape(n, 6), 0.0, 1.0 - 1e-12)
+    z = model.residuals(fit.x, poses, readings).reshape(n, 6) / (sigma * np.sqrt(1.0 - lev))
     return Calibration(params=model.params_of(fit.x, nominal), theta=fit.x,
                        singular_values=np.asarray(ident["singular_values"]),
-                       directions=np.linalg.svd(J, full_matrices=False)[2],
-                       condition_number=ident["condition_number"],
+                       directions=Vt, condition_number=ident["condition_number"],
                        residual_rms_before=rms(theta0), residual_rms_after=rms(fit.x),
-                       poses=len(poses))
+                       poses=len(poses), chi2=chi2, dof=dof,
+                       chi2_p=float(chi2_distribution.sf(chi2, dof)) if dof > 0 else
+                       float("nan"), covariance=cov, normalised_residuals=z)
 
 
 def pose_errors(believed: CrusherParameters, machine: CrusherParameters, poses: np.ndarray,

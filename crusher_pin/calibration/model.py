@@ -121,12 +121,9 @@ def check_identifiable(J: np.ndarray, poses: int) -> dict:
     return ident
 
 
-def whitening(theta: np.ndarray, poses: np.ndarray, pose_noise: tuple[float, float],
-              reading_noise: float) -> np.ndarray:
-    """(n, 6, 6) W_j with W_j·Σ_j·W_jᵀ = I, Σ_j the covariance of pose j's residuals: the
-    instrument's noise δX enters them as J_X·δX (J_X = ∂l/∂X at the measured pose), the
-    readings' as ``reading_noise`` [m] (σ; quantisation r/√12 and white noise). Weighting the
-    residuals by W makes the least squares the maximum-likelihood estimate (to first order)."""
+def pose_jacobian(theta: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(n, 6, 6) ∂y/∂X of the six readings at each of ``poses`` (n, 6) [m, rad]: u_i and
+    (R·a_i × u_i)ᵀ·E (ω = E·Θ̇)."""
     from ..machine.rotations import euler_rate_matrix
 
     poses = np.atleast_2d(poses)
@@ -134,8 +131,27 @@ def whitening(theta: np.ndarray, poses: np.ndarray, pose_noise: tuple[float, flo
     u = legs / np.linalg.norm(legs, axis=-1, keepdims=True)
     a = np.asarray(theta, dtype=float)[18:36].reshape(6, 3)
     Ra = np.einsum("nij,kj->nki", R, a)
-    E = euler_rate_matrix(poses[:, 3:])  # ω = E·Θ̇
-    Jx = np.concatenate([u, np.einsum("nki,nij->nkj", np.cross(Ra, u), E)], axis=-1)
+    E = euler_rate_matrix(poses[:, 3:])
+    return np.concatenate([u, np.einsum("nki,nij->nkj", np.cross(Ra, u), E)], axis=-1)
+
+
+def pose_covariance(theta: np.ndarray, covariance: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(n, 6, 6) the covariance [m², rad²] of the pose the geometry θ computes from readings
+    at ``poses``, from θ's ``covariance``: y = l(X, θ) held, δX = −(∂y/∂X)⁻¹·(∂y/∂θ)·δθ."""
+    poses = np.atleast_2d(poses)
+    A = -np.linalg.solve(pose_jacobian(theta, poses),
+                         jacobian(theta, poses).reshape(len(poses), 6, -1))
+    return np.einsum("nij,jk,nlk->nil", A, covariance, A)
+
+
+def whitening(theta: np.ndarray, poses: np.ndarray, pose_noise: tuple[float, float],
+              reading_noise: float) -> np.ndarray:
+    """(n, 6, 6) W_j with W_j·Σ_j·W_jᵀ = I, Σ_j the covariance of pose j's residuals: the
+    instrument's noise δX enters them as J_X·δX (J_X = ∂l/∂X at the measured pose), the
+    readings' as ``reading_noise`` [m] (σ; quantisation r/√12 and white noise). Weighting the
+    residuals by W makes the least squares the maximum-likelihood estimate (to first order)."""
+    poses = np.atleast_2d(poses)
+    Jx = pose_jacobian(theta, poses)
     sp, so = pose_noise
     cov_x = np.diag([sp ** 2] * 3 + [so ** 2] * 3)
     cov = np.einsum("nki,ij,nlj->nkl", Jx, cov_x, Jx) + reading_noise ** 2 * np.eye(6)

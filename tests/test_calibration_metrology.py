@@ -1,0 +1,90 @@
+"""A calibration a metrologist would sign (docs/calibration.md, issue 48): the uncertainty of
+every identified value, consistent with the truth's errors; the χ² test; a bad pose or a bad
+reading named and excluded, not absorbed; a repeated campaign refused; the files carry it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin import calibration
+from crusher_pin.calibration import model
+from crusher_pin.cli import main
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return cp.default_parameters()
+
+
+@pytest.fixture(scope="module")
+def runs(nominal):
+    """Three machines as built (0.5 mm hinge and encoder errors), 60 designed poses each."""
+    out = []
+    for seed in (7, 8, 9):
+        m = cp.plant_parameters(nominal, {"hinge_error": 5e-4, "encoder_offset": 5e-4,
+                                          "seed": seed})
+        out.append((m, calibration.calibrate(m, nominal, poses=60, seed=seed)))
+    return out
+
+
+def test_the_truths_z_scores_and_the_chi2_are_those_of_a_model_that_holds(runs):
+    """Over the 3 × 42 identified values the truth lies within the stated uncertainties as a
+    standard normal would (RMS of the z-scores in [0.7, 1.3]); each fit's χ² is not
+    improbable (P(larger) between 0.001 and 0.999) on its 6n − 42 degrees of freedom."""
+    z = []
+    for m, res in runs:
+        c = res.calibration
+        assert c.dof == 6 * 60 - 42 and 1e-3 < c.chi2_p < 0.999
+        z.append((c.theta - model.theta_of(m)) / c.uncertainty)
+        assert c.outliers == [] and np.abs(c.normalised_residuals).max() < 5.0
+    assert 0.7 <= float(np.sqrt(np.mean(np.concatenate(z) ** 2))) <= 1.3
+
+
+@pytest.mark.parametrize("case, what", [("pose", "the pose"), ("reading", "leg 3's reading")])
+def test_one_bad_pose_or_reading_is_named_and_excluded(nominal, runs, case, what):
+    m, res = runs[0]
+    camp = res.campaign
+    poses, readings = camp.poses.copy(), camp.readings.copy()
+    if case == "pose":
+        poses[17, 0] += 1e-3
+    else:
+        readings[17, 2] += 1e-3
+    cal = calibration.identify(dataclasses.replace(camp, poses=poses, readings=readings),
+                               nominal)
+    (o,) = cal.outliers
+    assert o["row"] == 17 and o["what"] == what and abs(o["normalised_residual"]) > 20
+    assert cal.poses == 59
+    # the result is the clean campaign's within its own uncertainty, not pulled by the 1 mm
+    clean = res.calibration
+    assert np.all(np.abs(cal.theta - clean.theta) < 2 * clean.uncertainty)
+
+
+def test_a_campaign_repeated_is_refused_on_the_command_line_in_one_line(nominal, runs, tmp_path,
+                                                                        capsys):
+    camp = runs[0][1].campaign
+    twice = calibration.Campaign(np.vstack([camp.poses, camp.poses]),
+                                 np.vstack([camp.readings, camp.readings]))
+    path = calibration.write_csv(tmp_path / "twice.csv", twice)
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--measurements", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rows 1 and 61 are the same pose" in err[0] and not out.exists()
+
+
+def test_the_files_carry_the_uncertainty_and_the_outliers(runs, tmp_path):
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--machine-seed", "7", "--out", str(out)]) == 0
+    import json
+
+    rep = json.loads((out / "calibration.json").read_text())
+    assert set(rep["uncertainty"]) == set(model.NAMES) and rep["outliers"] == []
+    assert all(0 < v < 2e-3 for v in rep["uncertainty"].values())
+    assert all(0 < v for v in rep["pose_uncertainty_gyration"])
+    text = (out / "calibrated.toml").read_text()
+    assert "encoder_offsets_u_mm" in text and "base_offsets_u_mm" in text
+    back = cp.CrusherParameters.from_file(out / "calibrated.toml")  # still reads back
+    assert back.encoder_offsets is not None
