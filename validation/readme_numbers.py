@@ -863,6 +863,24 @@ def render_calibration(results: Path = RESULTS) -> str:
         f"{g['condition_number_median']:.0f} (a hinge moved along its leg looks like an encoder "
         f"offset). A 60-pose calibration takes {g['seconds_median']:.1f} s (design and fit; at "
         f"most {g['seconds_max']:.1f} s).",
+        *([] if "z_rms" not in g else [
+            f"- **What it is worth as a measurement** (the same campaigns; docs/calibration.md): "
+            f"the truth's z-scores against the stated standard uncertainties RMS "
+            f"{g['z_rms']:.2f} (target 0.7 … 1.3: "
+            f"{'met' if 0.7 <= g['z_rms'] <= 1.3 else 'not met'}); the fits' χ² P(larger) median "
+            f"{g['chi2_p_median']:.2f}, smallest {g['chi2_p_min']:.2g}; the pose's predicted "
+            f"uncertainty along the gyration (median of the largest) "
+            f"{_pose(g['pose_uncertainty_gyration_median'])}. The encoder offsets: closer to "
+            f"the truth than the drawing on {g['offsets_closer']} of {cal['machines']} "
+            f"machines, closer or stated with an uncertainty larger than themselves on "
+            f"{g['offsets_said']} (target: every machine; not met without a prior toward the "
+            f"drawing). One pose 1 mm off and one reading 1 mm off: "
+            + "; ".join(f"{c['outliers'][0]['what']} of row {c['outliers'][0]['row']} named at "
+                        f"{abs(c['outliers'][0]['normalised_residual']):.0f} σ and excluded, the "
+                        f"pose error within {100 * c['largest_change_from_clean']:.0f} % of the "
+                        f"clean campaign's" for c in (cal["outliers"]["pose 1 mm off"],
+                                                      cal["outliers"]["reading 1 mm off"]))
+            + " (target 10 %: not met)."]),
         f"- **The controllers on the result** (`crusher-pin study calibration`: {n} machines, "
         f"`disturbed`, 2 kHz, 1 µm encoders, one sample of delay, 3 s, RMS over t ≥ 1 s, the "
         f"true pose against the reference): ADRC believing the drawing {arm('adrc')}; "
