@@ -360,13 +360,17 @@ def _calibrate(args) -> int:
         raise ConfigurationError(f"--encoder-resolution {args.encoder_resolution!r} m must lie "
                                  f"in [{lo:g}, {hi:g}] m (crusher_pin.sim.config.ENCODER_RANGE)")
     resolution = args.encoder_resolution or 1e-6
+    prior = args.tolerance
+    if prior is not None and not (np.isfinite(prior) and 0 < prior <= 0.01):
+        raise ConfigurationError(f"--tolerance {prior!r} m is the drawing's tolerance (a "
+                                 f"standard deviation): it must lie in (0, 0.01] m")
     machine = None
     if args.measurements is not None:  # a real campaign: the machine is not known
         if args.hinge_error is not None or args.encoder_offset is not None:
             raise ConfigurationError("--measurements reads a real campaign: --hinge-error and "
                                      "--encoder-offset describe a simulated machine, not both")
         campaign = calibration.read_csv(args.measurements, noise, resolution / np.sqrt(12.0))
-        result = calibration.identify(campaign, nominal)
+        result = calibration.identify(campaign, nominal, prior=prior)
     else:
         args.hinge_error = 5e-4 if args.hinge_error is None else args.hinge_error
         args.encoder_offset = 5e-4 if args.encoder_offset is None else args.encoder_offset
@@ -385,7 +389,7 @@ def _calibrate(args) -> int:
         try:
             run = calibration.calibrate(machine, nominal, poses=args.poses, rule=args.design,
                                         pose_noise=noise, encoder_resolution=resolution,
-                                        seed=args.machine_seed)
+                                        seed=args.machine_seed, prior=prior)
         except (WorkspaceError, ParameterError) as exc:  # the cause first: the machine's errors
             raise prefixed(exc, f"the machine of --hinge-error {args.hinge_error:g} m, "
                                 f"--encoder-offset {args.encoder_offset:g} m, --machine-seed "
@@ -799,6 +803,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_simulate)
     p = sub.add_parser("calibrate", help="identify a machine's hinge points and encoder "
                                          "offsets from a campaign of measured poses")
+    p.add_argument("--tolerance", type=float, default=None, metavar="M",
+                   help="[m] the drawing's tolerance (σ) as a prior toward it: the directions "
+                        "the campaign does not see stay at the drawing (default: no prior)")
     p.add_argument("--hinge-error", type=float, default=None,
                    help="[m] σ of every hinge coordinate's error of the simulated machine "
                         "(default 5e-4)")

@@ -88,3 +88,19 @@ def test_the_files_carry_the_uncertainty_and_the_outliers(runs, tmp_path):
     assert "encoder_offsets_u_mm" in text and "base_offsets_u_mm" in text
     back = cp.CrusherParameters.from_file(out / "calibrated.toml")  # still reads back
     assert back.encoder_offsets is not None
+
+
+def test_a_prior_toward_the_drawing_keeps_the_unseen_directions_there(nominal, runs):
+    """With the drawing's tolerance as a prior every uncertainty is at most the tolerance,
+    the parameters come closer to the truth than without it (the directions the campaign
+    does not see no longer wander), and the truth's z-scores stay consistent."""
+    z, closer = [], 0
+    for m, res in runs:
+        free = res.calibration
+        c = calibration.identify(res.campaign, nominal, prior=5e-4)
+        assert np.all(c.uncertainty <= 5e-4 * (1 + 1e-9))
+        truth = model.theta_of(m)
+        closer += np.linalg.norm(c.theta - truth) < np.linalg.norm(free.theta - truth)
+        z.append((c.theta - truth) / c.uncertainty)
+    assert closer == len(runs)
+    assert 0.7 <= float(np.sqrt(np.mean(np.concatenate(z) ** 2))) <= 1.3

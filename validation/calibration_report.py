@@ -33,8 +33,9 @@ DOFS = ("x", "y", "z", "alpha", "beta", "gamma")
 TARGET = 5e-6  # [m, rad] RMS of the pose along the gyration (the issue's target)
 
 
-def run_rule(rule: str, nominal) -> dict:
-    """Every machine calibrated with ``rule``: pose errors, parameter errors, times."""
+def run_rule(rule: str, nominal, prior: float | None = None) -> dict:
+    """Every machine calibrated with ``rule`` (and ``prior`` [m], the drawing's tolerance as a
+    prior, or none): pose errors, parameter errors, times."""
     from crusher_pin.calibration import model
 
     rows = []
@@ -42,7 +43,8 @@ def run_rule(rule: str, nominal) -> dict:
         machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA, "encoder_offset": SIGMA,
                                                 "seed": seed})
         t0 = time.perf_counter()
-        res = calibration.calibrate(machine, nominal, poses=POSES, rule=rule, seed=seed)
+        res = calibration.calibrate(machine, nominal, poses=POSES, rule=rule, seed=seed,
+                                    prior=prior)
         seconds = time.perf_counter() - t0
         rep = calibration.report(res.calibration, nominal, machine)
         c = res.calibration
@@ -60,7 +62,7 @@ def run_rule(rule: str, nominal) -> dict:
     nom = np.array([r["nominal_pose_error_rms"] for r in rows])
     ws = np.array([r["workspace_pose_error_rms"] for r in rows])
     return {
-        "rule": rule,
+        "rule": rule, "prior_m": prior,
         "pose_error_rms_median": dict(zip(DOFS, np.median(err, 0).tolist())),
         "pose_error_rms_max": dict(zip(DOFS, err.max(0).tolist())),
         "nominal_pose_error_rms_median": dict(zip(DOFS, np.median(nom, 0).tolist())),
@@ -120,6 +122,7 @@ def main() -> int:
            "poses": POSES, "pose_noise": list(calibration.POSE_NOISE),
            "encoder_resolution_m": 1e-6, "target_rms": TARGET,
            "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")},
+           "prior": run_rule("greedy", nominal, SIGMA),
            "outliers": outlier_cases(nominal)}
     g, r = out["designs"]["greedy"], out["designs"]["random"]
     md = ["# Calibration of machines as built", "",
@@ -143,6 +146,17 @@ def main() -> int:
            f"{g['offsets_said']}; the predicted pose uncertainty (median, largest along the "
            f"gyration) " + ", ".join(f"{k} {1e6 * v:.2g}" for k, v in
                                      g["pose_uncertainty_gyration_median"].items()) + "."]
+    p = out["prior"]
+    md.append(f"With the drawing's tolerance ({1e3 * SIGMA:g} mm) as a prior: the pose error "
+              "along the gyration median " + ", ".join(
+                  f"{k} {1e6 * v:.2g}" for k, v in p["pose_error_rms_median"].items())
+              + ", over the workspace median " + ", ".join(
+                  f"{k} {1e6 * v:.2g}" for k, v in p["workspace_pose_error_rms_median"].items())
+              + f"; hinges {1e6 * p['hinge_error_rms_median_m']:.0f} µm and encoder offsets "
+              f"{1e6 * p['encoder_offset_error_rms_median_m']:.0f} µm from the truth (median); "
+              f"z-scores RMS {p['z_rms']:.2f}; the offsets closer than the drawing on "
+              f"{p['offsets_closer']}, closer or stated larger than themselves on "
+              f"{p['offsets_said']} of {len(MACHINES)} machines.")
     o = out["outliers"]
     for case in ("pose 1 mm off", "reading 1 mm off"):
         c = o[case]

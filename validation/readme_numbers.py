@@ -881,6 +881,21 @@ def render_calibration(results: Path = RESULTS) -> str:
                         f"clean campaign's" for c in (cal["outliers"]["pose 1 mm off"],
                                                       cal["outliers"]["reading 1 mm off"]))
             + " (target 10 %: not met)."]),
+        *([] if "prior" not in cal else [
+            f"- **With the drawing's tolerance as a prior** (`crusher-pin calibrate --tolerance "
+            f"{cal['prior']['prior_m']:g}`, the same campaigns): hinges "
+            f"{1e6 * cal['prior']['hinge_error_rms_median_m']:.0f} µm and encoder offsets "
+            f"{1e6 * cal['prior']['encoder_offset_error_rms_median_m']:.0f} µm from the truth "
+            f"(median; {1e6 * g['hinge_error_rms_median_m']:.0f} and "
+            f"{1e6 * g['encoder_offset_error_rms_median_m']:.0f} µm without), the offsets "
+            f"closer than the drawing or stated larger than themselves on "
+            f"{cal['prior']['offsets_said']} of {cal['machines']} machines, z-scores RMS "
+            f"{cal['prior']['z_rms']:.2f}; the pose along the gyration median "
+            f"{_pose(cal['prior']['pose_error_rms_median'])}, worst "
+            f"{_pose(cal['prior']['pose_error_rms_max'])} "
+            f"({cal['prior']['machines_within_target']} of {cal['machines']} within 5 µm / "
+            f"5 µrad), over the workspace median "
+            f"{_pose(cal['prior']['workspace_pose_error_rms_median'])}."]),
         f"- **The controllers on the result** (`crusher-pin study calibration`: {n} machines, "
         f"`disturbed`, 2 kHz, 1 µm encoders, one sample of delay, 3 s, RMS over t ≥ 1 s, the "
         f"true pose against the reference): ADRC believing the drawing {arm('adrc')}; "

@@ -57,17 +57,18 @@ class CampaignResult:
 def calibrate(machine: CrusherParameters, nominal: CrusherParameters, poses: int = 60,
               rule: str = "greedy", pose_noise: tuple[float, float] = POSE_NOISE,
               encoder_resolution: float = 1e-6, encoder_noise: float = 0.0,
-              seed: int = 0) -> CampaignResult:
+              seed: int = 0, prior: float | None = None) -> CampaignResult:
     """Design ``poses`` poses by ``rule`` on the nominal geometry, simulate the campaign on
     the real ``machine`` (instrument noise ``pose_noise`` [m, rad], its encoders) and identify
     it. The poses are chosen from reachable candidates (seed ``seed``); the noise is seeded
-    by ``seed`` as well."""
+    by ``seed`` as well. ``prior`` [m]: the drawing's tolerance as a prior (:func:`identify`)."""
     sp, so = pose_noise
     reading_noise = float(np.hypot(encoder_resolution / np.sqrt(12.0), encoder_noise))
     chosen = design(nominal, poses, rule=rule, seed=seed, pose_noise=(sp, so),
                     reading_noise=reading_noise)
     campaign = simulate(machine, chosen, pose_noise, encoder_resolution, encoder_noise, seed)
-    return CampaignResult(campaign, identify(campaign, nominal), machine, nominal, rule)
+    return CampaignResult(campaign, identify(campaign, nominal, prior=prior), machine, nominal,
+                          rule)
 
 
 def report(cal: Calibration, nominal: CrusherParameters,

@@ -24,6 +24,13 @@ and the whitened Jacobian J at the solution:
   poses): a pose measured wrong, or one leg's reading wrong, is named and reported, not
   absorbed. A pose whose readings leave their fit on more than one leg is called the pose's
   error; on one leg, that reading's.
+
+**A prior toward the drawing** (``prior``, the drawing's tolerance σ_p [m]): 42 more whitened
+rows (θ − θ₀)/σ_p, the maximum a-posteriori estimate of a machine built within its tolerance.
+The directions the campaign does not see (a hinge moved along its leg against its encoder's
+offset) then stay at the drawing instead of wandering by their noise, and their uncertainty
+is the tolerance, not the data's; the covariance is (JᵀJ/s² + I/σ_p²)⁻¹. With a prior a
+campaign that leaves a direction unidentified is fitted, not refused.
 """
 
 from __future__ import annotations
@@ -95,8 +102,8 @@ def check_duplicates(campaign: Campaign) -> None:
         seen[key] = k
 
 
-def identify(campaign: Campaign, nominal: CrusherParameters,
-             outliers: bool = True) -> Calibration:
+def identify(campaign: Campaign, nominal: CrusherParameters, outliers: bool = True,
+             prior: float | None = None) -> Calibration:
     """The least-squares θ of ``campaign`` from the nominal geometry (see the module
     docstring), each pose's residuals whitened by the noise they carry
     (:func:`model.whitening` at the nominal geometry: the maximum-likelihood weighting). A
@@ -110,7 +117,7 @@ def identify(campaign: Campaign, nominal: CrusherParameters,
     keep = np.arange(n)
     excluded: list = []
     while True:
-        cal = _fit(campaign, nominal, keep)
+        cal = _fit(campaign, nominal, keep, prior)
         z = cal.normalised_residuals
         worst = int(np.argmax(np.abs(z).max(axis=1)))
         if not outliers or np.abs(z[worst]).max() <= OUTLIER_Z:
@@ -131,8 +138,10 @@ def identify(campaign: Campaign, nominal: CrusherParameters,
     return Calibration(**{**cal.__dict__, "outliers": excluded})
 
 
-def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray) -> Calibration:
-    """The fit of the campaign's rows ``keep``, with its uncertainty and residuals."""
+def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray,
+         prior: float | None = None) -> Calibration:
+    """The fit of the campaign's rows ``keep``, with its uncertainty and residuals; ``prior``
+    [m] the drawing's tolerance, a Gaussian prior on θ about the drawing (None: none)."""
     theta0 = model.theta_of(nominal)
     poses, readings = campaign.poses[keep], campaign.readings[keep]
     n = len(poses)
@@ -144,8 +153,18 @@ def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray) -> Ca
     def weighted_jacobian(theta):
         return (W @ model.jacobian(theta, poses).reshape(n, 6, -1)).reshape(6 * n, -1)
 
-    model.check_identifiable(weighted_jacobian(theta0), n)
-    fit = least_squares(weighted, theta0, jac=weighted_jacobian, method="lm", x_scale=1e-4,
+    if prior is None:
+        model.check_identifiable(weighted_jacobian(theta0), n)
+        fun, jac = weighted, weighted_jacobian
+    else:  # the drawing as a prior: (θ − θ₀)/σ_p as 42 more whitened rows
+        P = np.eye(model.N_PARAMETERS) / prior
+
+        def fun(theta):
+            return np.concatenate([weighted(theta), (theta - theta0) / prior])
+
+        def jac(theta):
+            return np.vstack([weighted_jacobian(theta), P])
+    fit = least_squares(fun, theta0, jac=jac, method="lm", x_scale=1e-4,
                         xtol=1e-15, ftol=1e-15, gtol=1e-15)
     J = weighted_jacobian(fit.x)
     ident = model.identifiability(J)
@@ -155,11 +174,16 @@ def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray) -> Ca
     chi2 = float(rw @ rw)
     dof = 6 * n - model.N_PARAMETERS
     s2 = chi2 / dof if dof > 0 else float("nan")
-    cov = s2 * (Vt.T / sv ** 2) @ Vt
+    if prior is None:
+        cov = s2 * (Vt.T / sv ** 2) @ Vt
+        lev = np.sum(U ** 2, axis=1)
+    else:  # the data's noise scaled by what the residuals show, the prior's as stated
+        cov = np.linalg.inv(J.T @ J / s2 + np.eye(model.N_PARAMETERS) / prior ** 2)
+        lev = np.einsum("ij,jk,ik->i", J, cov, J) / s2
     # each reading's residual over its standard deviation as the fit leaves it: the noise's
     # σ of the reading (the pose's covariance diagonal), the leverage of its whitened row
     sigma = np.sqrt(np.einsum("nij,nij->ni", np.linalg.inv(W), np.linalg.inv(W)))
-    lev = np.clip(np.sum(U ** 2, axis=1).reshape(n, 6), 0.0, 1.0 - 1e-12)
+    lev = np.clip(lev.reshape(n, 6), 0.0, 1.0 - 1e-12)
     z = model.residuals(fit.x, poses, readings).reshape(n, 6) / (sigma * np.sqrt(1.0 - lev))
     return Calibration(params=model.params_of(fit.x, nominal), theta=fit.x,
                        singular_values=np.asarray(ident["singular_values"]),
