@@ -13,6 +13,7 @@ import crusher_pin as cp
 from crusher_pin import calibration
 from crusher_pin.calibration import model
 from crusher_pin.cli import main
+from crusher_pin.errors import ConfigurationError
 
 
 @pytest.fixture(scope="module")
@@ -104,3 +105,46 @@ def test_a_prior_toward_the_drawing_keeps_the_unseen_directions_there(nominal, r
         z.append((c.theta - truth) / c.uncertainty)
     assert closer == len(runs)
     assert 0.7 <= float(np.sqrt(np.mean(np.concatenate(z) ** 2))) <= 1.3
+
+
+def _csv(tmp_path, camp, name, poses=None, readings=None):
+    c = calibration.Campaign(camp.poses if poses is None else poses,
+                             camp.readings if readings is None else readings)
+    return calibration.write_csv(tmp_path / name, c)
+
+
+@pytest.mark.parametrize("edit, cause", [
+    (lambda p, r: (p * np.r_[[1e3] * 3, [1.0] * 3], r), "in millimetres"),
+    (lambda p, r: (p * np.r_[[1.0] * 3, [np.degrees(1.0)] * 3] + np.r_[[0.0] * 3, [5.0] * 3],
+                   r), "in degrees"),
+    (lambda p, r: (p, r * 1e3), "readings reach .* in millimetres"),
+    (lambda p, r: (p, r[:, ::-1]), "reverse order"),
+    (lambda p, r: (p, r + 0.05), "another machine"),
+])
+def test_a_campaign_in_other_units_order_or_machine_is_refused_naming_the_cause(
+        runs, tmp_path, capsys, edit, cause):
+    camp = runs[0][1].campaign
+    poses, readings = edit(camp.poses.copy(), camp.readings.copy())
+    path = _csv(tmp_path, camp, "bad.csv", poses, readings)
+    assert main(["calibrate", "--measurements", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and not (tmp_path / "o").exists()
+    import re
+
+    assert re.search(cause, err[0]), err[0]
+
+
+@pytest.mark.parametrize("poses, noise, lacks", [
+    (lambda n: calibration.design(n, 7, seed=0), None, "7 poses"),
+    (lambda n: np.asarray(n.home_pose) + np.random.default_rng(0).uniform(-1, 1, (60, 6))
+     * np.r_[[2e-3] * 3, [np.radians(0.2)] * 3], None, "tilts within"),
+    (lambda n: calibration.gyration_poses(60), None, "too weak to identify the machine"),
+    (lambda n: calibration.design(n, 60, seed=0), (1e-4, 2e-4), "an instrument of 100 µm"),
+])
+def test_weak_campaigns_are_refused_before_the_fit_naming_what_they_lack(nominal, runs, poses,
+                                                                         noise, lacks):
+    m = runs[0][0]
+    camp = calibration.simulate(m, poses(nominal), noise or calibration.POSE_NOISE, 1e-6, 0.0, 0)
+    with pytest.raises(ConfigurationError, match="too weak") as err:
+        calibration.identify(camp, nominal)
+    assert lacks in str(err.value)

@@ -267,6 +267,47 @@ def read_csv(path: str | Path, pose_noise: tuple[float, float] = POSE_NOISE,
                     reading_noise=reading_noise)
 
 
+#: [m] a campaign's readings off the drawing's inverse kinematics by more than this (RMS) do
+#: not belong to its poses (CHOSEN: the machines' hinge and encoder errors are a fraction of
+#: a millimetre, 0.5 mm σ giving ~1 mm)
+MISMATCH = 0.01
+
+
+def check_plausible(campaign: Campaign, nominal: CrusherParameters) -> None:
+    """A :class:`ConfigurationError` naming the cause when a campaign cannot be this
+    machine's in SI units: poses in millimetres or degrees, readings in millimetres or
+    beyond its stroke (another machine's), leg columns in the wrong order."""
+    home = np.asarray(nominal.home_pose)
+    p, a, y = campaign.poses[:, :3], campaign.poses[:, 3:], campaign.readings
+    if np.abs(p - home[:3]).max() > 0.5:
+        raise ConfigurationError(f"the campaign's positions reach {np.abs(p).max():.4g} m, "
+                                 f"beyond the machine by far: in millimetres? (they must be "
+                                 f"in m)")
+    if np.abs(a).max() > 1.0:
+        raise ConfigurationError(f"the campaign's angles reach {np.abs(a).max():.4g} rad, "
+                                 f"beyond the hinges' cone: in degrees? (they must be in rad)")
+    lo, hi = nominal.stroke_min, nominal.stroke_max
+    if np.abs(y).max() > 10 * hi:
+        raise ConfigurationError(f"the campaign's readings reach {np.abs(y).max():.4g}, this "
+                                 f"machine's legs {1e3 * lo:.0f} ... {1e3 * hi:.0f} mm: in "
+                                 f"millimetres? (they must be in m)")
+    slack = 0.01  # [m] the encoders' offsets and the hinges' errors
+    if y.min() < lo - slack or y.max() > hi + slack:
+        raise ConfigurationError(f"the campaign's readings span {y.min():.4g} ... "
+                                 f"{y.max():.4g} m, this machine's stroke {lo:g} ... {hi:g} m: "
+                                 f"a campaign of another machine?")
+    predicted = model.predicted_readings(model.theta_of(nominal.replace(
+        encoder_offsets=(0.0,) * 6)), campaign.poses)
+    off = float(np.sqrt(np.mean((y - predicted) ** 2)))
+    if off > MISMATCH:
+        flipped = float(np.sqrt(np.mean((y[:, ::-1] - predicted) ** 2)))
+        raise ConfigurationError(
+            f"the campaign's readings are {1e3 * off:.3g} mm RMS off the poses' legs on the "
+            f"drawing (its errors are a fraction of a mm): "
+            + ("the leg columns are in reverse order (l6 ... l1)" if flipped < MISMATCH else
+               "leg columns in the wrong order, or another machine's campaign"))
+
+
 def write_csv(path: str | Path, campaign: Campaign) -> Path:
     """Write a campaign in :func:`read_csv`'s format (atomically)."""
     lines = [",".join(HEADER)] + [",".join(repr(float(v)) for v in row) for row in

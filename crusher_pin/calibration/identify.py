@@ -46,7 +46,7 @@ from ..errors import ConfigurationError
 from ..machine import kinematics
 from ..machine.parameters import CrusherParameters
 from . import model
-from .campaign import Campaign
+from .campaign import Campaign, check_plausible
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,17 @@ class Calibration:
         return np.sqrt(np.diag(self.covariance))
 
 
+#: [m, rad] the pose's accuracy along the gyration a calibration is for (issue 31's target)
+TARGET = (5e-6, 5e-6)
+#: a campaign whose predicted pose uncertainty along the gyration exceeds this × TARGET is
+#: too weak to reach it and is refused before the fit (CHOSEN: 60 designed poses predict
+#: 1.8 µm / 3.7 µrad at most, 60 random ones up to 6.7 µrad at most, RMS less)
+WEAK = 2.0
+#: [m] a campaign (without a prior) whose design leaves a parameter's predicted uncertainty
+#: above this is refused too: the fit would leave the model's linear range about the drawing
+#: (CHOSEN: 60-pose campaigns, designed or random, predict 0.4-0.7 mm at most; poses confined
+#: to the gyration, to ±2 mm / ±0.2° of home or 7 of them, 130-180 mm)
+PARAMETER_LIMIT = 5e-3
 #: a reading whose normalised residual exceeds this is an outlier (CHOSEN: among the 360
 #: readings of a 60-pose campaign a Gaussian one exceeds 5σ with probability ~2e-4)
 OUTLIER_Z = 5.0
@@ -102,18 +113,90 @@ def check_duplicates(campaign: Campaign) -> None:
         seen[key] = k
 
 
+def predicted_uncertainty(campaign: Campaign, nominal: CrusherParameters,
+                          prior: float | None = None) -> tuple[np.ndarray, float]:
+    """((6,) the standard uncertainty [m, rad] the campaign's design predicts for the pose
+    along the gyration (RMS over it, per coordinate), the largest parameter's [m]), from its
+    poses and stated noise at the drawing, before any fit."""
+    from .campaign import gyration_poses
+
+    theta0 = model.theta_of(nominal)
+    poses = campaign.poses
+    n = len(poses)
+    W = model.whitening(theta0, poses, campaign.pose_noise, campaign.reading_noise)
+    J = (W @ model.jacobian(theta0, poses).reshape(n, 6, -1)).reshape(6 * n, -1)
+    info = J.T @ J + (0.0 if prior is None else np.eye(model.N_PARAMETERS) / prior ** 2)
+    s = np.linalg.svd(info, compute_uv=False)
+    if s[-1] <= s[0] * 1e-16:
+        return np.full(6, np.inf), float("inf")
+    inv = np.linalg.inv(info)
+    cov = model.pose_covariance(theta0, inv, gyration_poses())
+    return (np.sqrt(np.mean(np.einsum("nii->ni", cov), axis=0)),
+            float(np.sqrt(np.diag(inv)).max()))
+
+
+def check_strength(campaign: Campaign, nominal: CrusherParameters,
+                   prior: float | None = None, target=TARGET) -> np.ndarray:
+    """The predicted pose uncertainty along the gyration (:func:`predicted_uncertainty`), or a
+    :class:`ConfigurationError` when it exceeds :data:`WEAK` × ``target`` [m, rad]: the
+    campaign cannot reach it, and what it lacks is named (few poses, narrow tilts or
+    positions, a noisy instrument)."""
+    u, worst = predicted_uncertainty(campaign, nominal, prior)
+    limit = WEAK * np.array([target[0]] * 3 + [target[1]] * 3)
+    if np.all(u <= limit) and worst <= PARAMETER_LIMIT:
+        return u
+    from .campaign import POSE_NOISE
+
+    poses = campaign.poses - np.asarray(nominal.home_pose)
+    tilt = float(np.degrees(np.abs(poses[:, 3:5]).max()))
+    shift = float(1e3 * np.abs(poses[:, :3]).max())
+    lacks = []
+    if len(poses) < 30:
+        lacks.append(f"{len(poses)} poses (more: 60 designed ones predict about 2 µm / 4 µrad)")
+    if tilt < 2.0:
+        lacks.append(f"tilts within ±{tilt:.2g}° of home (wider: the design's reach ±6°)")
+    if shift < 10.0:
+        lacks.append(f"positions within ±{shift:.2g} mm of home (wider: ±35 mm)")
+    if campaign.pose_noise[0] > 3 * POSE_NOISE[0] or campaign.pose_noise[1] > 3 * POSE_NOISE[1]:
+        lacks.append(f"an instrument of {1e6 * campaign.pose_noise[0]:.3g} µm / "
+                     f"{1e6 * campaign.pose_noise[1]:.3g} µrad (a better one: 10 µm / 20 µrad)")
+    why = (": " + "; ".join(lacks) if lacks else
+           ": its poses do not move the legs apart enough (a designed campaign does)")
+    if np.all(u <= limit):  # the pose looks fine, the parameters would wander by centimetres
+        raise ConfigurationError(
+            f"the campaign is too weak to identify the machine: a parameter's predicted "
+            f"uncertainty is {1e3 * worst:.3g} mm (beyond {1e3 * PARAMETER_LIMIT:g} mm the fit "
+            f"leaves the model's range about the drawing; a prior, --tolerance, keeps it)" + why)
+    k = int(np.argmax(u / limit))
+    name = ("x", "y", "z", "α", "β", "γ")[k]
+    unit = "µm" if k < 3 else "µrad"
+    raise ConfigurationError(
+        f"the campaign is too weak for {1e6 * target[k >= 3]:g} {unit} along the gyration: it "
+        f"predicts {1e6 * u[k]:.3g} {unit} ({name}) before any fit" + why)
+
+
 def identify(campaign: Campaign, nominal: CrusherParameters, outliers: bool = True,
-             prior: float | None = None) -> Calibration:
+             prior: float | None = None, target=TARGET) -> Calibration:
     """The least-squares θ of ``campaign`` from the nominal geometry (see the module
     docstring), each pose's residuals whitened by the noise they carry
     (:func:`model.whitening` at the nominal geometry: the maximum-likelihood weighting). A
     campaign with too few poses, or one whose Jacobian leaves a direction unidentified, is
     refused before any fitting (:func:`model.check_identifiable`), one that repeats a row
-    too. ``outliers``: exclude and report them (the module docstring)."""
+    too, and one too weak to reach ``target`` [m, rad] along the gyration
+    (:func:`check_strength`; None: no such gate). ``outliers``: exclude and report them (the
+    module docstring)."""
+    check_plausible(campaign, nominal)  # units, columns, machine: before anything else
     n = len(campaign.poses)
     if 6 * n < model.N_PARAMETERS:
         model.check_identifiable(np.zeros((6 * n, model.N_PARAMETERS)), n)  # names the count
     check_duplicates(campaign)
+    if prior is None:  # a direction it cannot see at all: named as such, before its strength
+        theta0 = model.theta_of(nominal)
+        W0 = model.whitening(theta0, campaign.poses, campaign.pose_noise, campaign.reading_noise)
+        model.check_identifiable((W0 @ model.jacobian(theta0, campaign.poses).reshape(
+            n, 6, -1)).reshape(6 * n, -1), n)
+    if target is not None:
+        check_strength(campaign, nominal, prior, target)
     keep = np.arange(n)
     excluded: list = []
     while True:
