@@ -277,6 +277,8 @@ def check_plausible(campaign: Campaign, nominal: CrusherParameters) -> None:
     """A :class:`ConfigurationError` naming the cause when a campaign cannot be this
     machine's in SI units: poses in millimetres or degrees, readings in millimetres or
     beyond its stroke (another machine's), leg columns in the wrong order."""
+    # the limits CHOSEN far beyond this machine (±40 mm, ±6° of workspace, legs of ~0.35 m)
+    # and far below the same numbers in millimetres or degrees
     home = np.asarray(nominal.home_pose)
     p, a, y = campaign.poses[:, :3], campaign.poses[:, 3:], campaign.readings
     if np.abs(p - home[:3]).max() > 0.5:
