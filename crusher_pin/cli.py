@@ -365,11 +365,21 @@ def _calibrate(args) -> int:
         raise ConfigurationError(f"--tolerance {prior!r} m is the drawing's tolerance (a "
                                  f"standard deviation): it must lie in (0, 0.01] m")
     machine = None
+    if args.reference_points is not None and args.measurements is None:
+        raise ConfigurationError("--reference-points registers a real campaign's instrument: "
+                                 "give its --measurements too")
+    registered = None
     if args.measurements is not None:  # a real campaign: the machine is not known
         if args.hinge_error is not None or args.encoder_offset is not None:
             raise ConfigurationError("--measurements reads a real campaign: --hinge-error and "
                                      "--encoder-offset describe a simulated machine, not both")
         campaign = calibration.read_csv(args.measurements, noise, resolution / np.sqrt(12.0))
+        if args.reference_points is not None:  # the instrument's frame onto the base frame
+            from .calibration import registration
+
+            registered = registration.register(*registration.read_points(
+                args.reference_points))
+            campaign = registration.to_base(campaign, registered)
         result = calibration.identify(campaign, nominal, prior=prior)
     else:
         args.hinge_error = 5e-4 if args.hinge_error is None else args.hinge_error
@@ -396,7 +406,8 @@ def _calibrate(args) -> int:
                                 f"{args.machine_seed}") from None
         result, campaign = run.calibration, run.campaign
     report = calibration.report(result, nominal, machine, resolution)
-    report.update(design=None if args.measurements else args.design,
+    report.update(registration=None if registered is None else registered.describe(),
+                  design=None if args.measurements else args.design,
                   pose_noise=list(noise), encoder_resolution_m=resolution,
                   machine={"hinge_error_m": args.hinge_error, "encoder_offset_m":
                            args.encoder_offset, "seed": args.machine_seed}
@@ -803,6 +814,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_simulate)
     p = sub.add_parser("calibrate", help="identify a machine's hinge points and encoder "
                                          "offsets from a campaign of measured poses")
+    p.add_argument("--reference-points", type=Path, default=None, metavar="CSV",
+                   help="points known in the base frame and measured by the instrument "
+                        "(x_base_m,y_base_m,z_base_m,x_instrument_m,y_instrument_m,"
+                        "z_instrument_m): the instrument's frame registered onto the base "
+                        "frame before the fit")
     p.add_argument("--tolerance", type=float, default=None, metavar="M",
                    help="[m] the drawing's tolerance (σ) as a prior toward it: the directions "
                         "the campaign does not see stay at the drawing (default: no prior)")

@@ -148,3 +148,50 @@ def test_weak_campaigns_are_refused_before_the_fit_naming_what_they_lack(nominal
     with pytest.raises(ConfigurationError, match="too weak") as err:
         calibration.identify(camp, nominal)
     assert lacks in str(err.value)
+
+
+def test_a_registered_campaign_is_calibrated_as_if_the_instruments_frame_were_the_base(
+        nominal, runs, tmp_path):
+    """A 1 mm / 1 mrad instrument frame: absorbed without registration (the residual as
+    clean, the pose ~1 mm off); registered from 8 exact reference points, the calibration is
+    the clean one's; through the CLI the same, the frame in calibration.json."""
+    from crusher_pin.calibration import registration as reg
+    from crusher_pin.machine.rotations import rpy_matrix
+
+    m, res = runs[0]
+    true = reg.Registration(rpy_matrix(np.array([1e-3, -1e-3, 1e-3])),
+                            np.array([1e-3, -1e-3, 1e-3]), 0.0, 0)
+    inst = reg.from_base(res.campaign, true)
+    ang = np.radians(np.arange(8) * 45.0)
+    base = np.stack([0.35 * np.cos(ang), 0.35 * np.sin(ang), np.zeros(8)], axis=1)
+    found = reg.register(base, base @ true.R.T + true.t)
+    np.testing.assert_allclose(found.R, true.R, atol=1e-12)
+    np.testing.assert_allclose(found.t, true.t, atol=1e-12)
+    cal = calibration.identify(reg.to_base(inst, found), nominal)
+    np.testing.assert_allclose(cal.theta, res.calibration.theta, rtol=0, atol=1e-9)
+    blind = calibration.identify(inst, nominal)  # the frame absorbed by the hinges
+    assert blind.residual_rms_after < 1.2 * res.calibration.residual_rms_after
+    assert np.abs(blind.theta - res.calibration.theta).max() > 5e-4
+    points = tmp_path / "points.csv"
+    points.write_text(",".join(reg.HEADER) + "\n" + "\n".join(
+        ",".join(repr(float(v)) for v in np.r_[b, b @ true.R.T + true.t]) for b in base) + "\n")
+    path = calibration.write_csv(tmp_path / "inst.csv", inst)
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--measurements", str(path), "--reference-points", str(points),
+                 "--out", str(out)]) == 0
+    import json
+
+    frame = json.loads((out / "calibration.json").read_text())["registration"]
+    np.testing.assert_allclose(frame["translation_m"], true.t, atol=1e-9)
+
+
+@pytest.mark.parametrize("base, measured, match", [
+    (np.zeros((2, 3)), np.zeros((2, 3)), "on a line"),
+    (np.eye(3), np.eye(3) + np.array([[0, 0, 0], [0, 0, 0], [0.01, 0, 0]]), "misfit"),
+    (np.eye(3), np.zeros((4, 3)), r"\(k, 3\) alike"),
+])
+def test_reference_points_that_cannot_fix_a_frame_are_refused(base, measured, match):
+    from crusher_pin.calibration import registration as reg
+
+    with pytest.raises(ConfigurationError, match=match):
+        reg.register(base, measured)

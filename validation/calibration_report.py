@@ -4,7 +4,9 @@ parameters' errors, and the time a 60-pose calibration takes; and what it is wor
 measurement (issue 48): the truth's z-scores against the stated uncertainties, the χ² test,
 the identified encoder offsets against the truth and the drawing, the predicted pose
 uncertainty, and a campaign with one pose or one reading 1 mm off (named, excluded, the
-result against the clean campaign's).
+result against the clean campaign's); and a campaign measured in an instrument frame 1 mm /
+1 mrad off the base, calibrated unregistered and registered from 8 reference points on a
+0.7 m circle measured exactly, to 2 µm and to 10 µm.
 
 Each machine is ``cp.plant_parameters(nominal, {"hinge_error": 5e-4, "encoder_offset": 5e-4,
 "seed": s})``; each campaign has 60 poses, the default instrument (10 µm, 20 µrad) and 1 µm
@@ -89,6 +91,38 @@ def run_rule(rule: str, nominal, prior: float | None = None) -> dict:
     }
 
 
+def registration_cases(nominal, seed: int = 1) -> dict:
+    """Machine ``seed``'s designed campaign measured in an instrument frame 1 mm / 1 mrad off:
+    unregistered and registered from 8 reference points with 0, 2 and 10 µm noise."""
+    from crusher_pin.calibration import registration as reg
+    from crusher_pin.machine.rotations import rpy_matrix
+
+    machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA, "encoder_offset": SIGMA,
+                                            "seed": seed})
+    res = calibration.calibrate(machine, nominal, poses=POSES, seed=seed)
+    clean = calibration.report(res.calibration, nominal, machine)["pose_error_rms"]
+    true = reg.Registration(rpy_matrix(np.array([1e-3, -1e-3, 1e-3])),
+                            np.array([1e-3, -1e-3, 1e-3]), 0.0, 0)
+    inst = reg.from_base(res.campaign, true)
+    blind = calibration.identify(inst, nominal)
+    out = {"clean": clean, "unregistered": {
+        "residual_rms_m": blind.residual_rms_after,
+        "pose_error_rms": calibration.report(blind, nominal, machine)["pose_error_rms"]}}
+    ang = np.radians(np.arange(8) * 45.0)
+    base = np.stack([0.35 * np.cos(ang), 0.35 * np.sin(ang), np.zeros(8)], axis=1)
+    for noise in (0.0, 2e-6, 1e-5):
+        measured = base @ true.R.T + true.t + np.random.default_rng(seed).normal(0, noise,
+                                                                                 base.shape)
+        r = reg.register(base, measured)
+        cal = calibration.identify(reg.to_base(inst, r), nominal)
+        err = calibration.report(cal, nominal, machine)["pose_error_rms"]
+        out[f"registered, points to {1e6 * noise:g} µm"] = {
+            "pose_error_rms": err, "residual_rms_m": r.residual_rms,
+            "largest_change_from_clean": max(abs(a / b - 1) for a, b in zip(err, clean))}
+        print("registration", noise, [f"{1e6 * v:.2g}" for v in err], flush=True)
+    return out
+
+
 def outlier_cases(nominal, seed: int = 1) -> dict:
     """Machine ``seed``'s designed campaign clean, with one pose 1 mm off in x and with one
     reading 1 mm off: what the fit excludes and its pose error along the gyration."""
@@ -123,7 +157,7 @@ def main() -> int:
            "encoder_resolution_m": 1e-6, "target_rms": TARGET,
            "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")},
            "prior": run_rule("greedy", nominal, SIGMA),
-           "outliers": outlier_cases(nominal)}
+           "outliers": outlier_cases(nominal), "registration": registration_cases(nominal)}
     g, r = out["designs"]["greedy"], out["designs"]["random"]
     md = ["# Calibration of machines as built", "",
           f"Written by `python validation/calibration_report.py`: {len(MACHINES)} machines "
@@ -165,6 +199,13 @@ def main() -> int:
                                for e in c["outliers"]) or "nothing")
                   + f"; the pose error along the gyration within "
                   f"{100 * c['largest_change_from_clean']:.0f} % of the clean campaign's")
+    rg = out["registration"]
+    md.append(f"- an instrument frame 1 mm / 1 mrad off the base: unregistered, the residual "
+              f"{1e6 * rg['unregistered']['residual_rms_m']:.2g} µm (as clean) and the pose "
+              f"off by " + ", ".join(f"{1e6 * v:.3g}" for v in rg["unregistered"]["pose_error_rms"])
+              + "; registered from 8 reference points: " + "; ".join(
+                  f"{k.split(', ')[1]}: within {100 * v['largest_change_from_clean']:.2g} % of "
+                  f"the clean campaign's" for k, v in rg.items() if k.startswith("registered")))
     io.write_text(RESULTS / "calibration.json", json.dumps(out, indent=2) + "\n")
     io.write_text(RESULTS / "calibration.md", "\n".join(md) + "\n")
     print(f"wrote {RESULTS / 'calibration.json'}")

@@ -881,6 +881,16 @@ def render_calibration(results: Path = RESULTS) -> str:
                         f"clean campaign's" for c in (cal["outliers"]["pose 1 mm off"],
                                                       cal["outliers"]["reading 1 mm off"]))
             + " (target 10 %: not met)."]),
+        *([] if "registration" not in cal else [
+            f"- **The instrument's frame** (an instrument 1 mm / 1 mrad off the base frame, "
+            f"machine 1): unregistered the fit's residual is as clean "
+            f"({1e6 * cal['registration']['unregistered']['residual_rms_m']:.2g} µm) and the pose "
+            f"off by {_pose(cal['registration']['unregistered']['pose_error_rms'], 3)}; "
+            f"registered from 8 reference points (`--reference-points`) "
+            + "; ".join(f"{k.split(', ')[1]}: within "
+                        f"{100 * v['largest_change_from_clean']:.2g} % of the clean campaign's"
+                        for k, v in cal["registration"].items() if k.startswith("registered"))
+            + " (target 10 %: met with exact reference points only)."]),
         *([] if "prior" not in cal else [
             f"- **With the drawing's tolerance as a prior** (`crusher-pin calibrate --tolerance "
             f"{cal['prior']['prior_m']:g}`, the same campaigns): hinges "
