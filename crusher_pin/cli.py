@@ -369,6 +369,9 @@ def _calibrate(args) -> int:
         raise ConfigurationError("--reference-points registers a real campaign's instrument: "
                                  "give its --measurements too")
     registered = None
+    from .calibration import holdout
+
+    held = None
     if args.measurements is not None:  # a real campaign: the machine is not known
         if args.hinge_error is not None or args.encoder_offset is not None:
             raise ConfigurationError("--measurements reads a real campaign: --hinge-error and "
@@ -380,6 +383,8 @@ def _calibrate(args) -> int:
             registered = registration.register(*registration.read_points(
                 args.reference_points))
             campaign = registration.to_base(campaign, registered)
+        if args.holdout:
+            campaign, held = holdout.split(campaign, args.holdout)
         result = calibration.identify(campaign, nominal, prior=prior)
     else:
         args.hinge_error = 5e-4 if args.hinge_error is None else args.hinge_error
@@ -405,7 +410,12 @@ def _calibrate(args) -> int:
                                 f"--encoder-offset {args.encoder_offset:g} m, --machine-seed "
                                 f"{args.machine_seed}") from None
         result, campaign = run.calibration, run.campaign
+        if args.holdout:  # fitted again on the rows not set aside
+            campaign, held = holdout.split(campaign, args.holdout)
+            result = calibration.identify(campaign, nominal, prior=prior)
     report = calibration.report(result, nominal, machine, resolution)
+    if args.holdout:  # ISO 9283 on the poses the fit did not see
+        report["holdout"] = holdout.pose_accuracy(result.params, held)
     report.update(registration=None if registered is None else registered.describe(),
                   design=None if args.measurements else args.design,
                   pose_noise=list(noise), encoder_resolution_m=resolution,
@@ -433,6 +443,14 @@ def _calibrate(args) -> int:
     for o in result.outliers:
         print(f"  excluded row {o['row'] + 1}: {o['what']} off by "
               f"{abs(o['normalised_residual']):.0f} σ")
+    if held is not None:
+        h = report["holdout"]
+        print(f"  held out {h['visits']} poses (ISO 9283): pose accuracy AP_P "
+              f"{1e6 * h['AP_P_mean_m']:.3g} µm mean, {1e6 * h['AP_P_max_m']:.3g} µm max, "
+              f"AP_a,b,c " + ", ".join(f"{1e6 * v:.3g}" for v in h["AP_abc_max_rad"])
+              + " µrad max (the instrument's σ "
+              f"{1e6 * h['instrument_noise'][0]:g} µm / {1e6 * h['instrument_noise'][1]:g} µrad "
+              f"in them)")
     if report["pose_error_rms"] is not None:
         print("  pose error along the gyration (RMS): calibrated "
               + ", ".join(f"{1e6 * v:.2g}" for v in report["pose_error_rms"])
@@ -819,6 +837,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(x_base_m,y_base_m,z_base_m,x_instrument_m,y_instrument_m,"
                         "z_instrument_m): the instrument's frame registered onto the base "
                         "frame before the fit")
+    p.add_argument("--holdout", type=float, default=None, metavar="FRACTION",
+                   help="set this share of the campaign's poses aside (every k-th) and report "
+                        "the calibration on them as ISO 9283 pose accuracy and repeatability")
     p.add_argument("--tolerance", type=float, default=None, metavar="M",
                    help="[m] the drawing's tolerance (σ) as a prior toward it: the directions "
                         "the campaign does not see stay at the drawing (default: no prior)")

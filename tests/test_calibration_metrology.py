@@ -195,3 +195,30 @@ def test_reference_points_that_cannot_fix_a_frame_are_refused(base, measured, ma
 
     with pytest.raises(ConfigurationError, match=match):
         reg.register(base, measured)
+
+
+def test_held_out_poses_give_iso_9283_accuracy_and_repeatability(nominal, runs):
+    """A campaign split: every 5th pose held out, the fit on the rest. With a noise-free
+    instrument ISO 9283's pose accuracy is the calibrated geometry's own pose error there
+    (the truth's); with the instrument's noise and five visits of each held-out pose the
+    repeatability is that noise's (RP_l = l̄ + 3·S_l of a 3-D normal of σ = 10 µm: ~5σ)."""
+    from crusher_pin.calibration import holdout
+
+    m = runs[0][0]
+    poses = calibration.design(nominal, 60, seed=1)
+    exact = calibration.simulate(m, poses, (0.0, 0.0), 1e-6, 0.0, 1)
+    fit, held = holdout.split(exact, 0.2)
+    assert len(held.poses) == 12 and len(fit.poses) == 48
+    cal = calibration.identify(fit, nominal)
+    iso = holdout.pose_accuracy(cal.params, held)
+    truth = calibration.pose_errors(cal.params, m, held.true_poses)
+    np.testing.assert_allclose(iso["AP_P_max_m"], np.linalg.norm(truth[:, :3], axis=1).max(),
+                               rtol=0.05)
+    assert iso["RP_l_max_m"] is None  # one visit each: no repeatability
+    visits = np.repeat(held.true_poses, 5, axis=0)
+    noisy = calibration.simulate(m, visits, calibration.POSE_NOISE, 1e-6, 0.0, 2)
+    iso = holdout.pose_accuracy(cal.params, noisy)
+    assert iso["poses"] == 12 and iso["visits"] == 60
+    assert 2 * 1e-5 < iso["RP_l_max_m"] < 12 * 1e-5
+    with pytest.raises(ConfigurationError, match="holdout"):
+        holdout.split(exact, 0.7)

@@ -91,6 +91,25 @@ def run_rule(rule: str, nominal, prior: float | None = None) -> dict:
     }
 
 
+def holdout_cases(nominal, seeds=range(1, 6)) -> list:
+    """ISO 9283 on held-out poses: each machine's 60 designed poses, every 5th held out, the
+    fit on the other 48; pose accuracy on the 12 (one visit: the instrument's noise in it)."""
+    from crusher_pin.calibration import holdout
+
+    out = []
+    for seed in seeds:
+        machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA, "encoder_offset": SIGMA,
+                                                "seed": seed})
+        res = calibration.calibrate(machine, nominal, poses=POSES, seed=seed)
+        fit, held = holdout.split(res.campaign, 0.2)
+        cal = calibration.identify(fit, nominal)
+        iso = holdout.pose_accuracy(cal.params, held)
+        iso.pop("per_pose")
+        out.append({"seed": seed, **iso})
+        print("holdout", seed, f"AP_P {1e6 * iso['AP_P_mean_m']:.3g} mean", flush=True)
+    return out
+
+
 def registration_cases(nominal, seed: int = 1) -> dict:
     """Machine ``seed``'s designed campaign measured in an instrument frame 1 mm / 1 mrad off:
     unregistered and registered from 8 reference points with 0, 2 and 10 µm noise."""
@@ -157,7 +176,8 @@ def main() -> int:
            "encoder_resolution_m": 1e-6, "target_rms": TARGET,
            "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")},
            "prior": run_rule("greedy", nominal, SIGMA),
-           "outliers": outlier_cases(nominal), "registration": registration_cases(nominal)}
+           "outliers": outlier_cases(nominal), "registration": registration_cases(nominal),
+           "holdout": holdout_cases(nominal)}
     g, r = out["designs"]["greedy"], out["designs"]["random"]
     md = ["# Calibration of machines as built", "",
           f"Written by `python validation/calibration_report.py`: {len(MACHINES)} machines "
@@ -206,6 +226,12 @@ def main() -> int:
               + "; registered from 8 reference points: " + "; ".join(
                   f"{k.split(', ')[1]}: within {100 * v['largest_change_from_clean']:.2g} % of "
                   f"the clean campaign's" for k, v in rg.items() if k.startswith("registered")))
+    ho = out["holdout"]
+    md.append(f"- held out (every 5th of 60 poses, {len(ho)} machines, ISO 9283, one visit each): "
+              f"pose accuracy AP_P mean {1e6 * np.mean([h['AP_P_mean_m'] for h in ho]):.3g} µm, "
+              f"max {1e6 * max(h['AP_P_max_m'] for h in ho):.3g} µm, AP_a,b,c max "
+              + ", ".join(f"{1e6 * v:.3g}" for v in np.max([h["AP_abc_max_rad"] for h in ho], 0))
+              + " µrad (the instrument's 10 µm / 20 µrad in them)")
     io.write_text(RESULTS / "calibration.json", json.dumps(out, indent=2) + "\n")
     io.write_text(RESULTS / "calibration.md", "\n".join(md) + "\n")
     print(f"wrote {RESULTS / 'calibration.json'}")

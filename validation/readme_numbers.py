@@ -891,6 +891,17 @@ def render_calibration(results: Path = RESULTS) -> str:
                         f"{100 * v['largest_change_from_clean']:.2g} % of the clean campaign's"
                         for k, v in cal["registration"].items() if k.startswith("registered"))
             + " (target 10 %: met with exact reference points only)."]),
+        *([] if "holdout" not in cal else [
+            f"- **On held-out poses** (`crusher-pin calibrate --holdout 0.2`: every 5th of the "
+            f"60 poses set aside, the fit on the others, {len(cal['holdout'])} machines, ISO "
+            f"9283 pose accuracy of one visit each): AP_P mean "
+            f"{1e6 * sum(h['AP_P_mean_m'] for h in cal['holdout']) / len(cal['holdout']):.3g} "
+            f"µm, max "
+            f"{1e6 * max(h['AP_P_max_m'] for h in cal['holdout']):.3g} µm; AP_a, AP_b, AP_c max "
+            + ", ".join(f"{1e6 * max(v):.3g}" for v in zip(*[h["AP_abc_max_rad"]
+                                                             for h in cal["holdout"]]))
+            + " µrad — the instrument's 10 µm / 20 µrad is in them: one visit cannot tell the "
+            "calibration's few µm from it (repeated visits give the repeatability, tests)."]),
         *([] if "prior" not in cal else [
             f"- **With the drawing's tolerance as a prior** (`crusher-pin calibrate --tolerance "
             f"{cal['prior']['prior_m']:g}`, the same campaigns): hinges "
