@@ -222,3 +222,19 @@ def test_held_out_poses_give_iso_9283_accuracy_and_repeatability(nominal, runs):
     assert 2 * 1e-5 < iso["RP_l_max_m"] < 12 * 1e-5
     with pytest.raises(ConfigurationError, match="holdout"):
         holdout.split(exact, 0.7)
+
+
+def test_the_observability_indices_are_blind_to_the_task(nominal, runs):
+    """Random poses score higher on every index O1 … O5 than the designed campaign of the same
+    count, yet the design predicts the pose along the gyration better: it is designed for
+    that task (I-optimal), the indices measure all 42 parameters alike."""
+    from crusher_pin.calibration.identify import predicted_uncertainty
+
+    m, res = runs[0]
+    rand = calibration.calibrate(m, nominal, poses=60, rule="random", seed=7)
+    d, r = res.calibration.observability, rand.calibration.observability
+    assert set(d) == {"O1", "O2", "O3", "O4", "O5"}
+    assert all(r[k] > d[k] > 0 for k in d)
+    ud = predicted_uncertainty(res.campaign, nominal)[0]
+    ur = predicted_uncertainty(rand.campaign, nominal)[0]
+    assert ud[3:].max() < ur[3:].max()

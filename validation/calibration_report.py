@@ -76,6 +76,8 @@ def run_rule(rule: str, nominal, prior: float | None = None) -> dict:
         "well_identified_error_rms_median_m": float(np.median(
             [r["well_identified_error_rms_m"] for r in rows])),
         "condition_number_median": float(np.median([r["condition_number"] for r in rows])),
+        "observability_median": {k: float(np.median([r["observability"][k] for r in rows]))
+                                 for k in ("O1", "O2", "O3", "O4", "O5")},
         "seconds_median": float(np.median([r["seconds"] for r in rows])),
         "seconds_max": float(max(r["seconds"] for r in rows)),
         "z_rms": float(np.sqrt(np.mean(np.concatenate([r["z_scores"] for r in rows]) ** 2))),

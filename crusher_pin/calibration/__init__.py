@@ -92,6 +92,7 @@ def report(cal: Calibration, nominal: CrusherParameters,
            "residual_rms_before_m": cal.residual_rms_before,
            "residual_rms_after_m": cal.residual_rms_after,
            "chi2": cal.chi2, "dof": cal.dof, "chi2_p": cal.chi2_p,
+           "observability": dict(cal.observability),
            # the standard uncertainty (k = 1) of every identified value [m], by name
            "uncertainty": {name: float(v) for name, v in zip(model.NAMES, u)},
            "outliers": list(cal.outliers),

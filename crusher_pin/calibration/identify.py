@@ -73,6 +73,8 @@ class Calibration:
     outliers: list = field(default_factory=list)
     #: (n, 6) each kept reading's normalised residual (the rows not excluded, in order)
     normalised_residuals: np.ndarray | None = None
+    #: the observability indices O1 … O5 of the whitened Jacobian (:func:`model.observability`)
+    observability: dict = field(default_factory=dict)
 
     @property
     def uncertainty(self) -> np.ndarray:
@@ -274,7 +276,8 @@ def _fit(campaign: Campaign, nominal: CrusherParameters, keep: np.ndarray,
                        residual_rms_before=rms(theta0), residual_rms_after=rms(fit.x),
                        poses=len(poses), chi2=chi2, dof=dof,
                        chi2_p=float(chi2_distribution.sf(chi2, dof)) if dof > 0 else
-                       float("nan"), covariance=cov, normalised_residuals=z)
+                       float("nan"), covariance=cov, normalised_residuals=z,
+                       observability=model.observability(J, n))
 
 
 def pose_errors(believed: CrusherParameters, machine: CrusherParameters, poses: np.ndarray,

@@ -105,6 +105,21 @@ def identifiability(J: np.ndarray, rcond: float = 1e-8) -> dict:
             "unidentified": directions}
 
 
+def observability(J: np.ndarray, poses: int) -> dict:
+    """The observability indices of an identification Jacobian J (its columns as they are:
+    here whitened rows, θ in metres) over ``poses`` poses, from its singular values
+    σ_1 ≥ … ≥ σ_m: O1 = (σ_1⋯σ_m)^{1/m}/√poses (Borm & Menq 1991), O2 = σ_m/σ_1 (the inverse
+    condition number, Driels & Pathre), O3 = σ_m (the smallest, Nahvi, Hollerbach & Hayward
+    1994), O4 = σ_m²/σ_1 (the noise amplification index, Nahvi & Hollerbach 1996),
+    O5 = 1/Σ 1/σ_i (Sun & Hollerbach 2008). Larger is better for each."""
+    s = np.linalg.svd(np.asarray(J, dtype=float), compute_uv=False)
+    if s[-1] <= 0:
+        return dict.fromkeys(("O1", "O2", "O3", "O4", "O5"), 0.0)
+    return {"O1": float(np.exp(np.mean(np.log(s))) / np.sqrt(poses)), "O2": float(s[-1] / s[0]),
+            "O3": float(s[-1]), "O4": float(s[-1] ** 2 / s[0]),
+            "O5": float(1.0 / np.sum(1.0 / s))}
+
+
 def check_identifiable(J: np.ndarray, poses: int) -> dict:
     """:func:`identifiability`, refusing a design that leaves a direction unidentified
     (:class:`ConfigurationError` naming the counts or the directions)."""
