@@ -22,6 +22,9 @@ calibrated bed, with ~15 % margin); on the 50 kN legs a bed 30 % stronger satura
    six poses of the gyration: the worst phase margin and Ms.
 6. **Converged**: the hidden-bed run at 2 kHz with the estimator again at the plant's
    tolerance ÷ 10.
+8. **Choices** (what the CHOSEN values were chosen against): the harmonic observer's margins
+   at 10 kHz, the RLS memory (50 and 20 ms) and the compensator's learning time (30 … 100 ms)
+   on 8 s of a ±30 % walk at 2 kHz, the CSS's slope ∂CSS/∂z.
 7. **Wear**: the concave worn 2 mm over a 20 s run at 2 kHz (the calibrated bed), without an
    estimator and with the factor learnt and the CSS loop on: the plant's CSS against the
    setpoint at the end, what the estimator makes of the worn bed, the pose RMS.
@@ -236,6 +239,41 @@ def wear(duration: float = 20.0, depth: float = 2e-3) -> list[dict]:
     return out
 
 
+def choices() -> dict:
+    """Part 8."""
+    from crusher_pin.machine import kinematics
+    from crusher_pin.sim.sampled_loop import adrc_loop
+    from crusher_pin.sim.setup import make_css_loop, reference_and_controller, resolve_config
+
+    c = cp.load(with_visuals=False)
+    wc = 2 * np.pi * 160.0
+    h = adrc_loop(c, 10000.0, 1, wc, 4 * wc, scenario="crushing", trajectory="production",
+                  harmonics=[1])
+    out = {"harmonic_10k": {"pm_deg": float(np.nanmin(h.phase_margins_deg)), "ms": h.ms}}
+    walk = {"kind": "walk", "seed": 1}
+    out["rls_memory"] = [{"memory_s": m, **figures(run(2000.0, 8.0, bed_profile=walk,
+                                                         bed_estimator="rls",
+                                                         bed_estimator_params={"memory_s": m}))}
+                         for m in (0.05, 0.02)]
+    rows = []
+    for tau in (0.03, 0.04, 0.05, 0.1):
+        try:
+            r = run(2000.0, 8.0, bed_profile={"kind": "walk", "seed": 11},
+                    bed_estimator="repetitive", bed_estimator_params={"learning_s": tau})
+            rows.append({"learning_s": tau, **figures(r)})
+        except cp.CrusherError as exc:  # a learning too fast: the run leaves the stroke
+            rows.append({"learning_s": tau, "failed": str(exc).splitlines()[0]})
+    out["repetitive_learning"] = rows
+    cfg = resolve_config(controller="adrc", scenario="crushing", trajectory="production",
+                         duration=3.0, control_rate=2000.0, sensing="encoders",
+                         css_setpoint=CSS0)
+    traj, _ = reference_and_controller(cfg, c)
+    loop = make_css_loop(cfg, c.params, traj, kinematics.geometry_from_params(c.params))
+    out["css"] = {"css0_m": loop.css0, "k_z": loop.k_z}
+    print(out, flush=True)
+    return out
+
+
 def _um(v):
     return f"{1e6 * v:.3g}"
 
@@ -314,6 +352,20 @@ def markdown(res: dict) -> str:
             lines.append(f"| {w['case']} | {_um(w['x'])} | {_um(w['alpha'])} | "
                          f"{1e3 * w['css_end_m']:.2f} against {1e3 * CSS0:.2f} | "
                          + ("–" if w["factor_end"] is None else f"{w['factor_end']:.3f}") + " |")
+    if res.get("choices"):
+        ch = res["choices"]
+        lines += ["", "What the CHOSEN values were chosen against: the harmonic observer at 10 kHz "
+                  f"(2π·160) keeps PM {ch['harmonic_10k']['pm_deg']:.1f}°, Ms "
+                  f"{ch['harmonic_10k']['ms']:.2f} (the constant one is used); on 8 s of a ±30 % "
+                  "walk at 2 kHz the RLS memory "
+                  + ", ".join(f"{1e3 * r['memory_s']:g} ms gives α {_um(r['alpha'])} µrad"
+                              for r in ch["rls_memory"])
+                  + "; the compensator's learning time "
+                  + ", ".join(f"{1e3 * r['learning_s']:g} ms " + (
+                      f"α {_um(r['alpha'])} µrad" if "alpha" in r else "fails")
+                              for r in ch["repetitive_learning"])
+                  + f"; the CSS {1e3 * ch['css']['css0_m']:.2f} mm at the production point, "
+                  f"∂CSS/∂z = {ch['css']['k_z']:.3f}."]
     return "\n".join(lines) + "\n"
 
 
@@ -373,7 +425,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS)
     parts = {"hidden": hidden, "steps": steps, "constant": constant,
              "product_change": product_change, "margins": margins, "converged": converged,
-             "wear": wear}
+             "wear": wear, "choices": choices}
     ap.add_argument("--only", choices=tuple(parts), default=None,
                     help="run that part alone and merge it into the result file")
     ap.add_argument("--figure", action="store_true", help="only draw the figure")

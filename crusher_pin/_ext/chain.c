@@ -444,15 +444,16 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
             c->cssint += c->cssgain * (s - c->cssmeas) / c->kz;
         }
     }
+    double Mf[6]; /* f as a generalized force: the supervisor's and the estimators' residual */
+    for (int i = 0; i < 6; i++) {
+        double s = 0.0;
+        for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
+        Mf[i] = s;
+    }
     if (c->sup != NULL) { /* f as leg forces, r = J^-T M f: a leg's fault, an overload */
-        double wr[6], res[6];
-        for (int i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
-            wr[i] = s;
-        }
-        if (solve6(JT, wr, res) < 0) goto singular;
-        sup_check(c->sup, t, res, wr);
+        double res[6];
+        if (solve6(JT, Mf, res) < 0) goto singular;
+        sup_check(c->sup, t, res, Mf);
         sup_disturbance(c->sup, t, f, fl);
     }
     reference(c, t, ref); /* after the CSS loop's and the supervisor's actions */
@@ -467,19 +468,13 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         for (int i = 0; c->rep_limit > 0.0 && i < 6; i++)
             held |= fabs(c->applied[i]) >= c->rep_limit;
         if (!held) {
-            double y[6];
-            for (int i = 0; i < 6; i++) {
-                double s = 0.0;
-                for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
-                y[i] = s;
-            }
             for (int h = 0; h < c->nrep; h++) {
                 double a = (h + 1.0) * c->rep_omega * t, co = cos(a), si = sin(a);
                 double gr = c->rep_g[h][0], gi = c->rep_g[h][1];
                 double re = gr * co - gi * (-si), im = gr * (-si) + gi * co;
                 for (int i = 0; i < 6; i++) {
-                    rep_re[h][i] += re * y[i];
-                    rep_im[h][i] += im * y[i];
+                    rep_re[h][i] += re * Mf[i];
+                    rep_im[h][i] += im * Mf[i];
                 }
             }
         }
@@ -491,9 +486,7 @@ int crusher_chain_step(int handle, double t, const double *readings, double *com
         double y[6], phi[6], sw = 0.0, se = 0.0, k = feed(c, t);
         bed_load(c->bed, X, Xd, phi, NULL);
         for (int i = 0; i < 6; i++) {
-            double s = 0.0;
-            for (int j = 0; j < 6; j++) s += M[6 * i + j] * f[j];
-            y[i] = s + c->w[i];
+            y[i] = Mf[i] + c->w[i];
             phi[i] = k == 1.0 ? phi[i] : k * phi[i];
         }
         for (int i = 0; i < 6; i++) sw += (c->W[i] * phi[i]) * phi[i];

@@ -161,7 +161,6 @@ static int detect(Sup *s, double t, int kind, int leg, int action, double value)
 static void begin_stop(Sup *s, double t) {
     if (s->stopping) return;
     s->stopping = 1;
-    s->stop_at = t;
     s->has_hold = 0; /* the stop's pose: the centre, lowered */
     s->retracting = 1;
     s->r_start = t;

@@ -34,7 +34,6 @@ typedef struct {
     int has_hold;
     double hold[6];
     int stopping;
-    double stop_at;
     int overload;                   /* an overload open */
     int overload_event;             /* its record's index, or -1 (the record full) */
     double overload_cleared;        /* [s] when the last overload cleared, NaN: none */

@@ -24,7 +24,7 @@ soft start's end) it holds 1: the mantle is blended into the gyration and the be
 The regressor is the model's bed at the *estimated* state (X̂, Ẋ̂), not at the reference:
 the plant's bed acts where the mantle is, and a bed is stiff — taken at the reference, an
 over-estimate pushes the mantle into the bed, which then pushes harder, and the estimate
-climbs (a 30 % step learnt as 76 %).
+climbs (a 30 % step was learnt as more than twice itself).
 
 *Boundedness and stability.* θ̂ stays in [lower, upper] by the projection, so the fed-forward
 wrench is bounded. With the regressor exciting (the bed's wrench, nonzero while crushing)
@@ -56,8 +56,8 @@ residual of those harmonics is cancelled exactly; above H nothing is learnt. H =
 24 Hz at 356 rpm, well below the 2 kHz loop's 60 Hz crossover and the observer's 240 Hz) and
 τ = 0.1 s CHOSEN: the fastest learning at which the linearised loop with the compensator in
 it (:func:`crusher_pin.sim.sampled_loop.adrc_loop`, its phasors states of the loop) keeps
-PM ≥ 40° and Ms ≤ 1.6 at 2 kHz (40.2°, 1.55; 0.07 s gives 39.3°). In the time domain at
-2 kHz on the ±30 % walks 0.05 s holds them best, 0.04 s degrades and 0.03 s diverges (the
+PM ≥ 40° and Ms ≤ 1.6 at 2 kHz (validation/unknown_bed.py, the margins). In the time domain at
+2 kHz on a ±30 % walk 0.05 s holds it best, 0.04 s degrades and 0.03 s breaks down (the
 learnt force moves the mantle and the stiff bed answers, a path the linearised loop leaves
 out): 0.1 s keeps 2.5× from there. It holds while the legs saturate and before ``start_s``,
 as the RLS.
@@ -83,8 +83,8 @@ class EstimatorParameters:
     """The bed estimator's settings (the module docstring); every value CHOSEN."""
 
     #: [s] the forgetting's memory: long against the loop (1/ω_c ~ 3 ms: the margins computed
-    #: with it, docs/crushing.md), short against the bed's change (0.05 s held a ±30 % walk
-    #: to 43 µrad at 2 kHz, 0.02 s to 36 µrad)
+    #: with it, docs/crushing.md), short against the bed's change (validation/unknown_bed.py,
+    #: the choices: 50 and 20 ms on a ±30 % walk at 2 kHz)
     memory_s: float = 0.02
     #: λ per sample in (0, 1] (None: 1 − 1/(memory_s·f_s)); 1: no forgetting
     forgetting: float | None = None
@@ -246,11 +246,6 @@ class HarmonicCompensator:
         """The learnt generalized force [N, N·m] at t [s] (to feed forward: t + lead)."""
         a = self.h * self.omega * t
         return np.real((np.cos(a) + 1j * np.sin(a)) @ self.C)
-
-    @property
-    def theta(self) -> float:
-        """1: it learns a force, not the bed's factor (the record's estimate)."""
-        return 1.0
 
     @property
     def compiled_parameters(self) -> np.ndarray:

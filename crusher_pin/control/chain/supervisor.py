@@ -28,7 +28,7 @@ transients are the start's):
 
 Each leg's **baseline** is the largest |r| it had over the gyration's period (``period``)
 that ended ``baseline_lag_s`` ago, the steady load a controller without a bed model
-sees as residual (at the production point 43 kN: the whole bed), held from an overload's
+sees as residual (at the production point the whole bed), held from an overload's
 detection until ``clear_s`` + ``return_s`` after it; with no gyration, none (zero).
 
 Actions:
