@@ -112,7 +112,7 @@ def _simulate(args) -> int:
                  "control_delay", "sensing",
                  "encoder_resolution", "encoder_noise", "noise_seed", "encoder_side",
                  "observer_bandwidth", "actuator_bandwidth", "observer_harmonics", "soft_start",
-                 "bed_feedforward", "drive"):
+                 "bed_feedforward", "drive", "plant_fmu"):
         if getattr(args, name) is not None:
             settings[name] = getattr(args, name)
     if args.fixed_step:
@@ -673,6 +673,14 @@ def _export(args) -> int:
 
     params = (CrusherParameters.from_file(args.plant_params) if args.plant_params is not None
               else None)  # checked before any folder
+    if args.format == "fmu":
+        return _export_fmu(args, params)
+    fmu_only = [f"--{k.replace('_', '-')}" for k in ("controller_params", "controller",
+                                                      "scenario", "trajectory", "control_rate",
+                                                      "control_delay", "duration")
+                if getattr(args, k) is not None]
+    if fmu_only:
+        raise ConfigurationError(f"{', '.join(fmu_only)}: only for --format fmu")
     out = args.out
     name, writer = {"mjcf": (MJCF_NAME, export_mjcf), "urdf": (URDF_NAME, export_urdf),
                     "drake": (DRAKE_NAME, export_drake)}[args.format]
@@ -713,6 +721,39 @@ def _export(args) -> int:
     return 0
 
 
+def _export_fmu(args, params) -> int:
+    import time
+
+    from .machine.model import build, load
+    from .machine.parameters import CrusherParameters
+    from .sim.fmu_export import DEFAULTS, export_fmus
+
+    believed = (CrusherParameters.from_file(args.controller_params)
+                if args.controller_params is not None else None)
+    settings = dict(DEFAULTS)
+    settings.update({k: getattr(args, k) for k in ("controller", "scenario", "trajectory",
+                                                   "control_rate", "control_delay", "duration")
+                     if getattr(args, k) is not None})
+    crusher = build(params) if params is not None else load(with_visuals=False)
+    t0 = time.perf_counter()
+    written = export_fmus(args.out, crusher=crusher, model_params=believed, **settings)
+    for path in written:
+        print(f"wrote {path}")
+    print(f"exported in {time.perf_counter() - t0:.1f} s")
+    try:
+        from fmpy.validation import validate_fmu
+    except ImportError:
+        print("checking them needs FMPy: pip install -e \".[fmu]\" (or pip install fmpy)")
+        return 0
+    for path in written:
+        problems = validate_fmu(str(path))
+        if problems:
+            raise CrusherError(f"FMPy finds {len(problems)} problem(s) in {path.name}: "
+                               f"{problems[0].strip()}")
+        print(f"checked: FMPy's validate_fmu finds no problem in {path.name}")
+    return 0
+
+
 def _shipped() -> list[str]:
     from .study import STUDY_DIR
 
@@ -748,9 +789,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "module:Class or its file path/to/file.py:Class (docs/controllers.md)")
     p.add_argument("--engine", choices=ENGINES, default=None,
                    help="the plant's engine: pinocchio (default, the compiled constrained "
-                        "tree), lagrange (the paper's model), mujoco or drake (their extras)")
+                        "tree), lagrange (the paper's model), mujoco, drake or fmu (their "
+                        "extras)")
     p.add_argument("--engine-timestep", type=float, default=None, metavar="S",
-                   help="[s] MuJoCo's or Drake's fixed step (default 2e-5 and 1e-4)")
+                   help="[s] MuJoCo's or Drake's fixed step, or the FMU's communication step "
+                        "(default 2e-5, 1e-4 and 1e-4)")
+    p.add_argument("--plant-fmu", type=Path, default=None, metavar="FILE",
+                   help="engine fmu: a plant FMU of this machine (a vendor's; default: "
+                        "crusher-pin's own, exported on first use)")
     p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
                    default=None)
     p.add_argument("--trajectory", default=None,
@@ -928,14 +974,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_study)
     p = sub.add_parser("export", help="write the model for another engine: MJCF (MuJoCo), "
-                                      "URDF, or Drake's URDF")
-    p.add_argument("--format", choices=("mjcf", "urdf", "drake"), default="mjcf")
+                                      "URDF, Drake's URDF, or FMUs (the machine and its "
+                                      "controller, FMI 2.0 co-simulation)")
+    p.add_argument("--format", choices=("mjcf", "urdf", "drake", "fmu"), default="mjcf")
     p.add_argument("--out", type=Path, required=True,
                    help="the model file (.xml / .urdf), or a folder to write "
-                        "robotic_crusher.xml / .urdf into; the meshes go into meshes/ beside it")
+                        "robotic_crusher.xml / .urdf into (the meshes go into meshes/ beside "
+                        "it); fmu: the folder for crusher_plant.fmu and crusher_controller.fmu")
     p.add_argument("--plant-params", type=Path, default=None,
                    help="the machine's parameter file (default: the published design); with "
                         "an [elasticity] table, the elastic machine's spring freedoms")
+    p.add_argument("--controller-params", type=Path, default=None,
+                   help="fmu: the parameter file the controller believes (default: the "
+                        "plant's)")
+    p.add_argument("--controller", choices=("ctc", "robust", "adrc"), default=None,
+                   help="fmu: the controller's law (default adrc)")
+    p.add_argument("--scenario", choices=("nominal", "uncertain", "disturbed", "crushing"),
+                   default=None, help="fmu: the run whose controller is exported (default "
+                                      "disturbed)")
+    p.add_argument("--trajectory", default=None, help="fmu: operating point, paper (default) "
+                                                      "or production")
+    p.add_argument("--control-rate", type=float, default=None,
+                   help="fmu: [Hz] the controller's sample rate (default 2000)")
+    p.add_argument("--control-delay", type=int, default=None,
+                   help="fmu: [samples] its delay line (default 1)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="fmu: [s] the default experiment's length (default 3)")
     p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")

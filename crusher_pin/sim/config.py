@@ -35,7 +35,7 @@ else:  # pragma: no cover
 
 SCENARIOS = ("nominal", "uncertain", "disturbed", "crushing")
 #: the engines a run may take its plant from (crusher_pin.sim.plants)
-ENGINES = ("pinocchio", "lagrange", "mujoco", "drake")
+ENGINES = ("pinocchio", "lagrange", "mujoco", "drake", "fmu")
 ENCODER_SIDES = ("leg", "drive")
 CONTROLLERS = ("ctc", "robust", "adrc")
 SENSING = ("ideal", "encoders")
@@ -248,11 +248,16 @@ class SimulationConfig:
     #: the end, linearly from 0, or (t [s], depth [m]) points; None: none
     bed_wear: float | list | None = None
     #: the plant's engine (crusher_pin.sim.plants): Pinocchio's tree (the compiled engine), the
-    #: paper's Lagrange model, MuJoCo or Drake (those two need their extras)
+    #: paper's Lagrange model, MuJoCo, Drake or a plant FMU (those three need their extras)
     engine: str = "pinocchio"
-    #: [s] the fixed step of MuJoCo or Drake (None: the engine's default, 2e-5 s for MuJoCo,
-    #: 1e-4 s for Drake's SAP); not for the error-controlled engines
+    #: [s] the fixed step of MuJoCo or Drake, or the FMU's communication step (None: the
+    #: engine's default, 2e-5 s for MuJoCo, 1e-4 s for Drake's SAP and the FMU); not for the
+    #: error-controlled engines
     engine_timestep: float | None = None
+    #: engine "fmu": a plant FMU of this machine (FMI 2 co-simulation, the variables of
+    #: crusher-pin's: tau1..6 in; x..gamma, x_dot..gamma_dot, l1..6 out), e.g. a vendor's;
+    #: None: crusher-pin's own, exported on first use
+    plant_fmu: str | None = None
 
     def __post_init__(self) -> None:
         self.controller = _controller(self.controller)
@@ -262,10 +267,15 @@ class SimulationConfig:
         self.engine = _choice("engine", self.engine, ENGINES)
         self.engine_timestep = _number("engine_timestep", self.engine_timestep, "s",
                                        positive=True, optional=True)
-        if self.engine_timestep is not None and self.engine not in ("mujoco", "drake"):
+        if self.engine_timestep is not None and self.engine not in ("mujoco", "drake", "fmu"):
             raise ConfigurationError(f"engine_timestep = {self.engine_timestep:g} s: engine "
                                      f"{self.engine!r} chooses its own steps (error-controlled)"
-                                     f"; a fixed step is MuJoCo's or Drake's")
+                                     f"; a fixed step is MuJoCo's, Drake's or an FMU's")
+        if self.plant_fmu is not None:
+            self.plant_fmu = str(self.plant_fmu)
+            if self.engine != "fmu":
+                raise ConfigurationError(f"plant_fmu = {self.plant_fmu!r}: a plant FMU is "
+                                         f"engine 'fmu', not {self.engine!r}")
         self.duration = _number("duration", self.duration, "s", positive=True)
         self.dt = _number("dt", self.dt, "s", positive=True)
         self.tolerance = _number("tolerance", self.tolerance, positive=True, optional=True)

@@ -1,8 +1,9 @@
 """The engines a run's plant comes from, behind one protocol (:mod:`.base`): Pinocchio's
 constrained tree (:mod:`.pinocchio`, the default and the compiled engine), the paper's Lagrange
-model (:mod:`.lagrange`, the independent check as a plant), MuJoCo (:mod:`.mujoco`) and Drake
-(:mod:`.drake`). MuJoCo and Drake are optional: their modules import them on first use, and
-asking for one that is not installed says which extra to install."""
+model (:mod:`.lagrange`, the independent check as a plant), MuJoCo (:mod:`.mujoco`), Drake
+(:mod:`.drake`) and a plant FMU (:mod:`.fmu`). MuJoCo, Drake and FMPy are optional: their
+modules import them on first use, and asking for one that is not installed says which extra to
+install."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from ..config import ENGINES, SimulationConfig
 from .base import Plant, PlantCaps, PlantOutputs, PlantStatus, check_settings
 
 #: the extra that installs an optional engine
-EXTRAS = {"mujoco": "mujoco", "drake": "drake"}
+EXTRAS = {"mujoco": "mujoco", "drake": "drake", "fmu": "fmu"}
 
 
 def make_plant(cfg: SimulationConfig, crusher) -> Plant:
@@ -45,6 +46,10 @@ def make_plant(cfg: SimulationConfig, crusher) -> Plant:
 
         plant = MujocoPlant(crusher, timestep=cfg.engine_timestep or TIMESTEP)
         plant.encoder_side = cfg.encoder_side
+    elif engine == "fmu":
+        from .fmu import FmuPlant
+
+        plant = FmuPlant(crusher, cfg)
     elif engine == "drake":
         from .drake import TIMESTEP, DrakePlant
 

@@ -172,7 +172,7 @@ def check_settings(caps: PlantCaps, cfg, defaults) -> None:
 
 #: how messages name the engines
 LABELS = {"pinocchio": "Pinocchio", "lagrange": "Lagrange-model", "mujoco": "MuJoCo",
-          "drake": "Drake"}
+          "drake": "Drake", "fmu": "FMU"}
 
 
 def steps_of(length: float, caps: PlantCaps, what: str) -> int:

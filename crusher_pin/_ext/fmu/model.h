@@ -1,0 +1,58 @@
+/* What the FMI 2.0 co-simulation glue (glue.c) needs of a model (plant.c, controller.c).
+ *
+ * Every variable of an FMU lives in one of two arrays of its instance, indexed by its value
+ * reference: r (the Reals) and i (the Integers). vars.h, written by crusher_pin.fmu from the
+ * same table as the model description, gives their number (FMU_NR, FMU_NI), each one's kind
+ * (FMU_K_*), its start value (the exported machine's), the blocks the model reads (FMU_R_*
+ * offsets) and the model's identity (FMU_MODEL_IDENTIFIER, FMU_GUID). So the description lists
+ * exactly the variables the code has: both come from one table.
+ *
+ * Nothing is allocated after fmi2Instantiate: the instance (arrays and the model's state) is one
+ * block from the environment's allocateMemory.
+ */
+#ifndef CRUSHER_FMU_MODEL_H
+#define CRUSHER_FMU_MODEL_H
+
+#include "fmi2Functions.h"
+
+/* the kinds of a variable */
+#define FMU_K_PARAMETER 0  /* causality parameter, variability fixed: set before initialization */
+#define FMU_K_INPUT 1      /* causality input: set at any time after instantiation */
+#define FMU_K_OUTPUT 2     /* causality output: read only */
+#define FMU_K_CALCULATED 3 /* causality calculatedParameter: read only, fixed by the export */
+
+#include "vars.h"
+
+/* the instance's phase */
+#define FMU_INSTANTIATED 0 /* after fmi2Instantiate, fmi2Reset */
+#define FMU_INITIALIZING 1 /* between enter and exit initialization mode */
+#define FMU_STEPPING 2     /* after exit initialization mode */
+#define FMU_TERMINATED 3
+#define FMU_FAILED 4       /* after an error: only get, reset and free are allowed */
+
+typedef struct {
+    char name[128];
+    fmi2CallbackFunctions cb;
+    int logging;
+    int phase;
+    double start_time, time;
+    double r[FMU_NR];
+    int i[FMU_NI > 0 ? FMU_NI : 1];
+    FMU_MODEL_STATE model;  /* vars.h names the model's state struct (plant.c, controller.c) */
+} Instance;
+
+/* Logs a message of status s (fmi2Error, fmi2Warning, fmi2OK) in category "logStatusError" or
+ * "logAll"; errors are always logged, the others with logging on. Returns s. */
+fmi2Status fmu_log(Instance *c, fmi2Status s, const char *fmt, ...);
+
+/* The model's part (each returns 0, or -1 after logging why with fmu_log):
+ * model_reset: the state at instantiation and at fmi2Reset (parameters at their start values
+ *   already); model_initialize: at fmi2ExitInitializationMode, the parameters checked and the
+ *   state made from them, its outputs set; model_step: one communication step from t [s] of
+ *   h > 0 [s], the inputs held over it, the outputs at t + h; model_terminate: release. */
+int model_reset(Instance *c);
+int model_initialize(Instance *c);
+int model_step(Instance *c, double t, double h);
+void model_terminate(Instance *c);
+
+#endif

@@ -1,0 +1,177 @@
+"""An FMU driven from Python through FMPy (the ``[fmu]`` extra): :class:`FmuRunner` loads one
+co-simulation FMU once and runs instances of it by variable name, every FMI error turned into
+one :class:`~crusher_pin.CrusherError` carrying the FMU's own logged message.
+
+It is what the Python master loops use (the ``fmu`` engine of :func:`~crusher_pin.simulate`,
+``validation/fmu_crosscheck.py``, ``examples/09_fmu.py``); a Simulink or Modelica user's tool
+does the same through its FMU import.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CrusherError
+
+FMPY_MISSING = ("FMPy is not installed: driving an FMU from Python needs the extra (pip install "
+                "\"crusher-pin[fmu]\"; from a clone pip install -e \".[fmu]\")")
+
+
+def import_fmpy():
+    """(fmpy, fmpy.fmi2), or a :class:`CrusherError` saying how to install FMPy."""
+    try:
+        import fmpy
+        import fmpy.fmi2 as fmi2
+    except ImportError:
+        raise CrusherError(FMPY_MISSING) from None
+    return fmpy, fmi2
+
+
+class FmuRunner:
+    """One FMU (a .fmu file) loaded once: :meth:`start` instantiates it (freeing the last
+    instance), sets ``parameters`` by name before initialization and initializes it at
+    ``start_time`` [s]; :meth:`set`, :meth:`get`, :meth:`step` by name; :meth:`close`."""
+
+    def __init__(self, path: str | Path, name: str = "crusher") -> None:
+        fmpy, fmi2 = import_fmpy()
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise CrusherError(f"FMU {self.path}: no such file")
+        try:
+            self.md = fmpy.read_model_description(str(self.path))
+        except Exception as exc:  # noqa: BLE001 - FMPy raises plain exceptions
+            raise CrusherError(f"FMU {self.path}: its model description cannot be read: "
+                               f"{exc}") from None
+        if self.md.coSimulation is None:
+            raise CrusherError(f"FMU {self.path} is not a co-simulation FMU")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self._dir = fmpy.extract(str(self.path))
+        self.messages: list[str] = []
+        self._fmi2 = fmi2
+        cb = fmi2.fmi2CallbackFunctions()
+        cb.logger = fmi2.fmi2CallbackLoggerTYPE(self._log)
+        cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        try:
+            from ctypes import byref
+
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))  # formats the FMU's variadic messages
+        except Exception:  # noqa: BLE001, S110 - without it the message is the format itself
+            pass
+        self._callbacks = cb
+        self.slave = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                                    modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                    instanceName=name)
+        self.live = False
+        self.time = 0.0
+        dll = self.slave.dll  # the hot calls straight to the library, status checked here
+        self._get, self._set, self._step = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep
+        for f in (self._get, self._set):
+            f.restype = ctypes.c_int
+            f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
+                          ctypes.POINTER(ctypes.c_double)]
+        self._step.restype = ctypes.c_int
+        self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+
+    def _log(self, env, instance, status, category, message) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        self.messages.append(text)
+        del self.messages[:-20]
+
+    def refs(self, names) -> Slot:
+        """A :class:`Slot` of the Reals ``names`` (one :class:`CrusherError` naming an
+        unknown one) for :meth:`get` and :meth:`set`."""
+        out = []
+        for n in names:
+            v = self.variables.get(n)
+            if v is None:
+                raise CrusherError(f"FMU {self.path.name} has no variable {n!r}")
+            out.append(v.valueReference)
+        return Slot(out)
+
+    def _call(self, what: str, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - fmpy's FMICallException and ctypes errors
+            said = self.messages[-1] if self.messages else str(exc)
+            raise CrusherError(f"FMU {self.path.name}: {what} failed: {said}") from None
+
+    def start(self, parameters: dict | None = None, start_time: float = 0.0) -> None:
+        """A fresh instance initialized at ``start_time`` with ``parameters`` {name: value}."""
+        self.close()
+        self.messages.clear()
+        s = self.slave
+        self._call("instantiate", s.instantiate, False, self._callbacks, False)
+        self.live = True
+        self._call("setupExperiment", s.setupExperiment, None, float(start_time))
+        self._call("enterInitializationMode", s.enterInitializationMode)
+        for name, value in (parameters or {}).items():
+            v = self.variables.get(name)
+            if v is None:
+                raise CrusherError(f"FMU {self.path.name} has no variable {name!r}")
+            if v.type == "Integer":
+                self._call(f"setting {name}", s.setInteger, [v.valueReference], [int(value)])
+            else:
+                self._call(f"setting {name}", s.setReal, [v.valueReference], [float(value)])
+        self._call("exitInitializationMode", s.exitInitializationMode)
+        self.time = float(start_time)
+
+    def _raise(self, what: str) -> None:
+        said = self.messages[-1] if self.messages else "no message logged"
+        raise CrusherError(f"FMU {self.path.name}: {what} failed: {said}")
+
+    def set(self, slot: Slot, values) -> None:
+        """The Reals of ``slot`` (the FMI call itself, no copies beyond the slot's buffer)."""
+        slot.values[:] = values
+        if self._set(self.slave.component, slot.vr, slot.n, slot.buf) != 0:
+            self._raise("setReal")
+
+    def get(self, slot: Slot) -> np.ndarray:
+        """The Reals of ``slot`` (a new array)."""
+        if self._get(self.slave.component, slot.vr, slot.n, slot.buf) != 0:
+            self._raise("getReal")
+        return slot.values.copy()
+
+    def get_integer(self, name: str) -> int:
+        """An Integer by name."""
+        return int(self._call("getInteger", self.slave.getInteger,
+                              [self.variables[name].valueReference])[0])
+
+    def step(self, t: float, h: float) -> None:
+        """One communication step of h [s] from t [s]."""
+        if self._step(self.slave.component, ctypes.c_double(t), ctypes.c_double(h), 1) != 0:
+            self._raise(f"doStep at t = {t:.6g} s")
+        self.time = t + h
+
+    def close(self) -> None:
+        """Terminate and free the instance (the library stays loaded)."""
+        if self.live:
+            try:
+                self.slave.fmi2Terminate(self.slave.component)
+            except Exception:  # noqa: BLE001, S110 - not initialized, or failed: free it anyway
+                pass
+            self.slave.fmi2FreeInstance(self.slave.component)
+            self.live = False
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001, S110 - at interpreter exit
+            pass
+
+
+class Slot:
+    """Value references of some Reals and a buffer for them (what :meth:`FmuRunner.get` and
+    :meth:`FmuRunner.set` pass to the FMU without building arrays at every call)."""
+
+    def __init__(self, refs: list[int]) -> None:
+        self.refs = list(refs)
+        self.n = len(self.refs)
+        self.vr = (ctypes.c_uint * self.n)(*self.refs)
+        self.buf = (ctypes.c_double * self.n)()
+        self.values = np.ctypeslib.as_array(self.buf)
