@@ -53,8 +53,11 @@ class FmuRunner:
         self._fmi2 = fmi2
         cb = fmi2.fmi2CallbackFunctions()
         cb.logger = fmi2.fmi2CallbackLoggerTYPE(self._log)
-        cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self._calloc, self._free = fmpy.calloc, fmpy.free
+        #: blocks the FMU holds from the environment's allocator now (0 after a free)
+        self.blocks = 0
+        cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(self._allocate)
+        cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(self._release)
         try:
             from ctypes import byref
 
@@ -77,6 +80,17 @@ class FmuRunner:
                           ctypes.POINTER(ctypes.c_double)]
         self._step.restype = ctypes.c_int
         self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+
+    def _allocate(self, n: int, size: int):
+        p = self._calloc(n, size)
+        if p:
+            self.blocks += 1
+        return p
+
+    def _release(self, p) -> None:
+        if p:
+            self.blocks -= 1
+            self._free(p)
 
     def _log(self, env, instance, status, category, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""

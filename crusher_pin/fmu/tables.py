@@ -120,8 +120,8 @@ def controller_table(dc, X0=None, Xd0=None, hold: bool = False) -> tuple[Table, 
     without a compiled twin."""
     from ..control.chain.compiled import _law, _trajectory, compiled_step
 
-    for what, has in (("a supervisor", dc.supervisor), ("a bed estimator", dc.estimator),
-                      ("a CSS loop", dc.css_loop), ("deflection compensation", dc.compliance),
+    for what, has in (("supervisor", dc.supervisor), ("bed estimator", dc.estimator),
+                      ("CSS loop", dc.css_loop), ("deflection compensation", dc.compliance),
                       ("injected faults", dc.faults)):
         if has is not None:
             raise ConfigurationError(f"the controller FMU carries no {what}: export a run "

@@ -14,7 +14,15 @@ from pathlib import Path
 
 from .. import io
 from ..errors import ConfigurationError
-from ..fmu import CONTROLLER, PLANT, compiler, export_controller, export_plant
+from ..fmu import (
+    CONTROLLER,
+    PLANT,
+    compiler,
+    controller_table,
+    export_controller,
+    export_plant,
+    plant_table,
+)
 from .setup import RunParts, resolve_config
 
 #: what the export takes when the configuration does not say (the issue's co-simulation)
@@ -53,9 +61,16 @@ def export_fmus(out: str | Path, config=None, crusher=None, model_params=None,
         bed = MaterialLoad.for_trajectory(c.params.chamber, c.params.bed, parts.trajectory)
         if getattr(bed, "packed", None) is None:
             bed = None  # no compiled twin of the bed: the plant FMU has none
+    hold = cfg.soft_start > 0
+    plant_table(c.params, parts.trajectory, bed, parts.X0, parts.V0)  # both refused before
+    controller_table(parts.digital, parts.X0, parts.V0, hold)  # anything is written
     folder = io.output_folder(out)
     plant = export_plant(folder / f"{PLANT}.fmu", c.params, parts.trajectory, bed,
                          parts.X0, parts.V0, stop=cfg.duration)
-    controller = export_controller(folder / f"{CONTROLLER}.fmu", parts.digital, parts.X0,
-                                   parts.V0, hold=cfg.soft_start > 0, stop=cfg.duration)
+    try:
+        controller = export_controller(folder / f"{CONTROLLER}.fmu", parts.digital, parts.X0,
+                                       parts.V0, hold=hold, stop=cfg.duration)
+    except BaseException:
+        plant.unlink(missing_ok=True)  # the pair or nothing
+        raise
     return [plant, controller]

@@ -1,0 +1,299 @@
+"""The crusher as FMUs (issue 49): the export, FMPy's validation, the model description against
+the code, the plant against the Lagrange model, the controller against simulate, instances that
+leak nothing, and every FMI error path a logged fmi2Error, never a crash."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import crusher_pin as cp
+from crusher_pin.errors import ConfigurationError, CrusherError
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from crusher_pin.fmu import plant_table  # noqa: E402
+from crusher_pin.fmu.build import compile_binary, platform_folder  # noqa: E402
+from crusher_pin.fmu.runner import FmuRunner  # noqa: E402
+from crusher_pin.sim.fmu_export import export_fmus  # noqa: E402
+
+POSE = ["x", "y", "z", "alpha", "beta", "gamma"]
+RATES = [f"{n}_dot" for n in POSE]
+LEGS = [f"l{i}" for i in range(1, 7)]
+TAUS = [f"tau{i}" for i in range(1, 7)]
+ADRC = dict(control_rate=2000.0, control_delay=1, sensing="encoders")
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmu")
+    plant, controller = export_fmus(out)
+    return plant, controller
+
+
+def _description(path: Path) -> ET.Element:
+    with zipfile.ZipFile(path) as z:
+        return ET.fromstring(z.read("modelDescription.xml"))
+
+
+def test_both_fmus_export_and_validate(fmus):
+    folder, suffix = platform_folder()
+    for path in fmus:
+        assert validate_fmu(str(path)) == []
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+        ident = path.stem
+        assert {"modelDescription.xml", f"binaries/{folder}/{ident}{suffix}",
+                "sources/glue.c", "sources/vars.c", "sources/data.c",
+                "sources/fmi2Functions.h"} <= names
+
+
+def test_the_description_lists_exactly_the_variables_of_the_code(fmus, crusher):
+    plant = fmus[0]
+    root = _description(plant)
+    listed = [(sv.get("name"), int(sv.get("valueReference")), sv[0].tag, sv[0].get("unit"))
+              for sv in root.iter("ScalarVariable")]
+    traj = cp.PrecessionTrajectory(params=crusher.params)
+    table, _ = plant_table(crusher.params, traj)
+    expected = ([(v.name, k, "Real", v.unit or None) for k, v in enumerate(table.reals)]
+                + [(v.name, k, "Integer", None) for k, v in enumerate(table.integers)])
+    assert listed == expected
+    declared = {u.get("name") for u in root.iter("Unit")}
+    assert {u for *_, u in listed if u} == declared
+    # the C code's own names (vars.c), in value-reference order, are the description's
+    with zipfile.ZipFile(plant) as z:
+        vars_c = z.read("sources/vars.c").decode()
+    block = vars_c[vars_c.index("fmu_real_name"):]
+    names = re.findall(r'"([^"]+)"', block[:block.index("};")])
+    assert names == [n for n, _, t, _ in listed if t == "Real"]
+    # and the binary answers for exactly those value references
+    r = FmuRunner(plant)
+    r.start()
+    n = len(names)
+    assert np.all(np.isfinite(r.get(r.refs(names))))
+    with pytest.raises(CrusherError, match=f"no Real of value reference {n}"):
+        r.get(type(r.refs(["x"]))([n]))
+    r.close()
+
+
+def test_the_sources_alone_build_the_plant(fmus, tmp_path):
+    plant = fmus[0]
+    with zipfile.ZipFile(plant) as z:
+        z.extractall(tmp_path)
+    folder, suffix = platform_folder()
+    binary = tmp_path / "binaries" / folder / f"crusher_plant{suffix}"
+    binary.unlink()
+    files = sorted(p.name for p in (tmp_path / "sources").glob("*.c"))
+    compile_binary(tmp_path / "sources", files, binary)
+    rebuilt = tmp_path / "rebuilt.fmu"
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for p in sorted(tmp_path.rglob("*")):
+            if p.is_file() and p != rebuilt:
+                z.write(p, p.relative_to(tmp_path).as_posix())
+    outs = []
+    for path in (plant, rebuilt):
+        r = FmuRunner(path)
+        r.start({"disturbance_scale": 1.0})
+        r.set(r.refs(TAUS), np.full(6, 420.0))
+        for k in range(20):
+            r.step(k * 5e-4, 5e-4)
+        outs.append(r.get(r.refs(POSE)))
+        r.close()
+    assert np.array_equal(outs[0], outs[1])
+
+
+def test_the_plant_is_the_lagrange_model(fmus, crusher):
+    """Forces held 0.1 s: the FMU's pose against the Lagrange model integrated by SciPy."""
+    from scipy.integrate import solve_ivp
+
+    X0 = crusher.params.home_pose
+    tau = 1.02 * crusher.inverse_dynamics(X0, np.zeros(6), np.zeros(6)) + [30, -20, 10, 0, 5,
+                                                                             -15]
+    r = FmuRunner(fmus[0])
+    r.start({"tolerance": 1e-11})
+    r.set(r.refs(TAUS), tau)
+    for k in range(200):
+        r.step(k * 5e-4, 5e-4)
+    y = r.get(r.refs(POSE + RATES))
+    legs = r.get(r.refs(LEGS))
+    r.close()
+    L = cp.LagrangeModel(crusher.params)
+    sol = solve_ivp(lambda t, s: np.concatenate([s[6:], L.forward_dynamics(s[:6], s[6:], tau)]),
+                    (0.0, 0.1), np.concatenate([X0, np.zeros(6)]), method="DOP853",
+                    rtol=1e-12, atol=1e-14)
+    assert np.abs(y[:6] - sol.y[:6, -1]).max() < 1e-10
+    assert np.abs(y[6:] - sol.y[6:, -1]).max() < 1e-8
+    assert np.allclose(legs, crusher.leg_lengths(y[:6]), rtol=0, atol=1e-12)
+
+
+def _cosim(plant: Path, controller: Path, samples: int):
+    P, C = FmuRunner(plant, "plant"), FmuRunner(controller, "controller")
+    P.start({"disturbance_scale": 1.0})
+    C.start()
+    tin, legs, cin, cout = P.refs(TAUS), P.refs(LEGS), C.refs(LEGS), C.refs(TAUS)
+    T = 5e-4
+    F = np.empty((samples, 6))
+    for k in range(samples):
+        C.set(cin, np.rint(P.get(legs) / 1e-6) * 1e-6)
+        C.step(k * T, T)
+        F[k] = C.get(cout)
+        P.set(tin, F[k])
+        P.step(k * T, T)
+    P.close()
+    C.close()
+    return F
+
+
+def test_the_two_fmus_give_the_commands_of_simulate(fmus):
+    """The co-simulation's first 100 commands are simulate's (its Lagrange engine, the
+    tightest tolerance: the same plant model, error-controlled from the first step)."""
+    F = _cosim(*fmus, 100)
+    ref = cp.simulate("adrc", "disturbed", 100 * 5e-4, dt=5e-4, engine="lagrange",
+                      tolerance=1e-12, **ADRC)
+    rel = np.abs(F - ref.tau[:100]).max(axis=1) / np.abs(ref.tau[:100]).max(axis=1)
+    assert rel.max() < 1e-9
+
+
+def test_engine_fmu_runs_the_one_loop(fmus):
+    a = cp.simulate("adrc", "disturbed", 0.05, dt=5e-4, engine="lagrange", tolerance=1e-12,
+                    **ADRC)
+    b = cp.simulate("adrc", "disturbed", 0.05, dt=5e-4, engine="fmu", plant_fmu=str(fmus[0]),
+                    tolerance=1e-12, **ADRC)
+    assert b.meta["engine"] == "fmu"
+    assert np.abs(b.tau - a.tau).max() / np.abs(a.tau).max() < 1e-9
+    assert np.abs(b.X - a.X).max() < 1e-11
+    with pytest.raises(ConfigurationError, match="a plant FMU is engine 'fmu'"):
+        cp.simulate(duration=0.01, plant_fmu=str(fmus[0]))
+    with pytest.raises(ConfigurationError, match="not a run's tramp"):
+        cp.simulate("adrc", "crushing", 0.05, engine="fmu", plant_fmu=str(fmus[0]),
+                    tramp=[{"time": 0.02, "size": 0.05, "angle": 0.0}], **ADRC)
+
+
+def _rss_kb() -> int:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs /proc")
+def test_a_hundred_instances_leak_nothing(fmus):
+    def cycle(r, legs, controller):
+        r.start()
+        if controller:
+            r.set(legs, r.get(legs))
+        r.step(0.0, 5e-4)
+        r.get(r.refs(TAUS))
+        r.close()
+
+    for path in fmus:
+        r = FmuRunner(path)
+        legs, controller = r.refs(LEGS), "controller" in path.name
+        for _ in range(20):  # the allocator's own growth first
+            cycle(r, legs, controller)
+        before = _rss_kb()
+        for _ in range(100):
+            cycle(r, legs, controller)
+            assert r.blocks == 0  # every block the FMU took from the environment is back
+        # what the controller takes with malloc (crusher_chain_new) is freed too: a leaked
+        # handle would exhaust the table's 64 within these cycles; the process's memory flat
+        assert _rss_kb() - before < 512  # [kB]
+
+
+def _raw(path: Path):
+    """The FMU's library and a live instance, for the calls FmuRunner never makes wrong."""
+    r = FmuRunner(path)
+    r.start()
+    return r, r.slave.dll
+
+
+def test_fmi_error_paths_are_logged_errors(fmus):
+    plant, controller = fmus
+    r, dll = _raw(plant)
+    tau = r.refs(TAUS)
+    with pytest.raises(CrusherError, match="tau1 = nan is not a finite number"):
+        r.set(tau, [np.nan, 0, 0, 0, 0, 0])
+    for h in (0.0, -1e-3):
+        with pytest.raises(CrusherError, match="the step size must be finite and > 0"):
+            r.step(0.0, h)
+    with pytest.raises(CrusherError, match="a fixed parameter: set it before"):
+        r.set(r.refs(["mantle_mass"]), [100.0])
+    with pytest.raises(CrusherError, match="an output: it cannot be set"):
+        r.set(r.refs(["x"]), [0.0])
+    with pytest.raises(CrusherError, match="the FMU is at t = 0"):
+        r.step(1.0, 5e-4)
+    r.set(tau, np.full(6, 5e4))  # far beyond holding the mantle: it leaves the stroke
+    with pytest.raises(CrusherError, match=r"leg \d length .* beyond its stroke"):
+        for k in range(2000):
+            r.step(k * 5e-4, 5e-4)
+    with pytest.raises(CrusherError, match="failed \\(reset it\\)"):
+        r.step(r.time, 5e-4)
+    r.close()
+    # a NULL instance (set before instantiate) is an error status, not a crash
+    dll.fmi2SetReal.restype = ctypes.c_int
+    assert dll.fmi2SetReal(None, None, 0, None) == 3  # fmi2Error
+    assert dll.fmi2DoStep(None, ctypes.c_double(0.0), ctypes.c_double(1e-3), 1) == 3
+    # parameters that are not a machine
+    r2 = FmuRunner(plant)
+    with pytest.raises(CrusherError, match="not a machine: mass"):
+        r2.start({"mantle_mass": -1.0})
+    with pytest.raises(CrusherError, match="stroke_min, stroke_max"):
+        r2.start({"stroke_min": 0.5, "stroke_max": 0.4})
+    r2.close()
+    # the controller: its period, a reading beyond the stroke, a NaN reading
+    c = FmuRunner(controller)
+    c.start()
+    with pytest.raises(CrusherError, match="its communication step must be 0.0005 s"):
+        c.step(0.0, 1e-3)
+    c.start()  # after fmi2Error an instance cannot go on (FMI 2.0.4, 2.1.3): a fresh one
+    legs = c.refs(LEGS)
+    with pytest.raises(CrusherError, match="not a finite number"):
+        c.set(legs, [np.nan] * 6)
+    c.set(legs, np.full(6, 0.9))
+    with pytest.raises(CrusherError, match="outside the stroke"):
+        c.step(0.0, 5e-4)
+    c.close()
+    with pytest.raises(CrusherError, match="delay = 99 samples"):
+        c.start({"delay": 99})
+    c.close()
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "crusher_pin", *args], capture_output=True,
+                          text=True, env=env, timeout=240)
+
+
+def test_export_bad_inputs_are_one_line(tmp_path):
+    env = dict(os.environ, CC="no-such-compiler-here")
+    p = _cli("export", "--format", "fmu", "--out", str(tmp_path / "a"), env=env)
+    assert p.returncode == 2 and "no C compiler" in p.stderr and "install" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "a").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mantle]\nmass = 'heavy'\n")
+    p = _cli("export", "--format", "fmu", "--plant-params", str(bad), "--out",
+             str(tmp_path / "b"))
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "b").exists()
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    p = _cli("export", "--format", "fmu", "--out", str(blocked / "x"))
+    assert p.returncode == 2 and "cannot make the output folder" in p.stderr
+    p = _cli("export", "--format", "mjcf", "--controller", "adrc", "--out", str(tmp_path / "m"))
+    assert p.returncode == 2 and "only for --format fmu" in p.stderr
+
+
+def test_export_refuses_what_the_fmus_do_not_carry(tmp_path):
+    with pytest.raises(ConfigurationError, match="leg encoders"):
+        export_fmus(tmp_path / "x", controller="ctc", control_rate=None, control_delay=0,
+                    sensing="ideal")
+    with pytest.raises(ConfigurationError, match="carries no supervisor"):
+        export_fmus(tmp_path / "y", supervisor=True, **{"controller": "adrc", **ADRC})
+    assert not list(tmp_path.rglob("*.fmu"))
