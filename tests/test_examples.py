@@ -18,7 +18,7 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCRIPTS = sorted(EXAMPLES.glob("[0-9][0-9]_*.py"))
-NEEDS = {"07_mujoco.py": "mujoco"}
+NEEDS = {"07_mujoco.py": "mujoco", "09_fmu.py": "fmpy"}
 
 
 def test_the_examples_are_there():

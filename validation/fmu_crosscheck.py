@@ -47,6 +47,7 @@ TAUS = [f"tau{i}" for i in range(1, 7)]
 ADRC = dict(control_rate=2000.0, control_delay=1, sensing="encoders")
 RMS_REL, RMS_ABS, FORCE_REL = 0.02, 1e-8, 1e-3  # the issue's targets
 COMMAND_REL = 1e-9
+ENSEMBLE = 32  # Pinocchio runs from perturbed starts (as validation/engines_crosscheck.py)
 
 
 def rms(t: np.ndarray, e: np.ndarray, t_from: float = 1.0) -> np.ndarray:
@@ -270,6 +271,25 @@ def adrc_check(plant_fmu: Path, ctrl_fmu: Path, duration: float) -> dict:
     for tol in (1e-7, 1e-9, 1e-11):
         s = cp.simulate("adrc", "disturbed", duration, dt=5e-4, tolerance=tol, **ADRC)
         spread[f"{tol:g}"] = {"rms": rms(s.t, s.error).tolist(), "norms": norms(s.t, s.error)}
+    # the statistic's own spread: Pinocchio from starts moved by ~1 nm (engines_crosscheck.py's
+    # ensemble): a plant within 3 sigma of its mean (or inside its range) on every coordinate
+    # is as close as the run's quantisation lets two runs be
+    rng = np.random.default_rng(0)
+    home = cp.load(with_visuals=False).params.home_pose
+    ens = np.array([rms(s.t, s.error) for s in (
+        cp.simulate("adrc", "disturbed", duration, X0=(home + 1e-9 * rng.normal(size=6)).tolist(),
+                    **ADRC) for _ in range(ENSEMBLE))])
+    mean, std, lo, hi = ens.mean(0), ens.std(0, ddof=1), ens.min(0), ens.max(0)
+    out["ensemble"] = {"members": ENSEMBLE, "perturbation_m": 1e-9, "mean": mean.tolist(),
+                       "std": std.tolist(), "min": lo.tolist(), "max": hi.tolist(),
+                       "max_relative_to_pinocchio": float(np.maximum(
+                           np.abs(hi / np.array(out["pinocchio"]["rms_simulate"]) - 1),
+                           np.abs(lo / np.array(out["pinocchio"]["rms_simulate"]) - 1)).max())}
+    for key in ("pinocchio", "lagrange"):
+        rf = np.array(out[key]["rms_fmu"])
+        z = np.abs(rf - mean) / std
+        out[key]["ensemble_sigma"] = z.tolist()
+        out[key]["within_ensemble"] = bool(np.all((z <= 3) | ((rf >= lo) & (rf <= hi))))
     base = np.array(spread["1e-11"]["rms"])
     out["pinocchio_rms_over_tolerances"] = spread
     out["pinocchio_rms_spread_per_coordinate"] = float(max(
@@ -334,14 +354,19 @@ def report(res: dict) -> str:
               + ("the same outputs" if ex["rebuilt_from_sources"]["same_outputs"]
                  else "DIFFERENT outputs")
               + f"; FMPy's CMake build: {ex['fmpy_build_platform_binary']}.")
-    for label, r in ctc["rows"].items():
-        md.append(f"- CTC, plant FMU + the law in Python at 10 kHz against simulate ({label}): "
-                  f"RMS " + ", ".join(f"{d} {100 * x:+.2f} %" for d, x in
-                                      zip(DOF, r["rms_relative"]))
-                  + f"; forces within {100 * r['force_max_relative']:.3f} % over t >= 1 s "
-                  + ("(met)" if all(r["rms_within"]) and r["force_within"] else "(NOT met)")
-                  + f", {100 * r['force_max_relative_whole_run']:.2f} % over the whole run (at "
-                  f"t = {r['force_max_relative_whole_run_at_s']:g} s, the start's transient)")
+    rows = list(ctc["rows"].values())
+    r = ctc["rows"]["simulate default / fmu default"]
+    moved = max(abs(a - b) for x in rows for a, b in zip(x["rms_relative"], r["rms_relative"]))
+    md.append(f"- CTC, the plant FMU and the law in Python at 10 kHz (held over each 0.1 ms) "
+              f"against `simulate(\"ctc\", \"disturbed\", {ctc['duration_s']:g})`: RMS "
+              + ", ".join(f"{d} {100 * x:+.2f} %" for d, x in zip(DOF, r["rms_relative"]))
+              + f"; forces within {100 * r['force_max_relative']:.3f} % over t ≥ 1 s "
+              + ("(met: " if all(x["rms_within"] and x["force_within"] for x in rows)
+                 else "(NOT met: ")
+              + f"2 % + 0.01 µm / µrad, 0.1 %), {100 * r['force_max_relative_whole_run']:.2f} % "
+              f"over the whole run (at t = {r['force_max_relative_whole_run_at_s']:g} s, the "
+              f"start's transient). With simulate's or the plant's tolerance divided by ten the "
+              f"RMS differences move by at most {100 * moved:.2f} points.")
     md.append(f"- The start's transient is the law's sampling: at 20 kHz the forces of the first "
               f"0.2 s are within {100 * ctc['force_max_relative_first_0.2_s_at_20_kHz']:.2f} %.")
     for key in ("pinocchio", "lagrange"):
@@ -353,12 +378,18 @@ def report(res: dict) -> str:
                   f"{1e6 * r['norms_fmu'][1]:.3f} / {1e6 * r['norms_simulate'][1]:.3f} µrad); "
                   f"the first 100 commands within {r['first_100_commands_max_relative']:.1e} "
                   f"relative; the first sample that differs by more than 1e-9: "
-                  f"{r['first_differing_sample']}.")
+                  f"{r['first_differing_sample']}; against the ensemble at most "
+                  f"{max(r['ensemble_sigma']):.1f} σ: "
+                  + ("within it" if r["within_ensemble"] else "BEYOND it") + ".")
     md.append(f"- Where Pinocchio parts: after the first sample its pose is "
               f"{ad['pinocchio_first_sample_pose_difference_m']:.1e} m from the Lagrange "
               f"engine's (its held-force stepper's first step is first order, whatever the "
               f"tolerance), the FMU's {ad['fmu_first_sample_pose_difference_m']:.1e} m; a 1 µm "
               f"reading flips at sample 3.")
+    en_ = ad["ensemble"]
+    md.append(f"- The ensemble: Pinocchio from {en_['members']} starts moved by ~1 nm moves its "
+              f"RMS by up to {100 * en_['max_relative_to_pinocchio']:.1f} % (the errors are "
+              f"below the encoders' 1 µm and a statistic of their quantisation).")
     spread = ad["pinocchio_rms_over_tolerances"]
     md.append("- Pinocchio's own RMS of that run over its tolerances: " + "; ".join(
         f"{k}: position {1e6 * v['norms'][0]:.3f} µm, orientation {1e6 * v['norms'][1]:.3f} "

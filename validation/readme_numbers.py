@@ -43,6 +43,9 @@ DRIVES_DOC = README.parent / "docs" / "drives.md"
 FA_BEGIN = "<!-- faults:begin (validation/readme_numbers.py) -->"
 FA_END = "<!-- faults:end -->"
 FAULTS_DOC = README.parent / "docs" / "faults.md"
+FM_BEGIN = "<!-- fmu:begin (validation/readme_numbers.py) -->"
+FM_END = "<!-- fmu:end -->"
+FMU_DOC = README.parent / "docs" / "fmu.md"
 DOF = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -1353,11 +1356,24 @@ def render_faults(results: Path = RESULTS) -> str:
     return "\n".join([FA_BEGIN, "", *body, FA_END])
 
 
+def render_fmu(results: Path = RESULTS) -> str:
+    """The FMUs (fmu_crosscheck.json): fmu_crosscheck.py's own summary."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "fmu_crosscheck", Path(__file__).with_name("fmu_crosscheck.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    body = mod.report(_load(results, "fmu_crosscheck")).splitlines()[2:]  # from "Written by"
+    return "\n".join([FM_BEGIN, "", *body, FM_END])
+
+
 BLOCKS = ((BEGIN, END, render), (MJ_BEGIN, MJ_END, render_mujoco), (AD_BEGIN, AD_END, render_adrc),
           (CR_BEGIN, CR_END, render_crushing), (CA_BEGIN, CA_END, render_calibration),
           (DK_BEGIN, DK_END, render_drake), (TI_BEGIN, TI_END, render_times),
           (LO_BEGIN, LO_END, render_load), (EN_BEGIN, EN_END, render_engines),
-          (EL_BEGIN, EL_END, render_elastic), (UB_BEGIN, UB_END, render_unknown_bed))
+          (EL_BEGIN, EL_END, render_elastic), (UB_BEGIN, UB_END, render_unknown_bed),
+          (FM_BEGIN, FM_END, render_fmu))
 #: blocks of other pages: (file, begin, end, renderer)
 DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (CRUSHING_DOC, CR_BEGIN, CR_END, render_crushing),
@@ -1367,7 +1383,8 @@ DOC_BLOCKS = ((ADRC_DOC, AD_BEGIN, AD_END, render_adrc),
               (ELASTIC_DOC, EL_BEGIN, EL_END, render_elastic),
               (DRIVES_DOC, DR_BEGIN, DR_END, render_drives),
               (FAULTS_DOC, FA_BEGIN, FA_END, render_faults),
-              (CRUSHING_DOC, UB_BEGIN, UB_END, render_unknown_bed))
+              (CRUSHING_DOC, UB_BEGIN, UB_END, render_unknown_bed),
+              (FMU_DOC, FM_BEGIN, FM_END, render_fmu))
 
 
 def section(readme: str, begin: str = BEGIN, end: str = END) -> str:
