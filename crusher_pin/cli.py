@@ -677,7 +677,7 @@ def _export(args) -> int:
         return _export_fmu(args, params)
     fmu_only = [f"--{k.replace('_', '-')}" for k in ("controller_params", "controller",
                                                       "scenario", "trajectory", "control_rate",
-                                                      "control_delay", "duration")
+                                                      "control_delay", "duration", "fmi_version")
                 if getattr(args, k) is not None]
     if fmu_only:
         raise ConfigurationError(f"{', '.join(fmu_only)}: only for --format fmu")
@@ -736,7 +736,8 @@ def _export_fmu(args, params) -> int:
                      if getattr(args, k) is not None})
     crusher = build(params) if params is not None else load(with_visuals=False)
     t0 = time.perf_counter()
-    written = export_fmus(args.out, crusher=crusher, model_params=believed, **settings)
+    written = export_fmus(args.out, crusher=crusher, model_params=believed,
+                          fmi_version=args.fmi_version or 2, **settings)
     for path in written:
         print(f"wrote {path}")
     print(f"exported in {time.perf_counter() - t0:.1f} s")
@@ -1000,6 +1001,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fmu: [samples] its delay line (default 1)")
     p.add_argument("--duration", type=float, default=None,
                    help="fmu: [s] the default experiment's length (default 3)")
+    p.add_argument("--fmi-version", type=int, choices=(2, 3), default=None,
+                   help="fmu: FMI 2.0 (default, what most tools import) or 3.0")
     p.set_defaults(func=_export)
     p = sub.add_parser("view", help="show the crusher (and a result) in Meshcat")
     p.add_argument("--result", type=Path, default=None, help="a .npz written by simulate")

@@ -1,6 +1,6 @@
 """The crusher as two FMUs, connected by a master loop of a few lines of FMPy (needs the [fmu]
-extra): the controller's force commands into the plant, the plant's leg lengths, quantised like
-1 µm encoders, into the controller, at its 2 kHz; against simulate's own run of the same.
+extra): the controller's force commands into the plant, the plant's encoder readings (its leg
+lengths rounded to 1 µm) into the controller, at its 2 kHz; against simulate's own run of it.
 
 What a Simulink or OpenModelica user does with their tool's FMU import (README, "Use it in
 Simulink / OpenModelica"), here in Python."""
@@ -28,7 +28,7 @@ def load(path):
 
 
 if __name__ == "__main__":
-    T, period, quantum = duration(3.0, 0.5), 1.0 / 2000.0, 1e-6
+    T, period = duration(3.0, 0.5), 1.0 / 2000.0
     plant_path, ctrl_path = export_fmus("fmus", duration=T)  # crusher-pin export --format fmu
     plant, p = load(str(plant_path))
     ctrl, c = load(str(ctrl_path))
@@ -36,12 +36,12 @@ if __name__ == "__main__":
     plant.exitInitializationMode()
     ctrl.exitInitializationMode()
     legs, taus = [f"l{i}" for i in range(1, 7)], [f"tau{i}" for i in range(1, 7)]
+    readings = [f"e{i}" for i in range(1, 7)]  # the plant's encoders
     pose = ["x", "y", "z", "alpha", "beta", "gamma"]
     X = []
     for k in range(int(round(T / period))):  # the master loop
         t = k * period
-        readings = np.rint(np.array(plant.getReal([p[n] for n in legs])) / quantum) * quantum
-        ctrl.setReal([c[n] for n in legs], list(readings))
+        ctrl.setReal([c[n] for n in legs], plant.getReal([p[n] for n in readings]))
         ctrl.doStep(t, period)
         plant.setReal([p[n] for n in taus], ctrl.getReal([c[n] for n in taus]))
         plant.doStep(t, period)

@@ -141,10 +141,13 @@ def _cosim(plant: Path, controller: Path, samples: int):
     P.start({"disturbance_scale": 1.0})
     C.start()
     tin, legs, cin, cout = P.refs(TAUS), P.refs(LEGS), C.refs(LEGS), C.refs(TAUS)
+    readings = P.refs([f"e{i}" for i in range(1, 7)])
     T = 5e-4
     F = np.empty((samples, 6))
     for k in range(samples):
-        C.set(cin, np.rint(P.get(legs) / 1e-6) * 1e-6)
+        e = P.get(readings)  # the plant's encoders: its lengths rounded as EncoderSensor does
+        assert np.array_equal(e, np.rint(P.get(legs) / 1e-6) * 1e-6)
+        C.set(cin, e)
         C.step(k * T, T)
         F[k] = C.get(cout)
         P.set(tin, F[k])
@@ -297,3 +300,47 @@ def test_export_refuses_what_the_fmus_do_not_carry(tmp_path):
     with pytest.raises(ConfigurationError, match="carries no supervisor"):
         export_fmus(tmp_path / "y", supervisor=True, **{"controller": "adrc", **ADRC})
     assert not list(tmp_path.rglob("*.fmu"))
+
+
+@pytest.fixture(scope="module")
+def fmus3(tmp_path_factory):
+    return export_fmus(tmp_path_factory.mktemp("fmu3"), fmi_version=3)
+
+
+def test_fmi3_fmus_validate_and_step_as_the_fmi2_ones(fmus, fmus3):
+    folder, suffix = platform_folder(3)
+    for path in fmus3:
+        assert validate_fmu(str(path)) == []
+        root = _description(path)
+        assert root.get("fmiVersion") == "3.0"
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+        assert {f"binaries/{folder}/{path.stem}{suffix}", "sources/glue3.c",
+                "sources/buildDescription.xml"} <= names
+        # one namespace: Float64 from 0, Int32 after them, then the independent time
+        refs = [int(v.get("valueReference")) for v in root.find("ModelVariables")]
+        assert sorted(refs) == list(range(len(refs)))
+    assert np.array_equal(_cosim(*fmus3, 60), _cosim(*fmus, 60))
+
+
+def test_fmi3_error_paths_are_logged_errors(fmus3):
+    r = FmuRunner(fmus3[0])
+    r.start()
+    with pytest.raises(CrusherError, match="tau1 = nan is not a finite number"):
+        r.set(r.refs(TAUS), [np.nan, 0, 0, 0, 0, 0])
+    with pytest.raises(CrusherError, match="an output: it cannot be set"):
+        r.set(r.refs(["x"]), [0.0])
+    with pytest.raises(CrusherError, match="the step size must be finite and > 0"):
+        r.step(0.0, 0.0)
+    r.start()
+    r.set(r.refs(TAUS), np.full(6, 5e4))
+    with pytest.raises(CrusherError, match=r"beyond its stroke"):
+        for k in range(2000):
+            r.step(k * 5e-4, 5e-4)
+    r.close()
+    before = _rss_kb()
+    for _ in range(100):
+        r.start()
+        r.step(0.0, 5e-4)
+        r.close()
+    assert _rss_kb() - before < 512  # [kB]

@@ -10,7 +10,7 @@
    leg forces at the 5 ms records; again with the plant's tolerance and simulate's divided by
    ten (the figures must not move).
 3. The two FMUs connected at 2 kHz (the controller's commands to the plant's forces, the plant's
-   leg lengths quantised to the 1 µm encoders to the controller's readings) against
+   encoder readings, its leg lengths rounded to the 1 µm encoders, to the controller's) against
    ``simulate("adrc", "disturbed", 3.0, control_rate=2000.0, control_delay=1,
    sensing="encoders")``: the RMS errors, the force commands of the first 100 samples, and the
    same against simulate's Lagrange engine at its tightest tolerance. The RMS of this run is
@@ -43,6 +43,7 @@ from crusher_pin.sim.setup import RunParts, resolve_config
 RESULTS = Path(__file__).with_name("results")
 POSE = ["x", "y", "z", "alpha", "beta", "gamma"]
 LEGS = [f"l{i}" for i in range(1, 7)]
+READINGS = [f"e{i}" for i in range(1, 7)]
 TAUS = [f"tau{i}" for i in range(1, 7)]
 ADRC = dict(control_rate=2000.0, control_delay=1, sensing="encoders")
 RMS_REL, RMS_ABS, FORCE_REL = 0.02, 1e-8, 1e-3  # the issue's targets
@@ -110,6 +111,13 @@ def export(out: Path) -> dict:
         r.close()
     res["rebuilt_from_sources"] = {"files": files, "same_outputs": bool(np.array_equal(*outs)),
                                    "validate_fmu": validate_fmu(str(rebuilt))}
+    # FMI 3.0: the same models behind FMI 3's functions
+    paths3 = export_fmus(out / "fmi3", fmi_version=3)
+    T, X2, F2, *_ = cosim(*paths, 1.0)
+    T, X3, F3, *_ = cosim(*paths3, 1.0)
+    res["fmi3"] = {"validate_fmu": {p.name: validate_fmu(str(p)) for p in paths3},
+                   "same_commands_as_fmi2_1_s": bool(np.array_equal(F2, F3)),
+                   "same_poses_as_fmi2_1_s": bool(np.array_equal(X2, X3))}
     try:  # FMPy's own CMake build of the source FMU, where CMake is installed
         from fmpy.build import build_platform_binary
 
@@ -199,14 +207,14 @@ def ctc_check(plant_fmu: Path, duration: float) -> dict:
             "met": all(all(r["rms_within"]) and r["force_within"] for r in rows.values())}
 
 
-def cosim(plant_fmu: Path, ctrl_fmu: Path, duration: float, resolution: float = 1e-6,
-          record_every: int = 1):
-    """Check 3's master loop: the two FMUs at the controller's rate, the readings quantised."""
+def cosim(plant_fmu: Path, ctrl_fmu: Path, duration: float):
+    """Check 3's master loop: the two FMUs at the controller's rate, the plant's encoder
+    readings (its lengths rounded to the 1 µm encoders) into the controller."""
     P, C = FmuRunner(plant_fmu, "plant"), FmuRunner(ctrl_fmu, "controller")
     P.start({"disturbance_scale": 1.0})
     C.start({})
     period = 1.0 / 2000.0
-    tin, legs = P.refs(TAUS), P.refs(LEGS)
+    tin, legs = P.refs(TAUS), P.refs(READINGS)
     state = P.refs(POSE)
     cin, cout = C.refs(LEGS), C.refs(TAUS)
     n = int(round(duration / period))
@@ -217,7 +225,7 @@ def cosim(plant_fmu: Path, ctrl_fmu: Path, duration: float, resolution: float = 
     t0 = time.perf_counter()
     for k in range(n):
         t = k * period
-        C.set(cin, np.rint(P.get(legs) / resolution) * resolution)
+        C.set(cin, P.get(legs))  # the plant's encoder readings, rounded to 1 µm
         a = time.perf_counter()
         C.step(t, period)
         b = time.perf_counter()
@@ -228,7 +236,7 @@ def cosim(plant_fmu: Path, ctrl_fmu: Path, duration: float, resolution: float = 
         tp[k], tc[k] = time.perf_counter() - c, b - a
         X[k + 1] = P.get(state)
     wall = time.perf_counter() - t0
-    C.set(cin, np.rint(P.get(legs) / resolution) * resolution)
+    C.set(cin, P.get(legs))
     C.step(n * period, period)
     F[n] = C.get(cout)
     P.close()
@@ -354,6 +362,13 @@ def report(res: dict) -> str:
               + ("the same outputs" if ex["rebuilt_from_sources"]["same_outputs"]
                  else "DIFFERENT outputs")
               + f"; FMPy's CMake build: {ex['fmpy_build_platform_binary']}.")
+    f3 = ex["fmi3"]
+    md.append("- FMI 3.0 (`--fmi-version 3`): `validate_fmu` " + "; ".join(
+        f"{k} {len(v)} problem(s)" for k, v in f3["validate_fmu"].items())
+        + "; the two connected give " + ("the same commands and poses, to the bit, as the FMI "
+                                         "2.0 pair over 1 s" if f3["same_commands_as_fmi2_1_s"]
+                                         and f3["same_poses_as_fmi2_1_s"]
+                                         else "NOT the FMI 2.0 pair's numbers") + ".")
     rows = list(ctc["rows"].values())
     r = ctc["rows"]["simulate default / fmu default"]
     moved = max(abs(a - b) for x in rows for a, b in zip(x["rms_relative"], r["rms_relative"]))

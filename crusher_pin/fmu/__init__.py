@@ -19,21 +19,21 @@ CONTROLLER = "crusher_controller"
 
 
 def export_plant(path: str | Path, params, trajectory, bed=None, X0=None, Xd0=None,
-                 stop: float = 3.0) -> Path:
+                 stop: float = 3.0, version: int = 2) -> Path:
     """``path`` (crusher_plant.fmu): the machine ``params`` as an FMU; ``trajectory`` gives
     the disturbance's frequency, ``bed`` (a scale-1 :class:`~crusher_pin.loads.MaterialLoad`
     for that trajectory, or None) the bed it can switch on; start at (X0, Ẋ0) (default home at
-    rest). ``stop`` [s] the default experiment's length."""
+    rest). ``stop`` [s] the default experiment's length; ``version`` FMI 2.0 or 3.0."""
     table, data = plant_table(params, trajectory, bed, X0, Xd0)
     return write_fmu(Path(path), PLANT, table, data,
                      "The 6-DOF robotic crusher (a cone crusher on a Stewart-Gough platform): "
                      "the Lagrange model of the machine, inputs the six leg forces [N], outputs "
                      "the mantle's pose and rate, the leg lengths and rates, the bed's load",
-                     step=5e-4, stop=stop)
+                     step=5e-4, stop=stop, version=version)
 
 
 def export_controller(path: str | Path, digital, X0=None, Xd0=None, hold: bool = False,
-                      stop: float = 3.0) -> Path:
+                      stop: float = 3.0, version: int = 2) -> Path:
     """``path`` (crusher_controller.fmu): the digital controller ``digital`` (a
     :class:`~crusher_pin.control.chain.DigitalController`) as an FMU stepped at its sample
     period; its estimate starts at (X0, Ẋ0), ``hold`` its delay line at the holding force."""
@@ -43,7 +43,7 @@ def export_controller(path: str | Path, digital, X0=None, Xd0=None, hold: bool =
                      f"The robotic crusher's digital controller ({type(digital.law).__name__} "
                      f"at {digital.rate:g} Hz): inputs the six leg encoders' readings [m], "
                      f"outputs the force commands [N] and the pose estimate",
-                     step=1.0 / digital.rate, stop=stop, extra=extra)
+                     step=1.0 / digital.rate, stop=stop, extra=extra, version=version)
 
 
 def _law_length(kind: int) -> int:

@@ -38,8 +38,12 @@ SOURCES = {
                            "stage.c", "closure.c", "bed.c", "css.c", "supervise.c"],
 }
 HEADERS = ["fmu/model.h", "fmu/plant.h", "fmu/controller.h", "lagrange.h", "bed.h",
-           "crusher_chain.h", "laws.h", "stage.h", "closure.h", "css.h", "supervise.h",
-           "fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h", "fmi2/fmi2TypesPlatform.h"]
+           "crusher_chain.h", "laws.h", "stage.h", "closure.h", "css.h", "supervise.h"]
+#: each FMI version's glue (replacing fmu/glue.c) and headers
+FMI = {2: ("fmu/glue.c", ["fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h",
+                          "fmi2/fmi2TypesPlatform.h"]),
+       3: ("fmu/glue3.c", ["fmi3/fmi3Functions.h", "fmi3/fmi3FunctionTypes.h",
+                           "fmi3/fmi3PlatformTypes.h"])}
 STATE = {"crusher_plant": ("plant.h", "PlantState"),
          "crusher_controller": ("controller.h", "ControllerState")}
 #: the units the variables use, as SI base-unit exponents
@@ -55,16 +59,18 @@ COMPILER_MISSING = ("no C compiler: the FMU's binary is compiled on this machine
                     "apt-get install gcc; macOS: xcode-select --install)")
 
 
-def platform_folder() -> tuple[str, str]:
-    """(FMI 2's binaries/ folder for this platform, the shared library's suffix)."""
+def platform_folder(version: int = 2) -> tuple[str, str]:
+    """(the binaries/ folder of FMI ``version`` for this platform, the library's suffix)."""
     system, bits = platform.system(), 64 if platform.architecture()[0] == "64bit" else 32
-    if system == "Linux":
-        return f"linux{bits}", ".so"
-    if system == "Darwin":
-        return f"darwin{bits}", ".dylib"
-    if system == "Windows":
-        return f"win{bits}", ".dll"
-    raise ConfigurationError(f"FMU export: no FMI 2 platform folder for {system}")
+    suffix = {"Linux": ".so", "Darwin": ".dylib", "Windows": ".dll"}.get(system)
+    if suffix is None:
+        raise ConfigurationError(f"FMU export: no FMI platform folder for {system}")
+    if version == 3:  # FMI 3.0's platform tuples
+        machine = platform.machine().lower()
+        arch = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+        return f"{arch}-{system.lower()}", suffix
+    folder = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}[system]
+    return f"{folder}{bits}", suffix
 
 
 def compiler() -> list[str]:
@@ -88,13 +94,15 @@ def _c_array(kind: str, name: str, values) -> str:
     return f"const {kind} {name}[] = {{\n    {body}\n}};\n"
 
 
-def vars_files(identifier: str, guid: str, table: Table, extra: dict) -> tuple[str, str]:
+def vars_files(identifier: str, guid: str, table: Table, extra: dict,
+               version: int = 2) -> tuple[str, str]:
     """(vars.h, vars.c) of ``table``: the counts, the blocks' value references, each
-    variable's kind, name and start value; ``extra`` more macros (the law)."""
+    variable's kind, name and start value; ``extra`` more macros (the law); FMI ``version``."""
     header, state = STATE[identifier]
     h = [f"/* Written by crusher-pin {__version__} (crusher_pin.fmu): the variables of "
          f"{identifier}.fmu, from the table its model description was written from. */",
          "#ifndef CRUSHER_FMU_VARS_H", "#define CRUSHER_FMU_VARS_H", "",
+         *(["#define FMU_FMI3 1 /* FMI 3.0 (glue3.c) */"] if version == 3 else []),
          f'#define FMU_MODEL_IDENTIFIER "{identifier}"', f'#define FMU_GUID "{guid}"',
          f"#define FMU_NR {len(table.reals)}", f"#define FMU_NI {len(table.integers)}"]
     h += [f"#define {name} {vr}" for name, (_, vr) in sorted(table.blocks.items(),
@@ -216,7 +224,98 @@ def model_description(identifier: str, guid: str, table: Table, description: str
 """
 
 
-def guid_of(identifier: str, table: Table, data: dict, extra: dict) -> str:
+def model_description3(identifier: str, guid: str, table: Table, description: str,
+                       step: float, stop: float) -> str:
+    """The FMI 3.0 co-simulation model description of ``table``: one namespace of value
+    references (Float64 from 0, Int32 after them, then the independent ``time``)."""
+    used = sorted({v.unit for v in table.reals + table.integers if v.unit})
+    units = []
+    for u in used:
+        base = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+        units.append(f'    <Unit name="{u}"><BaseUnit {base}/></Unit>')
+    rows, outputs = [], []
+    nr = len(table.reals)
+    for typ, offset, variables in (("Float64", 0, table.reals), ("Int32", nr, table.integers)):
+        for k, v in enumerate(variables):
+            vr = offset + k
+            causality, variability = CAUSALITY[v.kind]
+            if typ == "Int32" and variability == "continuous":
+                variability = "discrete"
+            attrs = f'name={quoteattr(v.name)} valueReference="{vr}" causality="{causality}" ' \
+                    f'variability="{variability}"'
+            if v.kind == "output":
+                attrs += ' initial="calculated"'
+                outputs.append(vr)
+            else:
+                attrs += f' start="{_number(v.start) if typ == "Float64" else int(v.start)}"'
+            if v.unit and typ == "Float64":
+                attrs += f' unit="{v.unit}"'
+            rows.append(f'    <{typ} {attrs}\n      description={quoteattr(v.description)}/>')
+    time_vr = nr + len(table.integers)
+    rows.insert(0, f'    <Float64 name="time" valueReference="{time_vr}" causality="independent" '
+                   f'variability="continuous" description="the simulation time" unit="s"/>')
+    if "s" not in used:
+        units.append('    <Unit name="s"><BaseUnit s="1"/></Unit>')
+        units.sort()
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(os.environ.get(
+        "SOURCE_DATE_EPOCH", time.time()))))
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="3.0"
+  modelName="{identifier}"
+  instantiationToken="{guid}"
+  description={quoteattr(description)}
+  author="crusher-pin developers"
+  version="{__version__}"
+  license="BSD-3-Clause (the FMI headers: BSD-2-Clause, the Modelica Association)"
+  generationTool="crusher-pin {__version__}"
+  generationDateAndTime="{stamp}"
+  variableNamingConvention="flat">
+  <CoSimulation
+    modelIdentifier="{identifier}"
+    canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="false"
+    canSerializeFMUState="false"
+    providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false"
+    hasEventMode="false"
+    maxOutputDerivativeOrder="0"
+    canReturnEarlyAfterIntermediateUpdate="false"
+    providesIntermediateUpdate="false"/>
+  <UnitDefinitions>
+{chr(10).join(units)}
+  </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="why a call returned fmi3Error"/>
+    <Category name="logAll" description="everything else"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0" stopTime="{_number(stop)}" stepSize="{_number(step)}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{chr(10).join(f'    <Output valueReference="{k}"/>' for k in outputs)}
+{chr(10).join(f'    <InitialUnknown valueReference="{k}"/>' for k in outputs)}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_description(identifier: str, files: list[str]) -> str:
+    """FMI 3.0's sources/buildDescription.xml: what a source build compiles."""
+    rows = "\n".join(f'      <SourceFile name="{f}"/>' for f in files)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="{identifier}">
+    <SourceFileSet language="C99">
+{rows}
+    </SourceFileSet>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
+
+
+def guid_of(identifier: str, table: Table, data: dict, extra: dict, version: int = 2) -> str:
     """A GUID that changes with anything the binary depends on: the table, the data, the C."""
     h = hashlib.sha256(identifier.encode())
     for v in table.reals + table.integers:
@@ -225,28 +324,37 @@ def guid_of(identifier: str, table: Table, data: dict, extra: dict) -> str:
         h.update(k.encode())
         h.update(np.ascontiguousarray(np.zeros(0) if v is None else v, dtype=float).tobytes())
     h.update(repr(sorted(extra.items())).encode())
-    for rel in SOURCES[identifier] + HEADERS:
+    h.update(f"FMI {version}".encode())
+    for rel in sources_of(identifier, version) + HEADERS + FMI[version][1]:
         h.update((EXT / rel).read_bytes())
     d = h.hexdigest()
     return f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
 
 
+def sources_of(identifier: str, version: int) -> list[str]:
+    """The package's C files of FMU ``identifier`` in FMI ``version`` (its glue first)."""
+    return [FMI[version][0] if rel == "fmu/glue.c" else rel for rel in SOURCES[identifier]]
+
+
 def write_sources(folder: Path, identifier: str, table: Table, data: dict, extra: dict,
-                  guid: str) -> list[str]:
+                  guid: str, version: int = 2) -> list[str]:
     """The FMU's sources/ in ``folder``: the package's C flattened, vars.h, vars.c, data.c;
     returns the files to compile."""
     folder.mkdir(parents=True, exist_ok=True)
-    for rel in SOURCES[identifier] + HEADERS:
+    for rel in sources_of(identifier, version) + HEADERS + FMI[version][1]:
         src = EXT / rel
         if not src.is_file():
             raise CrusherError(f"FMU export: {src} is missing from the package (reinstall "
                                f"crusher-pin)")
         shutil.copyfile(src, folder / Path(rel).name)
-    vh, vc = vars_files(identifier, guid, table, extra)
+    vh, vc = vars_files(identifier, guid, table, extra, version)
     (folder / "vars.h").write_text(vh)
     (folder / "vars.c").write_text(vc)
     (folder / "data.c").write_text(data_file(identifier, data))
-    return [Path(rel).name for rel in SOURCES[identifier]] + ["vars.c", "data.c"]
+    files = [Path(rel).name for rel in sources_of(identifier, version)] + ["vars.c", "data.c"]
+    if version == 3:
+        (folder / "buildDescription.xml").write_text(build_description(identifier, files))
+    return files
 
 
 def compile_binary(sources: Path, files: list[str], out: Path) -> None:
@@ -263,21 +371,26 @@ def compile_binary(sources: Path, files: list[str], out: Path) -> None:
 
 
 def write_fmu(path: Path, identifier: str, table: Table, data: dict, description: str,
-              step: float, stop: float, extra: dict | None = None) -> Path:
-    """``path`` (a .fmu): the model description, sources/, the binary for this platform and
-    documentation/, written atomically (nothing half-written is left on a failure)."""
+              step: float, stop: float, extra: dict | None = None, version: int = 2) -> Path:
+    """``path`` (a .fmu of FMI ``version``, 2 or 3): the model description, sources/, the
+    binary for this platform and documentation/, written atomically (nothing half-written is
+    left on a failure)."""
     extra = {} if extra is None else extra
+    if version not in FMI:
+        raise ConfigurationError(f"FMI version {version!r}: 2 or 3")
     compiler()  # before any work: say what to install
-    guid = guid_of(identifier, table, data, extra)
-    folder, suffix = platform_folder()
+    guid = guid_of(identifier, table, data, extra, version)
+    folder, suffix = platform_folder(version)
     with tempfile.TemporaryDirectory(prefix="crusher-fmu-") as tmp:
         root = Path(tmp)
-        files = write_sources(root / "sources", identifier, table, data, extra, guid)
+        files = write_sources(root / "sources", identifier, table, data, extra, guid, version)
         (root / "binaries" / folder).mkdir(parents=True)
         compile_binary(root / "sources", files, root / "binaries" / folder /
                        f"{identifier}{suffix}")
-        (root / "modelDescription.xml").write_text(model_description(
-            identifier, guid, table, description, files, step, stop))
+        (root / "modelDescription.xml").write_text(
+            model_description(identifier, guid, table, description, files, step, stop)
+            if version == 2 else
+            model_description3(identifier, guid, table, description, step, stop))
         (root / "documentation").mkdir()
         (root / "documentation" / "index.html").write_text(
             f"<html><body><h1>{identifier}</h1><p>{description}</p><p>Written by crusher-pin "

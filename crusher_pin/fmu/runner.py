@@ -50,36 +50,52 @@ class FmuRunner:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = fmpy.extract(str(self.path))
         self.messages: list[str] = []
-        self._fmi2 = fmi2
-        cb = fmi2.fmi2CallbackFunctions()
-        cb.logger = fmi2.fmi2CallbackLoggerTYPE(self._log)
+        self.version = 3 if str(self.md.fmiVersion).startswith("3") else 2
         self._calloc, self._free = fmpy.calloc, fmpy.free
-        #: blocks the FMU holds from the environment's allocator now (0 after a free)
+        #: blocks the FMU holds from the environment's allocator now (0 after a free; FMI 3.0
+        #: has no allocator callbacks: always 0 there)
         self.blocks = 0
-        cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(self._allocate)
-        cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(self._release)
-        try:
-            from ctypes import byref
+        ident = self.md.coSimulation.modelIdentifier
+        if self.version == 3:
+            import fmpy.fmi3 as fmi3
 
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))  # formats the FMU's variadic messages
-        except Exception:  # noqa: BLE001, S110 - without it the message is the format itself
-            pass
-        self._callbacks = cb
-        self.slave = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
-                                    modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                    instanceName=name)
+            self._fmi = fmi3
+            self.slave = fmi3.FMU3Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                                        modelIdentifier=ident, instanceName=name)
+        else:
+            self._fmi = fmi2
+            cb = fmi2.fmi2CallbackFunctions()
+            cb.logger = fmi2.fmi2CallbackLoggerTYPE(self._log)
+            cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(self._allocate)
+            cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(self._release)
+            # no FMPy logger proxy: it keeps one callback for the process, and a second
+            # runner's would take this one's messages (ours come formatted, with no directive)
+            self._callbacks = cb
+            self.slave = fmi2.FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
+                                        modelIdentifier=ident, instanceName=name)
         self.live = False
         self.time = 0.0
         dll = self.slave.dll  # the hot calls straight to the library, status checked here
-        self._get, self._set, self._step = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep
+        p = "fmi3" if self.version == 3 else "fmi2"
+        self._get = getattr(dll, f"{p}GetFloat64" if self.version == 3 else f"{p}GetReal")
+        self._set = getattr(dll, f"{p}SetFloat64" if self.version == 3 else f"{p}SetReal")
+        self._step = getattr(dll, f"{p}DoStep")
+        extra = [ctypes.c_size_t] if self.version == 3 else []  # FMI 3.0's nValues
         for f in (self._get, self._set):
             f.restype = ctypes.c_int
             f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t,
-                          ctypes.POINTER(ctypes.c_double)]
+                          ctypes.POINTER(ctypes.c_double), *extra]
         self._step.restype = ctypes.c_int
-        self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+        if self.version == 3:
+            flag = ctypes.POINTER(ctypes.c_bool)
+            self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                   ctypes.c_bool, flag, flag, flag,
+                                   ctypes.POINTER(ctypes.c_double)]
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last = ctypes.c_double()
+        else:
+            self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                   ctypes.c_int]
 
     def _allocate(self, n: int, size: int):
         p = self._calloc(n, size)
@@ -96,6 +112,9 @@ class FmuRunner:
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append(text)
         del self.messages[:-20]
+
+    def _log3(self, env, status, category, message) -> None:
+        self._log(env, None, status, category, message)
 
     def refs(self, names) -> Slot:
         """A :class:`Slot` of the Reals ``names`` (one :class:`CrusherError` naming an
@@ -120,18 +139,26 @@ class FmuRunner:
         self.close()
         self.messages.clear()
         s = self.slave
-        self._call("instantiate", s.instantiate, False, self._callbacks, False)
-        self.live = True
-        self._call("setupExperiment", s.setupExperiment, None, float(start_time))
-        self._call("enterInitializationMode", s.enterInitializationMode)
+        if self.version == 3:
+            self._call("instantiate", s.instantiate, False, False, False, False, self._log3)
+            self.live = True
+            self._call("enterInitializationMode", s.enterInitializationMode, None,
+                       float(start_time))
+            set_int, set_real = s.setInt32, s.setFloat64
+        else:
+            self._call("instantiate", s.instantiate, False, self._callbacks, False)
+            self.live = True
+            self._call("setupExperiment", s.setupExperiment, None, float(start_time))
+            self._call("enterInitializationMode", s.enterInitializationMode)
+            set_int, set_real = s.setInteger, s.setReal
         for name, value in (parameters or {}).items():
             v = self.variables.get(name)
             if v is None:
                 raise CrusherError(f"FMU {self.path.name} has no variable {name!r}")
-            if v.type == "Integer":
-                self._call(f"setting {name}", s.setInteger, [v.valueReference], [int(value)])
+            if v.type in ("Integer", "Int32"):
+                self._call(f"setting {name}", set_int, [v.valueReference], [int(value)])
             else:
-                self._call(f"setting {name}", s.setReal, [v.valueReference], [float(value)])
+                self._call(f"setting {name}", set_real, [v.valueReference], [float(value)])
         self._call("exitInitializationMode", s.exitInitializationMode)
         self.time = float(start_time)
 
@@ -142,34 +169,43 @@ class FmuRunner:
     def set(self, slot: Slot, values) -> None:
         """The Reals of ``slot`` (the FMI call itself, no copies beyond the slot's buffer)."""
         slot.values[:] = values
-        if self._set(self.slave.component, slot.vr, slot.n, slot.buf) != 0:
+        if self._set(self.slave.component, slot.vr, slot.n, slot.buf,
+                     *((slot.n,) if self.version == 3 else ())) != 0:
             self._raise("setReal")
 
     def get(self, slot: Slot) -> np.ndarray:
         """The Reals of ``slot`` (a new array)."""
-        if self._get(self.slave.component, slot.vr, slot.n, slot.buf) != 0:
+        if self._get(self.slave.component, slot.vr, slot.n, slot.buf,
+                     *((slot.n,) if self.version == 3 else ())) != 0:
             self._raise("getReal")
         return slot.values.copy()
 
     def get_integer(self, name: str) -> int:
         """An Integer by name."""
-        return int(self._call("getInteger", self.slave.getInteger,
-                              [self.variables[name].valueReference])[0])
+        get = self.slave.getInt32 if self.version == 3 else self.slave.getInteger
+        return int(self._call("getInteger", get, [self.variables[name].valueReference])[0])
 
     def step(self, t: float, h: float) -> None:
         """One communication step of h [s] from t [s]."""
-        if self._step(self.slave.component, ctypes.c_double(t), ctypes.c_double(h), 1) != 0:
+        if self.version == 3:
+            f = self._flags
+            status = self._step(self.slave.component, t, h, True, ctypes.byref(f[0]),
+                                ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(self._last))
+        else:
+            status = self._step(self.slave.component, t, h, 1)
+        if status != 0:
             self._raise(f"doStep at t = {t:.6g} s")
         self.time = t + h
 
     def close(self) -> None:
         """Terminate and free the instance (the library stays loaded)."""
         if self.live:
+            p = "fmi3" if self.version == 3 else "fmi2"
             try:
-                self.slave.fmi2Terminate(self.slave.component)
+                getattr(self.slave, f"{p}Terminate")(self.slave.component)
             except Exception:  # noqa: BLE001, S110 - not initialized, or failed: free it anyway
                 pass
-            self.slave.fmi2FreeInstance(self.slave.component)
+            getattr(self.slave, f"{p}FreeInstance")(self.slave.component)
             self.live = False
 
     def __del__(self) -> None:

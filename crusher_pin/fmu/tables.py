@@ -23,6 +23,8 @@ PLANT_TOLERANCE = 1e-9
 #: [s] the plant integrator's longest substep (CHOSEN: a tenth of the gyration's 1/10 period
 #: at 356 rpm would be 1.7 ms; error control shortens it where it must)
 PLANT_MAX_SUBSTEP = 1e-3
+#: [m] the encoders' quantum the plant's readings e1 ... e6 are rounded to (sim.config's default)
+ENCODER_RESOLUTION = 1e-6
 #: the paper's disturbance amplitudes [N, N, N, N·m, N·m, N·m] (as sim.config's)
 PAPER_DISTURBANCE = (10.0, 15.0, 10.0, 15.0, 10.0, 10.0)
 
@@ -49,6 +51,12 @@ def plant_table(params, trajectory, bed=None, X0=None, Xd0=None) -> tuple[Table,
           [f"length of leg {i} (hinge to hinge)" for i in range(1, 7)])
     t.add("FMU_R_LEG_RATE", [f"ld{i}" for i in range(1, 7)], "output", 0.0, "m/s",
           [f"rate of leg {i}'s length" for i in range(1, 7)])
+    offsets = np.asarray(params.encoder_offsets, dtype=float)
+    t.add("FMU_R_READING", [f"e{i}" for i in range(1, 7)], "output",
+          np.rint((legs0 + offsets) / ENCODER_RESOLUTION) * ENCODER_RESOLUTION, "m",
+          [f"leg {i}'s encoder reading, round((l{i} + encoder_offset{i}) / encoder_resolution) "
+           f"x encoder_resolution (ties to even; resolution 0: not rounded)"
+           for i in range(1, 7)])
     t.add("FMU_R_BED", pose_names("bed_Q"), "output", 0.0,
           ("N", "N", "N", "N.m", "N.m", "N.m"),
           [f"the material bed's generalized force on {n} (Q_bed: force at the mantle "
@@ -63,6 +71,11 @@ def plant_table(params, trajectory, bed=None, X0=None, Xd0=None) -> tuple[Table,
           [f"start pose {n}" for n in POSE])
     t.add("FMU_R_XD0", pose_names(suffix="_dot0"), "parameter", Xd0, RATE_UNITS,
           [f"start rate of {n}" for n in POSE])
+    t.add("FMU_R_ENCODER_OFFSET", [f"encoder_offset{i}" for i in range(1, 7)], "parameter",
+          offsets, "m", [f"the zero offset of leg {i}'s encoder (the machine's)"
+                         for i in range(1, 7)])
+    t.add("FMU_R_ENCODER_RESOLUTION", ["encoder_resolution"], "parameter", ENCODER_RESOLUTION,
+          "m", "the encoders' quantum (0: readings not rounded)")
     t.add("FMU_R_DIST_SCALE", ["disturbance_scale"], "parameter", 0.0, "",
           "x the paper's disturbance d(t) (0: none; 1: the 'disturbed' scenario)")
     t.add("FMU_R_DIST_FREQUENCY", ["disturbance_frequency"], "parameter",

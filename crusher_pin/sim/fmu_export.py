@@ -31,14 +31,17 @@ DEFAULTS = {"controller": "adrc", "scenario": "disturbed", "control_rate": 2000.
 
 
 def export_fmus(out: str | Path, config=None, crusher=None, model_params=None,
-                **settings) -> list[Path]:
+                fmi_version: int = 2, **settings) -> list[Path]:
     """``out/crusher_plant.fmu`` and ``out/crusher_controller.fmu`` of the run ``config``
     (a TOML file or a :class:`~crusher_pin.SimulationConfig`; ``settings`` override it;
     unset, :data:`DEFAULTS`) on ``crusher`` (default: the repository's machine); the
-    controller believes ``model_params`` (default: the plant's). Everything is checked before
-    anything is written: the compiler, the configuration, the folder."""
+    controller believes ``model_params`` (default: the plant's); FMI ``fmi_version`` 2 (2.0) or
+    3 (3.0). Everything is checked before anything is written: the compiler, the
+    configuration, the folder."""
     from ..machine.model import load
 
+    if fmi_version not in (2, 3):
+        raise ConfigurationError(f"fmi_version = {fmi_version!r}: FMI 2 or 3")
     compiler()
     given = {} if config is not None else dict(DEFAULTS)
     given.update(settings)
@@ -66,10 +69,11 @@ def export_fmus(out: str | Path, config=None, crusher=None, model_params=None,
     controller_table(parts.digital, parts.X0, parts.V0, hold)  # anything is written
     folder = io.output_folder(out)
     plant = export_plant(folder / f"{PLANT}.fmu", c.params, parts.trajectory, bed,
-                         parts.X0, parts.V0, stop=cfg.duration)
+                         parts.X0, parts.V0, stop=cfg.duration, version=fmi_version)
     try:
         controller = export_controller(folder / f"{CONTROLLER}.fmu", parts.digital, parts.X0,
-                                       parts.V0, hold=hold, stop=cfg.duration)
+                                       parts.V0, hold=hold, stop=cfg.duration,
+                                       version=fmi_version)
     except BaseException:
         plant.unlink(missing_ok=True)  # the pair or nothing
         raise

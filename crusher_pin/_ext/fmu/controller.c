@@ -35,15 +35,15 @@ int model_initialize(Instance *c) {
     const double *r = c->r;
     int delay = c->i[FMU_I_DELAY], hold = c->i[FMU_I_HOLD];
     if (delay < 0 || delay > CHAIN_MAX_DELAY) {
-        fmu_log(c, fmi2Error, "delay = %d samples: it must be in [0, %d]", delay, CHAIN_MAX_DELAY);
+        fmu_log(c, FMU_ERROR, "delay = %d samples: it must be in [0, %d]", delay, CHAIN_MAX_DELAY);
         return -1;
     }
     if (hold != 0 && hold != 1) {
-        fmu_log(c, fmi2Error, "hold = %d: it must be 0 or 1", hold);
+        fmu_log(c, FMU_ERROR, "hold = %d: it must be 0 or 1", hold);
         return -1;
     }
     if (!(r[FMU_R_STROKE_MIN] > 0.0 && r[FMU_R_STROKE_MAX] > r[FMU_R_STROKE_MIN])) {
-        fmu_log(c, fmi2Error, "stroke_min = %g m, stroke_max = %g m: not a stroke",
+        fmu_log(c, FMU_ERROR, "stroke_min = %g m, stroke_max = %g m: not a stroke",
                 r[FMU_R_STROKE_MIN], r[FMU_R_STROKE_MAX]);
         return -1;
     }
@@ -74,7 +74,7 @@ int model_initialize(Instance *c) {
     cfg.hold = hold;
     int h = crusher_chain_new(&cfg);
     if (h < 0) {
-        fmu_log(c, fmi2Error, "the controller's settings are refused: %s",
+        fmu_log(c, FMU_ERROR, "the controller's settings are refused: %s",
                 crusher_chain_message(h));
         return -1;
     }
@@ -94,7 +94,7 @@ int model_step(Instance *c, double t, double h) {
     ControllerState *s = &c->model;
     double period = 1.0 / c->r[FMU_R_RATE_HZ];
     if (fabs(h - period) > 1e-9 * period) {
-        fmu_log(c, fmi2Error, "a step of %.9g s: the controller samples at %g Hz, its "
+        fmu_log(c, FMU_ERROR, "a step of %.9g s: the controller samples at %g Hz, its "
                 "communication step must be %.9g s (re-export for another rate)", h,
                 c->r[FMU_R_RATE_HZ], period);
         return -1;
@@ -103,7 +103,7 @@ int model_step(Instance *c, double t, double h) {
     int it = crusher_chain_step(s->handle, t, c->r + FMU_R_READING, command);
     if (it < 0) {
         const double *l = c->r + FMU_R_READING;
-        fmu_log(c, fmi2Error, "the sample at t = %.9g s is refused: %s (readings %.9f %.9f %.9f "
+        fmu_log(c, FMU_ERROR, "the sample at t = %.9g s is refused: %s (readings %.9f %.9f %.9f "
                 "%.9f %.9f %.9f m, stroke [%.6f, %.6f] m)", t, crusher_chain_message(it), l[0],
                 l[1], l[2], l[3], l[4], l[5], c->r[FMU_R_STROKE_MIN], c->r[FMU_R_STROKE_MAX]);
         return -1;

@@ -19,9 +19,9 @@
 #define CHECK_INSTANCE(c) \
     if ((c) == NULL) return fmi2Error
 
-fmi2Status fmu_log(Instance *c, fmi2Status s, const char *fmt, ...) {
+int fmu_log(Instance *c, int s, const char *fmt, ...) {
     if (c == NULL || c->cb.logger == NULL) return s;
-    if (s == fmi2OK && !c->logging) return s;
+    if (s == FMU_OK && !c->logging) return s;
     char text[512];
     va_list ap;
     va_start(ap, fmt);
@@ -29,8 +29,8 @@ fmi2Status fmu_log(Instance *c, fmi2Status s, const char *fmt, ...) {
     va_end(ap);
     for (char *p = text; *p; p++)  /* the logger takes a format: no directive may survive */
         if (*p == '%') *p = ' ';
-    c->cb.logger(c->cb.componentEnvironment, c->name, s,
-                 s == fmi2Error ? "logStatusError" : "logAll", text);
+    c->cb.logger(c->cb.componentEnvironment, c->name, (fmi2Status)s,
+                 s == FMU_ERROR ? "logStatusError" : "logAll", text);
     return s;
 }
 

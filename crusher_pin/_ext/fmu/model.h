@@ -7,21 +7,29 @@
  * offsets) and the model's identity (FMU_MODEL_IDENTIFIER, FMU_GUID). So the description lists
  * exactly the variables the code has: both come from one table.
  *
- * Nothing is allocated after fmi2Instantiate: the instance (arrays and the model's state) is one
- * block from the environment's allocateMemory.
+ * Nothing is allocated after instantiation: the instance (arrays and the model's state) is one
+ * block, from the environment's allocateMemory (FMI 2.0) or calloc (FMI 3.0, which has none).
  */
 #ifndef CRUSHER_FMU_MODEL_H
 #define CRUSHER_FMU_MODEL_H
-
-#include "fmi2Functions.h"
 
 /* the kinds of a variable */
 #define FMU_K_PARAMETER 0  /* causality parameter, variability fixed: set before initialization */
 #define FMU_K_INPUT 1      /* causality input: set at any time after instantiation */
 #define FMU_K_OUTPUT 2     /* causality output: read only */
-#define FMU_K_CALCULATED 3 /* causality calculatedParameter: read only, fixed by the export */
+#define FMU_K_CALCULATED 3 /* a constant: read only, fixed by the export */
 
-#include "vars.h"
+/* the statuses the model logs with (FMI 2.0's and 3.0's have these values) */
+#define FMU_OK 0
+#define FMU_ERROR 3
+
+#include "vars.h" /* FMU_FMI3 defined: an FMI 3.0 FMU (glue3.c), else FMI 2.0 (glue.c) */
+
+#ifdef FMU_FMI3
+#include "fmi3Functions.h"
+#else
+#include "fmi2Functions.h"
+#endif
 
 /* the instance's phase */
 #define FMU_INSTANTIATED 0 /* after fmi2Instantiate, fmi2Reset */
@@ -32,7 +40,12 @@
 
 typedef struct {
     char name[128];
+#ifdef FMU_FMI3
+    fmi3InstanceEnvironment environment;
+    fmi3LogMessageCallback logger;
+#else
     fmi2CallbackFunctions cb;
+#endif
     int logging;
     int phase;
     double start_time, time;
@@ -41,9 +54,9 @@ typedef struct {
     FMU_MODEL_STATE model;  /* vars.h names the model's state struct (plant.c, controller.c) */
 } Instance;
 
-/* Logs a message of status s (fmi2Error, fmi2Warning, fmi2OK) in category "logStatusError" or
- * "logAll"; errors are always logged, the others with logging on. Returns s. */
-fmi2Status fmu_log(Instance *c, fmi2Status s, const char *fmt, ...);
+/* Logs a message of status s (FMU_ERROR, FMU_OK) in category "logStatusError" or "logAll";
+ * errors are always logged, the others with logging on. Returns s. (Each glue has its own.) */
+int fmu_log(Instance *c, int s, const char *fmt, ...);
 
 /* The model's part (each returns 0, or -1 after logging why with fmu_log):
  * model_reset: the state at instantiation and at fmi2Reset (parameters at their start values

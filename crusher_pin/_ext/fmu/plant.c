@@ -9,13 +9,15 @@
  * X = (x, y, z, alpha, beta, gamma): the mantle frame's origin [m] and its Z-Y-X Euler angles
  * [rad] in the base frame (docs/lagrange.md); tau the leg forces [N] (positive: extending);
  * d(t) = s_d (a1 sin wt, a2 cos wt, a3 sin wt, a4 cos wt, a5 sin wt, a6 sin wt) the paper's
- * disturbance; f(t) the bed's feed ramp, 1/2 (1 - cos(pi t / T_r)) until T_r.
+ * disturbance; f(t) the bed's feed ramp, 1/2 (1 - cos(pi t / T_r)) until T_r. The outputs e1 ... e6
+ * are the encoders' readings round((l_i + offset_i) / q) q (ties to even, as NumPy's rint): wire
+ * them to the controller FMU's l1 ... l6.
  *
  * The error estimate is on the pose only (as the package's integrators: the local error of X
  * per substep below "tolerance" [m, rad]); substeps are chosen by the usual rule (safety 0.9,
  * factor in [0.2, 5]) and the next doStep starts from the last one's.
  *
- * Refused with a logged message (fmi2Error): a parameter that is not a machine (a mass or an
+ * Refused with a logged message (fmi2Error in FMI 2.0, fmi3Error in 3.0): a parameter that is not a machine (a mass or an
  * inertia not > 0, a stroke that is not an interval, a tolerance outside [1e-14, 1e-3]), a
  * start pose outside the stroke, a bed asked of an FMU exported without one, a step the
  * integrator cannot finish (substep below 1e-14 s, or over FMU_MAX_SUBSTEPS of them), a mass
@@ -122,6 +124,11 @@ static void outputs(Instance *c, double t) {
         for (int j = 0; j < 6; j++) ld += J[6 * i + j] * s->y[6 + j];
         r[FMU_R_LEG_RATE + i] = ld;
     }
+    double q = r[FMU_R_ENCODER_RESOLUTION];
+    for (int i = 0; i < 6; i++) {  /* as crusher_pin.control.chain.sensors.EncoderSensor */
+        double e = r[FMU_R_LEG + i] + r[FMU_R_ENCODER_OFFSET + i];
+        r[FMU_R_READING + i] = q > 0.0 ? nearbyint(e / q) * q : e;
+    }
     load(c, t, s->y, s->y + 6, d, r + FMU_R_BED);
     c->i[FMU_I_SUBSTEPS] = (int)(s->substeps > 2147483647L ? 2147483647L : s->substeps);
 }
@@ -132,7 +139,7 @@ static int check_stroke(Instance *c, double t) {
     for (int i = 0; i < 6; i++) {
         double l = r[FMU_R_LEG + i];
         if (!(l >= r[FMU_R_STROKE_MIN] && l <= r[FMU_R_STROKE_MAX])) {
-            fmu_log(c, fmi2Error, "leg %d length %.6f m at t = %.6g s is beyond its stroke "
+            fmu_log(c, FMU_ERROR, "leg %d length %.6f m at t = %.6g s is beyond its stroke "
                     "[%.6f, %.6f] m", i + 1, l, t, r[FMU_R_STROKE_MIN], r[FMU_R_STROKE_MAX]);
             return -1;
         }
@@ -157,15 +164,16 @@ int model_initialize(Instance *c) {
         bad = "stroke_min, stroke_max";
     else if (!(r[FMU_R_TOLERANCE] >= 1e-14 && r[FMU_R_TOLERANCE] <= 1e-3)) bad = "tolerance";
     else if (!(r[FMU_R_MAX_SUBSTEP] > 0.0)) bad = "max_substep";
+    else if (!(r[FMU_R_ENCODER_RESOLUTION] >= 0.0)) bad = "encoder_resolution";
     else if (r[FMU_R_BED_SCALE] != 0.0 && !(r[FMU_R_BED_RAMP] > 0.0)) bad = "bed_ramp";
     if (bad != NULL) {
-        fmu_log(c, fmi2Error, "the parameters are not a machine: %s out of range (masses and "
+        fmu_log(c, FMU_ERROR, "the parameters are not a machine: %s out of range (masses and "
                 "inertias > 0, stroke_min < stroke_max, 1e-14 <= tolerance <= 1e-3 m, "
-                "max_substep > 0 s, bed_ramp > 0 s)", bad);
+                "max_substep > 0 s, bed_ramp > 0 s, encoder_resolution >= 0 m)", bad);
         return -1;
     }
     if (r[FMU_R_BED_SCALE] != 0.0 && fmu_bed_length == 0) {
-        fmu_log(c, fmi2Error, "bed_scale = %g, but this FMU was exported without a bed "
+        fmu_log(c, FMU_ERROR, "bed_scale = %g, but this FMU was exported without a bed "
                 "(crusher-pin export --format fmu --scenario crushing)", r[FMU_R_BED_SCALE]);
         return -1;
     }
@@ -207,7 +215,7 @@ int model_step(Instance *c, double t, double H) {
             last = 1;
         }
         if (h < FMU_MIN_SUBSTEP || ++n > FMU_MAX_SUBSTEPS) {
-            fmu_log(c, fmi2Error, "the integrator cannot finish the step at t = %.9g s (substep "
+            fmu_log(c, FMU_ERROR, "the integrator cannot finish the step at t = %.9g s (substep "
                     "%.3g s, %ld substeps): the forces or the loads are too violent for the "
                     "tolerance %g", t, h, n, tol);
             return -1;
@@ -236,7 +244,7 @@ int model_step(Instance *c, double t, double H) {
             if (e > err || isnan(e)) err = e;
         }
         if (!isfinite(err)) {
-            fmu_log(c, fmi2Error, "the state is not finite at t = %.9g s", t);
+            fmu_log(c, FMU_ERROR, "the state is not finite at t = %.9g s", t);
             return -1;
         }
         double fac = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
@@ -255,7 +263,7 @@ int model_step(Instance *c, double t, double H) {
     outputs(c, t_end);
     return check_stroke(c, t_end);
 singular:
-    fmu_log(c, fmi2Error, "the mass matrix is not positive definite near t = %.9g s (pose "
+    fmu_log(c, FMU_ERROR, "the mass matrix is not positive definite near t = %.9g s (pose "
             "%.6g %.6g %.6g m, %.6g %.6g %.6g rad): an Euler-angle singularity or a state "
             "that is not finite", t, s->y[0], s->y[1], s->y[2], s->y[3], s->y[4], s->y[5]);
     return -1;
