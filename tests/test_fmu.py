@@ -227,7 +227,8 @@ def test_fmi_error_paths_are_logged_errors(fmus):
     for h in (0.0, -1e-3):
         with pytest.raises(CrusherError, match="the step size must be finite and > 0"):
             r.step(0.0, h)
-    with pytest.raises(CrusherError, match="a fixed parameter: set it before"):
+    with pytest.raises(CrusherError, match="a fixed parameter: set it before the "
+                                           "initialization ends"):
         r.set(r.refs(["mantle_mass"]), [100.0])
     with pytest.raises(CrusherError, match="an output: it cannot be set"):
         r.set(r.refs(["x"]), [0.0])

@@ -164,10 +164,30 @@ def outlier_cases(nominal, seed: int = 1) -> dict:
                                    nominal)
         err = calibration.report(cal, nominal, machine)["pose_error_rms"]
         worst = max(abs(a / b - 1) for a, b in zip(err, out["clean"]))
+        # the floor of this figure: the clean campaign without that row (one good pose of 60
+        # less moves the few-µm errors by as much), and the result against it
+        less = calibration.identify(_without(camp, row), nominal)
+        err_less = calibration.report(less, nominal, machine)["pose_error_rms"]
         out[case] = {"row": row, "outliers": cal.outliers, "pose_error_rms": err,
-                     "largest_change_from_clean": worst}
+                     "largest_change_from_clean": worst,
+                     "clean_less_row_change_from_clean": max(
+                         abs(a / b - 1) for a, b in zip(err_less, out["clean"])),
+                     "largest_change_from_clean_less_row": max(
+                         abs(a / b - 1) for a, b in zip(err, err_less))}
         print(case, cal.outliers, f"{100 * worst:.0f} % from clean", flush=True)
     return out
+
+
+def _without(camp, row: int):
+    """The campaign ``camp`` without its row ``row`` (every per-pose array)."""
+    import dataclasses
+
+    n = len(camp.poses)
+    keep = np.arange(n) != row
+    return dataclasses.replace(camp, **{
+        f.name: getattr(camp, f.name)[keep] for f in dataclasses.fields(camp)
+        if isinstance(getattr(camp, f.name), np.ndarray)
+        and getattr(camp, f.name).shape[:1] == (n,)})
 
 
 def main() -> int:
@@ -220,7 +240,11 @@ def main() -> int:
                   + (", ".join(f"row {e['row']} ({e['what']}, {abs(e['normalised_residual']):.0f} σ)"
                                for e in c["outliers"]) or "nothing")
                   + f"; the pose error along the gyration within "
-                  f"{100 * c['largest_change_from_clean']:.0f} % of the clean campaign's")
+                  f"{100 * c['largest_change_from_clean']:.0f} % of the clean campaign's, "
+                  f"within {100 * c['largest_change_from_clean_less_row']:.2g} % of the clean "
+                  f"campaign's without that row (which is itself "
+                  f"{100 * c['clean_less_row_change_from_clean']:.0f} % from the clean "
+                  f"campaign's: one good pose of 60 less moves these few-µm errors as much)")
     rg = out["registration"]
     md.append(f"- an instrument frame 1 mm / 1 mrad off the base: unregistered, the residual "
               f"{1e6 * rg['unregistered']['residual_rms_m']:.2g} µm (as clean) and the pose "

@@ -881,9 +881,16 @@ def render_calibration(results: Path = RESULTS) -> str:
             + "; ".join(f"{c['outliers'][0]['what']} of row {c['outliers'][0]['row']} named at "
                         f"{abs(c['outliers'][0]['normalised_residual']):.0f} σ and excluded, the "
                         f"pose error within {100 * c['largest_change_from_clean']:.0f} % of the "
-                        f"clean campaign's" for c in (cal["outliers"]["pose 1 mm off"],
-                                                      cal["outliers"]["reading 1 mm off"]))
-            + " (target 10 %: not met)."]),
+                        f"clean campaign's"
+                        + ("" if "largest_change_from_clean_less_row" not in c else
+                           f", within {100 * c['largest_change_from_clean_less_row']:.2g} % of "
+                           f"the clean campaign's without that row (itself "
+                           f"{100 * c['clean_less_row_change_from_clean']:.0f} % from the "
+                           f"clean one's)")
+                        for c in (cal["outliers"]["pose 1 mm off"],
+                                  cal["outliers"]["reading 1 mm off"]))
+            + " (target 10 %: not met; below this figure's own floor, since one good pose of "
+              "60 less moves these few-µm errors by as much)."]),
         *([] if "registration" not in cal else [
             f"- **The instrument's frame** (an instrument 1 mm / 1 mrad off the base frame, "
             f"machine 1): unregistered the fit's residual is as clean "

@@ -33,9 +33,10 @@ from .variables import Table
 EXT = Path(__file__).resolve().parent.parent / "_ext"
 #: the package's C each FMU compiles (besides the generated vars.c and data.c)
 SOURCES = {
-    "crusher_plant": ["fmu/glue.c", "fmu/plant.c", "lagrange.c", "bed.c"],
-    "crusher_controller": ["fmu/glue.c", "fmu/controller.c", "chain.c", "lagrange.c", "laws.c",
-                           "stage.c", "closure.c", "bed.c", "css.c", "supervise.c"],
+    "crusher_plant": ["fmu/glue.c", "fmu/common.c", "fmu/plant.c", "lagrange.c", "bed.c"],
+    "crusher_controller": ["fmu/glue.c", "fmu/common.c", "fmu/controller.c", "chain.c",
+                           "lagrange.c", "laws.c", "stage.c", "closure.c", "bed.c", "css.c",
+                           "supervise.c"],
 }
 HEADERS = ["fmu/model.h", "fmu/plant.h", "fmu/controller.h", "lagrange.h", "bed.h",
            "crusher_chain.h", "laws.h", "stage.h", "closure.h", "css.h", "supervise.h"]

@@ -59,11 +59,6 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
     return fmi2OK;
 }
 
-static void set_starts(Instance *c) {
-    memcpy(c->r, fmu_real_start, sizeof c->r);
-    for (int k = 0; k < FMU_NI; k++) c->i[k] = fmu_integer_start[k];
-}
-
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
@@ -88,7 +83,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     snprintf(c->name, sizeof c->name, "%s", name);
     c->cb = *functions;
     c->logging = loggingOn ? 1 : 0;
-    set_starts(c);
+    fmu_set_starts(c);
     c->phase = FMU_INSTANTIATED;
     if (model_reset(c) != 0) {
         functions->freeMemory(c);
@@ -155,7 +150,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = comp;
     CHECK_INSTANCE(c);
     model_terminate(c);
-    set_starts(c);
+    fmu_set_starts(c);
     c->time = c->start_time = 0.0;
     c->phase = FMU_INSTANTIATED;
     return model_reset(c) == 0 ? fmi2OK : failed(c);
@@ -213,27 +208,6 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return nvr == 0 ? fmi2OK : fail(c, "fmi2GetString: %s", "this FMU has no String variable");
 }
 
-/* whether variable k of kind may be set now; logs why not */
-static int settable(Instance *c, const char *type, unsigned vr, int kind) {
-    if (c->phase == FMU_FAILED || c->phase == FMU_TERMINATED) {
-        fmu_log(c, fmi2Error, "fmi2Set%s: the instance has %s", type,
-                c->phase == FMU_FAILED ? "failed (reset it)" : "terminated");
-        return 0;
-    }
-    if (kind == FMU_K_OUTPUT || kind == FMU_K_CALCULATED) {
-        fmu_log(c, fmi2Error, "fmi2Set%s: value reference %u is %s: it cannot be set", type, vr,
-                kind == FMU_K_OUTPUT ? "an output" : "fixed by the export (re-export to change "
-                                                      "it)");
-        return 0;
-    }
-    if (kind == FMU_K_PARAMETER && c->phase == FMU_STEPPING) {
-        fmu_log(c, fmi2Error, "fmi2Set%s: value reference %u is a fixed parameter: set it before "
-                "fmi2ExitInitializationMode", type, vr);
-        return 0;
-    }
-    return 1;
-}
-
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
     Instance *c = comp;
@@ -244,12 +218,9 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             fmu_log(c, fmi2Error, "fmi2SetReal: no Real of value reference %u", (unsigned)vr[k]);
             return fmi2Error;
         }
-        if (!settable(c, "Real", vr[k], fmu_real_kind[vr[k]])) return fmi2Error;
-        if (!isfinite(value[k])) {
-            fmu_log(c, fmi2Error, "fmi2SetReal: %s = %g is not a finite number",
-                    fmu_real_name[vr[k]], value[k]);
+        if (!fmu_settable(c, "fmi2SetReal", vr[k], fmu_real_kind[vr[k]])
+            || !fmu_finite(c, "fmi2SetReal", vr[k], value[k]))
             return fmi2Error;
-        }
     }
     for (size_t k = 0; k < nvr; k++) c->r[vr[k]] = value[k];
     return fmi2OK;
@@ -267,7 +238,8 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
                     (unsigned)vr[k]);
             return fmi2Error;
         }
-        if (!settable(c, "Integer", vr[k], fmu_integer_kind[vr[k]])) return fmi2Error;
+        if (!fmu_settable(c, "fmi2SetInteger", vr[k], fmu_integer_kind[vr[k]]))
+            return fmi2Error;
     }
     for (size_t k = 0; k < nvr; k++) c->i[vr[k]] = value[k];
     return fmi2OK;
@@ -370,23 +342,8 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     Instance *c = comp;
     CHECK_INSTANCE(c);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (c->phase != FMU_STEPPING) {
-        fmu_log(c, fmi2Error, "fmi2DoStep: %s", c->phase == FMU_FAILED
-                ? "the instance has failed (reset it)" : "not initialized (call "
-                  "fmi2ExitInitializationMode first) or terminated");
-        return fmi2Error;
-    }
     double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!isfinite(t) || !isfinite(h) || !(h > 0.0)) {
-        fmu_log(c, fmi2Error, "fmi2DoStep: a step of %g s from t = %g s: the step size must be "
-                "finite and > 0", h, t);
-        return fmi2Error;
-    }
-    if (fabs(t - c->time) > 1e-9 * (1.0 + fabs(t))) {
-        fmu_log(c, fmi2Error, "fmi2DoStep: a step from t = %.12g s, but the FMU is at t = "
-                "%.12g s (no FMU states to roll back to)", t, c->time);
-        return fmi2Error;
-    }
+    if (fmu_check_step(c, "fmi2DoStep", t, h) != 0) return fmi2Error;
     if (model_step(c, t, h) != 0) return failed(c);
     c->time = t + h;
     return fmi2OK;

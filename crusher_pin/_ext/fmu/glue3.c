@@ -60,11 +60,6 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
     return fmi3OK;
 }
 
-static void set_starts(Instance *c) {
-    memcpy(c->r, fmu_real_start, sizeof c->r);
-    for (int k = 0; k < FMU_NI; k++) c->i[k] = fmu_integer_start[k];
-}
-
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String token,
                                           fmi3String resourcePath, fmi3Boolean visible,
                                           fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
@@ -109,7 +104,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String tok
     c->environment = env;
     c->logger = logMessage;
     c->logging = loggingOn ? 1 : 0;
-    set_starts(c);
+    fmu_set_starts(c);
     c->phase = FMU_INSTANTIATED;
     if (model_reset(c) != 0) {
         free(c);
@@ -190,7 +185,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
     Instance *c = instance;
     CHECK(c);
     model_terminate(c);
-    set_starts(c);
+    fmu_set_starts(c);
     c->time = c->start_time = 0.0;
     c->phase = FMU_INSTANTIATED;
     return model_reset(c) == 0 ? fmi3OK : failed(c);
@@ -236,27 +231,6 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     return fmi3OK;
 }
 
-/* whether variable vr of kind may be set now; logs why not */
-static int settable(Instance *c, const char *type, unsigned vr, int kind) {
-    if (c->phase == FMU_FAILED || c->phase == FMU_TERMINATED) {
-        fmu_log(c, FMU_ERROR, "fmi3Set%s: the instance has %s", type,
-                c->phase == FMU_FAILED ? "failed (reset it)" : "terminated");
-        return 0;
-    }
-    if (kind == FMU_K_OUTPUT || kind == FMU_K_CALCULATED) {
-        fmu_log(c, FMU_ERROR, "fmi3Set%s: value reference %u is %s: it cannot be set", type, vr,
-                kind == FMU_K_OUTPUT ? "an output" : "fixed by the export (re-export to change "
-                                                      "it)");
-        return 0;
-    }
-    if (kind == FMU_K_PARAMETER && c->phase == FMU_STEPPING) {
-        fmu_log(c, FMU_ERROR, "fmi3Set%s: value reference %u is a fixed parameter: set it before "
-                "fmi3ExitInitializationMode", type, vr);
-        return 0;
-    }
-    return 1;
-}
-
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Float64 values[], size_t nValues) {
     Instance *c = instance;
@@ -271,12 +245,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                     (unsigned)vr[k]);
             return fmi3Error;
         }
-        if (!settable(c, "Float64", vr[k], fmu_real_kind[vr[k]])) return fmi3Error;
-        if (!isfinite(values[k])) {
-            fmu_log(c, FMU_ERROR, "fmi3SetFloat64: %s = %g is not a finite number",
-                    fmu_real_name[vr[k]], values[k]);
+        if (!fmu_settable(c, "fmi3SetFloat64", vr[k], fmu_real_kind[vr[k]])
+            || !fmu_finite(c, "fmi3SetFloat64", vr[k], values[k]))
             return fmi3Error;
-        }
     }
     for (size_t k = 0; k < nvr; k++) c->r[vr[k]] = values[k];
     return fmi3OK;
@@ -294,7 +265,8 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
                     (unsigned)vr[k]);
             return fmi3Error;
         }
-        if (!settable(c, "Int32", vr[k], fmu_integer_kind[vr[k] - FMU_NR])) return fmi3Error;
+        if (!fmu_settable(c, "fmi3SetInt32", vr[k], fmu_integer_kind[vr[k] - FMU_NR]))
+            return fmi3Error;
     }
     for (size_t k = 0; k < nvr; k++) c->i[vr[k] - FMU_NR] = values[k];
     return fmi3OK;
@@ -647,23 +619,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
     if (lastSuccessfulTime) *lastSuccessfulTime = c->time;
-    if (c->phase != FMU_STEPPING) {
-        fmu_log(c, FMU_ERROR, "fmi3DoStep: %s", c->phase == FMU_FAILED
-                ? "the instance has failed (reset it)" : "not initialized (call "
-                  "fmi3ExitInitializationMode first) or terminated");
-        return fmi3Error;
-    }
     double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!isfinite(t) || !isfinite(h) || !(h > 0.0)) {
-        fmu_log(c, FMU_ERROR, "fmi3DoStep: a step of %g s from t = %g s: the step size must be "
-                "finite and > 0", h, t);
-        return fmi3Error;
-    }
-    if (fabs(t - c->time) > 1e-9 * (1.0 + fabs(t))) {
-        fmu_log(c, FMU_ERROR, "fmi3DoStep: a step from t = %.12g s, but the FMU is at t = "
-                "%.12g s (no FMU states to roll back to)", t, c->time);
-        return fmi3Error;
-    }
+    if (fmu_check_step(c, "fmi3DoStep", t, h) != 0) return fmi3Error;
     if (model_step(c, t, h) != 0) return failed(c);
     c->time = t + h;
     if (lastSuccessfulTime) *lastSuccessfulTime = c->time;

@@ -58,6 +58,15 @@ typedef struct {
  * errors are always logged, the others with logging on. Returns s. (Each glue has its own.) */
 int fmu_log(Instance *c, int s, const char *fmt, ...);
 
+/* common.c: the start values into the arrays; whether variable vr of kind may be set now by
+ * setter ("fmi2SetReal", ...), 1 or 0 after logging why; whether Real vr's value v is finite,
+ * likewise; a doStep's checks (initialized, h finite and > 0, from the FMU's time), 0 or -1
+ * after logging why. */
+void fmu_set_starts(Instance *c);
+int fmu_settable(Instance *c, const char *setter, unsigned vr, int kind);
+int fmu_finite(Instance *c, const char *setter, unsigned vr, double v);
+int fmu_check_step(Instance *c, const char *api, double t, double h);
+
 /* The model's part (each returns 0, or -1 after logging why with fmu_log):
  * model_reset: the state at instantiation and at fmi2Reset (parameters at their start values
  *   already); model_initialize: at fmi2ExitInitializationMode, the parameters checked and the
