@@ -26,6 +26,7 @@ Public surface::
     crusher_pin.calibration.calibrate(...) # kinematic calibration of a machine as built
     crusher_pin.MujocoPlant, simulate_mujoco   # the same machine in MuJoCo (needs mujoco)
     crusher_pin.DrakePlant, simulate_drake     # and in Drake (needs drake)
+    crusher_pin.export_fmus("fmus")        # the machine and its controller as FMUs (docs/fmu.md)
     crusher_pin.CrusherViewer              # Meshcat (needs meshcat)
     crusher_pin.study.run(spec, out)       # many runs on Dask
 
@@ -66,6 +67,7 @@ _LAZY = {"MujocoPlant": "crusher_pin.sim.mujoco_plant",
          "simulate_mujoco": "crusher_pin.sim.mujoco_plant",
          "DrakePlant": "crusher_pin.sim.drake_plant",
          "simulate_drake": "crusher_pin.sim.drake_plant",
+         "export_fmus": "crusher_pin.sim.fmu_export",
          "CrusherViewer": "crusher_pin.view.viewer",
          "study": "crusher_pin.study",
          "calibration": "crusher_pin.calibration"}

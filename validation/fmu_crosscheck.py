@@ -20,6 +20,7 @@
    a 20 s co-simulation at 2 kHz) and that co-simulation's wall time.
 5. The plant FMU as engine "fmu" of ``simulate`` (the same loop as every engine) against
    Pinocchio, ADRC digital, the engines' agreement criterion.
+6. The crushing case: the bed on in the plant FMU, fed forward in the controller FMU.
 """
 
 from __future__ import annotations
@@ -316,6 +317,52 @@ def speed(plant_fmu: Path, ctrl_fmu: Path) -> dict:
             "targets": {"plant_us": 50.0, "controller_us": 20.0, "real_time_factor": 10.0}}
 
 
+def bed_check(out: Path, duration: float = 2.0) -> dict:
+    """The crushing case: the plant FMU with its bed on (the paper point's weak bed), the
+    controller FMU with the bed model fed forward, against simulate's run of it."""
+    from crusher_pin.sim.config import PAPER_MATERIAL_SCALE
+    from crusher_pin.sim.fmu_export import export_fmus
+
+    kw = dict(controller="adrc", scenario="crushing", bed_feedforward=1.0, duration=duration,
+              **ADRC)
+    plant, ctrl = export_fmus(out / "crushing", **kw)
+    P, C = FmuRunner(plant, "plant"), FmuRunner(ctrl, "controller")
+    P.start({"bed_scale": PAPER_MATERIAL_SCALE})
+    C.start()
+    e, tin, pose = P.refs(READINGS), P.refs(TAUS), P.refs(POSE)
+    cin, cout = C.refs(LEGS), C.refs(TAUS)
+    period = 5e-4
+    n = int(round(duration / period))
+    X, tp = [P.get(pose)], np.empty(n)
+    for k in range(n):
+        C.set(cin, P.get(e))
+        C.step(k * period, period)
+        P.set(tin, C.get(cout))
+        a = time.perf_counter()
+        P.step(k * period, period)
+        tp[k] = time.perf_counter() - a
+        X.append(P.get(pose))
+    P.close()
+    C.close()
+    ref = cp.simulate(dt=period, **kw)
+    T = np.arange(n + 1) * period
+    rf, rs = rms(T, np.array(X) - ref.X_d), rms(ref.t, ref.error)
+    from crusher_pin.loads import MaterialLoad
+
+    p = cp.load(with_visuals=False).params
+    elements = int(MaterialLoad.for_trajectory(p.chamber, p.bed, ref_trajectory(kw)).packed[0])
+    return {"duration_s": duration, "bed_scale": PAPER_MATERIAL_SCALE, "bed_elements": elements,
+            "rms_fmu": rf.tolist(),
+            "rms_simulate": rs.tolist(), "rms_relative": (rf / rs - 1.0).tolist(),
+            "plant_doStep_median_us": float(1e6 * np.median(tp))}
+
+
+def ref_trajectory(kw: dict):
+    """The reference of the run ``kw`` (simulate's settings)."""
+    cfg = resolve_config(None, **kw)
+    return RunParts.from_config(cfg, cp.load(with_visuals=False)).trajectory
+
+
 def engine_check(duration: float) -> dict:
     """Check 5: engine "fmu" in the one loop against Pinocchio."""
     a = cp.simulate("adrc", "disturbed", duration, **ADRC)
@@ -342,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
                "ctc": ctc_check(plant, args.duration),
                "adrc": adrc_check(plant, ctrl, args.duration),
                "speed": speed(plant, ctrl),
+               "bed": bed_check(tmp),
                "engine": engine_check(args.duration)}
     io.write_text(RESULTS / "fmu_crosscheck.json", json.dumps(res, indent=2) + "\n")
     md = report(res)
@@ -414,6 +462,16 @@ def report(res: dict) -> str:
               f"(target 50), controller {sp['controller_doStep_median_us']:.1f} µs (target "
               f"20); 20 s at 2 kHz in {sp['wall_s']:.2f} s, {sp['real_time_factor']:.1f}x real "
               f"time (target 10x).")
+    bd = res.get("bed")
+    if bd:
+        md.append(f"- The crushing case ({bd['duration_s']:g} s, the plant's bed on at "
+                  f"{bd['bed_scale']:.3g}, the controller's bed model fed forward): RMS "
+                  + ", ".join(f"{d} {100 * x:+.1f} %" for d, x in
+                              zip(DOF, bd["rms_relative"]))
+                  + f" of simulate's; the plant's doStep costs {bd['plant_doStep_median_us']:.0f}"
+                  f" µs with the bed (six evaluations of its {bd['bed_elements']} elements a "
+                  f"substep; the "
+                  f"target's 50 µs is the disturbed run's).")
     en = res["engine"]
     md.append("- Engine 'fmu' in simulate against Pinocchio (ADRC digital): RMS " + ", ".join(
         f"{d} {1e6 * a:.3g} / {1e6 * b:.3g}" for d, a, b in
