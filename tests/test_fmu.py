@@ -345,3 +345,44 @@ def test_fmi3_error_paths_are_logged_errors(fmus3):
         r.step(0.0, 5e-4)
         r.close()
     assert _rss_kb() - before < 512  # [kB]
+
+
+def test_any_sequence_of_fmi_calls_is_a_status_never_a_crash(fmus):
+    """Hypothesis: random calls (any value reference, NaN, infinities, huge and negative steps,
+    resets and terminations in any order) on both FMUs each return a status; a crash would
+    take the test process with it."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    runners = [FmuRunner(p) for p in fmus]
+    values = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                       st.sampled_from([0.0, 1e300, -1e300, 5e4, 0.3]))
+    call = st.one_of(
+        st.tuples(st.just("set"), st.integers(0, 400), values),
+        st.tuples(st.just("get"), st.integers(0, 400), st.just(0.0)),
+        st.tuples(st.just("step"), st.floats(-1.0, 1.0), values),
+        st.tuples(st.just("reset"), st.just(0), st.just(0.0)),
+        st.tuples(st.just("terminate"), st.just(0), st.just(0.0)))
+
+    @settings(max_examples=60, derandomize=True, database=None, deadline=None)
+    @given(st.integers(0, 1), st.lists(call, max_size=25))
+    def run(which, calls):
+        r = runners[which]
+        r.start()
+        dll, inst = r.slave.dll, r.slave.component
+        statuses = set()
+        for op, a, b in calls:
+            if op in ("set", "get"):
+                vr, buf = (ctypes.c_uint * 1)(a), (ctypes.c_double * 1)(b)
+                f = dll.fmi2SetReal if op == "set" else dll.fmi2GetReal
+                statuses.add(f(inst, vr, 1, buf))
+            elif op == "step":
+                statuses.add(dll.fmi2DoStep(inst, ctypes.c_double(a), ctypes.c_double(b), 1))
+            elif op == "reset":
+                statuses.add(dll.fmi2Reset(inst))
+            else:
+                statuses.add(dll.fmi2Terminate(inst))
+        assert statuses <= {0, 3}  # fmi2OK or fmi2Error, nothing else
+        r.close()
+
+    run()
