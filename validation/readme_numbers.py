@@ -1339,14 +1339,19 @@ def render_drives(results: Path = RESULTS) -> str:
     return "\n".join(lines + ["", DR_END])
 
 
-def render_faults(results: Path = RESULTS) -> str:
-    """Tramp and faults (faults.json): faults_check.py's own tables, its header left out."""
+def _script(name: str):
+    """The validation script ``name`` (validation/NAME.py) as a module."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(
-        "faults_check", Path(__file__).with_name("faults_check.py"))
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def render_faults(results: Path = RESULTS) -> str:
+    """Tramp and faults (faults.json): faults_check.py's own tables, its header left out."""
+    mod = _script("faults_check")
     body = mod.markdown(_load(results, "faults")).splitlines()[2:]  # from "Written by"
     for name, rows in mod.study_summary(results).items():
         point = "production" if name == "faults" else "the paper's"
@@ -1365,13 +1370,8 @@ def render_faults(results: Path = RESULTS) -> str:
 
 def render_fmu(results: Path = RESULTS) -> str:
     """The FMUs (fmu_crosscheck.json): fmu_crosscheck.py's own summary."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "fmu_crosscheck", Path(__file__).with_name("fmu_crosscheck.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    body = mod.report(_load(results, "fmu_crosscheck")).splitlines()[2:]  # from "Written by"
+    report = _script("fmu_crosscheck").report(_load(results, "fmu_crosscheck"))
+    body = report.splitlines()[2:]  # from "Written by"
     return "\n".join([FM_BEGIN, "", *body, FM_END])
 
 

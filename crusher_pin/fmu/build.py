@@ -142,14 +142,23 @@ def data_file(identifier: str, data: dict) -> str:
     return "\n".join(out)
 
 
+def _units(table: Table, always=()) -> list[str]:
+    """The UnitDefinitions rows of the units ``table`` uses (and ``always``)."""
+    used = sorted({v.unit for v in table.reals + table.integers if v.unit} | set(always))
+    return [f'    <Unit name="{u}"><BaseUnit '
+            + " ".join(f'{k}="{e}"' for k, e in UNITS[u].items()) + "/></Unit>" for u in used]
+
+
+def _stamp() -> str:
+    """generationDateAndTime (SOURCE_DATE_EPOCH when set: reproducible FMUs)."""
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(os.environ.get(
+        "SOURCE_DATE_EPOCH", time.time()))))
+
+
 def model_description(identifier: str, guid: str, table: Table, description: str,
                       sources: list[str], step: float, stop: float) -> str:
     """The FMI 2.0 co-simulation model description of ``table``."""
-    used = sorted({v.unit for v in table.reals + table.integers if v.unit})
-    units = []
-    for u in used:
-        base = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-        units.append(f'    <Unit name="{u}"><BaseUnit {base}/></Unit>')
+    units = _units(table)
     rows, outputs, initial = [], [], []
     index = 0
     for typ, variables in (("Real", table.reals), ("Integer", table.integers)):
@@ -171,8 +180,7 @@ def model_description(identifier: str, guid: str, table: Table, description: str
             rows.append(f'    <ScalarVariable {attrs}\n      description={quoteattr(v.description)}>\n'
                         f'      <{typ}{start}{unit}/>\n    </ScalarVariable>')
     files = "\n".join(f'      <File name="{Path(s).name}"/>' for s in sources)
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(os.environ.get(
-        "SOURCE_DATE_EPOCH", time.time()))))
+    stamp = _stamp()
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="2.0"
@@ -229,11 +237,7 @@ def model_description3(identifier: str, guid: str, table: Table, description: st
                        step: float, stop: float) -> str:
     """The FMI 3.0 co-simulation model description of ``table``: one namespace of value
     references (Float64 from 0, Int32 after them, then the independent ``time``)."""
-    used = sorted({v.unit for v in table.reals + table.integers if v.unit})
-    units = []
-    for u in used:
-        base = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-        units.append(f'    <Unit name="{u}"><BaseUnit {base}/></Unit>')
+    units = _units(table, always=("s",))  # time's
     rows, outputs = [], []
     nr = len(table.reals)
     for typ, offset, variables in (("Float64", 0, table.reals), ("Int32", nr, table.integers)):
@@ -255,11 +259,7 @@ def model_description3(identifier: str, guid: str, table: Table, description: st
     time_vr = nr + len(table.integers)
     rows.insert(0, f'    <Float64 name="time" valueReference="{time_vr}" causality="independent" '
                    f'variability="continuous" description="the simulation time" unit="s"/>')
-    if "s" not in used:
-        units.append('    <Unit name="s"><BaseUnit s="1"/></Unit>')
-        units.sort()
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(os.environ.get(
-        "SOURCE_DATE_EPOCH", time.time()))))
+    stamp = _stamp()
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="3.0"

@@ -55,3 +55,23 @@ int fmu_check_step(Instance *c, const char *api, double t, double h) {
     }
     return 0;
 }
+
+int fmu_terminate(Instance *c, const char *api) {
+    if (c->phase != FMU_STEPPING && c->phase != FMU_FAILED) {
+        fmu_log(c, FMU_ERROR, "%s: only after initialization", api);
+        return -1;
+    }
+    model_terminate(c);
+    c->phase = FMU_TERMINATED;
+    return 0;
+}
+
+int fmu_reset(Instance *c) {
+    model_terminate(c);
+    fmu_set_starts(c);
+    c->time = c->start_time = 0.0;
+    c->phase = FMU_INSTANTIATED;
+    if (model_reset(c) == 0) return 0;
+    c->phase = FMU_FAILED;
+    return -1;
+}

@@ -139,21 +139,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 fmi2Status fmi2Terminate(fmi2Component comp) {
     Instance *c = comp;
     CHECK_INSTANCE(c);
-    if (c->phase != FMU_STEPPING && c->phase != FMU_FAILED)
-        return fail(c, "fmi2Terminate: %s", "only after initialization");
-    model_terminate(c);
-    c->phase = FMU_TERMINATED;
-    return fmi2OK;
+    return fmu_terminate(c, "fmi2Terminate") == 0 ? fmi2OK : fmi2Error;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = comp;
     CHECK_INSTANCE(c);
-    model_terminate(c);
-    fmu_set_starts(c);
-    c->time = c->start_time = 0.0;
-    c->phase = FMU_INSTANTIATED;
-    return model_reset(c) == 0 ? fmi2OK : failed(c);
+    return fmu_reset(c) == 0 ? fmi2OK : fmi2Error;
 }
 
 /* -- get and set ---------------------------------------------------------------------------- */

@@ -174,21 +174,13 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     Instance *c = instance;
     CHECK(c);
-    if (c->phase != FMU_STEPPING && c->phase != FMU_FAILED)
-        return fail(c, "fmi3Terminate: only after initialization");
-    model_terminate(c);
-    c->phase = FMU_TERMINATED;
-    return fmi3OK;
+    return fmu_terminate(c, "fmi3Terminate") == 0 ? fmi3OK : fmi3Error;
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     Instance *c = instance;
     CHECK(c);
-    model_terminate(c);
-    fmu_set_starts(c);
-    c->time = c->start_time = 0.0;
-    c->phase = FMU_INSTANTIATED;
-    return model_reset(c) == 0 ? fmi3OK : failed(c);
+    return fmu_reset(c) == 0 ? fmi3OK : fmi3Error;
 }
 
 /* -- get and set ---------------------------------------------------------------------------- */

@@ -66,6 +66,9 @@ void fmu_set_starts(Instance *c);
 int fmu_settable(Instance *c, const char *setter, unsigned vr, int kind);
 int fmu_finite(Instance *c, const char *setter, unsigned vr, double v);
 int fmu_check_step(Instance *c, const char *api, double t, double h);
+/* fmi2/3Terminate and Reset's work (api names the call): 0, or -1 after logging why */
+int fmu_terminate(Instance *c, const char *api);
+int fmu_reset(Instance *c);
 
 /* The model's part (each returns 0, or -1 after logging why with fmu_log):
  * model_reset: the state at instantiation and at fmi2Reset (parameters at their start values
