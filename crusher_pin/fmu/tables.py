@@ -20,8 +20,8 @@ from .variables import POSE, POSE_UNITS, RATE_UNITS, Table, model_block, pose_na
 #: [m, rad] the plant's default local error of the pose per substep (CHOSEN: the figures of
 #: validation/fmu_crosscheck.py do not move when it is divided by ten)
 PLANT_TOLERANCE = 1e-9
-#: [s] the plant integrator's longest substep (CHOSEN: a tenth of the gyration's 1/10 period
-#: at 356 rpm would be 1.7 ms; error control shortens it where it must)
+#: [s] the plant integrator's longest substep (CHOSEN: 1 ms, a hundredth of the fastest
+#: gyration's period, 169 ms at 356 rpm; error control shortens it where it must)
 PLANT_MAX_SUBSTEP = 1e-3
 #: [m] the encoders' quantum the plant's readings e1 ... e6 are rounded to (sim.config's default)
 ENCODER_RESOLUTION = 1e-6

@@ -97,9 +97,9 @@ class FmuPlant(Plant):
             names = r.variables
             self._bed = r.refs([f"bed_Q{n}" for n in ("x", "y", "z", "alpha", "beta",
                                                       "gamma")]) if "bed_Qx" in names else None
-            for wide, value in (("stroke_min", 1e-6), ("stroke_max", 1e6)):
-                if wide in names:  # the loop checks the strokes, naming the leg
-                    self.parameters[wide] = value
+        for wide, value in (("stroke_min", 1e-6), ("stroke_max", 1e6)):
+            if wide in self.runner.variables:  # the loop checks the strokes, naming the leg
+                self.parameters[wide] = value
         missing = [k for k, v in self.parameters.items() if v and k not in self.runner.variables]
         if missing:
             raise ConfigurationError(f"engine 'fmu': {self.runner.path.name} has no parameter "
