@@ -386,3 +386,18 @@ def test_any_sequence_of_fmi_calls_is_a_status_never_a_crash(fmus):
         r.close()
 
     run()
+
+
+def test_fmpy_simulate_fmu_drives_the_plant(fmus, crusher):
+    """FMPy's own master (simulate_fmu: its calling sequence, its input table) on the plant:
+    the holding forces keep the mantle at home."""
+    from fmpy import simulate_fmu
+
+    X0 = crusher.params.home_pose
+    tau = crusher.inverse_dynamics(X0, np.zeros(6), np.zeros(6))
+    inputs = np.array([(0.0, *tau), (0.05, *tau)],
+                      dtype=[("time", float)] + [(n, float) for n in TAUS])
+    res = simulate_fmu(str(fmus[0]), stop_time=0.05, step_size=5e-4, input=inputs,
+                       output=POSE + ["e1"], validate=True)
+    assert len(res) == 101
+    assert max(abs(res[n] - x).max() for n, x in zip(POSE, X0)) < 1e-9
