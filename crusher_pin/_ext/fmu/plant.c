@@ -1,6 +1,6 @@
 /* The crusher as a co-simulation FMU (crusher_plant.fmu): the paper's Lagrange model of the
- * machine (lagrange.c, equal to Pinocchio's constrained dynamics to ~1e-12: validation/
- * crossval.py), its legs closed on the mantle by construction (l_i = |p + R a_i - b_i|), the
+ * machine (lagrange.c, its forward dynamics agree with Pinocchio's constrained dynamics to
+ * 4e-11 over 2000 random states: validation/cross_validate.py), its legs closed on the mantle by construction (l_i = |p + R a_i - b_i|), the
  * paper's disturbance and the material bed (bed.c) as loads, integrated between communication
  * points by an error-controlled Dormand-Prince 5(4) pair with the six leg forces held.
  *
