@@ -401,3 +401,15 @@ def test_fmpy_simulate_fmu_drives_the_plant(fmus, crusher):
                        output=POSE + ["e1"], validate=True)
     assert len(res) == 101
     assert max(abs(res[n] - x).max() for n, x in zip(POSE, X0)) < 1e-9
+
+
+def test_the_fmus_reproduce_their_reference_results(fmus):
+    """Each model folder's reference.csv (the default pair's first 100 samples) is what these
+    FMUs, built here from the package's sources, give: to its 12 digits."""
+    from crusher_pin.fmu import reference
+
+    for identifier, rows in reference.run(*fmus).items():
+        ref = reference.read(identifier)
+        assert rows.shape == ref.shape
+        scale = np.maximum(np.abs(ref).max(axis=0), 1e-300)
+        assert np.all(np.abs(rows - ref) <= 1e-11 * scale + 1e-15)

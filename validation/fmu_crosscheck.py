@@ -381,7 +381,20 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--reference", action="store_true",
+                    help="only write the FMU models' reference results "
+                         "(crusher_pin/_ext/fmu/*/reference.csv) from the default export")
     args = ap.parse_args(argv)
+    if args.reference:
+        from crusher_pin.fmu import reference
+        from crusher_pin.sim.fmu_export import export_fmus
+
+        with tempfile.TemporaryDirectory(prefix="fmu-reference-") as tmp:
+            results = reference.run(*export_fmus(tmp))
+        for identifier, rows in results.items():
+            io.write_text(reference.path_of(identifier), reference.text(identifier, rows))
+            print(f"wrote {reference.path_of(identifier)}")
+        return 0
     with tempfile.TemporaryDirectory(prefix="fmu-check-") as tmp:
         tmp = Path(tmp)
         ex, (plant, ctrl) = export(tmp)

@@ -4,7 +4,8 @@ co-simulation), the sources (a source FMU: every file a build needs, listed in t
 with (the one ``pip install`` uses for the compiled twins), zipped atomically.
 
 The layout follows the Modelica Association's Reference-FMUs: one glue (``glue.c``, the FMI 2
-functions), one model (``plant.c`` or ``controller.c``), the table written as ``vars.h`` /
+functions, ``glue3.c`` for FMI 3.0, ``common.c``), one folder a model (``plant/``,
+``controller/``: its ``config.h`` and ``model.c``), the table written as ``vars.h`` /
 ``vars.c`` and the model's constant data (the bed, the observer) as ``data.c``.
 """
 
@@ -32,21 +33,23 @@ from .variables import Table
 
 EXT = Path(__file__).resolve().parent.parent / "_ext"
 #: the package's C each FMU compiles (besides the generated vars.c and data.c)
+#: one folder a model (``fmu/plant/``, ``fmu/controller/``: its config.h and model.c, as the
+#: Reference-FMUs keep them) over the shared glue; then the package's C it calls
 SOURCES = {
-    "crusher_plant": ["fmu/glue.c", "fmu/common.c", "fmu/plant.c", "lagrange.c", "bed.c"],
-    "crusher_controller": ["fmu/glue.c", "fmu/common.c", "fmu/controller.c", "chain.c",
+    "crusher_plant": ["fmu/glue.c", "fmu/common.c", "fmu/plant/model.c", "lagrange.c",
+                      "bed.c"],
+    "crusher_controller": ["fmu/glue.c", "fmu/common.c", "fmu/controller/model.c", "chain.c",
                            "lagrange.c", "laws.c", "stage.c", "closure.c", "bed.c", "css.c",
                            "supervise.c"],
 }
-HEADERS = ["fmu/model.h", "fmu/plant.h", "fmu/controller.h", "lagrange.h", "bed.h",
-           "crusher_chain.h", "laws.h", "stage.h", "closure.h", "css.h", "supervise.h"]
+MODEL_FOLDER = {"crusher_plant": "fmu/plant", "crusher_controller": "fmu/controller"}
+HEADERS = ["fmu/model.h", "lagrange.h", "bed.h", "crusher_chain.h", "laws.h", "stage.h",
+           "closure.h", "css.h", "supervise.h"]
 #: each FMI version's glue (replacing fmu/glue.c) and headers
 FMI = {2: ("fmu/glue.c", ["fmi2/fmi2Functions.h", "fmi2/fmi2FunctionTypes.h",
                           "fmi2/fmi2TypesPlatform.h"]),
        3: ("fmu/glue3.c", ["fmi3/fmi3Functions.h", "fmi3/fmi3FunctionTypes.h",
                            "fmi3/fmi3PlatformTypes.h"])}
-STATE = {"crusher_plant": ("plant.h", "PlantState"),
-         "crusher_controller": ("controller.h", "ControllerState")}
 #: the units the variables use, as SI base-unit exponents
 UNITS = {"m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "N": {"kg": 1, "m": 1, "s": -2},
          "N.m": {"kg": 1, "m": 2, "s": -2}, "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2},
@@ -99,7 +102,6 @@ def vars_files(identifier: str, guid: str, table: Table, extra: dict,
                version: int = 2) -> tuple[str, str]:
     """(vars.h, vars.c) of ``table``: the counts, the blocks' value references, each
     variable's kind, name and start value; ``extra`` more macros (the law); FMI ``version``."""
-    header, state = STATE[identifier]
     h = [f"/* Written by crusher-pin {__version__} (crusher_pin.fmu): the variables of "
          f"{identifier}.fmu, from the table its model description was written from. */",
          "#ifndef CRUSHER_FMU_VARS_H", "#define CRUSHER_FMU_VARS_H", "",
@@ -109,7 +111,7 @@ def vars_files(identifier: str, guid: str, table: Table, extra: dict,
     h += [f"#define {name} {vr}" for name, (_, vr) in sorted(table.blocks.items(),
                                                              key=lambda kv: kv[0])]
     h += [f"#define {k} {v}" for k, v in extra.items()]
-    h += ["", f'#include "{header}"', f"#define FMU_MODEL_STATE {state}", "",
+    h += ["", '#include "config.h" /* the model\'s state (FMU_MODEL_STATE) */', "",
           "extern const double fmu_real_start[];", "extern const unsigned char fmu_real_kind[];",
           "extern const char *const fmu_real_name[];", "extern const int fmu_integer_start[];",
           "extern const unsigned char fmu_integer_kind[];", "", "#endif", ""]
@@ -326,7 +328,7 @@ def guid_of(identifier: str, table: Table, data: dict, extra: dict, version: int
         h.update(np.ascontiguousarray(np.zeros(0) if v is None else v, dtype=float).tobytes())
     h.update(repr(sorted(extra.items())).encode())
     h.update(f"FMI {version}".encode())
-    for rel in sources_of(identifier, version) + HEADERS + FMI[version][1]:
+    for rel in sources_of(identifier, version) + headers_of(identifier, version):
         h.update((EXT / rel).read_bytes())
     d = h.hexdigest()
     return f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
@@ -337,12 +339,17 @@ def sources_of(identifier: str, version: int) -> list[str]:
     return [FMI[version][0] if rel == "fmu/glue.c" else rel for rel in SOURCES[identifier]]
 
 
+def headers_of(identifier: str, version: int) -> list[str]:
+    """The headers FMU ``identifier`` of FMI ``version`` compiles with (its model's config.h)."""
+    return HEADERS + [f"{MODEL_FOLDER[identifier]}/config.h"] + FMI[version][1]
+
+
 def write_sources(folder: Path, identifier: str, table: Table, data: dict, extra: dict,
                   guid: str, version: int = 2) -> list[str]:
     """The FMU's sources/ in ``folder``: the package's C flattened, vars.h, vars.c, data.c;
     returns the files to compile."""
     folder.mkdir(parents=True, exist_ok=True)
-    for rel in sources_of(identifier, version) + HEADERS + FMI[version][1]:
+    for rel in sources_of(identifier, version) + headers_of(identifier, version):
         src = EXT / rel
         if not src.is_file():
             raise CrusherError(f"FMU export: {src} is missing from the package (reinstall "

@@ -1,4 +1,6 @@
-/* What the FMI 2.0 co-simulation glue (glue.c) needs of a model (plant.c, controller.c).
+/* What the FMI co-simulation glues (glue.c: FMI 2.0, glue3.c: FMI 3.0) need of a model (one
+ * folder a model, as the Reference-FMUs keep them: plant/ and controller/, each its config.h
+ * and model.c).
  *
  * Every variable of an FMU lives in one of two arrays of its instance, indexed by its value
  * reference: r (the Reals) and i (the Integers). vars.h, written by crusher_pin.fmu from the
@@ -23,7 +25,8 @@
 #define FMU_OK 0
 #define FMU_ERROR 3
 
-#include "vars.h" /* FMU_FMI3 defined: an FMI 3.0 FMU (glue3.c), else FMI 2.0 (glue.c) */
+#include "vars.h" /* FMU_FMI3 defined: an FMI 3.0 FMU (glue3.c), else FMI 2.0 (glue.c); it
+                     * includes the model's config.h (its state, FMU_MODEL_STATE) */
 
 #ifdef FMU_FMI3
 #include "fmi3Functions.h"
@@ -51,7 +54,7 @@ typedef struct {
     double start_time, time;
     double r[FMU_NR];
     int i[FMU_NI > 0 ? FMU_NI : 1];
-    FMU_MODEL_STATE model;  /* vars.h names the model's state struct (plant.c, controller.c) */
+    FMU_MODEL_STATE model;  /* the model's state (its config.h) */
 } Instance;
 
 /* Logs a message of status s (FMU_ERROR, FMU_OK) in category "logStatusError" or "logAll";

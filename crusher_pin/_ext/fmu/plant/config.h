@@ -1,9 +1,13 @@
-/* The crusher as a co-simulation FMU's model (plant.c): its state between communication
- * points. */
-#ifndef CRUSHER_FMU_PLANT_H
-#define CRUSHER_FMU_PLANT_H
+/* crusher_plant.fmu's model (model.c beside it): its state between communication points and
+ * what the FMU can do (after Reference-FMUs' config.h). Its variables (sizes, value references,
+ * start values) are vars.h, written by crusher_pin.fmu with the model description. */
+#ifndef CRUSHER_FMU_PLANT_CONFIG_H
+#define CRUSHER_FMU_PLANT_CONFIG_H
 
 #include "lagrange.h"
+
+#define FMU_MODEL_STATE PlantState
+#define FMU_ALLOCATES_AFTER_INSTANTIATION 0 /* nothing, ever */
 
 typedef struct {
     Params p;           /* the machine, read from the parameters at initialization */
