@@ -413,3 +413,49 @@ def test_the_fmus_reproduce_their_reference_results(fmus):
         assert rows.shape == ref.shape
         scale = np.maximum(np.abs(ref).max(axis=0), 1e-300)
         assert np.all(np.abs(rows - ref) <= 1e-11 * scale + 1e-15)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_plant_saves_restores_and_serializes_its_state(fmus, fmus3, version):
+    """An FMU state taken mid-run, set again (directly and through its bytes), replays the same
+    steps to the bit; every state block freed goes back; the controller says it cannot."""
+    plant, controller = fmus if version == 2 else fmus3
+    flag = "canGetAndSetFMUstate" if version == 2 else "canGetAndSetFMUState"
+    assert _description(plant).find("CoSimulation").get(flag) == "true"
+    assert _description(controller).find("CoSimulation").get(flag) == "false"
+    r = FmuRunner(plant)
+    s = r.slave
+    get, put, free, ser, deser = ((s.getFMUstate, s.setFMUstate, s.freeFMUstate,
+                                   s.serializeFMUstate, s.deSerializeFMUstate) if version == 2
+                                  else (s.getFMUState, s.setFMUState, s.freeFMUState,
+                                        s.serializeFMUState, s.deserializeFMUState))
+    r.start({"disturbance_scale": 1.0})
+    r.set(r.refs(TAUS), np.full(6, 420.0))
+    pose = r.refs(POSE + RATES)
+
+    def steps(k0):
+        r.time = k0 * 5e-4
+        for k in range(k0, k0 + 20):
+            r.step(k * 5e-4, 5e-4)
+        return r.get(pose)
+
+    steps(0)
+    state = get()
+    first = steps(20)
+    put(state)
+    assert np.array_equal(steps(20), first)
+    copy = deser(ser(state))
+    put(copy)
+    assert np.array_equal(steps(20), first)
+    free(state)
+    free(copy)
+    r.close()
+    assert r.blocks == 0
+    c = FmuRunner(controller)
+    c.start()
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):
+        (c.slave.getFMUstate if version == 2 else c.slave.getFMUState)()
+    assert "cannot save its state" in c.messages[-1]
+    c.close()

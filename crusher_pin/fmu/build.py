@@ -43,6 +43,9 @@ SOURCES = {
                            "supervise.c"],
 }
 MODEL_FOLDER = {"crusher_plant": "fmu/plant", "crusher_controller": "fmu/controller"}
+#: whether the model's FMU states can be got, set and serialized (the plant's whole state is its
+#: instance; the controller's compiled step keeps its memory outside it)
+CAN_SAVE_STATE = {"crusher_plant": True, "crusher_controller": False}
 HEADERS = ["fmu/model.h", "lagrange.h", "bed.h", "crusher_chain.h", "laws.h", "stage.h",
            "closure.h", "css.h", "supervise.h"]
 #: each FMI version's glue (replacing fmu/glue.c) and headers
@@ -111,6 +114,7 @@ def vars_files(identifier: str, guid: str, table: Table, extra: dict,
     h += [f"#define {name} {vr}" for name, (_, vr) in sorted(table.blocks.items(),
                                                              key=lambda kv: kv[0])]
     h += [f"#define {k} {v}" for k, v in extra.items()]
+    h += [f"#define FMU_CAN_SAVE_STATE {int(CAN_SAVE_STATE[identifier])}"]
     h += ["", '#include "config.h" /* the model\'s state (FMU_MODEL_STATE) */', "",
           "extern const double fmu_real_start[];", "extern const unsigned char fmu_real_kind[];",
           "extern const char *const fmu_real_name[];", "extern const int fmu_integer_start[];",
@@ -205,8 +209,8 @@ def model_description(identifier: str, guid: str, table: Table, description: str
     canRunAsynchronuously="false"
     canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="false"
-    canSerializeFMUstate="false"
+    canGetAndSetFMUstate="{str(CAN_SAVE_STATE[identifier]).lower()}"
+    canSerializeFMUstate="{str(CAN_SAVE_STATE[identifier]).lower()}"
     providesDirectionalDerivative="false">
     <SourceFiles>
 {files}
@@ -277,8 +281,8 @@ def model_description3(identifier: str, guid: str, table: Table, description: st
   <CoSimulation
     modelIdentifier="{identifier}"
     canHandleVariableCommunicationStepSize="true"
-    canGetAndSetFMUState="false"
-    canSerializeFMUState="false"
+    canGetAndSetFMUState="{str(CAN_SAVE_STATE[identifier]).lower()}"
+    canSerializeFMUState="{str(CAN_SAVE_STATE[identifier]).lower()}"
     providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false"
     hasEventMode="false"
@@ -327,7 +331,7 @@ def guid_of(identifier: str, table: Table, data: dict, extra: dict, version: int
         h.update(k.encode())
         h.update(np.ascontiguousarray(np.zeros(0) if v is None else v, dtype=float).tobytes())
     h.update(repr(sorted(extra.items())).encode())
-    h.update(f"FMI {version}".encode())
+    h.update(f"FMI {version}, states {CAN_SAVE_STATE[identifier]}".encode())
     for rel in sources_of(identifier, version) + headers_of(identifier, version):
         h.update((EXT / rel).read_bytes())
     d = h.hexdigest()

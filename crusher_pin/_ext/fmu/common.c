@@ -75,3 +75,97 @@ int fmu_reset(Instance *c) {
     c->phase = FMU_FAILED;
     return -1;
 }
+
+/* -- FMU states: a copy of the instance (a model that can: FMU_CAN_SAVE_STATE) ---------------- */
+
+#define STATE_MAGIC 0x48535243u /* "CRSH" */
+
+static int no_states(Instance *c, const char *api) {
+    fmu_log(c, FMU_ERROR, "%s: this FMU cannot save its state (its model description says so: "
+            "the controller's memory lives outside the instance)", api);
+    return -1;
+}
+
+int fmu_get_state(Instance *c, const char *api, void **s) {
+    if (!FMU_CAN_SAVE_STATE) return no_states(c, api);
+    if (s == NULL) {
+        fmu_log(c, FMU_ERROR, "%s: NULL state pointer", api);
+        return -1;
+    }
+    Instance *copy = *s != NULL ? *s : fmu_alloc(c, sizeof(Instance));  /* or overwrite it */
+    if (copy == NULL) {
+        fmu_log(c, FMU_ERROR, "%s: out of memory", api);
+        return -1;
+    }
+    memcpy(copy, c, sizeof *c);
+    *s = copy;
+    return 0;
+}
+
+int fmu_set_state(Instance *c, const char *api, const void *s) {
+    if (!FMU_CAN_SAVE_STATE) return no_states(c, api);
+    if (s == NULL) {
+        fmu_log(c, FMU_ERROR, "%s: NULL state", api);
+        return -1;
+    }
+    Instance keep = *c;  /* the instance's own identity: its name, callbacks, logging */
+    memcpy(c, s, sizeof *c);
+    memcpy(c->name, keep.name, sizeof c->name);
+#ifdef FMU_FMI3
+    c->environment = keep.environment;
+    c->logger = keep.logger;
+#else
+    c->cb = keep.cb;
+#endif
+    c->logging = keep.logging;
+    return model_restore(c);
+}
+
+int fmu_free_state(Instance *c, const char *api, void **s) {
+    if (!FMU_CAN_SAVE_STATE) return no_states(c, api);
+    if (s != NULL && *s != NULL) {
+        fmu_release(c, *s);
+        *s = NULL;
+    }
+    return 0;
+}
+
+size_t fmu_state_bytes(void) { return 2 * sizeof(unsigned) + sizeof(Instance); }
+
+int fmu_serialize(Instance *c, const char *api, const void *s, unsigned char *b, size_t n) {
+    if (!FMU_CAN_SAVE_STATE) return no_states(c, api);
+    if (s == NULL || b == NULL || n < fmu_state_bytes()) {
+        fmu_log(c, FMU_ERROR, "%s: a NULL state or buffer, or a buffer under %lu bytes", api,
+                (unsigned long)fmu_state_bytes());
+        return -1;
+    }
+    unsigned head[2] = {STATE_MAGIC, (unsigned)sizeof(Instance)};
+    memcpy(b, head, sizeof head);
+    memcpy(b + sizeof head, s, sizeof(Instance));
+    return 0;
+}
+
+int fmu_deserialize(Instance *c, const char *api, const unsigned char *b, size_t n, void **s) {
+    if (!FMU_CAN_SAVE_STATE) return no_states(c, api);
+    unsigned head[2] = {0, 0};
+    if (b != NULL && n >= sizeof head) memcpy(head, b, sizeof head);
+    if (s == NULL || b == NULL || n != fmu_state_bytes() || head[0] != STATE_MAGIC
+        || head[1] != sizeof(Instance)) {
+        fmu_log(c, FMU_ERROR, "%s: these %lu bytes are not a state this FMU serialized on this "
+                "platform", api, (unsigned long)n);
+        return -1;
+    }
+    Instance *copy = fmu_alloc(c, sizeof(Instance));
+    if (copy == NULL) {
+        fmu_log(c, FMU_ERROR, "%s: out of memory", api);
+        return -1;
+    }
+    memcpy(copy, b + sizeof head, sizeof(Instance));
+    if (copy->phase < FMU_INSTANTIATED || copy->phase > FMU_FAILED) {
+        fmu_release(c, copy);
+        fmu_log(c, FMU_ERROR, "%s: the bytes hold no valid phase", api);
+        return -1;
+    }
+    *s = copy;
+    return 0;
+}

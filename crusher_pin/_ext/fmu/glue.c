@@ -5,8 +5,9 @@
  * What an importer gets wrong is refused with fmi2Error and a logged line, never a crash: a
  * NULL instance or array, a value reference that does not exist, a variable set in a phase
  * that does not allow it (a parameter after initialization, an output ever), a NaN or infinite
- * Real, a step of zero or negative size or from the wrong time, a call after an error. What the
- * FMU does not do (model exchange, FMU states, directional derivatives, input derivatives) is
+ * Real, a step of zero or negative size or from the wrong time, a call after an error. FMU
+ * states are the plant's (common.c: a copy of the instance, serializable); what the FMU does
+ * not do (model exchange, the controller's states, directional and input derivatives) is
  * declared so in the model description and refused the same way.
  */
 #include <math.h>
@@ -255,43 +256,51 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return nvr == 0 ? fmi2OK : fail(c, "fmi2SetString: %s", "this FMU has no String variable");
 }
 
-/* -- what the FMU does not do (canGetAndSetFMUstate, providesDirectionalDerivative false) --- */
+/* -- FMU states (common.c): the plant's; the controller says why not ------------------------- */
+
+void *fmu_alloc(Instance *c, size_t n) { return c->cb.allocateMemory(1, n); }
+
+void fmu_release(Instance *c, void *p) { c->cb.freeMemory(p); }
+
+#define STATUS(x) ((x) == 0 ? fmi2OK : fmi2Error)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
-    (void)s;
-    return fail(c, "fmi2GetFMUstate: %s", "not supported (canGetAndSetFMUstate is false)");
+    CHECK_INSTANCE(c);
+    return STATUS(fmu_get_state(c, "fmi2GetFMUstate", s));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
-    (void)s;
-    return fail(c, "fmi2SetFMUstate: %s", "not supported (canGetAndSetFMUstate is false)");
+    CHECK_INSTANCE(c);
+    return STATUS(fmu_set_state(c, "fmi2SetFMUstate", s));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {
-    (void)s;
-    return fail(c, "fmi2FreeFMUstate: %s", "not supported (canGetAndSetFMUstate is false)");
+    CHECK_INSTANCE(c);
+    return STATUS(fmu_free_state(c, "fmi2FreeFMUstate", s));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
+    CHECK_INSTANCE(c);
     (void)s;
-    (void)n;
-    return fail(c, "fmi2SerializedFMUstateSize: %s", "not supported");
+    if (!FMU_CAN_SAVE_STATE || n == NULL)
+        return fail(c, "fmi2SerializedFMUstateSize: %s", "no FMU states here, or NULL size");
+    *n = fmu_state_bytes();
+    return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
-    (void)s;
-    (void)b;
-    (void)n;
-    return fail(c, "fmi2SerializeFMUstate: %s", "not supported");
+    CHECK_INSTANCE(c);
+    return STATUS(fmu_serialize(c, "fmi2SerializeFMUstate", s, (unsigned char *)b, n));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n,
                                    fmi2FMUstate *s) {
-    (void)b;
-    (void)n;
-    (void)s;
-    return fail(c, "fmi2DeSerializeFMUstate: %s", "not supported");
+    CHECK_INSTANCE(c);
+    return STATUS(fmu_deserialize(c, "fmi2DeSerializeFMUstate", (const unsigned char *)b, n,
+                                  s));
 }
+
+/* -- what the FMU does not do (providesDirectionalDerivative false, no input derivatives) ---- */
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference k[], size_t nk,

@@ -4,9 +4,9 @@
  *
  * Value references are one namespace in FMI 3.0: the Float64 variables are 0 ... FMU_NR - 1
  * (the model's Reals), the Int32 ones FMU_NR ... FMU_NR + FMU_NI - 1, and the independent
- * variable "time" FMU_NR + FMU_NI. The FMU has no event mode, no clocks, no FMU states, no
- * derivatives and no model exchange or scheduled execution: those calls return fmi3Error with a
- * logged line, as every wrong call does.
+ * variable "time" FMU_NR + FMU_NI. FMU states are the plant's (common.c). The FMU has no event
+ * mode, no clocks, no derivatives and no model exchange or scheduled execution: those calls
+ * return fmi3Error with a logged line, as every wrong call does.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -356,41 +356,52 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     UNSUPPORTED("fmi3GetVariableDependencies", "not provided");
 }
 
+void *fmu_alloc(Instance *c, size_t n) {
+    (void)c;
+    return calloc(1, n);
+}
+
+void fmu_release(Instance *c, void *p) {
+    (void)c;
+    free(p);
+}
+
+#define STATUS(x) ((x) == 0 ? fmi3OK : fmi3Error)
+
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *s) {
-    (void)s;
-    UNSUPPORTED("fmi3GetFMUState", "not supported (canGetAndSetFMUState is false)");
+    CHECK(instance);
+    return STATUS(fmu_get_state(instance, "fmi3GetFMUState", s));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState s) {
-    (void)s;
-    UNSUPPORTED("fmi3SetFMUState", "not supported (canGetAndSetFMUState is false)");
+    CHECK(instance);
+    return STATUS(fmu_set_state(instance, "fmi3SetFMUState", s));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *s) {
-    (void)s;
-    UNSUPPORTED("fmi3FreeFMUState", "not supported (canGetAndSetFMUState is false)");
+    CHECK(instance);
+    return STATUS(fmu_free_state(instance, "fmi3FreeFMUState", s));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState s, size_t *n) {
+    CHECK(instance);
     (void)s;
-    (void)n;
-    UNSUPPORTED("fmi3SerializedFMUStateSize", "not supported");
+    if (!FMU_CAN_SAVE_STATE || n == NULL)
+        return fail(instance, "fmi3SerializedFMUStateSize: no FMU states here, or NULL size");
+    *n = fmu_state_bytes();
+    return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState s, fmi3Byte b[],
                                  size_t n) {
-    (void)s;
-    (void)b;
-    (void)n;
-    UNSUPPORTED("fmi3SerializeFMUState", "not supported");
+    CHECK(instance);
+    return STATUS(fmu_serialize(instance, "fmi3SerializeFMUState", s, b, n));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte b[], size_t n,
                                    fmi3FMUState *s) {
-    (void)b;
-    (void)n;
-    (void)s;
-    UNSUPPORTED("fmi3DeserializeFMUState", "not supported");
+    CHECK(instance);
+    return STATUS(fmu_deserialize(instance, "fmi3DeserializeFMUState", b, n, s));
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance,

@@ -69,6 +69,20 @@ void fmu_set_starts(Instance *c);
 int fmu_settable(Instance *c, const char *setter, unsigned vr, int kind);
 int fmu_finite(Instance *c, const char *setter, unsigned vr, double v);
 int fmu_check_step(Instance *c, const char *api, double t, double h);
+/* FMU states (common.c; FMU_CAN_SAVE_STATE, vars.h, says whether the model can): a state is a
+ * copy of the instance, allocated by fmu_alloc and released by fmu_release (each glue's: the
+ * environment's allocator in FMI 2.0, calloc in 3.0); set keeps the instance's own name,
+ * callbacks and logging and lets the model re-point into its arrays (model_restore). Each
+ * returns 0, or -1 after logging why (api names the FMI call). */
+void *fmu_alloc(Instance *c, size_t n);
+void fmu_release(Instance *c, void *p);
+int fmu_get_state(Instance *c, const char *api, void **s);
+int fmu_set_state(Instance *c, const char *api, const void *s);
+int fmu_free_state(Instance *c, const char *api, void **s);
+size_t fmu_state_bytes(void);
+int fmu_serialize(Instance *c, const char *api, const void *s, unsigned char *b, size_t n);
+int fmu_deserialize(Instance *c, const char *api, const unsigned char *b, size_t n, void **s);
+
 /* fmi2/3Terminate and Reset's work (api names the call): 0, or -1 after logging why */
 int fmu_terminate(Instance *c, const char *api);
 int fmu_reset(Instance *c);
@@ -80,6 +94,7 @@ int fmu_reset(Instance *c);
  *   h > 0 [s], the inputs held over it, the outputs at t + h; model_terminate: release. */
 int model_reset(Instance *c);
 int model_initialize(Instance *c);
+int model_restore(Instance *c); /* after an FMU state was set: re-point into the arrays */
 int model_step(Instance *c, double t, double h);
 void model_terminate(Instance *c);
 

@@ -119,6 +119,11 @@ int model_step(Instance *c, double t, double h) {
     return 0;
 }
 
+int model_restore(Instance *c) {
+    fmu_log(c, FMU_ERROR, "the controller cannot restore an FMU state");
+    return -1;
+}
+
 void model_terminate(Instance *c) {
     if (c->model.handle > 0) crusher_chain_free(c->model.handle);
     c->model.handle = 0;

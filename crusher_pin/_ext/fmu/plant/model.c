@@ -269,4 +269,9 @@ singular:
     return -1;
 }
 
+int model_restore(Instance *c) {
+    lagrange_unpack(c->r + FMU_R_MODEL, &c->model.p);  /* the copy pointed into another r */
+    return 0;
+}
+
 void model_terminate(Instance *c) { (void)c; }
