@@ -459,3 +459,17 @@ def test_the_plant_saves_restores_and_serializes_its_state(fmus, fmus3, version)
         (c.slave.getFMUstate if version == 2 else c.slave.getFMUState)()
     assert "cannot save its state" in c.messages[-1]
     c.close()
+
+
+@pytest.mark.parametrize("law", ["ctc", "robust"])
+def test_every_law_exports_and_gives_the_commands_of_simulate(law, tmp_path):
+    """The computed-torque and the robust law's controller FMUs (their law vectors as the
+    parameters Kp1 ... / alpha, K, rho, eps) give simulate's commands, as ADRC's do."""
+    kw = dict(control_rate=2000.0, control_delay=1, sensing="encoders")
+    pair = export_fmus(tmp_path, controller=law, duration=0.05, **kw)
+    names = {v.name for v in FmuRunner(pair[1]).md.modelVariables}
+    assert ({"Kp1", "Kd6"} if law == "ctc" else {"alpha", "K", "rho", "eps"}) <= names
+    F = _cosim(*pair, 100)
+    ref = cp.simulate(law, "disturbed", 0.05, dt=5e-4, engine="lagrange", tolerance=1e-12, **kw)
+    rel = np.abs(F - ref.tau[:100]).max(axis=1) / np.abs(ref.tau[:100]).max(axis=1)
+    assert rel.max() < 1e-9
