@@ -473,3 +473,33 @@ def test_every_law_exports_and_gives_the_commands_of_simulate(law, tmp_path):
     ref = cp.simulate(law, "disturbed", 0.05, dt=5e-4, engine="lagrange", tolerance=1e-12, **kw)
     rel = np.abs(F - ref.tau[:100]).max(axis=1) / np.abs(ref.tau[:100]).max(axis=1)
     assert rel.max() < 1e-9
+
+
+def test_the_controller_takes_another_rate_and_bandwidth(fmus, tmp_path):
+    """sample_rate and observer_bandwidth are parameters of the constant-disturbance observer's
+    controller FMU: set to 1 kHz and 600 rad/s it gives simulate's commands at those."""
+    kw = dict(control_delay=1, sensing="encoders")
+    pair = export_fmus(tmp_path, controller="ctc", control_rate=2000.0, duration=0.1, **kw)
+    P, C = FmuRunner(pair[0]), FmuRunner(pair[1])
+    P.start({"disturbance_scale": 1.0})
+    C.start({"sample_rate": 1000.0, "observer_bandwidth": 600.0})
+    e, tin, cin, cout = P.refs([f"e{i}" for i in range(1, 7)]), P.refs(TAUS), C.refs(LEGS), \
+        C.refs(TAUS)
+    F = np.empty((60, 6))
+    with pytest.raises(CrusherError, match="must be 0.001 s"):
+        C.step(0.0, 5e-4)
+    C.start({"sample_rate": 1000.0, "observer_bandwidth": 600.0})
+    for k in range(60):
+        C.set(cin, P.get(e))
+        C.step(k * 1e-3, 1e-3)
+        F[k] = C.get(cout)
+        P.set(tin, F[k])
+        P.step(k * 1e-3, 1e-3)
+    ref = cp.simulate("ctc", "disturbed", 0.06, dt=1e-3, engine="lagrange", tolerance=1e-12,
+                      control_rate=1000.0, observer_bandwidth=600.0, **kw)
+    rel = np.abs(F - ref.tau[:60]).max(axis=1) / np.abs(ref.tau[:60]).max(axis=1)
+    assert rel.max() < 1e-9
+    with pytest.raises(CrusherError, match="sample_rate = 0 Hz"):
+        C.start({"sample_rate": 0.0})
+    P.close()
+    C.close()

@@ -192,16 +192,20 @@ def controller_table(dc, X0=None, Xd0=None, hold: bool = False) -> tuple[Table, 
     t.add("FMU_R_XD0", pose_names(suffix="_dot0"), "parameter", Xd0, RATE_UNITS,
           [f"the estimate of {n}'s rate at power-up" for n in POSE])
     bed = dc.bed
-    t.add("FMU_R_RATE_HZ", ["sample_rate"], "calculated", dc.rate, "Hz",
-          "the sample rate the observer was discretised for: the communication step is its "
-          "period")
-    t.add("FMU_R_OBSERVER_BANDWIDTH", ["observer_bandwidth"], "calculated",
-          dc.observer.omega_o, "rad/s", "the extended state observer's bandwidth")
+    # the constant-disturbance observer has closed forms (observer.transition, current_gains),
+    # which the C evaluates: its rate and bandwidth are parameters; a harmonic model's matrices
+    # need a matrix exponential, done here: fixed by the export
+    tunable = "parameter" if dc.observer.size == 3 else "calculated"
+    t.add("FMU_R_RATE_HZ", ["sample_rate"], tunable, dc.rate, "Hz",
+          "the sample rate: the communication step is its period"
+          + ("" if tunable == "parameter" else " (fixed: the observer's harmonic model was "
+                                               "discretised for it)"))
+    t.add("FMU_R_OBSERVER_BANDWIDTH", ["observer_bandwidth"], tunable,
+          dc.observer.omega_o, "rad/s", "the extended state observer's bandwidth (its three "
+          "error poles at exp(-observer_bandwidth / sample_rate))")
     t.add("FMU_R_BED_RAMP", ["bed_ramp"], "calculated",
           0.0 if bed is None else float(bed.ramp), "s",
           "the bed model's feed ramp (0: the controller has no bed model)")
-    t.add("FMU_R_LEAD", ["bed_lead"], "calculated", float(dc.lead), "s",
-          "how far ahead of a sample the bed model's wrench is taken")
     t.add("FMU_I_DELAY", ["delay"], "parameter", int(dc.delay.delay), "",
           "samples between a command's computation and its action (0 ... 64)", type_="Integer")
     t.add("FMU_I_HOLD", ["hold"], "parameter", int(bool(hold)), "",

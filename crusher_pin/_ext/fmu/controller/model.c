@@ -6,8 +6,9 @@
  * One doStep is one sample: at the communication point t [s] it reads the inputs l1 ... l6 (the
  * encoders' readings [m], taken at t) and sets the outputs tau1 ... tau6 to the command acting
  * from t to t + h (after the delay line; with delay 0 the one just computed) and the estimates
- * of the pose and its rate. Its step must be the sample period it was exported for (the
- * observer is discretised at that rate: re-export for another).
+ * of the pose and its rate. Its step must be the period of its parameter sample_rate; the
+ * constant-disturbance observer is discretised at that rate and bandwidth here (the closed
+ * forms of observer.transition and current_gains), a harmonic one was by the export.
  *
  * The controller's memory is taken once, when initialization ends (crusher_chain_new), and
  * released at fmi2Terminate, fmi2Reset or fmi2FreeInstance; a step allocates nothing. At most
@@ -47,9 +48,30 @@ int model_initialize(Instance *c) {
                 r[FMU_R_STROKE_MIN], r[FMU_R_STROKE_MAX]);
         return -1;
     }
+    double rate = r[FMU_R_RATE_HZ], wo = r[FMU_R_OBSERVER_BANDWIDTH];
+    if (!(rate >= 1e-3 && rate <= 1e7) || !(wo > 0.0 && isfinite(wo))) {
+        fmu_log(c, FMU_ERROR, "sample_rate = %g Hz, observer_bandwidth = %g rad/s: the rate must "
+                "be in [1e-3, 1e7] Hz (observer.RATE_RANGE), the bandwidth finite and > 0",
+                rate, wo);
+        return -1;
+    }
+    const double *Phi = fmu_Phi, *Gamma = fmu_Gamma, *L = fmu_L;
+    if (fmu_states == 3) {  /* as observer.transition and observer.current_gains, term by term */
+        double T = 1.0 / rate, b = exp(-wo * T);
+        double P[9] = {1.0, T, 0.5 * T * T, 0.0, 1.0, T, 0.0, 0.0, 1.0};
+        double G[3] = {0.5 * T * T, T, 0.0};
+        double K[3] = {1.0 - pow(b, 3.0), 1.5 * pow(1.0 - b, 2.0) * (1.0 + b) / T,
+                       pow(1.0 - b, 3.0) / pow(T, 2.0)};
+        memcpy(s->Phi, P, sizeof P);
+        memcpy(s->Gamma, G, sizeof G);
+        memcpy(s->L, K, sizeof K);
+        Phi = s->Phi;
+        Gamma = s->Gamma;
+        L = s->L;
+    }
     crusher_chain_config cfg;
     memset(&cfg, 0, sizeof cfg);
-    cfg.rate = r[FMU_R_RATE_HZ];
+    cfg.rate = rate;
     cfg.law = FMU_LAW;
     cfg.law_vector = r + FMU_R_LAW;
     cfg.law_length = FMU_LAW_LENGTH;
@@ -61,14 +83,14 @@ int model_initialize(Instance *c) {
     cfg.pose_input = 0;
     cfg.delay = delay;
     cfg.states = fmu_states;
-    cfg.Phi = fmu_Phi;
-    cfg.Gamma = fmu_Gamma;
-    cfg.L = fmu_L;
+    cfg.Phi = Phi;
+    cfg.Gamma = Gamma;
+    cfg.L = L;
     cfg.fvec = fmu_fvec;
     cfg.bed = fmu_bed_length > 0 ? fmu_bed : NULL;
     cfg.bed_length = fmu_bed_length;
     cfg.bed_ramp = r[FMU_R_BED_RAMP];
-    cfg.lead = r[FMU_R_LEAD];
+    cfg.lead = (delay + 0.5) / rate;  /* as DigitalController.lead */
     cfg.X0 = r + FMU_R_X0;
     cfg.Xd0 = r + FMU_R_XD0;
     cfg.hold = hold;
