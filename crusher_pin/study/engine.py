@@ -310,7 +310,9 @@ def execute(spec: StudySpec, out: Path, runs: list[Run], todo: list[Run], worker
             tp.worker_memory = 0
     except KeyboardInterrupt:
         interrupted = True
-        done = tp.reused + tp.computed
+        # what a rerun will reuse, read from the store: Ctrl-C may land between a run's file
+        # being written and its count (a loaded machine showed "1 of 16" beside two files)
+        done = len(store.stored(out, runs, spec.keep_series))
         raise StudyInterrupted(f"interrupted: {done} of {len(runs)} runs are stored in {out}; "
                                f"run the same study again to compute the rest") from None
     finally:
