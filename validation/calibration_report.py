@@ -144,6 +144,26 @@ def registration_cases(nominal, seed: int = 1) -> dict:
     return out
 
 
+def pose_counts(nominal, counts=(120, 240)) -> list[dict]:
+    """How many machines the designed campaign brings within the target with more poses
+    (the instrument's noise averaged down): machines within, the worst and the median of each
+    machine's worst coordinate [m, rad]."""
+    out = []
+    for n in counts:
+        worst = []
+        for seed in MACHINES:
+            machine = cp.plant_parameters(nominal, {"hinge_error": SIGMA,
+                                                    "encoder_offset": SIGMA, "seed": seed})
+            res = calibration.calibrate(machine, nominal, poses=n, rule="greedy", seed=seed)
+            worst.append(max(calibration.report(res.calibration, nominal,
+                                                machine)["pose_error_rms"]))
+        worst = np.array(worst)
+        out.append({"poses": n, "machines_within_target": int(np.sum(worst <= TARGET)),
+                    "worst": float(worst.max()), "median_of_worst": float(np.median(worst))})
+        print(f"{n} poses: {out[-1]['machines_within_target']} within", flush=True)
+    return out
+
+
 def outlier_cases(nominal, seed: int = 1) -> dict:
     """Machine ``seed``'s designed campaign clean, with one pose 1 mm off in x and with one
     reading 1 mm off: what the fit excludes and its pose error along the gyration."""
@@ -198,6 +218,7 @@ def main() -> int:
            "encoder_resolution_m": 1e-6, "target_rms": TARGET,
            "designs": {rule: run_rule(rule, nominal) for rule in ("greedy", "random")},
            "prior": run_rule("greedy", nominal, SIGMA),
+           "pose_counts": pose_counts(nominal),
            "outliers": outlier_cases(nominal), "registration": registration_cases(nominal),
            "holdout": holdout_cases(nominal)}
     g, r = out["designs"]["greedy"], out["designs"]["random"]
@@ -233,6 +254,10 @@ def main() -> int:
               f"z-scores RMS {p['z_rms']:.2f}; the offsets closer than the drawing on "
               f"{p['offsets_closer']}, closer or stated larger than themselves on "
               f"{p['offsets_said']} of {len(MACHINES)} machines.")
+    md.append("- more poses (designed campaigns): " + "; ".join(
+        f"{c['poses']}: {c['machines_within_target']} of {len(MACHINES)} machines within "
+        f"{1e6 * TARGET:g} µm / µrad (the worst machine's worst coordinate "
+        f"{1e6 * c['worst']:.2g})" for c in out["pose_counts"]))
     o = out["outliers"]
     for case in ("pose 1 mm off", "reading 1 mm off"):
         c = o[case]

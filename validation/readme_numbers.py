@@ -854,7 +854,11 @@ def render_calibration(results: Path = RESULTS) -> str:
         f" / {1e6 * cal['pose_noise'][1]:g} µrad, 1 µm encoders; RMS along the gyration in µm "
         f"and µrad): designed poses median {_pose(g['pose_error_rms_median'])}, worst "
         f"{_pose(g['pose_error_rms_max'])} ({g['machines_within_target']} of {cal['machines']} "
-        f"machines within 5 µm / 5 µrad in every coordinate); random poses of the same count "
+        f"machines within 5 µm / 5 µrad in every coordinate"
+        + ("" if "pose_counts" not in cal else "; " + ", ".join(
+            f"{c['machines_within_target']} with {c['poses']} poses (worst "
+            f"{1e6 * c['worst']:.2g})" for c in cal["pose_counts"]))
+        + "); random poses of the same count "
         f"median {_pose(r['pose_error_rms_median'])}, worst {_pose(r['pose_error_rms_max'])} "
         f"({r['machines_within_target']} within); the drawing's geometry on these machines "
         f"median {_pose(g['nominal_pose_error_rms_median'], 3)}. Over random workspace poses "
