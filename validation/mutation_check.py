@@ -19,7 +19,7 @@ RESULTS = Path(__file__).with_name("results")
 
 #: (class, file, old text, new text, tests to run)
 MUTATIONS = [
-    ("the paper's disturbance: one amplitude 10 -> 11 N·m", "crusher_pin/sim/config.py",
+    ("the paper's disturbance: one amplitude 10 -> 11 N·m", "crusher_pin/loads/disturbance.py",
      "PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])",
      "PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 11.0, 10.0])",
      ["tests/test_physics_pins.py"]),

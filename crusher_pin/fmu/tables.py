@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigurationError
+from ..loads.disturbance import PAPER_DISTURBANCE
 from ..machine import kinematics
 from .variables import POSE, POSE_UNITS, RATE_UNITS, Table, model_block, pose_names
 
@@ -25,8 +26,6 @@ PLANT_TOLERANCE = 1e-9
 PLANT_MAX_SUBSTEP = 1e-3
 #: [m] the encoders' quantum the plant's readings e1 ... e6 are rounded to (sim.config's default)
 ENCODER_RESOLUTION = 1e-6
-#: the paper's disturbance amplitudes [N, N, N, N·m, N·m, N·m] (as sim.config's)
-PAPER_DISTURBANCE = (10.0, 15.0, 10.0, 15.0, 10.0, 10.0)
 
 
 def plant_table(params, trajectory, bed=None, X0=None, Xd0=None) -> tuple[Table, dict]:

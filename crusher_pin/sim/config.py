@@ -24,6 +24,7 @@ from .. import io
 from ..control.chain.observer import check_harmonics
 from ..control.trajectory import SOFT_START, TRAJECTORIES
 from ..errors import ConfigurationError
+from ..loads.disturbance import PAPER_DISTURBANCE
 from .closed_loop import BACKENDS
 from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 from .tree import BAUMGARTE
@@ -54,7 +55,6 @@ PAPER_MATERIAL_SCALE = 1.0 / 71.0
 #: is ~3× it, and 10× is beyond any feed, so a larger factor is a typo, e.g. 1e9, that would
 #: otherwise run until a leg leaves its stroke)
 MAX_BED_SCALE = 10.0
-PAPER_DISTURBANCE = np.array([10.0, 15.0, 10.0, 15.0, 10.0, 10.0])  # [N, N, N, N·m, N·m, N·m]
 #: [m] the encoders' quantum and the largest σ of their noise (CHOSEN, plausibility bounds: a
 #: picometre is finer than an interferometer, 10 mm is a tenth of the stroke; a subnormal
 #: quantum overflowed the readings)
