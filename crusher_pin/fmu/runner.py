@@ -59,11 +59,9 @@ class FmuRunner:
         if self.version == 3:
             import fmpy.fmi3 as fmi3
 
-            self._fmi = fmi3
             self.slave = fmi3.FMU3Slave(guid=self.md.guid, unzipDirectory=self._dir,
                                         modelIdentifier=ident, instanceName=name)
         else:
-            self._fmi = fmi2
             cb = fmi2.fmi2CallbackFunctions()
             cb.logger = fmi2.fmi2CallbackLoggerTYPE(self._log)
             cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(self._allocate)

@@ -61,11 +61,6 @@ class Table:
                 raise ConfigurationError(f"FMU variable {n}: start value {s!r} is not finite")
             into.append(Variable(n, type_, kind, float(s), u, d))
 
-    def variables(self):
-        """(value reference, variable) of every variable, Reals first."""
-        return [(k, v) for k, v in enumerate(self.reals)] + [
-            (k, v) for k, v in enumerate(self.integers)]
-
     def check(self) -> None:
         """Names unique (the model description requires it)."""
         names = [v.name for v in self.reals + self.integers]

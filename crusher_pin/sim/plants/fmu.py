@@ -160,12 +160,11 @@ class FmuPlant(Plant):
         tau = self.held(t) if self.held is not None else self._force(self.n * self.timestep)
         if self.load is None:
             load, bed = np.zeros(6), np.zeros(6)
+        elif self._bed is not None:  # the FMU's own bed (bind refused every other load)
+            bed = self.runner.get(self._bed)
+            load = bed + (self.cfg.disturbance(t) if self.load.disturbed else 0.0)
         else:
             load, bed = self.load.parts(t, X, Xd)
-        if self._bed is not None:
-            bed_fmu = self.runner.get(self._bed)
-            load = np.asarray(load) - np.asarray(bed) + bed_fmu  # the FMU's own bed
-            bed = bed_fmu
         T, V = self.model.energy(X, Xd)
         return PlantOutputs(t=t, X=X, Xd=Xd, leg_lengths=y[12:18].copy(),
                             leg_rates=y[18:24].copy(), force=np.array(tau),

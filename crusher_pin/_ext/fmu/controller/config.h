@@ -9,7 +9,6 @@
 
 typedef struct {
     int handle;    /* the compiled controller (crusher_chain.h), 0: none yet */
-    long samples;
     double Phi[9], Gamma[3], L[3]; /* the constant-disturbance observer at the parameters' rate
                                       and bandwidth (data.c's for a harmonic one) */
 } ControllerState;

@@ -101,7 +101,6 @@ int model_initialize(Instance *c) {
         return -1;
     }
     s->handle = h;
-    s->samples = 0;
     double X[6], Xd[6], f[6], applied[6];
     crusher_chain_state(h, X, Xd, f, applied);
     for (int k = 0; k < 6; k++) {
@@ -137,7 +136,6 @@ int model_step(Instance *c, double t, double h) {
         c->r[FMU_R_RATE_ESTIMATE + k] = Xd[k];
     }
     c->i[FMU_I_ITERATIONS] = it;
-    s->samples++;
     return 0;
 }
 

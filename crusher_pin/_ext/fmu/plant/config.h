@@ -16,7 +16,7 @@ typedef struct {
     int f_valid;        /* f belongs to y and the inputs now */
     double h;           /* [s] the integrator's next substep */
     double tau[6];      /* [N] the inputs f was evaluated with */
-    long substeps, rejected, evaluations;
+    long substeps;      /* accepted substeps since initialization (the output "substeps") */
 } PlantState;
 
 #endif

@@ -92,13 +92,14 @@ static void load(const Instance *c, double t, const double *X, const double *Xd,
     }
 }
 
-/* dy/dt at (t, y) under tau; -1 when M is not positive definite */
-static int rhs(Instance *c, double t, const double *y, const double *tau, double *dy) {
+/* dy/dt at (t, y) under tau, the bed's part of the load into bed (may be NULL); -1 when M is
+ * not positive definite */
+static int rhs(Instance *c, double t, const double *y, const double *tau, double *dy,
+               double *bed) {
     PlantState *s = &c->model;
     double M[36], cw[6], G[6], J[36], d[6], b[6];
-    s->evaluations++;
     lagrange_terms(&s->p, y, y + 6, NULL, M, cw, G, J);
-    load(c, t, y, y + 6, d, NULL);
+    load(c, t, y, y + 6, d, bed);
     for (int j = 0; j < 6; j++) {
         double jt = 0.0;
         for (int i = 0; i < 6; i++) jt += J[6 * i + j] * tau[i];
@@ -108,8 +109,9 @@ static int rhs(Instance *c, double t, const double *y, const double *tau, double
     return spd_solve(M, b, dy + 6);
 }
 
-/* the outputs at the state now */
-static void outputs(Instance *c, double t) {
+/* the outputs at the state now; bed: the bed's load there, from the step's last evaluation
+ * (NULL: evaluated here) */
+static void outputs(Instance *c, double t, const double *bed) {
     PlantState *s = &c->model;
     double *r = c->r;
     Pose st;
@@ -129,7 +131,10 @@ static void outputs(Instance *c, double t) {
         double e = r[FMU_R_LEG + i] + r[FMU_R_ENCODER_OFFSET + i];
         r[FMU_R_READING + i] = q > 0.0 ? nearbyint(e / q) * q : e;
     }
-    load(c, t, s->y, s->y + 6, d, r + FMU_R_BED);
+    if (bed != NULL)
+        memcpy(r + FMU_R_BED, bed, 6 * sizeof(double));
+    else
+        load(c, t, s->y, s->y + 6, d, r + FMU_R_BED);
     c->i[FMU_I_SUBSTEPS] = (int)(s->substeps > 2147483647L ? 2147483647L : s->substeps);
 }
 
@@ -181,8 +186,8 @@ int model_initialize(Instance *c) {
     memcpy(s->y + 6, r + FMU_R_XD0, 6 * sizeof(double));
     s->f_valid = 0;
     s->h = r[FMU_R_MAX_SUBSTEP] < 1e-4 ? r[FMU_R_MAX_SUBSTEP] : 1e-4;
-    s->substeps = s->rejected = s->evaluations = 0;
-    outputs(c, c->time);
+    s->substeps = 0;
+    outputs(c, c->time, NULL);
     return check_stroke(c, c->time);
 }
 
@@ -203,8 +208,8 @@ int model_step(Instance *c, double t, double H) {
     double hmax = c->r[FMU_R_MAX_SUBSTEP];
     if (s->f_valid && memcmp(s->tau, tau, sizeof s->tau) != 0) s->f_valid = 0;
     memcpy(s->tau, tau, sizeof s->tau);
-    double t_end = t + H, k[7][12], yt[12], y5[12];
-    if (!s->f_valid && rhs(c, t, s->y, tau, s->f) != 0) goto singular;
+    double t_end = t + H, k[7][12], yt[12], y5[12], bed5[6], bed[6];
+    if (!s->f_valid && rhs(c, t, s->y, tau, s->f, NULL) != 0) goto singular;
     s->f_valid = 1;
     long n = 0;
     while (t < t_end) {
@@ -228,14 +233,14 @@ int model_step(Instance *c, double t, double H) {
                 for (int j = 0; j < st; j++) acc += rows[st - 1][j] * k[j][i];
                 yt[i] = s->y[i] + h * acc;
             }
-            if (rhs(c, t + C[st] * h, yt, tau, k[st]) != 0) goto singular;
+            if (rhs(c, t + C[st] * h, yt, tau, k[st], NULL) != 0) goto singular;
         }
         for (int i = 0; i < 12; i++) {
             double acc = 0.0;
             for (int j = 0; j < 6; j++) acc += B[j] * k[j][i];
             y5[i] = s->y[i] + h * acc;
         }
-        if (rhs(c, t + h, y5, tau, k[6]) != 0) goto singular;
+        if (rhs(c, t + h, y5, tau, k[6], bed5) != 0) goto singular;  /* also the next k[0] */
         double err = 0.0;
         for (int i = 0; i < 6; i++) {
             double e = 0.0;
@@ -253,14 +258,14 @@ int model_step(Instance *c, double t, double H) {
             t = last ? t_end : t + h;
             memcpy(s->y, y5, sizeof y5);
             memcpy(s->f, k[6], sizeof s->f);
+            memcpy(bed, bed5, sizeof bed);
             s->substeps++;
             if (!last || fac < 1.0) s->h = h * fac;  /* a short last substep does not shrink */
         } else {
-            s->rejected++;
             s->h = h * fac;
         }
     }
-    outputs(c, t_end);
+    outputs(c, t_end, bed);  /* the bed at the state reached: the last accepted evaluation's */
     return check_stroke(c, t_end);
 singular:
     fmu_log(c, FMU_ERROR, "the mass matrix is not positive definite near t = %.9g s (pose "
