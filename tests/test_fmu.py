@@ -503,3 +503,16 @@ def test_the_controller_takes_another_rate_and_bandwidth(fmus, tmp_path):
         C.start({"sample_rate": 0.0})
     P.close()
     C.close()
+
+
+def test_engine_fmu_carries_the_bed():
+    """The crushing run on engine "fmu" (its own FMU, the bed on): the bed's load it records is
+    the Lagrange engine's, the same plant model, to 1e-6 of its size."""
+    kw = dict(control_rate=2000.0, control_delay=1, sensing="encoders", bed_feedforward=1.0,
+              dt=5e-4, tolerance=1e-12)
+    a = cp.simulate("adrc", "crushing", 0.05, engine="lagrange", **kw)
+    b = cp.simulate("adrc", "crushing", 0.05, engine="fmu", **kw)
+    scale = np.abs(a.material_load).max()
+    assert scale > 1.0
+    assert np.abs(b.material_load - a.material_load).max() < 1e-6 * scale
+    assert np.abs(b.external_load - a.external_load).max() < 1e-6 * scale
